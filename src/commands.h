@@ -1,0 +1,33 @@
+#pragma once
+/// \file commands.h
+/// \brief Registration of the thermocal subcommands.
+///
+/// Each pipeline step lives in src/cmd_<name>.cc and exposes one Register function that adds a
+/// CLI11 subcommand (with --help) and appends its runner to the table. A runner returns the exit
+/// code: 0 ok, 1 validation failed, 2 error. Runners throw chamber::InputError (or another
+/// std::exception) for bad input; main() turns that into one message and exit code 2.
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+#include <utility>
+#include <vector>
+
+namespace thermocal::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitValidationFailed = 1;
+inline constexpr int kExitError = 2;
+
+/// Options every subcommand shares.
+struct GlobalOptions {
+  bool verbose = false;  ///< extra diagnostics on stderr
+  bool quiet = false;    ///< no progress messages
+};
+
+using Runner = std::function<int()>;
+using CommandTable = std::vector<std::pair<CLI::App*, Runner>>;
+
+// One declaration per pipeline step (src/cmd_<name>.cc):
+
+}  // namespace thermocal::cli

@@ -1,0 +1,39 @@
+// thermocal — thermal calibration of inertial sensors. The command line: parse, dispatch to the
+// pipeline step, map failures to exit codes (0 ok, 1 validation failed, 2 error).
+#include <cstdio>
+#include <exception>
+
+#include <fmt/core.h>
+
+#include "commands.h"
+#include "thermocal_version.h"
+
+int main(int argc, char** argv) {
+  using namespace thermocal::cli;
+  CLI::App app{"thermocal " THERMOCAL_VERSION
+               " — thermal calibration of gyroscopes and accelerometers from chamber logs"};
+  app.set_version_flag("--version", std::string(THERMOCAL_VERSION));
+  app.require_subcommand(1);
+  GlobalOptions global;
+  app.add_flag("-v,--verbose", global.verbose, "More diagnostics on stderr");
+  app.add_flag("-q,--quiet", global.quiet, "No progress messages");
+
+  CommandTable table;
+  // Each pipeline step adds one line here (declared in commands.h).
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? kExitOk : kExitError;
+  }
+  try {
+    for (auto& [sub, run] : table)
+      if (sub->parsed()) return run();
+  } catch (const std::exception& e) {
+    std::fflush(stdout);
+    fmt::print(stderr, "thermocal: error: {}\n", e.what());
+    return kExitError;
+  }
+  return kExitError;
+}
