@@ -14,6 +14,12 @@ option(THERMOCAL_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSani
 option(THERMOCAL_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(THERMOCAL_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 
+# Use ccache when the machine has it (optional; speeds up repeated builds in several build trees).
+find_program(THERMOCAL_CCACHE ccache)
+if(THERMOCAL_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${THERMOCAL_CCACHE})
+endif()
+
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(THERMOCAL_WERROR)
   add_compile_options(-Werror)

@@ -8,7 +8,9 @@ PACKAGES=(
   libeigen3-dev libceres-dev libsundials-dev
   libcli11-dev nlohmann-json3-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libssl-dev
   gnuplot-nox
+  chromium
 )
 
 missing=()

@@ -29,5 +29,14 @@ using Runner = std::function<int()>;
 using CommandTable = std::vector<std::pair<CLI::App*, Runner>>;
 
 // One declaration per pipeline step (src/cmd_<name>.cc):
+void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterSimulate(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterLut(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterExport(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 
 }  // namespace thermocal::cli

@@ -20,6 +20,9 @@ int main(int argc, char** argv) {
 
   CommandTable table;
   // Each pipeline step adds one line here (declared in commands.h).
+  RegisterCheck(app, global, table);
+  RegisterSegment(app, global, table);
+  RegisterSimulate(app, global, table);
 
   try {
     app.parse(argc, argv);

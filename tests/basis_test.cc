@@ -14,7 +14,8 @@ TEST(Basis, ChebyshevMatchesCosineDefinition) {
   for (double x = -1.0; x <= 1.0; x += 0.05) {
     double v[8];
     ChebyshevValues(x, 8, v);
-    for (int k = 0; k < 8; ++k) EXPECT_NEAR(v[k], std::cos(k * std::acos(x)), kTol) << k << " " << x;
+    for (int k = 0; k < 8; ++k)
+      EXPECT_NEAR(v[k], std::cos(k * std::acos(x)), kTol) << k << " " << x;
   }
 }
 
@@ -30,7 +31,8 @@ TEST(Basis, ClenshawSumEqualsExplicitSum) {
     for (int k = 0; k < 7; ++k) s += c[k] * v[k];
     EXPECT_NEAR(ChebyshevSum(x, 7, c.data()), s, kTol);
     const double h = 1e-6;
-    const double fd = (ChebyshevSum(x + h, 7, c.data()) - ChebyshevSum(x - h, 7, c.data())) / (2 * h);
+    const double fd =
+        (ChebyshevSum(x + h, 7, c.data()) - ChebyshevSum(x - h, 7, c.data())) / (2 * h);
     EXPECT_NEAR(ChebyshevSumDerivative(x, 7, c.data()), fd, 1e-7);
   }
 }

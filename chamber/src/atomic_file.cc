@@ -14,7 +14,8 @@ namespace thermocal::chamber {
 AtomicFile::AtomicFile(std::string path) : path_(std::move(path)) {
   tmp_path_ = path_ + ".tmp." + std::to_string(::getpid());
   out_.open(tmp_path_, std::ios::binary | std::ios::trunc);
-  if (!out_) throw InputError(path_, std::string("cannot open for writing: ") + std::strerror(errno));
+  if (!out_)
+    throw InputError(path_, std::string("cannot open for writing: ") + std::strerror(errno));
 }
 
 AtomicFile::~AtomicFile() {

@@ -2,16 +2,35 @@
 /// \file derivative.h
 /// \brief Smoothing derivative dT/dt of a sampled temperature signal.
 ///
-/// Local linear (or quadratic) regression over a centred window of `window_s` seconds, evaluated at
-/// every sample (a Savitzky–Golay filter generalised to irregular sampling). Robust to quantised
-/// thermometers (a whole-degree staircase has the right mean slope once the window spans several
-/// steps) and to gaps: windows never reach across a TimeGap, and near edges the window shrinks
-/// asymmetrically. O(n) in the number of samples (running sums).
+/// Local polynomial regression (a Savitzky–Golay filter generalised to irregular sampling): at
+/// every sample \f$t_i\f$ the samples with \f$|t_j - t_i| \le w/2\f$ of the same gap-free stretch
+/// are fitted by least squares with
+/// \f[ y(t) \approx \beta_0 + \beta_1 (t - t_i) \;[+\, \beta_2 (t - t_i)^2], \f]
+/// and \f$\hat y_i = \beta_0\f$, \f$\widehat{\dot y}_i = \beta_1\f$.
+///
+/// Properties:
+/// - exact (up to rounding) for linear signals with poly_order 1 and for quadratics with
+///   poly_order 2, for any sampling, including one-sided windows at edges;
+/// - windows never reach across a break row (a recorded TimeGap): near a break or the ends of the
+///   data the window is clipped, i.e. it shrinks asymmetrically;
+/// - white noise of standard deviation \f$\sigma\f$ sampled uniformly with N samples per window
+///   leaves \f$\sigma_{\dot y} \approx \sigma \sqrt{12 / N} / w\f$ on the derivative (both orders,
+///   centred window) and \f$\sigma/\sqrt N\f$ (order 1) or \f$1.5\,\sigma/\sqrt N\f$ (order 2) on
+///   the value;
+/// - a quantised thermometer (steps of q) on a ramp of rate r is a staircase whose slope the fit
+///   recovers to within a relative error of about \f$3 (q / (r w))^2\f$ once the window spans
+///   several steps (see tests/derivative_test.cc for the derivation).
+///
+/// Cost O(n): running moment sums over a two-pointer window. The sums are kept about a local
+/// anchor time (re-anchored and recomputed from scratch whenever the centre moves more than half a
+/// window away), in time units of w/2 and with the anchor value subtracted, so that neither long
+/// absolute times (1e9 s epochs) nor 10^7 samples cause cancellation.
 ///
 /// Units: values in X, time in seconds -> derivative in X per second.
 
 #include <cstddef>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "chamber/log.h"
@@ -19,11 +38,14 @@
 namespace thermocal::chamber {
 
 struct DerivativeOptions {
-  double window_s = 300.0;  ///< full window width [s]; must be > 0
+  double window_s = 300.0;  ///< full window width w [s]; must be finite and > 0
   int poly_order = 1;       ///< 1 (local linear) or 2 (local quadratic)
   /// Rows where a new gap-free stretch begins (e.g. TimeGap::row); windows never cross them.
+  /// Any order; duplicates, 0 and rows >= n are ignored.
   std::vector<std::size_t> break_rows;
 
+  /// False (with the reason in *why, if given) for a non-positive/non-finite window or an order
+  /// other than 1 and 2.
   bool IsValid(std::string* why) const;
 };
 
@@ -32,11 +54,18 @@ struct SmoothedSignal {
   std::vector<double> derivative;  ///< smoothed derivative at each sample [X/s]
 };
 
-/// Throws std::invalid_argument for mismatched sizes or invalid options.
+/// Smoothed value and derivative at every sample.
+///
+/// A window holding a single sample (an isolated row between breaks) gives the raw value and a
+/// derivative of 0. A window whose quadratic fit is singular (fewer than three distinct times)
+/// falls back to the linear fit.
+///
+/// Throws std::invalid_argument for mismatched sizes, invalid options, non-finite values or times
+/// that decrease.
 SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const double> value,
                                 const DerivativeOptions& options);
 
-/// Break rows of a log (the first row after each recorded gap).
+/// Break rows of a log (the first row after each recorded gap), sorted and unique.
 std::vector<std::size_t> BreakRows(const ChamberLog& log);
 
 }  // namespace thermocal::chamber

@@ -3,8 +3,8 @@
 /// \brief The in-memory chamber log: canonical columns stored column-wise.
 ///
 /// A chamber log is a time series recorded while an IMU sits still in a thermal chamber. Every
-/// reader (canonical CSV, column-mapped layouts) produces a ChamberLog; every pipeline step consumes
-/// one. Values are in SI/canonical units: seconds, degrees Celsius, rad/s, m/s^2.
+/// reader (canonical CSV, column-mapped layouts) produces a ChamberLog; every pipeline step
+/// consumes one. Values are in SI/canonical units: seconds, degrees Celsius, rad/s, m/s^2.
 ///
 /// Memory is proportional to the columns present: absent columns hold empty vectors.
 
@@ -51,38 +51,45 @@ inline constexpr bool IsGyro(Column c) {
   return c == Column::kGyroX || c == Column::kGyroY || c == Column::kGyroZ;
 }
 /// Sensor channel index 0..5 (gyro x,y,z, accel x,y,z) to Column.
-inline constexpr Column SensorChannel(int i) { return static_cast<Column>(static_cast<int>(Column::kGyroX) + i); }
-inline constexpr std::array<Column, 3> kTemperatureColumns = {Column::kSensorTemp, Column::kCaseTemp,
-                                                              Column::kChamberTemp};
+inline constexpr Column SensorChannel(int i) {
+  return static_cast<Column>(static_cast<int>(Column::kGyroX) + i);
+}
+inline constexpr std::array<Column, 3> kTemperatureColumns = {
+    Column::kSensorTemp, Column::kCaseTemp, Column::kChamberTemp};
 
 /// A gap in time larger than the reader's gap threshold. Never interpolated across.
 struct TimeGap {
-  double start_s = 0.0;      ///< time of the last sample before the gap
-  double end_s = 0.0;        ///< time of the first sample after the gap
-  std::size_t row = 0;       ///< index of the first row after the gap
-  std::size_t line = 0;      ///< file line of that row (1-based)
+  double start_s = 0.0;  ///< time of the last sample before the gap
+  double end_s = 0.0;    ///< time of the first sample after the gap
+  std::size_t row = 0;   ///< index of the first row after the gap
+  std::size_t line = 0;  ///< file line of that row (1-based)
 };
 
 /// A line that the reader skipped under an explicit skip policy.
 struct SkippedLine {
-  std::size_t line = 0;      ///< 1-based file line
-  std::size_t column = 0;    ///< 1-based character column of the problem
+  std::size_t line = 0;    ///< 1-based file line
+  std::size_t column = 0;  ///< 1-based character column of the problem
   std::string reason;
 };
 
 /// What happened while reading; carried into every output (provenance).
 struct ReadReport {
-  std::string path;                         ///< file as given by the user
-  std::string sha256;                       ///< hex SHA-256 of the file bytes ("" if not computed)
-  std::size_t lines_total = 0;              ///< physical lines in the file
-  std::size_t comment_lines = 0;            ///< '#' lines (including metadata)
-  std::size_t rows_read = 0;                ///< data rows kept
-  std::size_t lines_skipped = 0;            ///< data lines dropped under the skip policy
-  std::vector<SkippedLine> skipped;         ///< the first few skipped lines (up to 100), for messages
-  std::vector<std::string> unknown_columns; ///< header names that are not canonical and were ignored
-  std::vector<TimeGap> gaps;                ///< gaps in time larger than the threshold
-  double median_dt_s = 0.0;                 ///< median sample period
-  bool time_synthesised = false;            ///< time built from --rate-hz (no time column)
+  std::string path;                  ///< file as given by the user
+  std::string sha256;                ///< hex SHA-256 of the file bytes ("" if not computed)
+  std::size_t lines_total = 0;       ///< physical lines in the file
+  std::size_t comment_lines = 0;     ///< '#' lines (including metadata)
+  std::size_t rows_read = 0;         ///< data rows kept
+  std::size_t lines_skipped = 0;     ///< data lines dropped under the skip policy
+  std::vector<SkippedLine> skipped;  ///< the first few skipped lines (up to 100), for messages
+  std::vector<std::string>
+      unknown_columns;                    ///< header names that are not canonical and were ignored
+  std::vector<TimeGap> gaps;              ///< gaps in time larger than the threshold
+  double median_dt_s = 0.0;               ///< median sample period
+  bool time_synthesised = false;          ///< time built from --rate-hz (no time column)
+  std::size_t blank_lines = 0;            ///< empty lines (ignored)
+  std::size_t leading_lines_dropped = 0;  ///< lines dropped by skip_lines (e.g. a banner)
+  std::size_t data_lines = 0;             ///< rows_read + lines_skipped
+  std::string delimiter;                  ///< delimiter used ("comma", ...; auto-detected or set)
 };
 
 /// The chamber log, column-wise.

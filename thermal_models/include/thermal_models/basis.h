@@ -3,8 +3,8 @@
 /// \brief Well-conditioned polynomial bases in temperature.
 ///
 /// Temperature is mapped affinely to \f$x \in [-1, 1]\f$ over the calibrated range
-/// \f$[T_{min}, T_{max}]\f$: \f$x = (2T - T_{max} - T_{min}) / (T_{max} - T_{min})\f$, and polynomials
-/// are expressed in Chebyshev polynomials of the first kind, \f$T_0 = 1, T_1 = x,
+/// \f$[T_{min}, T_{max}]\f$: \f$x = (2T - T_{max} - T_{min}) / (T_{max} - T_{min})\f$, and
+/// polynomials are expressed in Chebyshev polynomials of the first kind, \f$T_0 = 1, T_1 = x,
 /// T_{k+1} = 2x T_k - T_{k-1}\f$. On [-1, 1] they are bounded by 1, so the normal matrix of a fit
 /// stays well conditioned up to high orders, unlike monomials in degrees Celsius.
 ///

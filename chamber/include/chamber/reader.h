@@ -1,0 +1,85 @@
+#pragma once
+/// \file reader.h
+/// \brief Reading chamber logs (canonical CSV or any delimited text layout through a column map).
+///
+/// The canonical format (docs/log-format.md): '#' comment lines, '# key: value' metadata lines, a
+/// header of canonical column names (chamber/log.h ColumnName, any subset, any order, at least one
+/// temperature and one sensor channel), then one row per sample. Unknown columns are ignored and
+/// listed in ReadReport::unknown_columns. Other layouts are read through a ColumnMap.
+///
+/// The file is memory-mapped and parsed in place with std::from_chars; only the used columns are
+/// parsed and stored (as doubles, in canonical units).
+///
+/// Errors: every problem is a chamber::InputError "file:line:column: what is wrong" (1-based line
+/// and character column). Under BadLinePolicy::kSkip, isolated broken data lines (unparseable
+/// number, NaN/Inf, wrong number of fields, a cut-off last line) are skipped and counted instead;
+/// if more than max_bad_fraction of the data lines are bad, reading fails naming the count.
+/// Time going backwards or repeating and temperatures outside [temp_min_c, temp_max_c] are always
+/// errors (they mean a wrong column or unit, not line noise).
+///
+/// Gaps (dt > gap_factor * median dt) are recorded in ReadReport::gaps; nothing is interpolated.
+
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "chamber/column_map.h"
+#include "chamber/log.h"
+
+namespace thermocal::chamber {
+
+/// What to do with a data line that cannot be parsed.
+enum class BadLinePolicy { kError, kSkip };
+/// "error", "skip".
+std::string_view ToString(BadLinePolicy p);
+std::optional<BadLinePolicy> BadLinePolicyFromString(std::string_view s);
+
+struct ReadOptions {
+  /// Field delimiter. Unset: the column map's, else auto-detect.
+  std::optional<Delimiter> delimiter;
+  /// Lines to drop at the top of the file before anything else (e.g. a terminal banner).
+  /// Unset: the column map's, else 0.
+  std::optional<std::size_t> skip_lines;
+  /// Whether the first non-comment line is a header. Unset: the column map's, else true.
+  /// Without a header, a column map (by index) is required.
+  std::optional<bool> has_header;
+  /// Sample rate for files without a time column: time_s = k / rate_hz for the k-th data line
+  /// (0-based, skipped lines included, so a skipped line leaves a hole of one period).
+  /// Unset: the column map's, else the file must have a time column.
+  std::optional<double> rate_hz;
+  /// Unit of the time column. Unset: the column map's unit, else seconds.
+  std::optional<Unit> time_unit;
+  /// Broken data lines: error (default) or skip and count.
+  BadLinePolicy on_bad_line = BadLinePolicy::kError;
+  /// Under kSkip: the largest tolerated fraction of bad data lines (skipped / data lines).
+  double max_bad_fraction = 0.01;
+  /// A gap is recorded where dt > gap_factor * median dt.
+  double gap_factor = 5.0;
+  /// Accepted temperature range for every temperature column, degC (after unit conversion).
+  double temp_min_c = -100.0;
+  double temp_max_c = 200.0;
+  /// Optional column map (layout and units). Unset: canonical header names.
+  std::optional<ColumnMap> column_map;
+  /// Compute the SHA-256 of the file bytes into ReadReport::sha256.
+  bool compute_hash = true;
+
+  /// False (with `why` naming the field, its value and the rule) when an option is out of range.
+  bool IsValid(std::string* why) const;
+};
+
+/// Reads a chamber log. Throws InputError for every problem (see the file comment), and
+/// std::invalid_argument when `options` is not IsValid.
+ChamberLog ReadLog(const std::string& path, const ReadOptions& options);
+
+/// Lowercase hex SHA-256 of `bytes` (OpenSSL libcrypto).
+std::string Sha256Hex(std::string_view bytes);
+
+/// One line: "<path>: N rows, M skipped lines (first at L:C: reason), G gaps (largest X s)".
+std::string BriefReport(const ReadReport& report);
+
+/// The read report as JSON (path, sha256, line/row/skip counts, first skipped lines, unknown
+/// columns, gaps, median dt) for the provenance block of outputs.
+nlohmann::json ToJson(const ReadReport& report);
+
+}  // namespace thermocal::chamber

@@ -1,0 +1,134 @@
+#pragma once
+/// \file simulator.h
+/// \brief Chamber-run simulator: a profile and a sensor description in, a canonical log and the
+/// truth out.
+///
+/// ## Physics (docs/simulator.md)
+/// The chamber setpoint S(t) (profile.h) drives a chain of first-order nodes
+/// (thermal_chain.h): chamber air → case → die → structure, with time constants from the sensor
+/// description; a node with tau = 0 is absent (it follows its upstream node instantly). The
+/// self-heating q enters at the die position: die, structure sit q above the case at steady state.
+/// - `chamber_temp_c` = air node (+ chamber thermometer noise, quantisation),
+/// - `case_temp_c`    = case node (+ case thermometer noise, quantisation),
+/// - `sensor_temp_c`  = DIE node (+ die thermometer noise, then quantisation),
+/// - each channel's offset depends on the STRUCTURE temperature T_s (last node) and its rate:
+/// \f[
+///   y(t) = \sum_j c_j (T_s - T_{ref})^j + \sum_b A_b e^{-(T_s - \mu_b)^2 / (2\sigma_b^2)}
+///        + \Big(\sum_j r_j (T_s - T_{ref})^j\Big)\,\dot T_s + y_{on} + d\,t + n(t) + \text{spikes}
+/// \f]
+/// so the die thermometer leads the offset during ramps (a lag, i.e. a temperature-dependent dT/dt
+/// effect) and the case/chamber lead it further. Noise n ~ N(0, σ²) per sample; a spike with
+/// probability p per sample adds ±(amplitude_sigma·σ).
+///
+/// ## Sensor description JSON ("format": "thermocal.sensor", "version": 1)
+/// See docs/simulator.md and data/sensors/consumer-mems.json.
+///
+/// Random numbers: std::mt19937_64 seeded from `seed` (one derived stream per column, so a
+/// channel's noise does not depend on which other channels exist); normals by Box–Muller on 53-bit
+/// uniforms, so runs are reproducible across standard libraries.
+
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "chamber/log.h"
+#include "chamber/profile.h"
+#include "thermal_models/thermal_chain.h"
+
+namespace thermocal::chamber {
+
+/// Time constants of the chain [s]; 0 = node absent. Self-heating q [degC] at the die position.
+struct ThermalSpec {
+  double chamber_air_tau_s = 0.0;  ///< chamber air behind the setpoint
+  double case_tau_s = 0.0;         ///< package/case behind the air
+  double die_tau_s = 0.0;          ///< die (thermometer) behind the case
+  double structure_tau_s = 0.0;    ///< sensing structure behind the die
+  double self_heating_c = 0.0;
+};
+
+/// A thermometer: Gaussian noise then quantisation (round to the nearest multiple of the step).
+struct ThermometerSpec {
+  bool present = true;          ///< column written to the log
+  double noise_c = 0.0;         ///< σ per sample [degC], >= 0
+  double quantisation_c = 0.0;  ///< step [degC]; 0 = none
+  double Apply(double true_c, double standard_normal) const;
+};
+
+struct GaussianBump {
+  double amplitude = 0.0;  ///< channel units
+  double centre_c = 0.0;
+  double sigma_c = 1.0;  ///< > 0
+};
+
+/// One sensor channel, in channel units (rad/s or m/s^2).
+struct ChannelSpec {
+  double reference_c = 25.0;  ///< T_ref of both polynomials
+  std::vector<double>
+      offset_coefficients;  ///< c_j, monomials in (T_s - T_ref); accel: gravity in c_0
+  std::vector<double> rate_coefficients;  ///< r_j [units per degC/s], monomials in (T_s - T_ref)
+  std::vector<GaussianBump> bumps;
+  double turn_on_offset = 0.0;         ///< y_on, constant for this run
+  double noise_sigma = 0.0;            ///< σ per output sample, >= 0
+  double spike_probability = 0.0;      ///< per sample, in [0, 1]
+  double spike_amplitude_sigma = 0.0;  ///< spike size in units of σ
+  double drift_per_hour = 0.0;         ///< d·3600, linear drift in time [units per hour]
+
+  /// Temperature part: polynomial + bumps (no turn-on, no drift).
+  double TemperatureOffset(double temp_c) const;
+  /// The dT/dt coefficient at temperature T [units per degC/s].
+  double RateCoefficient(double temp_c) const;
+  /// Noise-free output at structure temperature T, rate dT/dt [degC/s], time t [s].
+  double NoiseFree(double temp_c, double rate_c_per_s, double t_s) const;
+  /// Steady-state offset of this run: TemperatureOffset + turn_on_offset (drift excluded).
+  double SteadyStateOffset(double temp_c) const {
+    return TemperatureOffset(temp_c) + turn_on_offset;
+  }
+};
+
+struct SensorDescription {
+  std::string name;    ///< "name" field, else the file stem
+  std::string source;  ///< file it came from
+  ThermalSpec thermal;
+  ThermometerSpec sensor_thermometer;   ///< die thermometer -> sensor_temp_c
+  ThermometerSpec case_thermometer;     ///< -> case_temp_c
+  ThermometerSpec chamber_thermometer;  ///< -> chamber_temp_c
+  std::array<std::optional<ChannelSpec>, kNumSensorChannels> channels;  ///< gyro x,y,z, accel x,y,z
+};
+
+/// Parses sensor JSON text; InputError naming `source` and the offending field.
+SensorDescription ParseSensor(std::string_view json_text, const std::string& source);
+/// Reads and parses a sensor description file.
+SensorDescription LoadSensor(const std::string& path);
+
+struct SimulationOptions {
+  double rate_hz = 1.0;  ///< output sample rate, > 0
+  std::uint64_t seed = 1;
+  double truth_grid_step_c = 0.5;     ///< spacing of the truth curves, > 0
+  models::ThermalChainOptions chain;  ///< integrator options (sensitivities ignored)
+  bool IsValid(std::string* why) const;
+};
+
+/// Everything the simulator knows, for tests and the truth file.
+struct SimulationResult {
+  ChamberLog log;  ///< the canonical log (with metadata: sensor, profile, seed, rate_hz)
+  // Noise-free per-sample truth:
+  std::vector<double> setpoint_c, chamber_air_c, case_c, die_c, structure_c;
+  std::vector<double> structure_rate_c_per_s;                      ///< dT_s/dt from the chain RHS
+  std::array<std::vector<double>, kNumSensorChannels> noise_free;  ///< empty for absent channels
+  std::array<std::size_t, kNumSensorChannels> spikes{};            ///< spikes injected per channel
+  models::ThermalChainSummary chain_summary;
+  nlohmann::json truth;  ///< the truth JSON ("format": "thermocal.truth", "version": 1)
+};
+
+/// Runs the simulation. Throws std::invalid_argument for invalid options, InputError for a
+/// profile/sensor that cannot be simulated, SundialsError if the integration fails.
+SimulationResult Simulate(const Profile& profile, const SensorDescription& sensor,
+                          const SimulationOptions& options);
+
+}  // namespace thermocal::chamber

@@ -1,0 +1,433 @@
+#include "chamber/column_map.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <vector>
+
+#include "chamber/input_error.h"
+
+namespace thermocal::chamber {
+namespace {
+
+constexpr double kStandardGravity = 9.80665;  // m/s^2 per g (CGPM 1901)
+
+struct UnitName {
+  std::string_view name;
+  Unit unit;
+};
+// The first spelling of each unit is its ToString.
+constexpr UnitName kUnitNames[] = {
+    {"s", Unit::kSeconds},       {"ms", Unit::kMilliseconds},
+    {"us", Unit::kMicroseconds}, {"ns", Unit::kNanoseconds},
+    {"rad/s", Unit::kRadPerS},   {"deg/s", Unit::kDegPerS},
+    {"m/s2", Unit::kMPerS2},     {"g", Unit::kG},
+    {"C", Unit::kCelsius},       {"F", Unit::kFahrenheit},
+    {"K", Unit::kKelvin},        {"counts", Unit::kCounts},
+    {"sec", Unit::kSeconds},     {"µs", Unit::kMicroseconds},
+    {"rad_s", Unit::kRadPerS},   {"dps", Unit::kDegPerS},
+    {"deg_s", Unit::kDegPerS},   {"m/s^2", Unit::kMPerS2},
+    {"m_s2", Unit::kMPerS2},     {"degC", Unit::kCelsius},
+    {"c", Unit::kCelsius},       {"degF", Unit::kFahrenheit},
+    {"f", Unit::kFahrenheit},    {"k", Unit::kKelvin},
+    {"raw", Unit::kCounts},
+};
+
+std::string UnitChoices(Column c) {
+  std::string s;
+  for (const auto& [name, unit] : kUnitNames) {
+    if (!UnitFits(c, unit) || ToString(unit) != name) continue;
+    if (!s.empty()) s += ", ";
+    s += name;
+  }
+  return s;
+}
+
+std::string CanonicalNames() {
+  std::string s;
+  for (int i = 0; i < kNumColumns; ++i) {
+    if (i) s += ", ";
+    s += ColumnName(static_cast<Column>(i));
+  }
+  return s;
+}
+
+Column ColumnOrThrow(std::string_view name, const std::string& source, const std::string& where) {
+  auto c = ColumnFromName(name);
+  if (!c)
+    throw InputError(source, where + ": '" + std::string(name) +
+                                 "' is not a canonical column (one of " + CanonicalNames() + ")");
+  return *c;
+}
+
+Unit UnitOrThrow(Column c, std::string_view name, const std::string& source,
+                 const std::string& where) {
+  auto u = UnitFromString(name);
+  if (!u || !UnitFits(c, *u))
+    throw InputError(source, where + ": '" + std::string(name) + "' is not a unit for " +
+                                 std::string(ColumnName(c)) + " (use " + UnitChoices(c) + ")");
+  return *u;
+}
+
+double FiniteNumber(const nlohmann::json& v, const std::string& source, const std::string& where) {
+  if (!v.is_number()) throw InputError(source, where + ": expected a number, found " + v.dump());
+  const double x = v.get<double>();
+  if (!std::isfinite(x)) throw InputError(source, where + ": must be finite");
+  return x;
+}
+
+void FinishSource(Column c, ColumnSource* s, bool scale_given, const std::string& source,
+                  const std::string& where) {
+  if (s->unit == Unit::kCounts) {
+    if (!scale_given)
+      throw InputError(source, where + ": unit 'counts' needs a \"scale\" (degC per count)");
+    if (s->scale == 0.0) throw InputError(source, where + ".scale: must not be 0");
+  } else {
+    const Affine a = UnitConversion(s->unit);
+    s->scale = a.scale;
+    s->offset = a.offset;
+  }
+  (void)c;
+}
+
+ColumnSource ParseSource(Column c, const nlohmann::json& v, const std::string& source,
+                         const std::string& where) {
+  ColumnSource s;
+  s.unit = CanonicalUnit(c);
+  bool scale_given = false;
+  if (v.is_number_unsigned()) {
+    s.index = v.get<std::size_t>();
+  } else if (v.is_string()) {
+    s.name = v.get<std::string>();
+    if (s.name.empty()) throw InputError(source, where + ": empty column name");
+  } else if (v.is_object()) {
+    for (const auto& [key, val] : v.items()) {
+      const std::string w = where + "." + key;
+      if (key == "index") {
+        if (!val.is_number_unsigned())
+          throw InputError(source,
+                           w + ": expected a 0-based index (integer >= 0), found " + val.dump());
+        s.index = val.get<std::size_t>();
+      } else if (key == "name") {
+        if (!val.is_string() || val.get<std::string>().empty())
+          throw InputError(source, w + ": expected a non-empty header name, found " + val.dump());
+        s.name = val.get<std::string>();
+      } else if (key == "unit") {
+        if (!val.is_string()) throw InputError(source, w + ": expected a string");
+        s.unit = UnitOrThrow(c, val.get<std::string>(), source, w);
+      } else if (key == "scale") {
+        s.scale = FiniteNumber(val, source, w);
+        scale_given = true;
+      } else if (key == "offset") {
+        s.offset = FiniteNumber(val, source, w);
+      } else {
+        throw InputError(source, w + ": unknown key (use index or name, unit, scale, offset)");
+      }
+    }
+    if (!s.index && s.name.empty())
+      throw InputError(source, where + ": needs \"index\" (0-based) or \"name\" (header name)");
+    if (s.index && !s.name.empty())
+      throw InputError(source, where + ": give \"index\" or \"name\", not both");
+    if (s.unit != Unit::kCounts && (scale_given || v.contains("offset")))
+      throw InputError(source, where + ": \"scale\"/\"offset\" are only for unit 'counts'");
+  } else {
+    throw InputError(source,
+                     where + ": expected an index, a header name or an object, found " + v.dump());
+  }
+  FinishSource(c, &s, scale_given, source, where);
+  return s;
+}
+
+void CheckDistinctSources(const ColumnMap& map, const std::string& source) {
+  for (int a = 0; a < kNumColumns; ++a) {
+    if (!map.columns[a]) continue;
+    for (int b = a + 1; b < kNumColumns; ++b) {
+      if (!map.columns[b]) continue;
+      const auto& x = *map.columns[a];
+      const auto& y = *map.columns[b];
+      const bool same = (x.index && y.index && *x.index == *y.index) ||
+                        (!x.index && !y.index && x.name == y.name);
+      if (same)
+        throw InputError(source, std::string(ColumnName(static_cast<Column>(a))) + " and " +
+                                     std::string(ColumnName(static_cast<Column>(b))) +
+                                     " are both mapped to " + x.Describe());
+    }
+  }
+}
+
+// 1-based line and column of byte offset `pos` in `text`.
+std::pair<std::size_t, std::size_t> LineColumn(const std::string& text, std::size_t pos) {
+  std::size_t line = 1, col = 1;
+  for (std::size_t i = 0; i < pos && i < text.size(); ++i) {
+    if (text[i] == '\n') {
+      ++line;
+      col = 1;
+    } else {
+      ++col;
+    }
+  }
+  return {line, col};
+}
+
+}  // namespace
+
+std::string_view ToString(Delimiter d) {
+  switch (d) {
+    case Delimiter::kAuto:
+      return "auto";
+    case Delimiter::kComma:
+      return "comma";
+    case Delimiter::kSemicolon:
+      return "semicolon";
+    case Delimiter::kTab:
+      return "tab";
+    case Delimiter::kWhitespace:
+      return "whitespace";
+  }
+  return "auto";
+}
+
+std::optional<Delimiter> DelimiterFromString(std::string_view s) {
+  if (s == "auto") return Delimiter::kAuto;
+  if (s == "comma" || s == ",") return Delimiter::kComma;
+  if (s == "semicolon" || s == ";") return Delimiter::kSemicolon;
+  if (s == "tab" || s == "\\t" || s == "\t") return Delimiter::kTab;
+  if (s == "whitespace" || s == "space") return Delimiter::kWhitespace;
+  return std::nullopt;
+}
+
+std::string_view ToString(Unit u) {
+  for (const auto& [name, unit] : kUnitNames)
+    if (unit == u) return name;
+  return "?";
+}
+
+std::optional<Unit> UnitFromString(std::string_view s) {
+  for (const auto& [name, unit] : kUnitNames)
+    if (name == s) return unit;
+  return std::nullopt;
+}
+
+bool UnitFits(Column c, Unit u) {
+  switch (u) {
+    case Unit::kSeconds:
+    case Unit::kMilliseconds:
+    case Unit::kMicroseconds:
+    case Unit::kNanoseconds:
+      return c == Column::kTime;
+    case Unit::kRadPerS:
+    case Unit::kDegPerS:
+      return IsGyro(c);
+    case Unit::kMPerS2:
+    case Unit::kG:
+      return IsSensorChannel(c) && !IsGyro(c);
+    case Unit::kCelsius:
+    case Unit::kFahrenheit:
+    case Unit::kKelvin:
+    case Unit::kCounts:
+      return IsTemperature(c);
+  }
+  return false;
+}
+
+Unit CanonicalUnit(Column c) {
+  if (c == Column::kTime) return Unit::kSeconds;
+  if (IsTemperature(c)) return Unit::kCelsius;
+  if (IsGyro(c)) return Unit::kRadPerS;
+  return Unit::kMPerS2;
+}
+
+Affine UnitConversion(Unit u) {
+  switch (u) {
+    case Unit::kSeconds:
+      return {1.0, 0.0};
+    case Unit::kMilliseconds:
+      return {1e-3, 0.0};
+    case Unit::kMicroseconds:
+      return {1e-6, 0.0};
+    case Unit::kNanoseconds:
+      return {1e-9, 0.0};
+    case Unit::kRadPerS:
+      return {1.0, 0.0};
+    case Unit::kDegPerS:
+      return {std::numbers::pi / 180.0, 0.0};
+    case Unit::kMPerS2:
+      return {1.0, 0.0};
+    case Unit::kG:
+      return {kStandardGravity, 0.0};
+    case Unit::kCelsius:
+      return {1.0, 0.0};
+    case Unit::kFahrenheit:
+      return {5.0 / 9.0, -160.0 / 9.0};  // (F - 32) * 5/9
+    case Unit::kKelvin:
+      return {1.0, -273.15};
+    case Unit::kCounts:
+      return {1.0, 0.0};  // scale/offset come from the map
+  }
+  return {1.0, 0.0};
+}
+
+std::string ColumnSource::Describe() const {
+  if (index) return "index " + std::to_string(*index);
+  return "column '" + name + "'";
+}
+
+bool ColumnMap::Empty() const {
+  return std::none_of(columns.begin(), columns.end(), [](const auto& c) { return c.has_value(); });
+}
+
+ColumnMap ParseColumnMap(const nlohmann::json& j, const std::string& source) {
+  if (!j.is_object()) throw InputError(source, "a column map must be a JSON object");
+  ColumnMap map;
+  map.source = source;
+  for (const auto& [key, val] : j.items()) {
+    if (key == "format") {
+      if (!val.is_string() || val.get<std::string>() != "thermocal.column-map")
+        throw InputError(source, "format: expected \"thermocal.column-map\", found " + val.dump());
+    } else if (key == "version") {
+      if (!val.is_number_integer() || val.get<int>() != 1)
+        throw InputError(source, "version: only version 1 is known, found " + val.dump());
+    } else if (key == "comment" || key == "description") {
+      // free text, documentation only
+    } else if (key == "delimiter") {
+      auto d = val.is_string() ? DelimiterFromString(val.get<std::string>()) : std::nullopt;
+      if (!d)
+        throw InputError(source,
+                         "delimiter: expected auto, comma, semicolon, tab or whitespace, "
+                         "found " +
+                             val.dump());
+      map.delimiter = *d;
+    } else if (key == "skip_lines") {
+      if (!val.is_number_unsigned())
+        throw InputError(source, "skip_lines: expected an integer >= 0, found " + val.dump());
+      map.skip_lines = val.get<std::size_t>();
+    } else if (key == "header") {
+      if (!val.is_boolean())
+        throw InputError(source, "header: expected true or false, found " + val.dump());
+      map.has_header = val.get<bool>();
+    } else if (key == "rate_hz") {
+      const double r = FiniteNumber(val, source, "rate_hz");
+      if (!(r > 0.0)) throw InputError(source, "rate_hz: must be > 0, found " + val.dump());
+      map.rate_hz = r;
+    } else if (key == "columns") {
+      if (!val.is_object())
+        throw InputError(source, "columns: expected an object {canonical name: source}");
+      for (const auto& [cname, cval] : val.items()) {
+        const std::string where = "columns." + cname;
+        const Column c = ColumnOrThrow(cname, source, "columns");
+        map.columns[static_cast<int>(c)] = ParseSource(c, cval, source, where);
+      }
+    } else {
+      throw InputError(source, "unknown key '" + key +
+                                   "' (expected format, version, delimiter, skip_lines, header, "
+                                   "rate_hz, columns)");
+    }
+  }
+  if (map.Empty()) throw InputError(source, "columns: the map names no column");
+  if (map.rate_hz && map.Has(Column::kTime))
+    throw InputError(source, "rate_hz and a time_s column both given; use one");
+  CheckDistinctSources(map, source);
+  return map;
+}
+
+ColumnMap LoadColumnMap(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path, std::string("cannot open column map: ") + std::strerror(errno));
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  const std::string text = ss.str();
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    const std::size_t pos = e.byte > 0 ? e.byte - 1 : 0;
+    const auto [line, col] = LineColumn(text, pos);
+    throw InputError(path, line, col, std::string("invalid JSON: ") + e.what());
+  }
+  return ParseColumnMap(j, path);
+}
+
+void ApplyColumnOverride(ColumnMap* map, std::string_view spec) {
+  const std::string src = "--map";
+  const std::string s(spec);
+  const auto eq = spec.find('=');
+  if (eq == std::string_view::npos || eq == 0 || eq + 1 == spec.size())
+    throw InputError(src, "'" + s + "': expected CANONICAL=SOURCE[:UNIT[:SCALE:OFFSET]]");
+  const Column c = ColumnOrThrow(spec.substr(0, eq), src, "'" + s + "'");
+  std::vector<std::string_view> parts;
+  std::string_view rest = spec.substr(eq + 1);
+  while (true) {
+    const auto colon = rest.find(':');
+    parts.push_back(rest.substr(0, colon));
+    if (colon == std::string_view::npos) break;
+    rest = rest.substr(colon + 1);
+  }
+  if (parts.size() != 1 && parts.size() != 2 && parts.size() != 4)
+    throw InputError(src, "'" + s + "': expected CANONICAL=SOURCE[:UNIT[:SCALE:OFFSET]]");
+  if (parts[0].empty()) throw InputError(src, "'" + s + "': empty SOURCE");
+  ColumnSource cs;
+  cs.unit = CanonicalUnit(c);
+  if (std::all_of(parts[0].begin(), parts[0].end(),
+                  [](char ch) { return ch >= '0' && ch <= '9'; })) {
+    std::size_t idx = 0;
+    const auto r = std::from_chars(parts[0].data(), parts[0].data() + parts[0].size(), idx);
+    if (r.ec != std::errc()) throw InputError(src, "'" + s + "': index out of range");
+    cs.index = idx;
+  } else {
+    cs.name = std::string(parts[0]);
+  }
+  bool scale_given = false;
+  if (parts.size() >= 2) cs.unit = UnitOrThrow(c, parts[1], src, "'" + s + "'");
+  if (parts.size() == 4) {
+    if (cs.unit != Unit::kCounts)
+      throw InputError(src, "'" + s + "': SCALE:OFFSET are only for unit 'counts'");
+    for (int k = 0; k < 2; ++k) {
+      const std::string_view p = parts[2 + k];
+      double v = 0.0;
+      const auto r = std::from_chars(p.data(), p.data() + p.size(), v);
+      if (r.ec != std::errc() || r.ptr != p.data() + p.size() || !std::isfinite(v))
+        throw InputError(src, "'" + s + "': '" + std::string(p) + "' is not a number");
+      (k == 0 ? cs.scale : cs.offset) = v;
+    }
+    scale_given = true;
+  }
+  FinishSource(c, &cs, scale_given, src, "'" + s + "'");
+  map->columns[static_cast<int>(c)] = cs;
+  if (c == Column::kTime) map->rate_hz.reset();
+  CheckDistinctSources(*map, src);
+}
+
+nlohmann::json ToJson(const ColumnMap& map) {
+  nlohmann::json j;
+  j["format"] = "thermocal.column-map";
+  j["version"] = 1;
+  if (map.delimiter) j["delimiter"] = std::string(ToString(*map.delimiter));
+  if (map.skip_lines) j["skip_lines"] = *map.skip_lines;
+  if (map.has_header) j["header"] = *map.has_header;
+  if (map.rate_hz) j["rate_hz"] = *map.rate_hz;
+  nlohmann::json cols = nlohmann::json::object();
+  for (int i = 0; i < kNumColumns; ++i) {
+    if (!map.columns[i]) continue;
+    const ColumnSource& s = *map.columns[i];
+    nlohmann::json e;
+    if (s.index)
+      e["index"] = *s.index;
+    else
+      e["name"] = s.name;
+    e["unit"] = std::string(ToString(s.unit));
+    if (s.unit == Unit::kCounts) {
+      e["scale"] = s.scale;
+      e["offset"] = s.offset;
+    }
+    cols[std::string(ColumnName(static_cast<Column>(i)))] = e;
+  }
+  j["columns"] = cols;
+  return j;
+}
+
+}  // namespace thermocal::chamber

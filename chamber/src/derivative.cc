@@ -1,0 +1,203 @@
+// Smoothing derivative: local polynomial regression over a centred window, O(n) running sums.
+#include "chamber/derivative.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace thermocal::chamber {
+namespace {
+
+// Below this normalised determinant a local fit is treated as singular (falls back to a lower
+// order or to a direct two-pass computation). Normalised determinants are scale free: 1 for
+// perfectly spread samples, 0 for coincident ones.
+constexpr double kSingularOrder2 = 1e-10;
+constexpr double kSingularOrder1 = 1e-9;
+
+// Running sums about an anchor: u = (t - anchor) / h, z = y - y_anchor.
+struct Moments {
+  double s0 = 0, s1 = 0, s2 = 0, s3 = 0, s4 = 0;  // sum u^k
+  double q0 = 0, q1 = 0, q2 = 0;                  // sum u^k z
+
+  void Clear() { *this = Moments{}; }
+  void Add(double u, double z, double sign) {
+    const double u2 = u * u;
+    s0 += sign;
+    s1 += sign * u;
+    s2 += sign * u2;
+    s3 += sign * u2 * u;
+    s4 += sign * u2 * u2;
+    q0 += sign * z;
+    q1 += sign * u * z;
+    q2 += sign * u2 * z;
+  }
+};
+
+// Moments shifted to a centre at u = d (binomial expansion of sum (u - d)^k).
+struct Centred {
+  double m0, m1, m2, m3, m4, p0, p1, p2;
+};
+Centred Shift(const Moments& m, double d) {
+  const double d2 = d * d, d3 = d2 * d, d4 = d2 * d2;
+  Centred c;
+  c.m0 = m.s0;
+  c.m1 = m.s1 - d * m.s0;
+  c.m2 = m.s2 - 2 * d * m.s1 + d2 * m.s0;
+  c.m3 = m.s3 - 3 * d * m.s2 + 3 * d2 * m.s1 - d3 * m.s0;
+  c.m4 = m.s4 - 4 * d * m.s3 + 6 * d2 * m.s2 - 4 * d3 * m.s1 + d4 * m.s0;
+  c.p0 = m.q0;
+  c.p1 = m.q1 - d * m.q0;
+  c.p2 = m.q2 - 2 * d * m.q1 + d2 * m.q0;
+  return c;
+}
+
+// Local linear fit directly from the samples (two-pass, exact centring): used only when the
+// samples of a window are so close together in time that the running sums lose precision.
+void DirectLinear(std::span<const double> t, std::span<const double> y, std::size_t lo,
+                  std::size_t hi, std::size_t i, double* value, double* slope) {
+  const double n = static_cast<double>(hi - lo);
+  double mt = 0, my = 0;
+  for (std::size_t j = lo; j < hi; ++j) {
+    mt += t[j] - t[i];
+    my += y[j] - y[i];
+  }
+  mt /= n;
+  my /= n;
+  double stt = 0, sty = 0;
+  for (std::size_t j = lo; j < hi; ++j) {
+    const double dt = t[j] - t[i] - mt;
+    stt += dt * dt;
+    sty += dt * (y[j] - y[i] - my);
+  }
+  const double b = stt > 0 ? sty / stt : 0.0;
+  *slope = b;
+  *value = y[i] + my - b * mt;
+}
+
+void Validate(std::span<const double> t, std::span<const double> y) {
+  if (t.size() != y.size())
+    throw std::invalid_argument("SmoothDerivative: " + std::to_string(t.size()) + " times but " +
+                                std::to_string(y.size()) + " values");
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (!std::isfinite(t[i]) || !std::isfinite(y[i]))
+      throw std::invalid_argument("SmoothDerivative: non-finite time or value at row " +
+                                  std::to_string(i));
+    if (i > 0 && t[i] < t[i - 1])
+      throw std::invalid_argument("SmoothDerivative: time decreases at row " + std::to_string(i));
+  }
+}
+
+// Smooths rows [begin, end) (one gap-free stretch).
+void SmoothStretch(std::span<const double> t, std::span<const double> y, std::size_t begin,
+                   std::size_t end, double h, int order, SmoothedSignal& out) {
+  Moments m;
+  double anchor = t[begin], y_ref = y[begin];
+  std::size_t lo = begin, hi = begin;  // window rows [lo, hi)
+  auto rebuild = [&](std::size_t i) {
+    anchor = t[i];
+    y_ref = y[i];
+    m.Clear();
+    for (std::size_t j = lo; j < hi; ++j) m.Add((t[j] - anchor) / h, y[j] - y_ref, 1.0);
+  };
+  for (std::size_t i = begin; i < end; ++i) {
+    const double ti = t[i];
+    while (hi < end && t[hi] - ti <= h) {
+      m.Add((t[hi] - anchor) / h, y[hi] - y_ref, 1.0);
+      ++hi;
+    }
+    while (ti - t[lo] > h) {
+      m.Add((t[lo] - anchor) / h, y[lo] - y_ref, -1.0);
+      ++lo;
+    }
+    // Re-anchor when the centre drifts more than half a window from the anchor; this also bounds
+    // the rounding accumulated by the additions and removals since the last rebuild.
+    if (std::abs(ti - anchor) > h) rebuild(i);
+
+    const std::size_t count = hi - lo;
+    double value = y[i], slope = 0.0;
+    if (count >= 2) {
+      const double d = (ti - anchor) / h;
+      const Centred c = Shift(m, d);
+      bool done = false;
+      if (order == 2 && count >= 3) {
+        const double det = c.m0 * (c.m2 * c.m4 - c.m3 * c.m3) - c.m1 * (c.m1 * c.m4 - c.m3 * c.m2) +
+                           c.m2 * (c.m1 * c.m3 - c.m2 * c.m2);
+        const double scale = c.m0 * c.m2 * c.m4;
+        if (scale > 0 && det > kSingularOrder2 * scale) {
+          // Cramer's rule for beta0 and beta1.
+          const double b0 = c.p0 * (c.m2 * c.m4 - c.m3 * c.m3) -
+                            c.m1 * (c.p1 * c.m4 - c.m3 * c.p2) + c.m2 * (c.p1 * c.m3 - c.m2 * c.p2);
+          const double b1 = c.m0 * (c.p1 * c.m4 - c.p2 * c.m3) -
+                            c.p0 * (c.m1 * c.m4 - c.m3 * c.m2) + c.m2 * (c.m1 * c.p2 - c.p1 * c.m2);
+          value = y_ref + b0 / det;
+          slope = b1 / det / h;
+          done = true;
+        }
+      }
+      if (!done) {
+        const double det = c.m0 * c.m2 - c.m1 * c.m1;
+        if (c.m0 * c.m2 > 0 && det > kSingularOrder1 * c.m0 * c.m2) {
+          value = y_ref + (c.m2 * c.p0 - c.m1 * c.p1) / det;
+          slope = (c.m0 * c.p1 - c.m1 * c.p0) / det / h;
+        } else {
+          DirectLinear(t, y, lo, hi, i, &value, &slope);
+        }
+      }
+    }
+    out.value[i] = value;
+    out.derivative[i] = slope;
+  }
+}
+
+}  // namespace
+
+bool DerivativeOptions::IsValid(std::string* why) const {
+  auto fail = [why](std::string s) {
+    if (why) *why = std::move(s);
+    return false;
+  };
+  if (!(std::isfinite(window_s) && window_s > 0))
+    return fail("window_s = " + std::to_string(window_s) + " must be finite and > 0");
+  if (poly_order != 1 && poly_order != 2)
+    return fail("poly_order = " + std::to_string(poly_order) + " must be 1 or 2");
+  return true;
+}
+
+SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const double> value,
+                                const DerivativeOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("DerivativeOptions: " + why);
+  Validate(time_s, value);
+  const std::size_t n = time_s.size();
+  SmoothedSignal out;
+  out.value.resize(n);
+  out.derivative.resize(n);
+  if (n == 0) return out;
+
+  std::vector<std::size_t> breaks;
+  breaks.reserve(options.break_rows.size() + 2);
+  breaks.push_back(0);
+  for (std::size_t b : options.break_rows)
+    if (b > 0 && b < n) breaks.push_back(b);
+  breaks.push_back(n);
+  std::sort(breaks.begin(), breaks.end());
+  breaks.erase(std::unique(breaks.begin(), breaks.end()), breaks.end());
+
+  const double h = 0.5 * options.window_s;
+  for (std::size_t k = 0; k + 1 < breaks.size(); ++k)
+    SmoothStretch(time_s, value, breaks[k], breaks[k + 1], h, options.poly_order, out);
+  return out;
+}
+
+std::vector<std::size_t> BreakRows(const ChamberLog& log) {
+  std::vector<std::size_t> rows;
+  const std::size_t n = log.rows();
+  for (const TimeGap& g : log.report.gaps)
+    if (g.row > 0 && g.row < n) rows.push_back(g.row);
+  std::sort(rows.begin(), rows.end());
+  rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+  return rows;
+}
+
+}  // namespace thermocal::chamber

@@ -1,0 +1,694 @@
+#include "chamber/reader.h"
+
+#include <fcntl.h>
+#include <openssl/evp.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <map>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include <fmt/core.h>
+
+#include "chamber/input_error.h"
+
+namespace thermocal::chamber {
+namespace {
+
+constexpr std::size_t kMaxSkippedKept = 100;  // ReadReport::skipped holds the first 100
+constexpr std::size_t kLayoutProbeLines = 100;
+
+/// The file bytes: memory-mapped, or read into memory when mapping is impossible (pipes).
+class FileBytes {
+ public:
+  explicit FileBytes(const std::string& path) {
+    fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd_ < 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd_, &st) != 0) {
+      const int err = errno;
+      ::close(fd_);
+      throw InputError(path, std::string("cannot stat: ") + std::strerror(err));
+    }
+    if (S_ISDIR(st.st_mode)) {
+      ::close(fd_);
+      throw InputError(path, "is a directory, not a log file");
+    }
+    if (S_ISREG(st.st_mode)) {
+      size_ = static_cast<std::size_t>(st.st_size);
+      if (size_ == 0) return;
+      void* p = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd_, 0);
+      if (p != MAP_FAILED) {
+        addr_ = p;
+        ::madvise(addr_, size_, MADV_SEQUENTIAL);
+        return;
+      }
+    }
+    // Not mappable: read it all.
+    char buf[1 << 16];
+    while (true) {
+      const ssize_t n = ::read(fd_, buf, sizeof buf);
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        const int err = errno;
+        ::close(fd_);
+        throw InputError(path, std::string("read error: ") + std::strerror(err));
+      }
+      if (n == 0) break;
+      fallback_.append(buf, static_cast<std::size_t>(n));
+    }
+    size_ = fallback_.size();
+  }
+  ~FileBytes() {
+    if (addr_) ::munmap(addr_, size_);
+    if (fd_ >= 0) ::close(fd_);
+  }
+  FileBytes(const FileBytes&) = delete;
+  FileBytes& operator=(const FileBytes&) = delete;
+
+  std::string_view bytes() const {
+    if (addr_) return {static_cast<const char*>(addr_), size_};
+    return fallback_;
+  }
+
+ private:
+  int fd_ = -1;
+  void* addr_ = nullptr;
+  std::size_t size_ = 0;
+  std::string fallback_;
+};
+
+/// Walks the physical lines of a buffer; strips the '\n' and a trailing '\r'.
+class LineCursor {
+ public:
+  explicit LineCursor(std::string_view text) : text_(text) {}
+  /// Next line into *line; false at the end.
+  bool Next(std::string_view* line) {
+    if (pos_ >= text_.size()) return false;
+    const char* begin = text_.data() + pos_;
+    const std::size_t left = text_.size() - pos_;
+    const void* nl = std::memchr(begin, '\n', left);
+    std::size_t len;
+    if (nl) {
+      len = static_cast<std::size_t>(static_cast<const char*>(nl) - begin);
+      pos_ += len + 1;
+      has_newline_ = true;
+    } else {
+      len = left;
+      pos_ = text_.size();
+      has_newline_ = false;
+    }
+    if (len > 0 && begin[len - 1] == '\r') --len;
+    *line = std::string_view(begin, len);
+    ++line_no_;
+    return true;
+  }
+  std::size_t line_no() const { return line_no_; }
+  bool has_newline() const { return has_newline_; }
+  std::size_t pos() const { return pos_; }
+  std::size_t remaining() const { return text_.size() - pos_; }
+
+ private:
+  std::string_view text_;
+  std::size_t pos_ = 0;
+  std::size_t line_no_ = 0;
+  bool has_newline_ = true;
+};
+
+inline bool IsSpace(char c) { return c == ' ' || c == '\t'; }
+
+std::string_view Trim(std::string_view s) {
+  while (!s.empty() && IsSpace(s.front())) s.remove_prefix(1);
+  while (!s.empty() && IsSpace(s.back())) s.remove_suffix(1);
+  return s;
+}
+
+bool IsBlank(std::string_view line) {
+  return std::all_of(line.begin(), line.end(), [](char c) { return IsSpace(c); });
+}
+
+bool IsComment(std::string_view line) {
+  for (char c : line) {
+    if (IsSpace(c)) continue;
+    return c == '#';
+  }
+  return false;
+}
+
+/// A field of a line: [begin, end) offsets into the line, trimmed of blanks and one pair of
+/// surrounding double quotes.
+struct Span {
+  std::uint32_t begin = 0;
+  std::uint32_t end = 0;
+};
+
+/// Splits `line` into fields (reusing `out`'s storage).
+void Split(std::string_view line, Delimiter d, std::vector<Span>* out) {
+  out->clear();
+  const auto n = static_cast<std::uint32_t>(line.size());
+  const char* s = line.data();
+  auto push = [&](std::uint32_t b, std::uint32_t e) {
+    while (b < e && IsSpace(s[b])) ++b;
+    while (e > b && IsSpace(s[e - 1])) --e;
+    if (e - b >= 2 && s[b] == '"' && s[e - 1] == '"') {
+      ++b;
+      --e;
+    }
+    out->push_back({b, e});
+  };
+  if (d == Delimiter::kWhitespace) {
+    std::uint32_t i = 0;
+    while (true) {
+      while (i < n && IsSpace(s[i])) ++i;
+      if (i >= n) break;
+      const std::uint32_t b = i;
+      while (i < n && !IsSpace(s[i])) ++i;
+      push(b, i);
+    }
+    return;
+  }
+  const char delim = d == Delimiter::kComma ? ',' : d == Delimiter::kSemicolon ? ';' : '\t';
+  std::uint32_t b = 0;
+  while (true) {
+    const void* hit = std::memchr(s + b, delim, n - b);
+    if (!hit) {
+      push(b, n);
+      return;
+    }
+    const auto e = static_cast<std::uint32_t>(static_cast<const char*>(hit) - s);
+    push(b, e);
+    b = e + 1;
+  }
+}
+
+Delimiter Detect(std::string_view line) {
+  if (line.find('\t') != std::string_view::npos) return Delimiter::kTab;
+  if (line.find(';') != std::string_view::npos) return Delimiter::kSemicolon;
+  if (line.find(',') != std::string_view::npos) return Delimiter::kComma;
+  return Delimiter::kWhitespace;
+}
+
+/// '# key: value' → (key, value); key made of [A-Za-z0-9_.-].
+std::optional<std::pair<std::string, std::string>> Metadata(std::string_view line) {
+  line = Trim(line);
+  if (line.empty() || line.front() != '#') return std::nullopt;
+  line.remove_prefix(1);
+  const auto colon = line.find(':');
+  if (colon == std::string_view::npos) return std::nullopt;
+  const std::string_view key = Trim(line.substr(0, colon));
+  if (key.empty()) return std::nullopt;
+  for (char c : key) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '_' || c == '.' || c == '-';
+    if (!ok) return std::nullopt;
+  }
+  return std::make_pair(std::string(key), std::string(Trim(line.substr(colon + 1))));
+}
+
+/// Parses a whole field as a finite double. Returns "" on success, else what is wrong.
+std::string ParseNumber(std::string_view f, double* out) {
+  if (f.empty()) return "empty field";
+  const char* b = f.data();
+  const char* e = b + f.size();
+  if (*b == '+' && e - b > 1 && *(b + 1) != '-') ++b;
+  double v = 0.0;
+  const auto r = std::from_chars(b, e, v);
+  if (r.ec == std::errc::result_out_of_range)
+    return fmt::format("'{}' is out of the range of a double", f);
+  if (r.ec != std::errc() || r.ptr != e) return fmt::format("'{}' is not a number", f);
+  if (!std::isfinite(v)) return fmt::format("'{}' is not a finite number (NaN/Inf)", f);
+  *out = v;
+  return {};
+}
+
+struct Target {
+  std::size_t field = 0;  ///< 0-based field index
+  Column column = Column::kTime;
+  double scale = 1.0;
+  double offset = 0.0;
+};
+
+std::string FieldLabel(std::size_t field, Column c) {
+  return fmt::format("field {} ({})", field + 1, ColumnName(c));
+}
+
+std::string NeededTemperatures() {
+  return fmt::format("{}, {} or {}", ColumnName(Column::kSensorTemp), ColumnName(Column::kCaseTemp),
+                     ColumnName(Column::kChamberTemp));
+}
+
+std::string NeededSensors() {
+  std::string s;
+  for (int i = 0; i < kNumSensorChannels; ++i) {
+    if (i) s += ", ";
+    s += ColumnName(SensorChannel(i));
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string_view ToString(BadLinePolicy p) { return p == BadLinePolicy::kSkip ? "skip" : "error"; }
+
+std::optional<BadLinePolicy> BadLinePolicyFromString(std::string_view s) {
+  if (s == "error") return BadLinePolicy::kError;
+  if (s == "skip") return BadLinePolicy::kSkip;
+  return std::nullopt;
+}
+
+bool ReadOptions::IsValid(std::string* why) const {
+  auto fail = [&](std::string m) {
+    if (why) *why = std::move(m);
+    return false;
+  };
+  if (!(max_bad_fraction >= 0.0 && max_bad_fraction <= 1.0))
+    return fail(fmt::format("max_bad_fraction = {} must be in [0, 1]", max_bad_fraction));
+  if (!(gap_factor > 1.0) || !std::isfinite(gap_factor))
+    return fail(fmt::format("gap_factor = {} must be a finite number > 1", gap_factor));
+  if (!std::isfinite(temp_min_c) || !std::isfinite(temp_max_c) || !(temp_min_c < temp_max_c))
+    return fail(fmt::format("temp_min_c = {} and temp_max_c = {} must be finite with min < max",
+                            temp_min_c, temp_max_c));
+  if (rate_hz && (!(*rate_hz > 0.0) || !std::isfinite(*rate_hz)))
+    return fail(fmt::format("rate_hz = {} must be a finite number > 0", *rate_hz));
+  if (time_unit && !UnitFits(Column::kTime, *time_unit))
+    return fail(
+        fmt::format("time_unit = {} is not a time unit (s, ms, us, ns)", ToString(*time_unit)));
+  return true;
+}
+
+std::string Sha256Hex(std::string_view bytes) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1)
+    throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string s;
+  s.reserve(2 * len);
+  for (unsigned int i = 0; i < len; ++i) {
+    s.push_back(kHex[md[i] >> 4]);
+    s.push_back(kHex[md[i] & 0xF]);
+  }
+  return s;
+}
+
+ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("ReadOptions: " + why);
+
+  const ColumnMap* map = options.column_map ? &*options.column_map : nullptr;
+  const Delimiter delim_opt = options.delimiter         ? *options.delimiter
+                              : (map && map->delimiter) ? *map->delimiter
+                                                        : Delimiter::kAuto;
+  const std::size_t skip_lines = options.skip_lines         ? *options.skip_lines
+                                 : (map && map->skip_lines) ? *map->skip_lines
+                                                            : 0;
+  const bool has_header = options.has_header         ? *options.has_header
+                          : (map && map->has_header) ? *map->has_header
+                                                     : true;
+  const std::optional<double> rate_hz = options.rate_hz ? options.rate_hz
+                                        : map           ? map->rate_hz
+                                                        : std::nullopt;
+  const bool skip_bad = options.on_bad_line == BadLinePolicy::kSkip;
+  const double rate = rate_hz.value_or(0.0);  // used only when rate_hz is set
+
+  ChamberLog log;
+  ReadReport& rep = log.report;
+  rep.path = path;
+
+  const FileBytes file(path);
+  std::string_view text = file.bytes();
+  if (text.empty()) throw InputError(path, "empty file");
+  if (options.compute_hash) rep.sha256 = Sha256Hex(text);
+  if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // BOM
+
+  LineCursor cur(text);
+  std::string_view line;
+
+  auto note_comment = [&](std::string_view l) {
+    ++rep.comment_lines;
+    if (auto kv = Metadata(l)) log.metadata[kv->first] = kv->second;
+  };
+
+  // 1. Leading lines dropped by skip_lines (banners).
+  while (rep.leading_lines_dropped < skip_lines && cur.Next(&line)) ++rep.leading_lines_dropped;
+
+  // 2. Comments and blank lines up to the first content line (header or first data line).
+  bool have_content = false;
+  while (cur.Next(&line)) {
+    if (IsBlank(line)) {
+      ++rep.blank_lines;
+    } else if (IsComment(line)) {
+      note_comment(line);
+    } else {
+      have_content = true;
+      break;
+    }
+  }
+  if (!have_content) {
+    rep.lines_total = cur.line_no();
+    throw InputError(path,
+                     fmt::format("no {} in the file ({} lines: {} dropped by skip_lines, {} "
+                                 "comment, {} blank)",
+                                 has_header ? "header line" : "data line", cur.line_no(),
+                                 rep.leading_lines_dropped, rep.comment_lines, rep.blank_lines));
+  }
+  const Delimiter delim = delim_opt == Delimiter::kAuto ? Detect(line) : delim_opt;
+  rep.delimiter = std::string(ToString(delim));
+  const std::size_t first_line_no = cur.line_no();
+
+  std::vector<Span> spans;
+  spans.reserve(64);
+
+  // 3. Layout: field count, header names.
+  std::size_t n_fields = 0;
+  std::vector<std::string> names;  // header names (empty without a header)
+  std::vector<std::size_t> name_cols;
+  if (has_header) {
+    Split(line, delim, &spans);
+    n_fields = spans.size();
+    std::map<std::string, std::size_t> seen;
+    for (std::size_t i = 0; i < spans.size(); ++i) {
+      std::string name(line.substr(spans[i].begin, spans[i].end - spans[i].begin));
+      if (!name.empty()) {
+        auto [it, inserted] = seen.emplace(name, i);
+        if (!inserted)
+          throw InputError(path, first_line_no, spans[i].begin + 1,
+                           fmt::format("duplicate column name '{}' (fields {} and {})", name,
+                                       it->second + 1, i + 1));
+      }
+      names.push_back(std::move(name));
+      name_cols.push_back(spans[i].begin + 1);
+    }
+  } else {
+    // No header: the expected field count is the most common one among the first data lines
+    // (the first line of a serial capture is often garbled).
+    std::map<std::size_t, std::size_t> counts;
+    LineCursor probe = cur;
+    std::string_view pl = line;
+    std::size_t probed = 0;
+    do {
+      if (IsBlank(pl) || IsComment(pl)) continue;
+      Split(pl, delim, &spans);
+      ++counts[spans.size()];
+      ++probed;
+    } while (probed < kLayoutProbeLines && probe.Next(&pl));
+    std::size_t best = 0;
+    for (const auto& [n, k] : counts)
+      if (k > best) {
+        best = k;
+        n_fields = n;
+      }
+  }
+
+  // 4. Which field feeds which canonical column.
+  std::array<std::optional<Target>, kNumColumns> by_column;
+  std::vector<int> field_used(n_fields, 0);
+  const std::size_t layout_line = first_line_no;
+  if (map) {
+    for (int ci = 0; ci < kNumColumns; ++ci) {
+      if (!map->columns[ci]) continue;
+      const ColumnSource& src = *map->columns[ci];
+      const Column c = static_cast<Column>(ci);
+      std::size_t field = 0;
+      if (src.index) {
+        if (*src.index >= n_fields)
+          throw InputError(
+              path, layout_line, 1,
+              fmt::format("column map{}: {} is {} but the file has {} fields{}",
+                          map->source.empty() ? "" : " " + map->source, ColumnName(c),
+                          src.Describe(), n_fields,
+                          has_header ? "" : " (most common count in the first lines)"));
+        field = *src.index;
+      } else {
+        if (!has_header)
+          throw InputError(path, layout_line, 1,
+                           fmt::format("column map: {} is given by header name '{}' but the file "
+                                       "has no header (use an index)",
+                                       ColumnName(c), src.name));
+        auto it = std::find(names.begin(), names.end(), src.name);
+        if (it == names.end()) {
+          std::string list;
+          for (const auto& nm : names) list += (list.empty() ? "'" : ", '") + nm + "'";
+          throw InputError(path, layout_line, 1,
+                           fmt::format("column map: {} is {} but the header has no such column "
+                                       "(it has {})",
+                                       ColumnName(c), src.Describe(), list));
+        }
+        field = static_cast<std::size_t>(it - names.begin());
+      }
+      by_column[ci] = Target{field, c, src.scale, src.offset};
+      field_used[field] = 1;
+    }
+  }
+  if (has_header) {
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      if (field_used[i]) continue;
+      const auto c = ColumnFromName(names[i]);
+      if (c && !by_column[static_cast<int>(*c)]) {
+        const Affine a = UnitConversion(CanonicalUnit(*c));
+        by_column[static_cast<int>(*c)] = Target{i, *c, a.scale, a.offset};
+        field_used[i] = 1;
+      } else {
+        rep.unknown_columns.push_back(names[i].empty() ? fmt::format("(field {}, no name)", i + 1)
+                                                       : names[i]);
+      }
+    }
+  } else if (!map) {
+    throw InputError(path, layout_line, 1,
+                     "the file has no header and no column map names its columns (give a "
+                     "--column-map or --map)");
+  }
+  if (options.time_unit && by_column[static_cast<int>(Column::kTime)]) {
+    const Affine a = UnitConversion(*options.time_unit);
+    by_column[static_cast<int>(Column::kTime)]->scale = a.scale;
+    by_column[static_cast<int>(Column::kTime)]->offset = a.offset;
+  }
+  const bool any_temp = std::any_of(kTemperatureColumns.begin(), kTemperatureColumns.end(),
+                                    [&](Column c) { return by_column[static_cast<int>(c)]; });
+  if (!any_temp)
+    throw InputError(path, layout_line, 1,
+                     "no temperature column (need " + NeededTemperatures() + ")");
+  bool any_sensor = false;
+  for (int i = 0; i < kNumSensorChannels; ++i)
+    any_sensor |= bool(by_column[static_cast<int>(SensorChannel(i))]);
+  if (!any_sensor)
+    throw InputError(path, layout_line, 1,
+                     "no sensor column (need at least one of " + NeededSensors() + ")");
+  const bool has_time = by_column[static_cast<int>(Column::kTime)].has_value();
+  if (has_time && rate_hz)
+    throw InputError(path, layout_line,
+                     by_column[0]->field < name_cols.size() ? name_cols[by_column[0]->field] : 1,
+                     fmt::format("the file has a time column and a sample rate ({} Hz) was also "
+                                 "given; use one",
+                                 rate));
+  if (!has_time && !rate_hz)
+    throw InputError(path, layout_line, 1,
+                     fmt::format("no time column ({}) and no sample rate (--rate-hz)",
+                                 ColumnName(Column::kTime)));
+  rep.time_synthesised = !has_time;
+
+  std::vector<Target> targets;
+  for (const auto& t : by_column)
+    if (t) targets.push_back(*t);
+  std::sort(targets.begin(), targets.end(),
+            [](const Target& a, const Target& b) { return a.field < b.field; });
+
+  // Reserve from the average length of the next lines (a slight over-estimate is fine; the
+  // vectors then never reallocate on regular files).
+  {
+    LineCursor probe = cur;
+    std::string_view pl;
+    std::size_t probed = 0;
+    while (probed < kLayoutProbeLines && probe.Next(&pl)) ++probed;
+    const std::size_t probed_bytes = probe.pos() - cur.pos();
+    const double approx_len =
+        probed > 0 ? std::max(1.0, static_cast<double>(probed_bytes) / static_cast<double>(probed))
+                   : 1.0;
+    const auto approx_rows =
+        static_cast<std::size_t>(1.02 * static_cast<double>(cur.remaining()) / approx_len) + 16;
+    for (const auto& t : targets) log[t.column].reserve(approx_rows + 1);
+    if (!has_time) log[Column::kTime].reserve(approx_rows + 1);
+  }
+
+  // 5. Data lines.
+  std::vector<std::pair<std::size_t, std::size_t>> row_line;  // (row, line) where lines jump
+  std::size_t last_row_line = 0;
+  std::size_t data_ordinal = 0;
+  double last_t = 0.0;
+  std::size_t last_t_line = 0;
+  std::array<double, kNumColumns> values{};
+  bool pending = !has_header;  // without a header, the first content line is data
+
+  auto bad = [&](std::size_t line_no, std::size_t col, std::string reason, bool cut_off) {
+    if (cut_off) reason += " (last line has no newline: cut off?)";
+    if (!skip_bad) throw InputError(path, line_no, col, reason);
+    ++rep.lines_skipped;
+    if (rep.skipped.size() < kMaxSkippedKept)
+      rep.skipped.push_back({line_no, col, std::move(reason)});
+  };
+
+  while (true) {
+    if (!pending) {
+      if (!cur.Next(&line)) break;
+    }
+    pending = false;
+    const std::size_t line_no = cur.line_no();
+    if (line.empty() || IsBlank(line)) {
+      ++rep.blank_lines;
+      continue;
+    }
+    if (IsComment(line)) {
+      note_comment(line);
+      continue;
+    }
+    const std::size_t k = data_ordinal++;
+    const bool cut_off = !cur.has_newline();
+    Split(line, delim, &spans);
+    if (spans.size() != n_fields) {
+      const std::size_t col = spans.size() > n_fields ? spans[n_fields].begin + 1 : line.size() + 1;
+      bad(line_no, col, fmt::format("expected {} fields, found {}", n_fields, spans.size()),
+          cut_off);
+      continue;
+    }
+    bool ok = true;
+    for (const Target& t : targets) {
+      const Span& s = spans[t.field];
+      double raw = 0.0;
+      std::string err = ParseNumber(line.substr(s.begin, s.end - s.begin), &raw);
+      if (!err.empty()) {
+        bad(line_no, s.begin + 1, FieldLabel(t.field, t.column) + ": " + err, cut_off);
+        ok = false;
+        break;
+      }
+      values[static_cast<int>(t.column)] = t.scale * raw + t.offset;
+    }
+    if (!ok) continue;
+    const double t_s = has_time ? values[0] : static_cast<double>(k) / rate;
+    if (has_time && !log[Column::kTime].empty() && !(t_s > last_t)) {
+      const Span& s = spans[by_column[0]->field];
+      throw InputError(
+          path, line_no, s.begin + 1,
+          fmt::format("time {}: {} s after {} s on line {}",
+                      t_s == last_t ? "repeats" : "goes backwards", t_s, last_t, last_t_line));
+    }
+    for (const Target& t : targets) {
+      if (!IsTemperature(t.column)) continue;
+      const double v = values[static_cast<int>(t.column)];
+      if (v < options.temp_min_c || v > options.temp_max_c)
+        throw InputError(
+            path, line_no, spans[t.field].begin + 1,
+            fmt::format("{} = {} degC is outside [{}, {}] degC (wrong column or "
+                        "unit?)",
+                        ColumnName(t.column), v, options.temp_min_c, options.temp_max_c));
+    }
+    const std::size_t row = log[Column::kTime].size();
+    if (row == 0 || line_no != last_row_line + 1) row_line.emplace_back(row, line_no);
+    last_row_line = line_no;
+    for (const Target& t : targets) log[t.column].push_back(values[static_cast<int>(t.column)]);
+    if (!has_time) log[Column::kTime].push_back(t_s);
+    last_t = t_s;
+    last_t_line = line_no;
+  }
+  rep.lines_total = cur.line_no();
+  rep.rows_read = log[Column::kTime].size();
+  rep.data_lines = data_ordinal;
+
+  // The cap is inclusive; the tolerance absorbs the rounding of fraction * count (0.03 * 100).
+  if (rep.lines_skipped > 0 &&
+      static_cast<double>(rep.lines_skipped) >
+          options.max_bad_fraction * static_cast<double>(rep.data_lines) + 1e-9) {
+    const SkippedLine& first = rep.skipped.front();
+    throw InputError(
+        path, first.line, first.column,
+        fmt::format(
+            "{} of {} data lines are bad ({:.2f} %), more than the "
+            "allowed {} % (--max-bad-fraction {}); the first: {}",
+            rep.lines_skipped, rep.data_lines,
+            100.0 * static_cast<double>(rep.lines_skipped) / static_cast<double>(rep.data_lines),
+            100.0 * options.max_bad_fraction, options.max_bad_fraction, first.reason));
+  }
+  if (rep.rows_read == 0) {
+    if (rep.lines_skipped > 0)
+      throw InputError(path, first_line_no, 1,
+                       fmt::format("no data rows: all {} data lines were bad", rep.lines_skipped));
+    throw InputError(path, first_line_no, 1, "header only: no data rows after the header");
+  }
+
+  // 6. Median period and gaps.
+  const std::vector<double>& t = log[Column::kTime];
+  if (t.size() >= 2) {
+    std::vector<double> dt(t.size() - 1);
+    for (std::size_t i = 1; i < t.size(); ++i) dt[i - 1] = t[i] - t[i - 1];
+    const auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
+    std::nth_element(dt.begin(), mid, dt.end());
+    double median = *mid;
+    if (dt.size() % 2 == 0) median = 0.5 * (median + *std::max_element(dt.begin(), mid));
+    rep.median_dt_s = median;
+    const double limit = options.gap_factor * median;
+    auto line_of = [&](std::size_t row) {
+      auto it = std::upper_bound(row_line.begin(), row_line.end(), row,
+                                 [](std::size_t r, const auto& p) { return r < p.first; });
+      --it;  // row_line[0] is row 0
+      return it->second + (row - it->first);
+    };
+    for (std::size_t i = 1; i < t.size(); ++i)
+      if (t[i] - t[i - 1] > limit) rep.gaps.push_back({t[i - 1], t[i], i, line_of(i)});
+  }
+  return log;
+}
+
+std::string BriefReport(const ReadReport& r) {
+  std::string s = fmt::format("{}: {} rows", r.path, r.rows_read);
+  if (r.lines_skipped > 0) {
+    s += fmt::format(", {} skipped line{}", r.lines_skipped, r.lines_skipped == 1 ? "" : "s");
+    if (!r.skipped.empty())
+      s += fmt::format(" (first at {}:{}: {})", r.skipped.front().line, r.skipped.front().column,
+                       r.skipped.front().reason);
+  } else {
+    s += ", no skipped lines";
+  }
+  if (!r.gaps.empty()) {
+    double largest = 0.0;
+    for (const auto& g : r.gaps) largest = std::max(largest, g.end_s - g.start_s);
+    s += fmt::format(", {} gap{} in time (largest {:.6g} s)", r.gaps.size(),
+                     r.gaps.size() == 1 ? "" : "s", largest);
+  }
+  return s;
+}
+
+nlohmann::json ToJson(const ReadReport& r) {
+  nlohmann::json j;
+  j["path"] = r.path;
+  j["sha256"] = r.sha256;
+  j["lines_total"] = r.lines_total;
+  j["comment_lines"] = r.comment_lines;
+  j["blank_lines"] = r.blank_lines;
+  j["leading_lines_dropped"] = r.leading_lines_dropped;
+  j["data_lines"] = r.data_lines;
+  j["rows_read"] = r.rows_read;
+  j["lines_skipped"] = r.lines_skipped;
+  nlohmann::json sk = nlohmann::json::array();
+  for (const auto& s : r.skipped)
+    sk.push_back({{"line", s.line}, {"column", s.column}, {"reason", s.reason}});
+  j["skipped"] = sk;
+  j["unknown_columns"] = r.unknown_columns;
+  nlohmann::json gaps = nlohmann::json::array();
+  for (const auto& g : r.gaps)
+    gaps.push_back({{"start_s", g.start_s}, {"end_s", g.end_s}, {"row", g.row}, {"line", g.line}});
+  j["gaps"] = gaps;
+  j["median_dt_s"] = r.median_dt_s;
+  j["time_synthesised"] = r.time_synthesised;
+  j["delimiter"] = r.delimiter;
+  return j;
+}
+
+}  // namespace thermocal::chamber

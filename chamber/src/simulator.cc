@@ -1,0 +1,438 @@
+#include "chamber/simulator.h"
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <stdexcept>
+
+#include "chamber/input_error.h"
+#include "json_input.h"
+
+namespace thermocal::chamber {
+
+// ---------------------------------------------------------------------------------------------
+// Models of the description
+
+namespace {
+
+/// Horner evaluation of sum_j c_j x^j.
+double Polynomial(const std::vector<double>& c, double x) {
+  double v = 0.0;
+  for (auto it = c.rbegin(); it != c.rend(); ++it) v = v * x + *it;
+  return v;
+}
+
+}  // namespace
+
+double ThermometerSpec::Apply(double true_c, double standard_normal) const {
+  double v = true_c + noise_c * standard_normal;
+  if (quantisation_c > 0.0) v = std::round(v / quantisation_c) * quantisation_c;
+  return v;
+}
+
+double ChannelSpec::TemperatureOffset(double temp_c) const {
+  double v = Polynomial(offset_coefficients, temp_c - reference_c);
+  for (const GaussianBump& b : bumps) {
+    const double z = (temp_c - b.centre_c) / b.sigma_c;
+    v += b.amplitude * std::exp(-0.5 * z * z);
+  }
+  return v;
+}
+
+double ChannelSpec::RateCoefficient(double temp_c) const {
+  return Polynomial(rate_coefficients, temp_c - reference_c);
+}
+
+double ChannelSpec::NoiseFree(double temp_c, double rate_c_per_s, double t_s) const {
+  return TemperatureOffset(temp_c) + RateCoefficient(temp_c) * rate_c_per_s + turn_on_offset +
+         drift_per_hour * t_s / 3600.0;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Parsing
+
+namespace {
+
+using detail::Fields;
+using detail::json;
+
+constexpr double kMaxTauS = 1e6;
+
+ThermometerSpec ParseThermometer(const json& j, const std::string& source,
+                                 const std::string& where) {
+  const Fields f(j, source, where);
+  f.OnlyKeys({"present", "noise_c", "quantisation_c", "comment"});
+  ThermometerSpec t;
+  t.present = f.Bool("present", true);
+  t.noise_c = f.NumberIn("noise_c", 0.0, 100.0, 0.0);
+  t.quantisation_c = f.NumberIn("quantisation_c", 0.0, 100.0, 0.0);
+  return t;
+}
+
+ChannelSpec ParseChannel(const json& j, const std::string& source, const std::string& where) {
+  const Fields f(j, source, where);
+  f.OnlyKeys({"reference_c", "offset_coefficients", "rate_coefficients", "bumps", "turn_on_offset",
+              "noise_sigma", "spikes", "drift_per_hour", "comment"});
+  ChannelSpec c;
+  c.reference_c = f.NumberIn("reference_c", -100.0, 200.0, 25.0);
+  c.offset_coefficients = f.Numbers("offset_coefficients");
+  if (f.Has("rate_coefficients") && f.Get("rate_coefficients").is_number())
+    c.rate_coefficients = {f.Number("rate_coefficients")};
+  else
+    c.rate_coefficients = f.Numbers("rate_coefficients");
+  if (f.Has("bumps")) {
+    const json& bumps = f.Get("bumps");
+    if (!bumps.is_array()) f.Fail("\"bumps\" must be an array of {amplitude, centre_c, sigma_c}");
+    for (std::size_t i = 0; i < bumps.size(); ++i) {
+      const Fields b(bumps[i], source, where + ": bump " + std::to_string(i + 1));
+      b.OnlyKeys({"amplitude", "centre_c", "sigma_c", "comment"});
+      GaussianBump g;
+      g.amplitude = b.Number("amplitude");
+      g.centre_c = b.NumberIn("centre_c", -100.0, 200.0);
+      g.sigma_c = b.Number("sigma_c");
+      if (!(g.sigma_c > 0.0)) b.Fail("\"sigma_c\" must be > 0");
+      c.bumps.push_back(g);
+    }
+  }
+  c.turn_on_offset = f.Number("turn_on_offset", 0.0);
+  c.noise_sigma = f.NumberIn("noise_sigma", 0.0, std::numeric_limits<double>::max(), 0.0);
+  if (f.Has("spikes")) {
+    const Fields s(f.Get("spikes"), source, where + ": spikes");
+    s.OnlyKeys({"probability", "amplitude_sigma", "comment"});
+    c.spike_probability = s.NumberIn("probability", 0.0, 1.0);
+    c.spike_amplitude_sigma = s.NumberIn("amplitude_sigma", 0.0, 1e6);
+  }
+  c.drift_per_hour = f.Number("drift_per_hour", 0.0);
+  return c;
+}
+
+}  // namespace
+
+SensorDescription ParseSensor(std::string_view json_text, const std::string& source) {
+  const json j = detail::ParseJson(json_text, source);
+  detail::CheckFormat(j, source, "thermocal.sensor", 1);
+  const Fields top(j, source, "");
+  top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels"});
+  SensorDescription s;
+  s.source = source;
+  s.name = top.String("name", detail::FileStem(source));
+
+  const Fields th(top.Get("thermal"), source, "thermal");
+  th.OnlyKeys({"chamber_air_tau_s", "case_tau_s", "die_tau_s", "structure_tau_s", "self_heating_c",
+               "comment"});
+  s.thermal.chamber_air_tau_s = th.NumberIn("chamber_air_tau_s", 0.0, kMaxTauS, 0.0);
+  s.thermal.case_tau_s = th.NumberIn("case_tau_s", 0.0, kMaxTauS, 0.0);
+  s.thermal.die_tau_s = th.NumberIn("die_tau_s", 0.0, kMaxTauS, 0.0);
+  s.thermal.structure_tau_s = th.NumberIn("structure_tau_s", 0.0, kMaxTauS, 0.0);
+  s.thermal.self_heating_c = th.NumberIn("self_heating_c", -50.0, 50.0, 0.0);
+
+  const Fields tm(top.Get("thermometers"), source, "thermometers");
+  tm.OnlyKeys({"sensor", "case", "chamber", "comment"});
+  s.sensor_thermometer = ParseThermometer(tm.Get("sensor"), source, "thermometers: sensor");
+  if (tm.Has("case"))
+    s.case_thermometer = ParseThermometer(tm.Get("case"), source, "thermometers: case");
+  if (tm.Has("chamber"))
+    s.chamber_thermometer = ParseThermometer(tm.Get("chamber"), source, "thermometers: chamber");
+  if (!s.sensor_thermometer.present && !s.case_thermometer.present &&
+      !s.chamber_thermometer.present)
+    tm.Fail("at least one thermometer must be present (a log needs a temperature column)");
+
+  const json& channels = top.Get("channels");
+  if (!channels.is_object() || channels.empty())
+    top.Fail(
+        "\"channels\" must be a non-empty object keyed by canonical channel names "
+        "(gyro_x_rad_s ... accel_z_m_s2)");
+  for (auto it = channels.begin(); it != channels.end(); ++it) {
+    const std::optional<Column> col = ColumnFromName(it.key());
+    if (!col || !IsSensorChannel(*col))
+      throw InputError(source, "channels: \"" + it.key() +
+                                   "\" is not a sensor channel (gyro_x_rad_s, gyro_y_rad_s, "
+                                   "gyro_z_rad_s, accel_x_m_s2, accel_y_m_s2, accel_z_m_s2)");
+    const int index = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
+    s.channels[index] = ParseChannel(it.value(), source, "channels: " + it.key());
+  }
+  return s;
+}
+
+SensorDescription LoadSensor(const std::string& path) {
+  return ParseSensor(detail::ReadTextFile(path, "sensor description"), path);
+}
+
+bool SimulationOptions::IsValid(std::string* why) const {
+  auto fail = [&](std::string msg) {
+    if (why) *why = std::move(msg);
+    return false;
+  };
+  if (!(std::isfinite(rate_hz) && rate_hz > 0.0 && rate_hz <= 100000.0))
+    return fail(fmt::format("rate_hz = {} must be in (0, 100000]", rate_hz));
+  if (!(std::isfinite(truth_grid_step_c) && truth_grid_step_c > 0.0))
+    return fail(fmt::format("truth_grid_step_c = {} must be > 0", truth_grid_step_c));
+  std::string chain_why;
+  if (!chain.IsValid(&chain_why)) return fail("chain: " + chain_why);
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Simulation
+
+namespace {
+
+/// SplitMix64: derives independent seeds for the per-column streams from one user seed.
+std::uint64_t SplitMix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+/// Portable random numbers: uniforms from the top 53 bits, normals by Box–Muller.
+class Stream {
+ public:
+  Stream(std::uint64_t seed, std::uint64_t id) : engine_(SplitMix64(seed ^ SplitMix64(id + 1))) {}
+  double Uniform() { return static_cast<double>(engine_() >> 11) * 0x1.0p-53; }  // [0, 1)
+  double Normal() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    const double u1 = 1.0 - Uniform();  // (0, 1]
+    const double u2 = Uniform();
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    const double a = 2.0 * 3.14159265358979323846 * u2;
+    spare_ = r * std::sin(a);
+    has_spare_ = true;
+    return r * std::cos(a);
+  }
+
+ private:
+  std::mt19937_64 engine_;
+  double spare_ = 0.0;
+  bool has_spare_ = false;
+};
+
+// Stream ids (fixed: adding a column or a spike never changes another column's noise).
+constexpr std::uint64_t kChamberStream = 0, kCaseStream = 1, kSensorStream = 2;
+constexpr std::uint64_t kChannelStream = 10, kSpikeStream = 20;
+
+constexpr std::array<const char*, 4> kPositionNames = {"chamber_air", "case", "die", "structure"};
+constexpr int kDiePosition = 2;
+
+json ChannelJson(const ChannelSpec& c) {
+  json bumps = json::array();
+  for (const GaussianBump& b : c.bumps)
+    bumps.push_back({{"amplitude", b.amplitude}, {"centre_c", b.centre_c}, {"sigma_c", b.sigma_c}});
+  return {{"reference_c", c.reference_c},
+          {"offset_coefficients", c.offset_coefficients},
+          {"rate_coefficients", c.rate_coefficients},
+          {"bumps", bumps},
+          {"turn_on_offset", c.turn_on_offset},
+          {"noise_sigma", c.noise_sigma},
+          {"spikes",
+           {{"probability", c.spike_probability}, {"amplitude_sigma", c.spike_amplitude_sigma}}},
+          {"drift_per_hour", c.drift_per_hour}};
+}
+
+json ThermometerJson(const ThermometerSpec& t) {
+  return {{"present", t.present}, {"noise_c", t.noise_c}, {"quantisation_c", t.quantisation_c}};
+}
+
+}  // namespace
+
+SimulationResult Simulate(const Profile& profile, const SensorDescription& sensor,
+                          const SimulationOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("simulation options: " + why);
+  if (profile.steps.empty()) throw InputError(profile.source, "profile has no steps");
+  const double duration = profile.duration_s();
+  const double samples_d = std::floor(duration * options.rate_hz + 1e-9) + 1.0;
+  if (samples_d > 5e8)
+    throw std::invalid_argument(fmt::format("simulation: {} samples ({} s at {} Hz) is too many",
+                                            samples_d, duration, options.rate_hz));
+  const auto n = static_cast<std::size_t>(samples_d);
+
+  SimulationResult res;
+  std::vector<double> t(n);
+  for (std::size_t k = 0; k < n; ++k)
+    t[k] = std::min(static_cast<double>(k) / options.rate_hz, duration);
+
+  // Chamber setpoint: the piecewise-linear drive of the chain.
+  models::DriveSignal drive;
+  profile.Knots(&drive.time_s, &drive.temp_c);
+  res.setpoint_c.resize(n);
+  std::vector<double> setpoint_rate(n);
+  {
+    std::size_t seg = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      while (seg + 2 < drive.time_s.size() && t[k] >= drive.time_s[seg + 1]) ++seg;
+      const double dt = drive.time_s[seg + 1] - drive.time_s[seg];
+      const double slope = (drive.temp_c[seg + 1] - drive.temp_c[seg]) / dt;
+      res.setpoint_c[k] = drive.temp_c[seg] + slope * (t[k] - drive.time_s[seg]);
+      setpoint_rate[k] = slope;
+    }
+  }
+
+  // The chain over the present positions (tau > 0); absent positions follow instantly.
+  const std::array<double, 4> taus = {sensor.thermal.chamber_air_tau_s, sensor.thermal.case_tau_s,
+                                      sensor.thermal.die_tau_s, sensor.thermal.structure_tau_s};
+  const double q = sensor.thermal.self_heating_c;
+  std::array<int, 4> node_of{-1, -1, -1, -1};
+  models::ThermalChainParams params;
+  for (int pos = 0; pos < 4; ++pos) {
+    if (taus[pos] <= 0.0) continue;
+    node_of[pos] = params.num_nodes();
+    params.tau_s.push_back(taus[pos]);
+  }
+  // q enters the first present node at or after the die position; if there is none, it is added
+  // algebraically at the die position (equivalent, since absent nodes follow instantly).
+  bool q_in_chain = false;
+  for (int pos = kDiePosition; pos < 4 && !q_in_chain; ++pos)
+    if (node_of[pos] >= 0) {
+      params.self_heating_node = node_of[pos];
+      params.self_heating_c = q;
+      q_in_chain = true;
+    }
+
+  std::array<std::vector<double>*, 4> position_values = {&res.chamber_air_c, &res.case_c,
+                                                         &res.die_c, &res.structure_c};
+  for (auto* v : position_values) v->resize(n);
+  res.structure_rate_c_per_s.resize(n);
+  models::ThermalChainResult chain;
+  if (params.num_nodes() > 0) {
+    models::ThermalChainOptions chain_options = options.chain;
+    chain_options.sensitivities = false;
+    chain = models::SimulateThermalChain(drive, params, t, chain_options);
+    res.chain_summary = chain.summary;
+  }
+  int last_present = -1;
+  for (int pos = 0; pos < 4; ++pos)
+    if (node_of[pos] >= 0) last_present = pos;
+  for (std::size_t k = 0; k < n; ++k) {
+    for (int pos = 0; pos < 4; ++pos) {
+      double v;
+      if (node_of[pos] >= 0) {
+        v = chain.temp_c(static_cast<Eigen::Index>(k), node_of[pos]);
+      } else {
+        v = pos == 0 ? res.setpoint_c[k] : (*position_values[pos - 1])[k];
+        if (pos == kDiePosition && !q_in_chain) v += q;
+      }
+      (*position_values[pos])[k] = v;
+    }
+    // The structure follows the last present node instantly when absent: same rate.
+    res.structure_rate_c_per_s[k] =
+        last_present >= 0
+            ? chain.Rate(drive, params, k, node_of[last_present], options.chain.gap_policy)
+            : setpoint_rate[k];
+  }
+
+  // The log.
+  ChamberLog& log = res.log;
+  log[Column::kTime] = t;
+  struct Thermo {
+    Column column;
+    const ThermometerSpec* spec;
+    const std::vector<double>* truth;
+    std::uint64_t stream;
+  };
+  const std::array<Thermo, 3> thermometers = {
+      Thermo{Column::kChamberTemp, &sensor.chamber_thermometer, &res.chamber_air_c, kChamberStream},
+      Thermo{Column::kCaseTemp, &sensor.case_thermometer, &res.case_c, kCaseStream},
+      Thermo{Column::kSensorTemp, &sensor.sensor_thermometer, &res.die_c, kSensorStream}};
+  for (const Thermo& th : thermometers) {
+    if (!th.spec->present) continue;
+    Stream rng(options.seed, th.stream);
+    std::vector<double>& col = log[th.column];
+    col.resize(n);
+    for (std::size_t k = 0; k < n; ++k) col[k] = th.spec->Apply((*th.truth)[k], rng.Normal());
+  }
+  for (int ch = 0; ch < kNumSensorChannels; ++ch) {
+    if (!sensor.channels[ch]) continue;
+    const ChannelSpec& spec = *sensor.channels[ch];
+    Stream noise(options.seed, kChannelStream + static_cast<std::uint64_t>(ch));
+    Stream spikes(options.seed, kSpikeStream + static_cast<std::uint64_t>(ch));
+    std::vector<double>& truth = res.noise_free[ch];
+    std::vector<double>& col = log[SensorChannel(ch)];
+    truth.resize(n);
+    col.resize(n);
+    for (std::size_t k = 0; k < n; ++k) {
+      truth[k] = spec.NoiseFree(res.structure_c[k], res.structure_rate_c_per_s[k], t[k]);
+      double y = truth[k] + spec.noise_sigma * noise.Normal();
+      const double u = spikes.Uniform(), sign = spikes.Uniform();
+      if (u < spec.spike_probability) {
+        y += (sign < 0.5 ? -1.0 : 1.0) * spec.spike_amplitude_sigma * spec.noise_sigma;
+        ++res.spikes[ch];
+      }
+      col[k] = y;
+    }
+  }
+  log.metadata["sensor"] = sensor.name;
+  log.metadata["profile"] = profile.name;
+  log.metadata["seed"] = std::to_string(options.seed);
+  log.metadata["rate_hz"] = json(options.rate_hz).dump();
+  log.metadata["unit_id"] = fmt::format("{}-sim-{}", sensor.name, options.seed);
+  log.metadata["generator"] = "thermocal simulator (noise-free truth in the truth JSON)";
+  log.report.path = "(simulated)";
+  log.report.rows_read = n;
+  log.report.median_dt_s = n > 1 ? 1.0 / options.rate_hz : 0.0;
+
+  // Truth.
+  const auto [tmin_it, tmax_it] =
+      std::minmax_element(res.structure_c.begin(), res.structure_c.end());
+  const double step = options.truth_grid_step_c;
+  const double g0 = std::floor(*tmin_it / step) * step, g1 = std::ceil(*tmax_it / step) * step;
+  std::vector<double> grid;
+  for (long i = 0;; ++i) {
+    const double g = g0 + static_cast<double>(i) * step;
+    if (g > g1 + 1e-9 * step) break;
+    grid.push_back(g);
+  }
+  json thermal = {{"chamber_air_tau_s", sensor.thermal.chamber_air_tau_s},
+                  {"case_tau_s", sensor.thermal.case_tau_s},
+                  {"die_tau_s", sensor.thermal.die_tau_s},
+                  {"structure_tau_s", sensor.thermal.structure_tau_s},
+                  {"self_heating_c", q},
+                  {"self_heating_enters", "die"},
+                  {"nodes", json::array()}};
+  for (int pos = 0; pos < 4; ++pos)
+    if (node_of[pos] >= 0) thermal["nodes"].push_back(kPositionNames[pos]);
+  json channels = json::object();
+  for (int ch = 0; ch < kNumSensorChannels; ++ch) {
+    if (!sensor.channels[ch]) continue;
+    const ChannelSpec& spec = *sensor.channels[ch];
+    std::vector<double> offset(grid.size()), rate(grid.size());
+    for (std::size_t i = 0; i < grid.size(); ++i) {
+      offset[i] = spec.SteadyStateOffset(grid[i]);
+      rate[i] = spec.RateCoefficient(grid[i]);
+    }
+    channels[std::string(ColumnName(SensorChannel(ch)))] = {{"parameters", ChannelJson(spec)},
+                                                            {"spikes_injected", res.spikes[ch]},
+                                                            {"steady_state_offset", offset},
+                                                            {"rate_coefficient_per_c_per_s", rate}};
+  }
+  res.truth = {{"format", "thermocal.truth"},
+               {"version", 1},
+               {"sensor", sensor.name},
+               {"sensor_file", sensor.source},
+               {"profile", profile.name},
+               {"profile_file", profile.source},
+               {"seed", options.seed},
+               {"rate_hz", options.rate_hz},
+               {"samples", n},
+               {"duration_s", duration},
+               {"thermal", thermal},
+               {"thermometers",
+                {{"sensor", ThermometerJson(sensor.sensor_thermometer)},
+                 {"case", ThermometerJson(sensor.case_thermometer)},
+                 {"chamber", ThermometerJson(sensor.chamber_thermometer)}}},
+               {"offset_temperature", "structure"},
+               {"structure_temp_range_c", {*tmin_it, *tmax_it}},
+               {"grid_step_c", step},
+               {"grid_c", grid},
+               {"channels", channels},
+               {"integrator", res.chain_summary.BriefReport()}};
+  return res;
+}
+
+}  // namespace thermocal::chamber

@@ -1,0 +1,178 @@
+// thermocal check LOG... [--json]: read and validate chamber logs and describe them (rows,
+// columns, time span, sample rate, temperature ranges, skipped lines, gaps, unknown columns,
+// metadata). Exit 0 when every log is readable, 2 otherwise (one file:line:column message per
+// unreadable log on stderr). Writes no file.
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "chamber/input_error.h"
+#include "chamber/log.h"
+#include "chamber/reader.h"
+#include "commands.h"
+#include "log_options.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct CheckArgs {
+  std::vector<std::string> logs;
+  bool json = false;
+  LogReadArgs read;
+};
+
+struct Stats {
+  double min = 0.0, max = 0.0, mean = 0.0;
+};
+
+Stats ColumnStats(const std::vector<double>& v) {
+  Stats s;
+  if (v.empty()) return s;
+  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
+  s.min = *lo;
+  s.max = *hi;
+  double sum = 0.0;
+  for (double x : v) sum += x;
+  s.mean = sum / static_cast<double>(v.size());
+  return s;
+}
+
+nlohmann::json LogJson(const chamber::ChamberLog& log) {
+  const chamber::ReadReport& r = log.report;
+  nlohmann::json j;
+  j["path"] = r.path;
+  j["ok"] = true;
+  j["rows"] = log.rows();
+  nlohmann::json cols = nlohmann::json::object();
+  for (int i = 0; i < chamber::kNumColumns; ++i) {
+    const auto c = static_cast<chamber::Column>(i);
+    if (!log.Has(c)) continue;
+    const Stats s = ColumnStats(log[c]);
+    cols[std::string(chamber::ColumnName(c))] = {{"unit", std::string(chamber::ColumnUnit(c))},
+                                                 {"min", s.min},
+                                                 {"max", s.max},
+                                                 {"mean", s.mean}};
+  }
+  j["columns"] = cols;
+  const auto& t = log.time();
+  j["time_start_s"] = t.front();
+  j["time_end_s"] = t.back();
+  j["duration_s"] = t.back() - t.front();
+  j["sample_rate_hz"] = r.median_dt_s > 0.0 ? 1.0 / r.median_dt_s : 0.0;
+  j["metadata"] = log.metadata;
+  j["read_report"] = chamber::ToJson(r);
+  return j;
+}
+
+void PrintText(const chamber::ChamberLog& log) {
+  const chamber::ReadReport& r = log.report;
+  const auto& t = log.time();
+  fmt::print("{}: readable\n", r.path);
+  fmt::print(
+      "  rows:            {} ({} lines: {} data, {} skipped, {} comment, {} blank, {} dropped "
+      "at the top)\n",
+      log.rows(), r.lines_total, r.data_lines, r.lines_skipped, r.comment_lines, r.blank_lines,
+      r.leading_lines_dropped);
+  std::string cols;
+  for (int i = 0; i < chamber::kNumColumns; ++i) {
+    const auto c = static_cast<chamber::Column>(i);
+    if (!log.Has(c)) continue;
+    if (!cols.empty()) cols += ", ";
+    cols += chamber::ColumnName(c);
+    if (c == chamber::Column::kTime && r.time_synthesised) cols += " (from the sample rate)";
+  }
+  fmt::print("  columns:         {} (delimiter {})\n", cols, r.delimiter);
+  fmt::print("  time:            {:.6g} .. {:.6g} s, span {:.6g} s\n", t.front(), t.back(),
+             t.back() - t.front());
+  if (r.median_dt_s > 0.0)
+    fmt::print("  sample rate:     {:.6g} Hz (median dt {:.6g} s)\n", 1.0 / r.median_dt_s,
+               r.median_dt_s);
+  for (chamber::Column c : chamber::kTemperatureColumns) {
+    if (!log.Has(c)) continue;
+    const Stats s = ColumnStats(log[c]);
+    fmt::print("  {:<16} {:.4f} .. {:.4f} degC (mean {:.4f})\n",
+               std::string(chamber::ColumnName(c)) + ":", s.min, s.max, s.mean);
+  }
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
+    const auto c = chamber::SensorChannel(i);
+    if (!log.Has(c)) continue;
+    const Stats s = ColumnStats(log[c]);
+    fmt::print("  {:<16} mean {:.6g} {} (min {:.6g}, max {:.6g})\n",
+               std::string(chamber::ColumnName(c)) + ":", s.mean, chamber::ColumnUnit(c), s.min,
+               s.max);
+  }
+  fmt::print("  skipped lines:   {}\n", r.lines_skipped);
+  for (const auto& s : r.skipped) fmt::print("    {}:{}: {}\n", s.line, s.column, s.reason);
+  if (r.skipped.size() < r.lines_skipped)
+    fmt::print("    ... and {} more\n", r.lines_skipped - r.skipped.size());
+  fmt::print("  gaps:            {}\n", r.gaps.size());
+  for (const auto& g : r.gaps)
+    fmt::print("    line {}: {:.6g} s -> {:.6g} s ({:.6g} s)\n", g.line, g.start_s, g.end_s,
+               g.end_s - g.start_s);
+  if (!r.unknown_columns.empty()) {
+    std::string list;
+    for (const auto& u : r.unknown_columns) list += (list.empty() ? "" : ", ") + u;
+    fmt::print("  unknown columns: {} (ignored)\n", list);
+  }
+  if (!log.metadata.empty()) {
+    fmt::print("  metadata:\n");
+    for (const auto& [k, v] : log.metadata) fmt::print("    {}: {}\n", k, v);
+  }
+  if (!r.sha256.empty()) fmt::print("  sha256:          {}\n", r.sha256);
+}
+
+int RunCheck(const CheckArgs& args, const GlobalOptions& global) {
+  const chamber::ReadOptions options = MakeReadOptions(args.read);
+  nlohmann::json out;
+  out["format"] = "thermocal.check";
+  out["version"] = 1;
+  out["thermocal_version"] = THERMOCAL_VERSION;
+  out["logs"] = nlohmann::json::array();
+  int rc = kExitOk;
+  for (const auto& path : args.logs) {
+    try {
+      const chamber::ChamberLog log = LoadLog(path, options, global);
+      if (args.json)
+        out["logs"].push_back(LogJson(log));
+      else
+        PrintText(log);
+    } catch (const chamber::InputError& e) {
+      std::fflush(stdout);
+      fmt::print(stderr, "thermocal: error: {}\n", e.what());
+      rc = kExitError;
+      if (args.json)
+        out["logs"].push_back({{"path", path},
+                               {"ok", false},
+                               {"error",
+                                {{"file", e.file()},
+                                 {"line", e.line()},
+                                 {"column", e.column()},
+                                 {"message", e.message()}}}});
+    }
+  }
+  if (args.json) fmt::print("{}\n", out.dump(2));
+  return rc;
+}
+
+}  // namespace
+
+void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<CheckArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "check",
+      "Read and validate chamber logs; print rows, columns, time span, rate, "
+      "temperature ranges, skipped lines, gaps (exit 2 on the first problem per log)");
+  sub->add_option("LOG", args->logs, "Chamber log file(s)")->required();
+  sub->add_flag("--json", args->json, "Print a JSON report (format thermocal.check) to stdout");
+  AddReadOptions(sub, &args->read);
+  table.emplace_back(sub, [args, &global] { return RunCheck(*args, global); });
+}
+
+}  // namespace thermocal::cli

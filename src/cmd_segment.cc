@@ -1,0 +1,172 @@
+// thermocal segment LOG [--json] [--out FILE]: split a chamber run into soaks, heating ramps and
+// cooling ramps on one temperature column (docs/segmentation.md) and print a table of segments
+// and a summary (temperature span, heating/cooling coverage, gaps, skipped lines). --json prints
+// the "thermocal.segments" document instead of the table; --out writes it to a file atomically.
+#include <fmt/core.h>
+
+#include <cmath>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "chamber/atomic_file.h"
+#include "chamber/log.h"
+#include "chamber/segmentation.h"
+#include "commands.h"
+#include "log_options.h"
+#include "progress.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct SegmentArgs {
+  std::string log;
+  bool json = false;
+  std::string out;
+  std::string temperature;  // "" = default (sensor, else case, else chamber)
+  chamber::SegmentationOptions options;
+  bool no_refine = false;
+  LogReadArgs read;
+};
+
+chamber::Column TemperatureFromString(const std::string& s) {
+  if (s == "sensor" || s == "sensor_temp_c") return chamber::Column::kSensorTemp;
+  if (s == "case" || s == "case_temp_c") return chamber::Column::kCaseTemp;
+  if (s == "chamber" || s == "chamber_temp_c") return chamber::Column::kChamberTemp;
+  throw std::invalid_argument("--temperature: expected sensor, case or chamber, got '" + s + "'");
+}
+
+double Percent(double part, double whole) { return whole > 0 ? 100.0 * part / whole : 0.0; }
+
+/// For printing with `digits` decimals: values that round to zero print as 0, not -0.
+double Tidy(double v, int digits) { return std::abs(v) < 0.5 * std::pow(10.0, -digits) ? 0.0 : v; }
+
+void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log,
+                const chamber::SegmentationOptions& o) {
+  fmt::print("{}: {} segments on {} (dT/dt window {:g} s, soak below {:g} degC/min)\n",
+             log.report.path, seg.segments.size(), chamber::ColumnName(seg.temperature),
+             o.derivative_window_s, o.soak_rate_c_per_min);
+  fmt::print("{:>4}  {:<8} {:>12} {:>12} {:>12} {:>9} {:>9} {:>14} {:>9}\n", "#", "kind", "start_s",
+             "end_s", "duration_min", "start_c", "end_c", "rate_c_per_min", "samples");
+  for (std::size_t i = 0; i < seg.segments.size(); ++i) {
+    const chamber::Segment& s = seg.segments[i];
+    fmt::print("{:>4}  {:<8} {:>12.1f} {:>12.1f} {:>12.1f} {:>9.2f} {:>9.2f} {:>14.3f} {:>9}\n", i,
+               chamber::ToString(s.kind), s.start_s, s.end_s, s.duration_s() / 60.0, s.start_c,
+               s.end_c, Tidy(s.mean_rate_c_per_min, 3), s.samples());
+  }
+  const double span = seg.temp_max_c - seg.temp_min_c;
+  fmt::print("summary:\n");
+  fmt::print("  time:           {:.1f} .. {:.1f} s ({:.2f} h), {} rows\n", seg.time_start_s,
+             seg.time_end_s, (seg.time_end_s - seg.time_start_s) / 3600.0, log.rows());
+  fmt::print("  temperature:    {:.2f} .. {:.2f} degC (span {:.2f} degC)\n", seg.temp_min_c,
+             seg.temp_max_c, span);
+  using chamber::SegmentKind;
+  fmt::print(
+      "  heating:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
+      seg.Count(SegmentKind::kHeating), seg.TotalDuration(SegmentKind::kHeating) / 60.0,
+      seg.heating_coverage_c, Percent(seg.heating_coverage_c, span));
+  fmt::print(
+      "  cooling:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
+      seg.Count(SegmentKind::kCooling), seg.TotalDuration(SegmentKind::kCooling) / 60.0,
+      seg.cooling_coverage_c, Percent(seg.cooling_coverage_c, span));
+  fmt::print("  soaks:          {}, {:.1f} min\n", seg.Count(SegmentKind::kSoak),
+             seg.TotalDuration(SegmentKind::kSoak) / 60.0);
+  fmt::print("  gaps:           {}\n", seg.gaps);
+  for (const chamber::TimeGap& g : log.report.gaps)
+    fmt::print("    line {}: {:.1f} s -> {:.1f} s ({:.1f} s)\n", g.line, g.start_s, g.end_s,
+               g.end_s - g.start_s);
+  fmt::print("  skipped lines:  {}\n", seg.lines_skipped);
+}
+
+int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
+  chamber::SegmentationOptions& o = args.options;
+  if (!args.temperature.empty()) o.temperature = TemperatureFromString(args.temperature);
+  o.refine_boundaries = !args.no_refine;
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("segment options: " + why);
+  const chamber::ReadOptions read = MakeReadOptions(args.read);  // option errors before reading
+
+  const Progress progress(global);
+  progress.Step("reading {}", args.log);
+  const chamber::ChamberLog log = LoadLog(args.log, read, global);
+  progress.Step("segmenting {} rows", log.rows());
+  const chamber::Segmentation seg = chamber::SegmentLog(log, o);
+
+  nlohmann::json doc = chamber::SegmentationToJson(seg, log, o);
+  doc["thermocal_version"] = THERMOCAL_VERSION;
+  if (!args.out.empty()) {
+    chamber::WriteFileAtomically(args.out, doc.dump(2) + "\n");
+    progress.Step("wrote {}", args.out);
+  }
+  if (args.json)
+    fmt::print("{}\n", doc.dump(2));
+  else
+    PrintTable(seg, log, o);
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<SegmentArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "segment",
+      "Split a chamber run into soaks, heating ramps and cooling ramps (table of segments and "
+      "a summary: temperature span, heating/cooling coverage, gaps, skipped lines)");
+  sub->add_option("LOG", args->log, "Chamber log file")->required();
+  sub->add_flag("--json", args->json,
+                "Print the JSON document (format thermocal.segments) instead of the table");
+  sub->add_option("--out", args->out, "Also write the JSON document to this file (atomically)");
+  const std::string group = "Segmentation";
+  sub->add_option("--temperature", args->temperature,
+                  "Temperature to segment on: sensor, case or chamber (default: sensor, else "
+                  "case, else chamber)")
+      ->group(group)
+      ->check(CLI::IsMember(
+          {"sensor", "case", "chamber", "sensor_temp_c", "case_temp_c", "chamber_temp_c"}));
+  chamber::SegmentationOptions& o = args->options;
+  sub->add_option("--window-s", o.derivative_window_s, "Smoothing window of dT/dt, s")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--poly-order", o.derivative_poly_order,
+                  "Local polynomial order of the dT/dt filter (1 or 2)")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::IsMember({1, 2}));
+  sub->add_option("--soak-rate-c-per-min", o.soak_rate_c_per_min,
+                  "|dT/dt| below this is a soak, degC/min")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--min-soak-s", o.min_soak_s,
+                  "Shortest soak inside the run, s (shorter flat parts join the ramps)")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--min-segment-s", o.min_segment_s,
+                  "Shorter pieces are merged into a neighbour, s")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--min-ramp-c", o.min_ramp_c,
+                  "Smallest temperature change of a ramp, degC (smaller excursions are soak)")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::NonNegativeNumber);
+  sub->add_option("--refine-half-width-s", o.refine_half_width_s,
+                  "Reach of the broken-line boundary fit either side of a boundary, s")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::PositiveNumber);
+  sub->add_flag("--no-refine", args->no_refine,
+                "Keep the threshold crossings of dT/dt as boundaries (no broken-line fit)")
+      ->group(group);
+  AddReadOptions(sub, &args->read);
+  table.emplace_back(sub, [args, &global] { return RunSegment(*args, global); });
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,82 @@
+// thermocal simulate --profile P --sensor S --rate-hz R --seed N --out log.csv [--truth
+// truth.json]: simulate a chamber run of a described sensor through a chamber profile
+// (chamber/simulator.h) and write the canonical log and the truth JSON (docs/simulator.md).
+#include <fmt/core.h>
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "chamber/atomic_file.h"
+#include "chamber/profile.h"
+#include "chamber/simulator.h"
+#include "chamber/writer.h"
+#include "commands.h"
+#include "progress.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct SimulateArgs {
+  std::string profile, sensor, out, truth;
+  double rate_hz = 1.0;
+  std::uint64_t seed = 1;
+  double rel_tol = 1e-8;
+};
+
+int RunSimulate(const SimulateArgs& args, const GlobalOptions& global) {
+  const Progress progress(global);
+  const chamber::Profile profile = chamber::LoadProfile(args.profile);
+  const chamber::SensorDescription sensor = chamber::LoadSensor(args.sensor);
+  chamber::SimulationOptions options;
+  options.rate_hz = args.rate_hz;
+  options.seed = args.seed;
+  options.chain.rel_tol = args.rel_tol;
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("simulate: " + why);
+  progress.Step("simulating '{}' through profile '{}' ({:.1f} h) at {} Hz, seed {}", sensor.name,
+                profile.name, profile.duration_s() / 3600.0, args.rate_hz, args.seed);
+  chamber::SimulationResult sim = chamber::Simulate(profile, sensor, options);
+  sim.log.metadata["generator"] = "thermocal " THERMOCAL_VERSION " simulate";
+  sim.truth["thermocal_version"] = THERMOCAL_VERSION;
+  sim.truth["log_file"] = args.out;
+  if (global.verbose) progress.Step("{}", sim.chain_summary.BriefReport());
+
+  // Both files are prepared before either is committed, so an error leaves neither behind.
+  chamber::AtomicFile log_file(args.out);
+  chamber::WriteCanonicalCsv(log_file.stream(), sim.log);
+  std::unique_ptr<chamber::AtomicFile> truth_file;
+  if (!args.truth.empty()) {
+    truth_file = std::make_unique<chamber::AtomicFile>(args.truth);
+    truth_file->stream() << sim.truth.dump(2) << '\n';
+  }
+  log_file.Commit();
+  if (truth_file) truth_file->Commit();
+  progress.Step("wrote {} rows to {}", sim.log.rows(), args.out);
+  if (truth_file) progress.Step("wrote the truth to {}", args.truth);
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterSimulate(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<SimulateArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "simulate",
+      "Simulate a chamber run: a sensor description (thermocal.sensor JSON) through a chamber "
+      "profile (thermocal.profile JSON) into a canonical log plus a truth JSON");
+  sub->add_option("--profile", args->profile, "Chamber profile JSON (thermocal.profile)")
+      ->required();
+  sub->add_option("--sensor", args->sensor, "Sensor description JSON (thermocal.sensor)")
+      ->required();
+  sub->add_option("--rate-hz", args->rate_hz, "Output sample rate [Hz]")->capture_default_str();
+  sub->add_option("--seed", args->seed, "Random seed (same seed, same log)")->capture_default_str();
+  sub->add_option("--out", args->out, "Output log (canonical CSV)")->required();
+  sub->add_option("--truth", args->truth, "Output truth JSON (thermocal.truth)");
+  sub->add_option("--rel-tol", args->rel_tol, "CVODES relative tolerance of the thermal chain")
+      ->capture_default_str();
+  table.emplace_back(sub, [args, &global] { return RunSimulate(*args, global); });
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,128 @@
+#include "log_options.h"
+
+#include <fmt/core.h>
+
+#include <cstdio>
+#include <stdexcept>
+
+#include "chamber/column_map.h"
+#include "chamber/input_error.h"
+
+namespace thermocal::cli {
+
+void AddReadOptions(CLI::App* sub, LogReadArgs* args) {
+  const std::string group = "Log reading";
+  sub->add_option("--column-map", args->column_map_path,
+                  "JSON column map for non-canonical layouts (docs/log-format.md)")
+      ->group(group);
+  sub->add_option("--map", args->map_specs,
+                  "Map one column: CANONICAL=SOURCE[:UNIT[:SCALE:OFFSET]], SOURCE a header name "
+                  "or 0-based index (repeatable; overrides --column-map)")
+      ->group(group)
+      ->allow_extra_args(false);
+  sub->add_option("--delimiter", args->delimiter, "Field delimiter (default: auto-detect)")
+      ->group(group)
+      ->check(CLI::IsMember({"auto", "comma", "semicolon", "tab", "whitespace"}));
+  args->skip_lines_opt =
+      sub->add_option("--skip-lines", args->skip_lines,
+                      "Lines to drop at the top of the file (e.g. a terminal banner)")
+          ->group(group);
+  sub->add_flag("--no-header", args->no_header,
+                "The file has no header line (columns by index through a column map)")
+      ->group(group);
+  args->rate_hz_opt =
+      sub->add_option("--rate-hz", args->rate_hz, "Sample rate for logs without a time column, Hz")
+          ->group(group)
+          ->check(CLI::PositiveNumber);
+  sub->add_option("--time-unit", args->time_unit, "Unit of the time column (default: s)")
+      ->group(group)
+      ->check(CLI::IsMember({"s", "ms", "us", "ns"}));
+  sub->add_option("--on-bad-line", args->on_bad_line,
+                  "Broken data lines: error (default) or skip and count them")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::IsMember({"error", "skip"}));
+  sub->add_option("--max-bad-fraction", args->max_bad_fraction,
+                  "With --on-bad-line skip: largest tolerated fraction of bad data lines")
+      ->capture_default_str()
+      ->group(group)
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--gap-factor", args->gap_factor,
+                  "A gap is recorded where dt > gap-factor x median dt")
+      ->capture_default_str()
+      ->group(group);
+  sub->add_option("--temp-min-c", args->temp_min_c, "Lowest plausible temperature, degC")
+      ->capture_default_str()
+      ->group(group);
+  sub->add_option("--temp-max-c", args->temp_max_c, "Highest plausible temperature, degC")
+      ->capture_default_str()
+      ->group(group);
+}
+
+chamber::ReadOptions MakeReadOptions(const LogReadArgs& args) {
+  chamber::ReadOptions o;
+  if (!args.column_map_path.empty()) o.column_map = chamber::LoadColumnMap(args.column_map_path);
+  if (!args.map_specs.empty()) {
+    if (!o.column_map) o.column_map = chamber::ColumnMap{};
+    for (const auto& spec : args.map_specs) chamber::ApplyColumnOverride(&*o.column_map, spec);
+  }
+  if (!args.delimiter.empty()) {
+    const auto d = chamber::DelimiterFromString(args.delimiter);
+    if (!d) throw std::invalid_argument("--delimiter: unknown value '" + args.delimiter + "'");
+    o.delimiter = *d;
+  }
+  if (args.skip_lines_opt && args.skip_lines_opt->count() > 0) o.skip_lines = args.skip_lines;
+  if (args.no_header) o.has_header = false;
+  if (args.rate_hz_opt && args.rate_hz_opt->count() > 0) {
+    o.rate_hz = args.rate_hz;
+    if (o.column_map && o.column_map->Has(chamber::Column::kTime))
+      throw std::invalid_argument("--rate-hz given but the column map names a time column");
+  }
+  if (!args.time_unit.empty()) {
+    const auto u = chamber::UnitFromString(args.time_unit);
+    if (!u || !chamber::UnitFits(chamber::Column::kTime, *u))
+      throw std::invalid_argument("--time-unit: '" + args.time_unit + "' is not s, ms, us or ns");
+    o.time_unit = *u;
+  }
+  const auto p = chamber::BadLinePolicyFromString(args.on_bad_line);
+  if (!p) throw std::invalid_argument("--on-bad-line: expected error or skip");
+  o.on_bad_line = *p;
+  o.max_bad_fraction = args.max_bad_fraction;
+  o.gap_factor = args.gap_factor;
+  o.temp_min_c = args.temp_min_c;
+  o.temp_max_c = args.temp_max_c;
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("log reading options: " + why);
+  return o;
+}
+
+chamber::ChamberLog LoadLog(const std::string& path, const chamber::ReadOptions& options,
+                            const GlobalOptions& global) {
+  chamber::ChamberLog log = chamber::ReadLog(path, options);
+  const chamber::ReadReport& r = log.report;
+  if (r.lines_skipped > 0 || !r.gaps.empty() || global.verbose)
+    fmt::print(stderr, "[thermocal] {}\n", chamber::BriefReport(r));
+  if (global.verbose) {
+    if (!r.unknown_columns.empty()) {
+      std::string list;
+      for (const auto& c : r.unknown_columns) list += (list.empty() ? "" : ", ") + c;
+      fmt::print(stderr, "[thermocal] {}: ignored unknown columns: {}\n", r.path, list);
+    }
+    for (const auto& s : r.skipped)
+      fmt::print(stderr, "[thermocal] {}:{}:{}: skipped: {}\n", r.path, s.line, s.column, s.reason);
+    if (r.skipped.size() < r.lines_skipped)
+      fmt::print(stderr, "[thermocal] {}: ... and {} more skipped lines\n", r.path,
+                 r.lines_skipped - r.skipped.size());
+    for (const auto& g : r.gaps)
+      fmt::print(stderr, "[thermocal] {}:{}: gap in time: {} s -> {} s ({} s)\n", r.path, g.line,
+                 g.start_s, g.end_s, g.end_s - g.start_s);
+  }
+  return log;
+}
+
+chamber::ChamberLog LoadLog(const std::string& path, const LogReadArgs& args,
+                            const GlobalOptions& global) {
+  return LoadLog(path, MakeReadOptions(args), global);
+}
+
+}  // namespace thermocal::cli

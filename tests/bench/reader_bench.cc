@@ -1,0 +1,93 @@
+// ReadLog throughput on a 10-million-row canonical log (9 columns, ~0.9 GB), written once to a
+// temporary file. Reports rows/s (items) and MB/s (bytes), with and without the SHA-256.
+// THERMOCAL_BENCH_ROWS overrides the row count.
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+#include "chamber/reader.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+class BenchLog {
+ public:
+  BenchLog() {
+    const char* env = std::getenv("THERMOCAL_BENCH_ROWS");
+    rows_ = env ? std::strtoull(env, nullptr, 10) : 10'000'000ull;
+    path_ = (fs::temp_directory_path() /
+             ("thermocal_reader_bench_" + std::to_string(::getpid()) + ".csv"))
+                .string();
+    std::FILE* f = std::fopen(path_.c_str(), "wb");
+    if (!f) throw std::runtime_error("cannot create " + path_);
+    fmt::memory_buffer buf;
+    fmt::format_to(std::back_inserter(buf),
+                   "# unit_id: bench\n# sensor: synthetic\ntime_s,chamber_temp_c,sensor_temp_c,"
+                   "gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,accel_x_m_s2,accel_y_m_s2,"
+                   "accel_z_m_s2\n");
+    for (unsigned long long i = 0; i < rows_; ++i) {
+      const double t = 0.01 * static_cast<double>(i);  // 100 Hz
+      const double temp = 22.5 + 60.0 * std::sin(t * 1e-4);
+      const double n = static_cast<double>((i * 2654435761ull) % 1000) * 1e-6;
+      fmt::format_to(std::back_inserter(buf),
+                     "{:.2f},{:.3f},{:.4f},{:.7f},{:.7f},{:.7f},{:.5f},{:.5f},{:.5f}\n", t, temp,
+                     temp + 1.5, 1e-3 + n, -2e-3 + n, 5e-4 - n, 0.01 + n, -0.02 + n, 9.80665 - n);
+      if (buf.size() > (1u << 22)) {
+        if (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size())
+          throw std::runtime_error("write failed: " + path_);
+        buf.clear();
+      }
+    }
+    if (std::fwrite(buf.data(), 1, buf.size(), f) != buf.size() || std::fclose(f) != 0)
+      throw std::runtime_error("write failed: " + path_);
+    bytes_ = fs::file_size(path_);
+  }
+  ~BenchLog() {
+    std::error_code ec;
+    fs::remove(path_, ec);
+  }
+  const std::string& path() const { return path_; }
+  unsigned long long rows() const { return rows_; }
+  std::uintmax_t bytes() const { return bytes_; }
+
+ private:
+  std::string path_;
+  unsigned long long rows_ = 0;
+  std::uintmax_t bytes_ = 0;
+};
+
+const BenchLog& Log() {
+  static const BenchLog log;
+  return log;
+}
+
+void Read(benchmark::State& state, bool hash) {
+  const BenchLog& log = Log();
+  thermocal::chamber::ReadOptions o;
+  o.compute_hash = hash;
+  for (auto _ : state) {
+    auto result = thermocal::chamber::ReadLog(log.path(), o);
+    if (result.rows() != log.rows()) state.SkipWithError("row count mismatch");
+    benchmark::DoNotOptimize(result.columns.data());
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * log.rows()));
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * log.bytes()));
+  state.counters["rows"] = static_cast<double>(log.rows());
+  state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
+}
+
+void BM_ReadLogCanonical(benchmark::State& state) { Read(state, false); }
+void BM_ReadLogCanonicalWithSha256(benchmark::State& state) { Read(state, true); }
+
+BENCHMARK(BM_ReadLogCanonical)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_ReadLogCanonicalWithSha256)->Unit(benchmark::kMillisecond)->Iterations(3);
+
+}  // namespace
