@@ -1,0 +1,234 @@
+// OffsetModel: the one templated model of a channel's thermal offset. Layout, evaluation against
+// the explicit formula, analytic and Jet Jacobians against central differences, monomial
+// conversion for exports, the 95 % band, clamping, and the Ceres cost functors through
+// ceres::GradientChecker.
+#include "thermal_models/offset_model.h"
+
+#include <ceres/ceres.h>
+#include <ceres/gradient_checker.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "thermal_models/offset_costs.h"
+
+namespace thermocal::models {
+namespace {
+
+const TemperatureScale kScale{-40.0, 85.0};
+constexpr double kTol = 1e-12;  // rounding level for O(1) values
+
+OffsetModel RandomModel(const OffsetTerms& terms, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-1, 1);
+  OffsetModel m(terms, kScale, 1000.0);
+  std::vector<double> p(m.layout().size());
+  for (auto& v : p) v = u(rng);
+  for (int i = 0; i < terms.rbf_count; ++i) {
+    p[m.layout().RbfCentre(i)] = 20.0 + 15.0 * u(rng);
+    p[m.layout().RbfWidth(i)] = 6.0 + 2.0 * u(rng);
+  }
+  m.set_parameters(p);
+  return m;
+}
+
+const OffsetTerms kFull{4, 2, 2, true};
+
+TEST(OffsetModel, LayoutIsFlatAndNamed) {
+  const ParameterLayout l(kFull);
+  EXPECT_EQ(l.size(), 5 + 3 + 6 + 1);
+  EXPECT_EQ(l.Poly(0), 0);
+  EXPECT_EQ(l.Dtdt(0), 5);
+  EXPECT_EQ(l.RbfWeight(0), 8);
+  EXPECT_EQ(l.RbfCentre(1), 12);
+  EXPECT_EQ(l.Drift(), 14);
+  EXPECT_EQ(l.Name(6), "d1");
+  EXPECT_EQ(l.Name(13), "rbf1.width_c");
+  EXPECT_EQ(l.Name(14), "drift");
+  EXPECT_TRUE(l.IsLinear(l.RbfWeight(1)));
+  EXPECT_FALSE(l.IsLinear(l.RbfCentre(1)));
+  EXPECT_FALSE(l.IsLinear(l.RbfWidth(0)));
+  EXPECT_TRUE(l.IsLinear(l.Drift()));
+  EXPECT_EQ(kFull.Label(), "poly4+dtdt2+rbf2+drift");
+  EXPECT_EQ((OffsetTerms{3, -1, 0, false}.Label()), "poly3");
+}
+
+TEST(OffsetModel, InvalidTermsAreRejectedWithTheField) {
+  std::string why;
+  EXPECT_FALSE((OffsetTerms{3, 3, 0, false}.IsValid(&why)));
+  EXPECT_NE(why.find("dtdt_order = 3"), std::string::npos) << why;
+  EXPECT_FALSE((OffsetTerms{-1, -1, 0, false}.IsValid(&why)));
+  EXPECT_NE(why.find("poly_order = -1"), std::string::npos) << why;
+  EXPECT_THROW(OffsetModel(OffsetTerms{3, -1, 0, false}, TemperatureScale{10, 10}),
+               std::invalid_argument);
+}
+
+TEST(OffsetModel, ZeroParametersGiveZeroOffset) {
+  OffsetModel m(kFull, kScale, 0.0);
+  std::vector<double> p(m.layout().size(), 0.0);
+  for (int i = 0; i < 2; ++i) p[m.layout().RbfWidth(i)] = 5.0;
+  m.set_parameters(p);
+  for (double t = -40; t <= 85; t += 5) EXPECT_EQ(m.Offset(t, 0.01, 500.0), 0.0);
+}
+
+TEST(OffsetModel, MatchesTheExplicitFormula) {
+  const OffsetModel m = RandomModel(kFull, 3);
+  const ParameterLayout& l = m.layout();
+  for (double temp = -40; temp <= 85; temp += 7.5) {
+    const double tdot = 0.02, time = 4321.0;
+    const double x = (temp - 22.5) / 62.5;
+    const double cheb[5] = {1, x, 2 * x * x - 1, 4 * x * x * x - 3 * x,
+                            8 * x * x * x * x - 8 * x * x + 1};
+    double expect = 0;
+    for (int k = 0; k < 5; ++k) expect += m.parameter(l.Poly(k)) * cheb[k];
+    for (int j = 0; j < 3; ++j) expect += tdot * m.parameter(l.Dtdt(j)) * cheb[j];
+    for (int i = 0; i < 2; ++i) {
+      const double u = (temp - m.parameter(l.RbfCentre(i))) / m.parameter(l.RbfWidth(i));
+      expect += m.parameter(l.RbfWeight(i)) * std::exp(-0.5 * u * u);
+    }
+    expect += m.parameter(l.Drift()) * (time - 1000.0);
+    EXPECT_NEAR(m.Offset(temp, tdot, time), expect, kTol) << temp;
+    // Steady state: no rate term, no drift.
+    double ss = expect - m.parameter(l.Drift()) * (time - 1000.0);
+    for (int j = 0; j < 3; ++j) ss -= tdot * m.parameter(l.Dtdt(j)) * cheb[j];
+    EXPECT_NEAR(m.SteadyState(temp), ss, kTol) << temp;
+  }
+}
+
+// Central differences with step h: truncation O(h^2 f''') ~ 1e-10 for these O(1) functions,
+// rounding O(eps/h) ~ 1e-10.
+TEST(OffsetModel, AnalyticJacobianMatchesCentralDifferences) {
+  const OffsetModel m = RandomModel(kFull, 5);
+  const int n = m.layout().size();
+  for (double temp : {-35.0, 0.0, 21.0, 33.3, 80.0}) {
+    std::vector<double> g(n);
+    m.Offset(temp, -0.015, 2000.0, g.data());
+    for (int k = 0; k < n; ++k) {
+      const double h = 1e-6;
+      std::vector<double> pp = m.parameters(), pm = m.parameters();
+      pp[k] += h;
+      pm[k] -= h;
+      const double fd = (m.Evaluate(pp.data(), temp, -0.015, 2000.0) -
+                         m.Evaluate(pm.data(), temp, -0.015, 2000.0)) /
+                        (2 * h);
+      EXPECT_NEAR(g[k], fd, 1e-7 * std::max(1.0, std::abs(fd)))
+          << m.layout().Name(k) << " at " << temp;
+    }
+  }
+}
+
+TEST(OffsetModel, JetEvaluationGivesTheSameValueAndDerivatives) {
+  const OffsetModel m = RandomModel(kFull, 7);
+  const int n = m.layout().size();
+  using Jet = ceres::Jet<double, 16>;
+  ASSERT_LE(n, 16);
+  std::vector<Jet> p(n);
+  for (int k = 0; k < n; ++k) p[k] = Jet(m.parameter(k), k);
+  const Jet v = m.Evaluate(p.data(), Jet(12.0), Jet(0.01), Jet(1500.0));
+  std::vector<double> g(n);
+  EXPECT_NEAR(v.a, m.Offset(12.0, 0.01, 1500.0, g.data()), kTol);
+  for (int k = 0; k < n; ++k) EXPECT_NEAR(v.v[k], g[k], kTol) << m.layout().Name(k);
+}
+
+TEST(OffsetModel, PolynomialMonomialsAreExact) {
+  const OffsetModel m = RandomModel(OffsetTerms{3, -1, 0, false}, 11);
+  const double ref = 22.5;
+  const std::vector<double> mono = m.PolynomialMonomials(ref);
+  ASSERT_EQ(mono.size(), 4u);
+  for (double t = -40; t <= 85; t += 5) {
+    const double d = t - ref;
+    EXPECT_NEAR(mono[0] + d * (mono[1] + d * (mono[2] + d * mono[3])), m.SteadyState(t), 1e-12);
+  }
+}
+
+TEST(OffsetModel, SteadyStateMonomialFitIsExactForACubicAndReportsItsErrorOtherwise) {
+  const OffsetModel cubic = RandomModel(OffsetTerms{3, 1, 0, true}, 13);
+  double err = -1;
+  const std::vector<double> mono = cubic.SteadyStateMonomialFit(3, 35.0, &err);
+  EXPECT_LT(err, 1e-12);
+  const std::vector<double> exact = cubic.PolynomialMonomials(35.0);
+  for (int j = 0; j < 4; ++j)
+    EXPECT_NEAR(mono[j], exact[j], 1e-12 * std::pow(10.0, j == 0 ? 0 : 0));
+
+  const OffsetModel bumpy = RandomModel(OffsetTerms{3, -1, 1, false}, 17);
+  const std::vector<double> approx = bumpy.SteadyStateMonomialFit(3, 35.0, &err);
+  // The reported worst error is the true worst error on a fine grid (recomputed independently).
+  double worst = 0;
+  for (double t = -40; t <= 85; t += 0.01) {
+    const double d = t - 35.0;
+    const double p = approx[0] + d * (approx[1] + d * (approx[2] + d * approx[3]));
+    worst = std::max(worst, std::abs(p - bumpy.SteadyState(t)));
+  }
+  EXPECT_GT(err, 1e-3);  // a Gaussian of width ~6 degC is not a cubic
+  EXPECT_NEAR(err, worst, 1e-3 * worst);
+}
+
+TEST(OffsetModel, BandFollowsTheCovariance) {
+  OffsetModel m = RandomModel(OffsetTerms{2, 0, 0, false}, 19);
+  EXPECT_TRUE(std::isnan(m.SteadyStateBand95(10.0).half_width));
+  Eigen::MatrixXd c = Eigen::MatrixXd::Zero(4, 4);
+  c(0, 0) = 4e-6;  // a0: sigma 2e-3, everywhere
+  c(1, 1) = 1e-6;  // a1: sigma 1e-3 * x
+  c(3, 3) = 1.0;   // d0 does not enter the steady state
+  m.set_covariance(c);
+  for (double t : {-40.0, 22.5, 85.0}) {
+    const double x = (t - 22.5) / 62.5;
+    const double sd = std::sqrt(4e-6 + 1e-6 * x * x);
+    const auto b = m.SteadyStateBand95(t);
+    EXPECT_NEAR(b.half_width, 1.959963984540054 * sd, 1e-15);
+    EXPECT_NEAR(b.upper - b.lower, 2 * b.half_width, 1e-15);
+    EXPECT_NEAR(b.offset, m.SteadyState(t), 0.0);
+  }
+  EXPECT_THROW(m.set_covariance(Eigen::MatrixXd::Zero(3, 3)), std::invalid_argument);
+}
+
+TEST(OffsetModel, ClampsToTheCalibratedRange) {
+  const OffsetModel m = RandomModel(OffsetTerms{3, -1, 0, false}, 23);
+  bool clamped = false;
+  EXPECT_EQ(m.ClampTemperature(90.0, &clamped), 85.0);
+  EXPECT_TRUE(clamped);
+  EXPECT_EQ(m.ClampTemperature(-50.0, &clamped), -40.0);
+  EXPECT_TRUE(clamped);
+  EXPECT_EQ(m.ClampTemperature(20.0, &clamped), 20.0);
+  EXPECT_FALSE(clamped);
+}
+
+// ceres::GradientChecker: the autodiff Jacobians of both cost functors against numeric
+// differentiation (Ridders' extrapolation for accuracy), relative precision 1e-8.
+TEST(OffsetCosts, GradientCheckerAcceptsEveryCost) {
+  ceres::NumericDiffOptions nd;
+  nd.ridders_relative_initial_step_size = 1e-3;
+  // Temperatures within two widths of both RBF centres and a time near t0, so that no Jacobian
+  // entry is at the numeric-differentiation noise floor (eps |r| / h) of the other terms.
+  OffsetModel m = RandomModel(kFull, 29);
+  std::vector<double> p = m.parameters();
+  p[m.layout().RbfCentre(0)] = 20.0;
+  p[m.layout().RbfWidth(0)] = 6.0;
+  p[m.layout().RbfCentre(1)] = 28.0;
+  p[m.layout().RbfWidth(1)] = 7.0;
+  m.set_parameters(p);
+  const double* blocks[] = {p.data()};
+  for (double temp : {15.0, 22.0, 26.0, 31.0}) {
+    std::unique_ptr<ceres::CostFunction> cost(
+        OffsetResidual::Create(&m, temp, 0.02, 1010.0, 0.4, 1.7));
+    ceres::GradientChecker checker(
+        cost.get(), static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), nd);
+    ceres::GradientChecker::ProbeResults results;
+    EXPECT_TRUE(checker.Probe(blocks, 1e-8, &results)) << results.error_log;
+  }
+  std::unique_ptr<ceres::CostFunction> prior(RbfWeightPrior::Create(m.layout(), 0.3));
+  ceres::GradientChecker checker(
+      prior.get(), static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), nd);
+  ceres::GradientChecker::ProbeResults results;
+  EXPECT_TRUE(checker.Probe(blocks, 1e-8, &results)) << results.error_log;
+  // The residual is sqrt(w) (y - offset).
+  double r = 0;
+  std::unique_ptr<ceres::CostFunction> cost(
+      OffsetResidual::Create(&m, 5.0, 0.01, 100.0, 0.25, 2.0));
+  ASSERT_TRUE(cost->Evaluate(blocks, &r, nullptr));
+  EXPECT_NEAR(r, 2.0 * (0.25 - m.Offset(5.0, 0.01, 100.0)), kTol);
+}
+
+}  // namespace
+}  // namespace thermocal::models

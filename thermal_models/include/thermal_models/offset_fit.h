@@ -1,0 +1,272 @@
+#pragma once
+/// \file offset_fit.h
+/// \brief Fitting the OffsetModel of one channel: data reduction, motion rejection, weighting,
+/// linear least squares (QR), Ceres for RBF centres/widths and robust losses, observability
+/// checks, model selection by blocked cross-validation, parameter covariance.
+///
+/// Pipeline (FitOffset):
+///  1. Observability: the temperature span must support the polynomial order
+///     (span >= min_span_c_per_order * N); a dT/dt term needs dT/dt that varies independently of
+///     temperature (RMS of dT/dt after removing what the temperature polynomial explains
+///     >= min_dtdt_variation_c_per_min); a drift needs time that is not a function of temperature
+///     (independent fraction >= min_drift_independence); the column-equilibrated weighted design
+///     must have a condition number <= max_condition_number. A requested term that fails throws
+///     FitError with the reason; automatic selection leaves it out and records why.
+///  2. Weights: `kTemperature` (default) gives every (temperature bin, branch) cell the same total
+///     weight, branches (heating, cooling, soak) kept apart so that the dT/dt information is not
+///     averaged away; `kTime` weights every raw sample equally.
+///  3. Linear parts by weighted QR (Eigen ColPivHouseholderQR). RBF centres/widths and robust
+///  losses
+///     by Ceres (one residual per observation, DynamicAutoDiffCostFunction over the templated
+///     model; widths bounded below by rbf_min_width_c and weights lightly ridge-regularised, so an
+///     RBF cannot chase noise), every Summary checked.
+///  4. Covariance: sandwich estimator (J^T W J)^-1 J^T W S W J (J^T W J)^-1 with S = s^2 / n_i
+///     (n_i raw samples behind observation i, s^2 the per-sample variance estimated from the
+///     residuals). The weights are chosen for temperature balance, not as inverse variances, so the
+///     plain (J^T W J)^-1 s^2 (or Ceres Covariance of the weighted problem) would be wrong.
+///  5. Model selection: candidates scored by blocked cross-validation: each segment is cut into
+///     blocks of cv_block_s, blocks are dealt to cv_folds folds, and each fold is predicted by the
+///     model fitted on the others (leave-one-segment-out in its blocked form: leaving out a whole
+///     heating branch would make the dT/dt term unobservable in training). The score is the
+///     weighted RMS of the held-out residuals. The choice is the candidate with the fewest
+///     parameters that is as good as the best: score within (1 + selection_tolerance) of it, or
+///     a per-fold log ratio of held-out squared error to the best one's whose mean is below
+///     one_se_factor standard errors (a paired one-standard-error rule in the spirit of Hastie et
+///     al., Elements of Statistical Learning, 7.10, with a factor 2 by default; log ratios because
+///     the folds at the ends of the range hold most of the misfit and would dominate a test on
+///     differences); an RBF is kept only when it lowers the score by at least
+///     rbf_min_cv_gain (relative). CV scores come from per-fold Gram matrices of the
+///     column-equilibrated design (candidates whose condition number exceeds the limit are not
+///     scored, so the squared condition number stays far below 1/eps); the final fit is by QR.
+
+#include <cstddef>
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "thermal_models/offset_model.h"
+
+namespace thermocal::models {
+
+// ---------------------------------------------------------------------------------------------
+// Data
+
+/// Branch of the temperature profile an observation belongs to.
+enum class Branch : int8_t { kCooling = -1, kSoak = 0, kHeating = 1 };
+
+/// Observations of ONE channel for the fitter (structure of arrays, all the same length). After
+/// reduction, each observation is the average of `count` raw samples over a short window.
+struct FitData {
+  std::vector<double> time_s;        ///< mean time [s]
+  std::vector<double> temp_c;        ///< mean (smoothed) temperature [degC]
+  std::vector<double> dtdt_c_per_s;  ///< mean dT/dt [degC/s]
+  std::vector<double> value;         ///< mean channel value [U]
+  std::vector<double> count;         ///< raw samples averaged (>= 1)
+  std::vector<double> within_var;    ///< variance of the raw values about the mean [U^2] (0 if 1)
+  std::vector<int> segment;          ///< global segment id (unique over all logs)
+  std::vector<int> block;            ///< CV block id (contiguous piece of one segment)
+  std::vector<Branch> branch;
+  /// Calibrated range: when both finite, used as the model's TemperatureScale (the raw-sample
+  /// span); otherwise the span of temp_c.
+  double temp_min_c = std::numeric_limits<double>::quiet_NaN();
+  double temp_max_c = std::numeric_limits<double>::quiet_NaN();
+
+  std::size_t size() const { return value.size(); }
+  /// Appends one observation.
+  void Push(double t, double temp, double dtdt, double v, double n, double var, int seg, int blk,
+            Branch br);
+  /// Appends all of `other` (ids are kept: make them unique before).
+  void Append(const FitData& other);
+  /// Throws std::invalid_argument when the arrays differ in length or hold non-finite values.
+  void Check() const;
+};
+
+/// A piece of one log that reduction windows never cross (a segment of the segmentation, which
+/// already never spans a time gap).
+struct RowSpan {
+  std::size_t begin_row = 0, end_row = 0;  ///< [begin, end)
+  Branch branch = Branch::kSoak;
+};
+
+struct ReductionOptions {
+  double window_s = 30.0;     ///< averaging window [s]; 0 keeps every sample
+  double max_window_c = 0.5;  ///< a window also closes once the temperature moved this much [degC]
+  double cv_block_s = 600.0;  ///< length of cross-validation blocks [s]
+  bool IsValid(std::string* why) const;
+};
+
+/// Reduces the rows of one log into per-channel FitData (appended to out[c], one per channel).
+/// Windows never cross a RowSpan boundary; rows with keep[r] == 0 are left out (keep may be
+/// empty = keep all). Segment and block ids continue from *next_segment_id / *next_block_id.
+/// The within-window scatter goes to within_var (the noise estimate).
+void ReduceRows(std::span<const double> time_s, std::span<const double> temp_c,
+                std::span<const double> dtdt_c_per_s,
+                const std::vector<std::span<const double>>& channels,
+                const std::vector<RowSpan>& spans, std::span<const uint8_t> keep,
+                const ReductionOptions& options, int* next_segment_id, int* next_block_id,
+                std::vector<FitData>* out);
+
+struct MotionOptions {
+  bool enabled = true;
+  double window_s = 300.0;       ///< local (robust line) window [s]; longer than a knock
+  double threshold_sigma = 8.0;  ///< reject |x - local median| > threshold * robust sigma
+  bool IsValid(std::string* why) const;
+};
+
+struct MotionSummary {
+  std::size_t rows_checked = 0;
+  std::size_t rows_rejected = 0;                 ///< rows where any channel was flagged
+  std::vector<std::size_t> flagged_per_channel;  ///< per input channel
+  std::vector<double> robust_sigma;              ///< per channel, 1.4826 * median |x - median|
+};
+
+/// Motion rejection: a row is rejected when any channel lies further than threshold_sigma robust
+/// sigmas from a robust local line of its window (windows of window_s within each span: slope from
+/// the medians of the two halves, level from the median of the detrended values; robust sigma =
+/// 1.4826 * the median absolute deviation over all rows). Sets keep[r] = 0
+/// for rejected rows (keep resized to the row count, initialised to 1 if empty).
+MotionSummary RejectMotion(std::span<const double> time_s,
+                           const std::vector<std::span<const double>>& channels,
+                           const std::vector<RowSpan>& spans, const MotionOptions& options,
+                           std::vector<uint8_t>* keep);
+
+// ---------------------------------------------------------------------------------------------
+// Options
+
+enum class RobustLoss { kNone, kHuber, kCauchy };
+enum class Weighting { kTemperature, kTime };
+std::string_view ToString(RobustLoss l);  ///< "none", "huber", "cauchy"
+std::string_view ToString(Weighting w);   ///< "temperature", "time"
+std::optional<RobustLoss> RobustLossFromString(std::string_view s);
+std::optional<Weighting> WeightingFromString(std::string_view s);
+
+/// Each term either fixed (has_value) or chosen automatically (nullopt).
+struct TermChoice {
+  std::optional<int> poly_order;  ///< nullopt: auto in 1..max_poly_order
+  std::optional<int> dtdt_order;  ///< nullopt: auto in {-1 (off), 0..max_dtdt_order}
+  std::optional<int> rbf_count;   ///< nullopt: auto in 0..max_rbf_count; 0 = off
+  std::optional<bool> drift;      ///< nullopt: auto
+  bool IsAutomatic() const { return !poly_order || !dtdt_order || !rbf_count || !drift; }
+};
+
+struct OffsetFitOptions {
+  TermChoice terms;        ///< default: everything automatic
+  int max_poly_order = 6;  ///< automatic polynomial orders 1..this
+  int max_dtdt_order = 2;  ///< automatic dT/dt orders up to this
+  int max_rbf_count = 3;   ///< automatic RBF counts up to this
+  RobustLoss loss = RobustLoss::kNone;
+  double loss_scale = 3.0;  ///< robust loss scale, in noise sigmas of an observation
+  Weighting weighting = Weighting::kTemperature;
+  double weight_bin_c = 1.0;  ///< temperature bin for kTemperature weighting [degC]
+
+  // Observability thresholds
+  double min_span_c_per_order = 5.0;           ///< span >= this * poly order [degC]
+  double min_dtdt_variation_c_per_min = 0.05;  ///< independent dT/dt RMS [degC/min]
+  double min_drift_independence = 0.05;        ///< fraction of time variation not explained by T
+  double max_condition_number = 1e8;           ///< of the column-equilibrated weighted design
+  std::size_t min_points_per_parameter = 3;    ///< observations per parameter at least
+
+  // Model selection
+  int cv_folds = 8;                  ///< folds over the CV blocks (>= 2)
+  double selection_tolerance = 0.0;  ///< prefer the simplest within (1+tol) of the best score
+                                     ///< (0: only the paired test below decides)
+  /// ... or a paired per-fold log ratio of held-out squared error within one_se_factor standard
+  /// errors of zero. With 1 (the classic one-standard-error rule) a superfluous order still
+  /// wins ~16 % of the time per comparison; 2 brings that to a few per cent.
+  double one_se_factor = 2.0;
+  double rbf_min_cv_gain = 0.10;  ///< an RBF must lower the CV score by this fraction
+
+  // RBF
+  double rbf_min_width_c = 2.0;    ///< lower bound of sigma_i [degC]
+  double rbf_weight_ridge = 1e-3;  ///< ridge on w_i, relative to the data's sum of weights
+
+  int max_iterations = 100;  ///< Ceres iterations
+
+  bool IsValid(std::string* why) const;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Results
+
+/// Why fitting failed; what FitError carries.
+enum class FitErrorKind {
+  kBadInput,        ///< too few observations, NaNs, invalid options
+  kSpanTooSmall,    ///< temperature span too small for the polynomial order
+  kNotObservable,   ///< a requested regressor does not vary (independently of temperature)
+  kIllConditioned,  ///< condition number above the limit
+  kSolverFailed,    ///< Ceres summary not usable
+};
+std::string_view ToString(FitErrorKind k);
+
+class FitError : public std::runtime_error {
+ public:
+  FitError(FitErrorKind kind, const std::string& what) : std::runtime_error(what), kind_(kind) {}
+  FitErrorKind kind() const { return kind_; }
+
+ private:
+  FitErrorKind kind_;
+};
+
+/// One model-selection candidate.
+struct SelectionCandidate {
+  OffsetTerms terms;
+  double cv_rms = 0;  ///< weighted RMS of held-out residuals [U]; NaN when not scored
+  bool chosen = false;
+  std::string note;  ///< why it was not scored (refusal), if so
+};
+
+struct SegmentResidual {
+  int segment = 0;  ///< global segment id
+  Branch branch = Branch::kSoak;
+  std::size_t samples = 0;  ///< raw samples
+  double residual_rms = 0;  ///< RMS of the window-mean residuals, per raw sample [U]
+};
+
+struct OffsetFitSummary {
+  enum class Status { kOk, kFailed };
+  Status status = Status::kFailed;
+  std::string message;
+
+  OffsetTerms terms;                           ///< chosen terms
+  std::vector<SelectionCandidate> candidates;  ///< scored candidates (empty when all fixed)
+  std::vector<std::string> excluded;           ///< terms left out by auto selection, with reasons
+  double condition_number = 0;
+  std::size_t observations = 0;  ///< fitted observations (after reduction)
+  std::size_t samples = 0;       ///< raw samples behind them
+  double sigma_before = 0;       ///< std of the raw samples before compensation [U]
+  double sigma_after = 0;        ///< RMS of the raw-sample residual (noise included) [U]
+  double residual_rms = 0;       ///< RMS of the window-mean residuals, per raw sample [U]
+  double noise_sigma = 0;        ///< white noise per raw sample (pooled within-window), NaN unknown
+  std::vector<SegmentResidual> segments;
+  bool used_ceres = false;
+  int ceres_iterations = 0;
+  std::string ceres_termination;  ///< Ceres termination type, "" when not used
+  double outlier_fraction = 0;    ///< robust loss: fraction of observations beyond loss_scale
+
+  bool IsUsable() const { return status == Status::kOk; }
+  std::string BriefReport() const;
+};
+
+struct OffsetFitResult {
+  OffsetModel model;
+  OffsetFitSummary summary;
+};
+
+/// Fits one channel. Throws FitError (refusals, non-convergence) and std::invalid_argument
+/// (invalid options). Never returns an unusable result.
+OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& options);
+
+/// Fits a fixed set of terms without observability checks or selection (building block, tests).
+/// Same error behaviour.
+OffsetFitResult FitOffsetTerms(const FitData& data, const OffsetTerms& terms,
+                               const OffsetFitOptions& options);
+
+/// The fit weights FitOffset uses for `data` (sum normalised to data.size()).
+std::vector<double> FitWeights(const FitData& data, const OffsetFitOptions& options);
+
+}  // namespace thermocal::models
