@@ -1,0 +1,404 @@
+// The thermal lag fit (thermal_models/lag_fit.h): the prediction against the analytic ramp
+// response, recovery of tau and self-heating from simulated chamber runs (1 and 2 nodes, irregular
+// sampling and gaps), the sensitivity Jacobian of the Ceres cost against central differences,
+// decimation invariance, refusals and integration failures.
+#include "thermal_models/lag_fit.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "chamber/profile.h"
+#include "chamber/simulator.h"
+#include "thermal_models/lag_cost.h"
+
+namespace thermocal::models {
+namespace {
+
+using chamber::Column;
+
+// Truth of the simulated unit (chamber air -> case -> die): the die thermometer is the sensor
+// temperature. From the case the die is ONE node (tau = die); from the chamber air it is TWO
+// (case, die).
+constexpr double kAirTauS = 120.0, kCaseTauS = 420.0, kDieTauS = 90.0, kSelfHeatingC = 1.5;
+
+std::string SensorJson(double sensor_noise_c, double quantisation_c) {
+  return R"({"format": "thermocal.sensor", "version": 1, "name": "lag-test",
+    "thermal": {"chamber_air_tau_s": )" +
+         std::to_string(kAirTauS) + R"(, "case_tau_s": )" + std::to_string(kCaseTauS) +
+         R"(, "die_tau_s": )" + std::to_string(kDieTauS) + R"(, "self_heating_c": )" +
+         std::to_string(kSelfHeatingC) + R"(},
+    "thermometers": {"sensor": {"noise_c": )" +
+         std::to_string(sensor_noise_c) + R"(, "quantisation_c": )" +
+         std::to_string(quantisation_c) + R"(},
+                     "case": {"noise_c": 0.02}, "chamber": {"noise_c": 0.05}},
+    "channels": {"gyro_x_rad_s": {"offset_coefficients": [0.001, 1e-5], "noise_sigma": 1e-4}}})";
+}
+
+// Calibration profile: -40 -> +85 degC at 1 degC/min with soaks (about 6.7 h).
+constexpr const char* kProfileA = R"({"format": "thermocal.profile", "version": 1, "name": "a",
+  "start_c": 25, "steps": [{"soak": 30}, {"ramp": 85, "rate_c_per_min": 1.0}, {"soak": 60},
+  {"ramp": -40, "rate_c_per_min": 1.0}, {"soak": 60}, {"ramp": 25, "rate_c_per_min": 1.0}]})";
+// Held-out profile: other range, 2 degC/min ramps and a step-like fast ramp.
+constexpr const char* kProfileB = R"({"format": "thermocal.profile", "version": 1, "name": "b",
+  "start_c": 10, "steps": [{"soak": 20}, {"ramp": 60, "rate_c_per_min": 2.0}, {"soak": 40},
+  {"ramp": -20, "rate_c_per_min": 0.5}, {"soak": 30}, {"ramp": 40, "rate_c_per_min": 3.0},
+  {"soak": 30}]})";
+
+chamber::SimulationResult Simulate(const char* profile_json, std::uint64_t seed,
+                                   double sensor_noise_c = 0.02, double quantisation_c = 0.0,
+                                   double rate_hz = 1.0) {
+  const chamber::Profile profile = chamber::ParseProfile(profile_json, "profile");
+  const chamber::SensorDescription sensor =
+      chamber::ParseSensor(SensorJson(sensor_noise_c, quantisation_c), "sensor");
+  chamber::SimulationOptions options;
+  options.rate_hz = rate_hz;
+  options.seed = seed;
+  return chamber::Simulate(profile, sensor, options);
+}
+
+LagSeries Series(const chamber::ChamberLog& log, Column drive) {
+  LagSeries s;
+  s.time_s = log.time();
+  s.drive_c = log[drive];
+  s.sensor_c = log[Column::kSensorTemp];
+  return s;
+}
+
+double Rms(const std::vector<double>& a, const std::vector<double>& b) {
+  double ss = 0.0;
+  for (std::size_t i = 0; i < a.size(); ++i) ss += (a[i] - b[i]) * (a[i] - b[i]);
+  return std::sqrt(ss / static_cast<double>(a.size()));
+}
+
+// Acceptance of the issue: tau within 5 % of the truth on held-out runs; the predicted sensor
+// temperature within 0.1 degC RMS on a run with another profile. The thermometer noise (0.02 degC
+// per 1 Hz sample) alone would allow far tighter bounds (the fitted standard errors are ~0.1 %),
+// so the 5 % bound also covers the drive noise (errors in variables) and the decimation.
+constexpr double kTauRelTol = 0.05;
+constexpr double kPredictionRmsTolC = 0.1;
+
+// ---------------------------------------------------------------------------------------------
+
+TEST(LagPrediction, OneNodeRampMatchesAnalyticResponse) {
+  // T(t) = T0 + q + r (t - tau (1 - exp(-t/tau))) from the steady state T0 + q.
+  const double t0_c = -20.0, r = 1.0 / 60.0, tau = 150.0, q = 0.8;
+  LagSeries drive;
+  for (double t = 0.0; t <= 3600.0; t += 1.0) {
+    drive.time_s.push_back(t);
+    drive.drive_c.push_back(t0_c + r * t);
+  }
+  ThermalChainOptions tight;
+  tight.rel_tol = 1e-11;
+  tight.abs_tol_c = 1e-11;
+  auto analytic = [&](double t) { return t0_c + q + r * (t - tau * (1.0 - std::exp(-t / tau))); };
+
+  LagModel model{{tau}, q, 0.0, GapPolicy::kInterpolate};
+  const std::vector<double> exact = PredictLag(model, drive, tight);
+  double worst = 0.0;
+  for (std::size_t j = 0; j < exact.size(); ++j)
+    worst = std::max(worst, std::abs(exact[j] - analytic(drive.time_s[j])));
+  EXPECT_LT(worst, 1e-6);  // CVODE at 1e-11 tolerances: the issue's 1e-6 degC
+
+  // Through 10 s blocks: a linear drive is reproduced exactly by its block means, so only the
+  // linear interpolation of the prediction between knots is left: below h^2 max|T''| / 8 with
+  // T'' = r/tau exp(-t/tau) <= r/tau.
+  model.decimate_s = 10.0;
+  const std::vector<double> decimated = PredictLag(model, drive, tight);
+  const double bound = 10.0 * 10.0 * r / tau / 8.0;
+  worst = 0.0;
+  for (std::size_t j = 0; j < decimated.size(); ++j)
+    worst = std::max(worst, std::abs(decimated[j] - analytic(drive.time_s[j])));
+  EXPECT_LT(worst, bound);
+  EXPECT_GT(worst, 0.0);
+}
+
+TEST(LagFit, RecoversOneNodeFromCaseAndPredictsAnotherProfile) {
+  const chamber::SimulationResult a = Simulate(kProfileA, 11);
+  LagFitOptions options;
+  const LagFitResult fit = FitLag({Series(a.log, Column::kCaseTemp)}, options);
+  ASSERT_TRUE(fit.summary.IsUsable()) << fit.summary.BriefReport();
+  ASSERT_EQ(fit.model.num_nodes(), 1);
+  EXPECT_NEAR(fit.model.tau_s[0], kDieTauS, kTauRelTol * kDieTauS);
+  // q: the mean of ~24000 samples of 0.02 degC noise on both thermometers: ~2e-4 degC; 0.01 degC.
+  EXPECT_NEAR(fit.model.self_heating_c, kSelfHeatingC, 0.01);
+  // Standard errors: positive and consistent with the actual error (3 sigma + the drive-noise
+  // bias allowance of 1 %).
+  EXPECT_GT(fit.std_errors(0), 0.0);
+  EXPECT_LT(std::abs(fit.model.tau_s[0] - kDieTauS), 3.0 * fit.std_errors(0) + 0.01 * kDieTauS);
+  // In-sample prediction RMS is the thermometer noise (0.02 degC) and a little drive noise.
+  EXPECT_LT(fit.prediction_rms_c, 0.03);
+  EXPECT_EQ(fit.covariance.rows(), 2);
+
+  // Held-out run, another profile and seed: predicted sensor temperature within 0.1 degC RMS of
+  // the noise-free die temperature (and of the measured one: noise 0.02 degC).
+  const chamber::SimulationResult b = Simulate(kProfileB, 12);
+  LagSeries drive_b = Series(b.log, Column::kCaseTemp);
+  drive_b.sensor_c.clear();
+  const std::vector<double> pred = PredictLag(fit.model, drive_b);
+  EXPECT_LT(Rms(pred, b.die_c), kPredictionRmsTolC);
+  EXPECT_LT(Rms(pred, b.log[Column::kSensorTemp]), kPredictionRmsTolC);
+  // ... while the case temperature itself is far off (the lag matters).
+  EXPECT_GT(Rms(b.log[Column::kCaseTemp], b.die_c), 10.0 * Rms(pred, b.die_c));
+}
+
+TEST(LagFit, RecoversTwoNodesFromChamber) {
+  const chamber::SimulationResult a = Simulate(kProfileA, 21);
+  LagFitOptions options;
+  options.num_nodes = 2;
+  const LagFitResult fit = FitLag({Series(a.log, Column::kChamberTemp)}, options);
+  ASSERT_TRUE(fit.summary.IsUsable()) << fit.summary.BriefReport();
+  ASSERT_EQ(fit.model.num_nodes(), 2);
+  // The order is unobservable: reported largest first, i.e. (case, die).
+  EXPECT_NEAR(fit.model.tau_s[0], kCaseTauS, kTauRelTol * kCaseTauS);
+  EXPECT_NEAR(fit.model.tau_s[1], kDieTauS, kTauRelTol * kDieTauS);
+  EXPECT_NEAR(fit.model.self_heating_c, kSelfHeatingC, 0.02);
+
+  const chamber::SimulationResult b = Simulate(kProfileB, 22);
+  LagSeries drive_b = Series(b.log, Column::kChamberTemp);
+  const std::vector<double> pred = PredictLag(fit.model, drive_b);
+  EXPECT_LT(Rms(pred, b.die_c), kPredictionRmsTolC);
+}
+
+TEST(LagFit, IrregularSamplingAndGaps) {
+  const chamber::SimulationResult a = Simulate(kProfileA, 31);
+  const LagSeries full = Series(a.log, Column::kCaseTemp);
+  // Keep a random 40 % of the rows (irregular spacing), and cut two gaps of 15 min: one inside
+  // the first ramp (the drive is linear there, so interpolating across it is right) and one in
+  // the cold soak.
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  LagSeries s;
+  auto in_gap = [](double t) {
+    return (t > 3600.0 && t < 4500.0) || (t > 4.0 * 3600.0 + 600.0 && t < 4.0 * 3600.0 + 1500.0);
+  };
+  for (std::size_t j = 0; j < full.time_s.size(); ++j) {
+    const double t = full.time_s[j];
+    if (in_gap(t) || (j > 0 && u(rng) > 0.4)) continue;
+    if (!s.time_s.empty() && t - s.time_s.back() > 600.0) s.break_rows.push_back(s.time_s.size());
+    s.time_s.push_back(t);
+    s.drive_c.push_back(full.drive_c[j]);
+    s.sensor_c.push_back(full.sensor_c[j]);
+  }
+  ASSERT_EQ(s.break_rows.size(), 2u);
+  const LagFitResult fit = FitLag({s}, LagFitOptions{});
+  ASSERT_TRUE(fit.summary.IsUsable()) << fit.summary.BriefReport();
+  EXPECT_NEAR(fit.model.tau_s[0], kDieTauS, kTauRelTol * kDieTauS);
+  EXPECT_NEAR(fit.model.self_heating_c, kSelfHeatingC, 0.02);
+  // The prediction on the gappy rows stays at the noise level (no jump across the gaps).
+  LagSeries drive = s;
+  const std::vector<double> pred = PredictLag(fit.model, drive);
+  std::vector<double> truth;
+  std::size_t k = 0;
+  for (double t : s.time_s) {
+    while (a.log.time()[k] < t) ++k;
+    truth.push_back(a.die_c[k]);
+  }
+  EXPECT_LT(Rms(pred, truth), kPredictionRmsTolC);
+}
+
+TEST(LagFit, QuantisedSensorThermometerAndFittedInitialState) {
+  // A 1 degC thermometer (the case the lag model exists for) and a run that does NOT start at
+  // steady state: the first 20 min of the log are dropped mid-ramp, so the initial state is fitted.
+  const chamber::SimulationResult a = Simulate(kProfileA, 41, 0.05, 1.0);
+  LagSeries s = Series(a.log, Column::kCaseTemp);
+  const std::size_t cut = 30 * 60 + 20 * 60;  // 20 min into the first ramp (1 Hz rows)
+  s.time_s.erase(s.time_s.begin(), s.time_s.begin() + cut);
+  s.drive_c.erase(s.drive_c.begin(), s.drive_c.begin() + cut);
+  s.sensor_c.erase(s.sensor_c.begin(), s.sensor_c.begin() + cut);
+  LagFitOptions options;
+  options.initial_state = LagInitialState::kFitted;
+  const LagFitResult fit = FitLag({s}, options);
+  ASSERT_TRUE(fit.summary.IsUsable()) << fit.summary.BriefReport();
+  EXPECT_NEAR(fit.model.tau_s[0], kDieTauS, kTauRelTol * kDieTauS);
+  // Quantisation error (uniform, 1/sqrt(12) degC per sample, dithered by the 0.05 degC noise
+  // and by the ramps) averages out over the run: q within 0.05 degC.
+  EXPECT_NEAR(fit.model.self_heating_c, kSelfHeatingC, 0.05);
+  ASSERT_EQ(fit.logs[0].initial_c.size(), 1u);
+  EXPECT_NEAR(fit.logs[0].initial_c[0], a.die_c[cut], 0.1);
+  EXPECT_EQ(fit.names.back(), "log1_initial_0_c");
+}
+
+TEST(LagFit, DecimationDoesNotChangeTheResult) {
+  // A 2.8 h run (25 -> 70 -> 25 degC at 1 degC/min with soaks) at 1 Hz, fitted on every row and
+  // on 10 s (the default, 0.1 Hz) and 30 s blocks.
+  constexpr const char* kShort = R"({"format": "thermocal.profile", "version": 1, "name": "short",
+    "start_c": 25, "steps": [{"soak": 20}, {"ramp": 70, "rate_c_per_min": 1.0}, {"soak": 30},
+    {"ramp": 25, "rate_c_per_min": 1.0}, {"soak": 20}]})";
+  const chamber::SimulationResult a = Simulate(kShort, 51);
+  const LagSeries s = Series(a.log, Column::kCaseTemp);
+  std::vector<double> taus, qs;
+  for (double block_s : {0.0, 10.0, 30.0}) {
+    LagFitOptions options;
+    options.decimate_s = block_s;
+    const LagFitResult fit = FitLag({s}, options);
+    ASSERT_TRUE(fit.summary.IsUsable()) << block_s << ": " << fit.summary.BriefReport();
+    taus.push_back(fit.model.tau_s[0]);
+    qs.push_back(fit.model.self_heating_c);
+  }
+  // Block averaging commutes with the linear chain; what is left (piecewise-linear drive between
+  // block means, the noise of the drive averaged differently) moves tau by far less than its 5 %
+  // acceptance: 0.5 % between rates (the standard error of tau here is ~0.3 %), q by less than
+  // 0.005 degC.
+  for (std::size_t i = 1; i < taus.size(); ++i) {
+    EXPECT_NEAR(taus[i], taus[0], 0.005 * taus[0]) << "block " << i;
+    EXPECT_NEAR(qs[i], qs[0], 0.005) << "block " << i;
+  }
+  EXPECT_NEAR(taus[1], kDieTauS, kTauRelTol * kDieTauS);
+}
+
+/// Central differences of the cost's residuals, compared with its sensitivity Jacobian.
+void ExpectJacobianMatchesCentralDifferences(const LagCostFunction& cost,
+                                             std::vector<std::vector<double>> blocks) {
+  const int m = cost.num_residuals();
+  std::vector<const double*> params;
+  for (auto& b : blocks) params.push_back(b.data());
+  std::vector<double> r(static_cast<std::size_t>(m));
+  std::vector<std::vector<double>> jac;
+  std::vector<double*> jac_ptrs;
+  for (auto& b : blocks) jac.emplace_back(b.size() * static_cast<std::size_t>(m));
+  for (auto& j : jac) jac_ptrs.push_back(j.data());
+  ASSERT_TRUE(cost.Evaluate(params.data(), r.data(), jac_ptrs.data())) << cost.last_error();
+  for (std::size_t b = 0; b < blocks.size(); ++b) {
+    const std::size_t size = blocks[b].size();
+    for (std::size_t k = 0; k < size; ++k) {
+      // Step 1e-3 (in ln tau, degC): the integrator's global error (~1e-8 degC over a run with
+      // stop times at every knot) divided by the step gives ~1e-5 of difference noise; the
+      // truncation error h^2/6 |r'''| ~ 1e-7 relative. A wrong Jacobian (a missing tau factor, a
+      // wrong node) is off by O(1).
+      const double h = 1e-3;
+      std::vector<std::vector<double>> plus = blocks, minus = blocks;
+      plus[b][k] += h;
+      minus[b][k] -= h;
+      std::vector<const double*> pp, pm;
+      for (std::size_t i = 0; i < blocks.size(); ++i) {
+        pp.push_back(plus[i].data());
+        pm.push_back(minus[i].data());
+      }
+      std::vector<double> rp(static_cast<std::size_t>(m)), rm(static_cast<std::size_t>(m));
+      ASSERT_TRUE(cost.Evaluate(pp.data(), rp.data(), nullptr));
+      ASSERT_TRUE(cost.Evaluate(pm.data(), rm.data(), nullptr));
+      double worst = 0.0, scale = 0.0;
+      for (int j = 0; j < m; ++j) {
+        const double fd = (rp[j] - rm[j]) / (2.0 * h);
+        const double an = jac[b][static_cast<std::size_t>(j) * size + k];
+        worst = std::max(worst, std::abs(fd - an));
+        scale = std::max(scale, std::abs(fd));
+      }
+      EXPECT_GT(scale, 1e-3) << "block " << b << " param " << k << ": derivative vanishes";
+      EXPECT_LT(worst, 2e-4 * std::max(1.0, scale)) << "block " << b << " param " << k;
+    }
+  }
+}
+
+TEST(LagCost, SensitivityJacobianMatchesCentralDifferences) {
+  const chamber::SimulationResult a = Simulate(kProfileB, 61);
+  const LagSeries s = Decimate(Series(a.log, Column::kChamberTemp), 30.0).series;
+  ThermalChainOptions tight;
+  tight.rel_tol = 1e-11;
+  tight.abs_tol_c = 1e-11;
+  tight.reinit_at_drive_samples = false;
+  {
+    LagCostFunction cost(s, 1, LagInitialState::kSteadyState, GapPolicy::kInterpolate, tight);
+    ExpectJacobianMatchesCentralDifferences(cost, {{std::log(200.0), 0.7}});
+  }
+  {
+    LagCostFunction cost(s, 2, LagInitialState::kSteadyState, GapPolicy::kInterpolate, tight);
+    ExpectJacobianMatchesCentralDifferences(cost, {{std::log(300.0), std::log(60.0), 1.2}});
+  }
+  {
+    LagCostFunction cost(s, 2, LagInitialState::kFitted, GapPolicy::kHold, tight);
+    ExpectJacobianMatchesCentralDifferences(cost,
+                                            {{std::log(300.0), std::log(60.0), 1.2}, {12.0, 9.0}});
+  }
+}
+
+TEST(LagFit, RefusesWhenTheDriveNeverChanges) {
+  constexpr const char* kSoak = R"({"format": "thermocal.profile", "version": 1, "name": "soak",
+    "start_c": 25, "steps": [{"soak": 120}]})";
+  const chamber::SimulationResult a = Simulate(kSoak, 71);
+  const LagFitResult fit = FitLag({Series(a.log, Column::kCaseTemp)}, LagFitOptions{});
+  EXPECT_FALSE(fit.summary.IsUsable());
+  EXPECT_EQ(fit.summary.status, LagFitStatus::kNotObservable);
+  EXPECT_NE(fit.summary.message.find("never changes"), std::string::npos) << fit.summary.message;
+  EXPECT_NE(fit.summary.message.find("tau unobservable"), std::string::npos);
+}
+
+TEST(LagFit, RefusesTooLittleExcitation) {
+  // A drive that only ever ramps at one rate, seen after the start-up transient has died out,
+  // with the initial state fitted: the sensor is D(t) - r tau + q, so only q - r tau is observable
+  // and tau is not (its sensitivity is -r times that of q, up to the noise).
+  constexpr const char* kRamp = R"({"format": "thermocal.profile", "version": 1, "name": "ramp",
+    "start_c": -20, "steps": [{"ramp": 60, "rate_c_per_min": 0.25}]})";
+  const chamber::SimulationResult a = Simulate(kRamp, 72);
+  LagSeries s = Series(a.log, Column::kCaseTemp);
+  // The noise-free case temperature as the drive: a noisy drive would make tau weakly observable
+  // through the smoothing of its noise (a small tau passes more of the drive's noise into the
+  // prediction), which is not the excitation this test is about.
+  s.drive_c = a.case_c;
+  const std::size_t cut = 3600;  // 1 h: the transient (slowest tau 420 s) is down to 2e-4
+  s.time_s.erase(s.time_s.begin(), s.time_s.begin() + cut);
+  s.drive_c.erase(s.drive_c.begin(), s.drive_c.begin() + cut);
+  s.sensor_c.erase(s.sensor_c.begin(), s.sensor_c.begin() + cut);
+  LagFitOptions options;
+  options.initial_state = LagInitialState::kFitted;
+  const LagFitResult fit = FitLag({s}, options);
+  EXPECT_EQ(fit.summary.status, LagFitStatus::kNotObservable) << fit.summary.BriefReport();
+  EXPECT_FALSE(fit.summary.IsUsable());
+  EXPECT_NE(fit.summary.message.find("tau_0_s"), std::string::npos) << fit.summary.message;
+}
+
+TEST(LagFit, FailedIntegrationIsATypedErrorNotANaN) {
+  const chamber::SimulationResult a = Simulate(kProfileA, 81);
+  LagSeries s = Series(a.log, Column::kCaseTemp);
+  LagFitOptions options;
+  options.chain.max_steps = 1;  // CVODE cannot cross a 600 s interval in one step from rest
+  options.decimate_s = 600.0;
+  const LagFitResult fit = FitLag({s}, options);
+  EXPECT_EQ(fit.summary.status, LagFitStatus::kIntegrationFailed) << fit.summary.BriefReport();
+  EXPECT_NE(fit.summary.message.find("CV_TOO_MUCH_WORK"), std::string::npos) << fit.summary.message;
+
+  LagModel model{{90.0}, 0.0, 600.0, GapPolicy::kInterpolate};
+  s.sensor_c.clear();
+  EXPECT_THROW(PredictLag(model, s, options.chain), SundialsError);
+}
+
+TEST(LagFit, RejectsInvalidOptionsAndSeries) {
+  LagFitOptions options;
+  options.num_nodes = 3;
+  std::string why;
+  EXPECT_FALSE(options.IsValid(&why));
+  EXPECT_NE(why.find("num_nodes"), std::string::npos);
+  LagSeries bad;
+  bad.time_s = {0.0, 1.0, 1.0};
+  bad.drive_c = {1.0, 2.0, 3.0};
+  bad.sensor_c = {1.0, 2.0, 3.0};
+  EXPECT_THROW(FitLag({bad}, LagFitOptions{}), std::invalid_argument);
+}
+
+TEST(LagDecimate, BlockMeansNeverCrossBreaks) {
+  LagSeries s;
+  for (int j = 0; j < 30; ++j) {
+    s.time_s.push_back(j < 15 ? j : j + 100.0);
+    s.drive_c.push_back(j);
+    s.sensor_c.push_back(2.0 * j);
+  }
+  s.break_rows = {15};
+  const DecimatedSeries d = Decimate(s, 10.0);
+  // Stretch 1: t = 0..14 -> blocks [0,10), [10,15); stretch 2: t = 115..129 -> [115,125),
+  // [125,130).
+  ASSERT_EQ(d.series.time_s.size(), 4u);
+  EXPECT_EQ(d.series.break_rows, std::vector<std::size_t>{2});
+  EXPECT_DOUBLE_EQ(d.series.time_s[0], 4.5);
+  EXPECT_DOUBLE_EQ(d.series.drive_c[1], 12.0);
+  EXPECT_DOUBLE_EQ(d.series.time_s[2], 119.5);
+  EXPECT_DOUBLE_EQ(d.series.sensor_c[3], 2.0 * 27.0);
+  EXPECT_EQ(d.first_row, (std::vector<std::size_t>{0, 10, 15, 25, 30}));
+}
+
+}  // namespace
+}  // namespace thermocal::models
