@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   RegisterCheck(app, global, table);
   RegisterSegment(app, global, table);
   RegisterSimulate(app, global, table);
+  RegisterFit(app, global, table);
+  RegisterCompensate(app, global, table);
+  RegisterLag(app, global, table);
 
   try {
     app.parse(argc, argv);

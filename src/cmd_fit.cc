@@ -1,0 +1,266 @@
+// thermocal fit LOG... --out model.json: fits the thermal offset model of every gyro and
+// accelerometer channel (polynomial in temperature, dT/dt term, optional RBFs, optional drift),
+// with automatic model selection unless the terms are fixed. Readable summary on stdout, progress
+// on stderr. Exit 0 ok, 2 on error (unreadable log, refusal, non-convergence).
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/log.h"
+#include "commands.h"
+#include "fit_pipeline.h"
+#include "lag_io.h"
+#include "log_options.h"
+#include "model_io.h"
+#include "progress.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct FitArgs {
+  std::vector<std::string> logs;
+  std::string out;
+  std::string temperature;  // "" = default
+  std::string lag;          // lag.json for --temperature lag
+  std::string order = "auto", dtdt_order = "auto", rbf = "auto", drift = "auto";
+  std::string loss = "none", weighting = "temperature";
+  std::vector<std::string> channels;
+  int max_order = 6, max_rbf = 3;
+  double reduce_window_s = 30.0, derivative_window_s = 300.0, weight_bin_c = 1.0;
+  double motion_threshold_sigma = 8.0, motion_window_s = 300.0;
+  bool no_motion_rejection = false;
+  int cv_folds = 8;
+  LogReadArgs read;
+};
+
+std::string CommandLine(const FitArgs& a) {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string raw = ss.str();
+  if (!raw.empty()) {
+    for (char& c : raw)
+      if (c == '\0') c = ' ';
+    while (!raw.empty() && raw.back() == ' ') raw.pop_back();
+    return raw;
+  }
+  std::string s = "thermocal fit";
+  for (const auto& l : a.logs) s += " " + l;
+  return s + " --out " + a.out;
+}
+
+// "auto" -> nullopt, "off" -> off_value, else an integer in [lo, hi].
+std::optional<int> ParseCount(const std::string& v, const char* option, int off_value, int lo,
+                              int hi) {
+  if (v == "auto") return std::nullopt;
+  if (v == "off") return off_value;
+  int n = 0;
+  try {
+    std::size_t pos = 0;
+    n = std::stoi(v, &pos);
+    if (pos != v.size()) throw std::invalid_argument(v);
+  } catch (const std::exception&) {
+    throw std::invalid_argument(fmt::format("{} {}: expected auto, off or an integer", option, v));
+  }
+  if (n < lo || n > hi)
+    throw std::invalid_argument(fmt::format("{} {}: must be in {}..{}", option, v, lo, hi));
+  return n;
+}
+
+std::vector<chamber::Column> ParseChannels(const std::vector<std::string>& names) {
+  std::vector<chamber::Column> out;
+  auto add = [&](chamber::Column c) {
+    if (std::find(out.begin(), out.end(), c) == out.end()) out.push_back(c);
+  };
+  for (const std::string& n : names) {
+    if (n == "gyro" || n == "accel") {
+      for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+        if (chamber::IsGyro(chamber::SensorChannel(i)) == (n == "gyro"))
+          add(chamber::SensorChannel(i));
+      continue;
+    }
+    auto c = chamber::ColumnFromName(n);
+    if (!c)
+      for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
+        const std::string full(chamber::ColumnName(chamber::SensorChannel(i)));
+        if (full.rfind(n + "_", 0) == 0 && n.size() >= 6) c = chamber::SensorChannel(i);
+      }
+    if (!c || !chamber::IsSensorChannel(*c))
+      throw std::invalid_argument(
+          fmt::format("--channels {}: not a sensor channel (gyro_x_rad_s ... accel_z_m_s2, gyro_x, "
+                      "gyro, accel)",
+                      n));
+    add(*c);
+  }
+  return out;
+}
+
+void PrintSummary(const FitPipelineResult& r) {
+  for (const FitLogReport& l : r.logs)
+    fmt::print("{}: {} rows, {} segments, {} rows rejected as motion\n", l.path, l.rows, l.segments,
+               l.rows_rejected_motion);
+  for (std::size_t i = 0; i < r.model.channels.size(); ++i) {
+    const ChannelModel& c = r.model.channels[i];
+    const models::OffsetFitSummary& s = r.summaries[i];
+    const std::string unit(chamber::ColumnUnit(c.channel));
+    fmt::print("\n{} [{}] vs {} temperature, range {:.2f} .. {:.2f} degC\n",
+               chamber::ColumnName(c.channel), unit, ToString(c.temperature_source),
+               c.model.scale().t_min_c, c.model.scale().t_max_c);
+    fmt::print("  model: {} ({} parameters), condition number {:.3g}\n", c.model.terms().Label(),
+               c.model.layout().size(), c.condition_number);
+    fmt::print(
+        "  sigma before {:.6g}, after {:.6g}, white noise {:.6g}, systematic residual RMS {:.6g}\n",
+        c.sigma_before, c.sigma_after, c.noise_sigma, c.residual_rms);
+    if (s.used_ceres)
+      fmt::print("  Ceres: {} after {} iterations{}\n", s.ceres_termination, s.ceres_iterations,
+                 c.loss != "none" ? fmt::format(", {:.2f} % observations beyond the {} loss scale",
+                                                100.0 * s.outlier_fraction, c.loss)
+                                  : std::string());
+    if (!c.candidates.empty()) {
+      // The chosen one and the best few by score.
+      std::vector<const SelectionRecord*> scored;
+      for (const auto& k : c.candidates)
+        if (std::isfinite(k.cv_rms)) scored.push_back(&k);
+      std::sort(scored.begin(), scored.end(),
+                [](const auto* a, const auto* b) { return a->cv_rms < b->cv_rms; });
+      fmt::print("  selection by cross-validation ({} candidates scored of {}):\n", scored.size(),
+                 c.candidates.size());
+      for (std::size_t k = 0; k < scored.size() && k < 6; ++k)
+        fmt::print("    {} {:<24} cv_rms {:.6g}\n", scored[k]->chosen ? "*" : " ",
+                   scored[k]->terms.Label(), scored[k]->cv_rms);
+      for (const auto& k : c.candidates)
+        if (k.chosen &&
+            std::find(scored.begin(), scored.begin() + std::min<std::size_t>(6, scored.size()),
+                      &k) == scored.begin() + std::min<std::size_t>(6, scored.size()))
+          fmt::print("    * {:<24} cv_rms {:.6g}\n", k.terms.Label(), k.cv_rms);
+    }
+    for (const std::string& e : c.excluded) fmt::print("  note: {}\n", e);
+  }
+}
+
+int RunFit(const FitArgs& a, const GlobalOptions& global) {
+  const Progress progress(global);
+  FitPipelineOptions o;
+  if (!a.temperature.empty()) {
+    const auto t = TemperatureSourceFromString(a.temperature);
+    if (!t)
+      throw std::invalid_argument("--temperature " + a.temperature +
+                                  ": expected sensor, case, chamber or lag");
+    o.temperature = *t;
+  } else if (!a.lag.empty()) {
+    o.temperature = TemperatureSource::kLag;  // --lag alone means: fit on the lag prediction
+  }
+  const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
+  if (on_lag && a.lag.empty())
+    throw std::invalid_argument("--temperature lag needs --lag lag.json (from thermocal lag)");
+  if (!on_lag && !a.lag.empty())
+    throw std::invalid_argument("--lag is only used with --temperature lag");
+  o.fit.terms.poly_order = ParseCount(a.order, "--order", -1, 0, models::kMaxPolyOrder);
+  if (o.fit.terms.poly_order && *o.fit.terms.poly_order < 0)
+    throw std::invalid_argument("--order off: the polynomial cannot be switched off (use 0)");
+  o.fit.terms.dtdt_order = ParseCount(a.dtdt_order, "--dtdt-order", -1, 0, models::kMaxDtdtOrder);
+  o.fit.terms.rbf_count = ParseCount(a.rbf, "--rbf", 0, 0, models::kMaxRbfCount);
+  if (a.drift == "on")
+    o.fit.terms.drift = true;
+  else if (a.drift == "off")
+    o.fit.terms.drift = false;
+  else if (a.drift != "auto")
+    throw std::invalid_argument("--drift " + a.drift + ": expected on, off or auto");
+  const auto loss = models::RobustLossFromString(a.loss);
+  if (!loss) throw std::invalid_argument("--loss " + a.loss + ": expected none, huber or cauchy");
+  o.fit.loss = *loss;
+  const auto weighting = models::WeightingFromString(a.weighting);
+  if (!weighting)
+    throw std::invalid_argument("--weighting " + a.weighting + ": expected temperature or time");
+  o.fit.weighting = *weighting;
+  o.fit.max_poly_order = a.max_order;
+  o.fit.max_rbf_count = a.max_rbf;
+  o.fit.weight_bin_c = a.weight_bin_c;
+  o.fit.cv_folds = a.cv_folds;
+  o.reduction.window_s = a.reduce_window_s;
+  o.motion.enabled = !a.no_motion_rejection;
+  o.motion.threshold_sigma = a.motion_threshold_sigma;
+  o.motion.window_s = a.motion_window_s;
+  o.segmentation.derivative_window_s = a.derivative_window_s;
+  o.channels = ParseChannels(a.channels);
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument(why);
+
+  std::vector<chamber::ChamberLog> logs;
+  logs.reserve(a.logs.size());
+  for (const std::string& path : a.logs) {
+    progress.Step("reading {}", path);
+    logs.push_back(LoadLog(path, a.read, global));
+  }
+  if (on_lag) {
+    progress.Step("reading lag model {}", a.lag);
+    const LagDocument lag = ReadLagFile(a.lag);
+    o.lag = LagReference{a.lag, FileSha256(a.lag), ToJson(lag)};
+    for (std::size_t i = 0; i < logs.size(); ++i) {
+      progress.Step("predicting the sensor temperature of {} from its {} temperature", a.logs[i],
+                    LagDriveName(lag.drive));
+      o.lag_temperature_c.push_back(PredictSensorTemperature(lag, logs[i]));
+    }
+  }
+  std::vector<const chamber::ChamberLog*> ptrs;
+  for (const auto& l : logs) ptrs.push_back(&l);
+  const FitPipelineResult r =
+      FitLogs(ptrs, o, CommandLine(a), [&](const std::string& s) { progress.Step("{}", s); });
+  WriteModelFile(a.out, r.model);
+  PrintSummary(r);
+  fmt::print("\nmodel written to {}\n", a.out);
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<FitArgs>();
+  CLI::App* sub =
+      app.add_subcommand("fit", "Fit the thermal offset model of each channel (writes model.json)");
+  sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
+  sub->add_option("--out,-o", args->out, "Output model file (model.json)")->required();
+  sub->add_option("--temperature", args->temperature,
+                  "Temperature source: sensor|case|chamber|lag (default: sensor when present; lag "
+                  "= the sensor temperature predicted from the case/chamber by --lag)");
+  sub->add_option("--lag", args->lag,
+                  "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
+                  "model.json so that compensate and validate use it too");
+  sub->add_option("--order", args->order, "Polynomial order N or auto (default auto)");
+  sub->add_option("--dtdt-order", args->dtdt_order,
+                  "Order of the dT/dt coefficient: 0..2, off or auto");
+  sub->add_option("--rbf", args->rbf, "Number of Gaussian RBFs: N, off or auto");
+  sub->add_option("--drift", args->drift, "Linear time drift: on, off or auto");
+  sub->add_option("--loss", args->loss, "Robust loss: none|huber|cauchy (default none)");
+  sub->add_option("--weighting", args->weighting,
+                  "temperature (each temperature bin and branch equal, default) or time");
+  sub->add_option("--channels", args->channels,
+                  "Channels to fit (canonical names, gyro_x.., gyro, accel; default all present)");
+  sub->add_option("--max-order", args->max_order,
+                  "Highest polynomial order tried by auto (default 6)");
+  sub->add_option("--max-rbf", args->max_rbf, "Most RBFs tried by auto (default 3)");
+  sub->add_option(
+      "--reduce-window-s", args->reduce_window_s,
+      "Average samples over windows of this length before fitting, 0 = off (default 30)");
+  sub->add_option("--derivative-window-s", args->derivative_window_s,
+                  "Smoothing window of the temperature and dT/dt (default 300)");
+  sub->add_option("--weight-bin-c", args->weight_bin_c,
+                  "Temperature bin of the weighting (default 1)");
+  sub->add_option("--cv-folds", args->cv_folds, "Cross-validation folds (default 8)");
+  sub->add_option("--motion-threshold-sigma", args->motion_threshold_sigma,
+                  "Reject samples this many robust sigmas from the local median (default 8)");
+  sub->add_option("--motion-window-s", args->motion_window_s,
+                  "Window of the local robust line for motion rejection (default 300)");
+  sub->add_flag("--no-motion-rejection", args->no_motion_rejection, "Keep every sample");
+  AddReadOptions(sub, &args->read);
+  table.emplace_back(sub, [args, &global] { return RunFit(*args, global); });
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,164 @@
+// thermocal lag LOG... --drive case|chamber --nodes 1|2 --out lag.json: fits the thermal lag from
+// the drive temperature (case, or chamber air) to the measured sensor temperature
+// (thermal_models/lag_fit.h) and writes lag.json (docs/lag-format.md). Readable summary on stdout,
+// progress on stderr. Exit 0 ok, 2 on error (unreadable log, missing column, refusal because tau is
+// not observable, non-convergence, failed integration); nothing is written on error.
+#include <fmt/core.h>
+
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/log.h"
+#include "commands.h"
+#include "lag_io.h"
+#include "log_options.h"
+#include "progress.h"
+#include "thermal_models/lag_fit.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct LagArgs {
+  std::vector<std::string> logs;
+  std::string out;
+  std::string drive = "auto";
+  int nodes = 1;
+  double decimate_s = 10.0;
+  std::string initial_state = "steady-state";
+  std::string gap_policy = "interpolate";
+  bool no_self_heating = false;
+  std::vector<double> initial_tau_s;
+  double min_drive_span_c = 2.0;
+  double max_relative_std_error = 0.25;
+  int max_iterations = 100;
+  LogReadArgs read;
+};
+
+std::string CommandLine(const LagArgs& a) {
+  std::ifstream in("/proc/self/cmdline", std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string raw = ss.str();
+  if (!raw.empty()) {
+    for (char& c : raw)
+      if (c == '\0') c = ' ';
+    while (!raw.empty() && raw.back() == ' ') raw.pop_back();
+    return raw;
+  }
+  std::string s = "thermocal lag";
+  for (const auto& l : a.logs) s += " " + l;
+  return s + " --out " + a.out;
+}
+
+int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {
+  const Progress progress(global);
+  models::LagFitOptions options;
+  options.num_nodes = args.nodes;
+  options.decimate_s = args.decimate_s;
+  const auto init = models::LagInitialStateFromString(args.initial_state);
+  if (!init)
+    throw std::invalid_argument("--initial-state " + args.initial_state +
+                                ": expected steady-state or fitted");
+  options.initial_state = *init;
+  const auto gap = models::GapPolicyFromString(args.gap_policy);
+  if (!gap)
+    throw std::invalid_argument("--gap-policy " + args.gap_policy +
+                                ": expected interpolate or hold");
+  options.gap_policy = *gap;
+  options.fit_self_heating = !args.no_self_heating;
+  options.initial_tau_s = args.initial_tau_s;
+  options.min_drive_span_c = args.min_drive_span_c;
+  options.max_relative_std_error = args.max_relative_std_error;
+  options.max_iterations = args.max_iterations;
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("lag: " + why);
+
+  std::vector<chamber::ChamberLog> logs;
+  for (const std::string& path : args.logs) {
+    progress.Step("reading {}", path);
+    logs.push_back(LoadLog(path, args.read, global));
+  }
+  // Drive: as given, else case when every log has it, else chamber.
+  chamber::Column drive = chamber::Column::kCaseTemp;
+  if (args.drive == "auto") {
+    for (const auto& log : logs)
+      if (!log.Has(chamber::Column::kCaseTemp)) drive = chamber::Column::kChamberTemp;
+  } else {
+    const auto d = LagDriveFromString(args.drive);
+    if (!d)
+      throw std::invalid_argument("--drive " + args.drive + ": expected case, chamber or auto");
+    drive = *d;
+  }
+  std::vector<models::LagSeries> series;
+  for (const auto& log : logs) series.push_back(LagSeriesFromLog(log, drive, true));
+  for (std::size_t l = 0; l < series.size(); ++l)
+    if (!series[l].IsValid(&why, true)) throw chamber::InputError(logs[l].report.path, why);
+
+  progress.Step("fitting {} node{} from {} to {} on {} s blocks", options.num_nodes,
+                options.num_nodes == 1 ? "" : "s", chamber::ColumnName(drive),
+                chamber::ColumnName(chamber::Column::kSensorTemp), options.decimate_s);
+  const models::LagFitResult fit = models::FitLag(series, options);
+  if (global.verbose) progress.Step("{}", fit.summary.BriefReport());
+  if (!fit.summary.IsUsable()) {
+    const std::string files = [&] {
+      std::string s;
+      for (const auto& p : args.logs) s += (s.empty() ? "" : ", ") + p;
+      return s;
+    }();
+    throw chamber::InputError(
+        files, fmt::format("lag fit refused ({}): {}", models::ToString(fit.summary.status),
+                           fit.summary.message));
+  }
+  const LagDocument doc = MakeLagDocument(fit, options, drive, logs, command_line);
+  WriteLagFile(args.out, doc);
+  fmt::print("{}", LagSummaryText(doc));
+  progress.Step("wrote {}", args.out);
+  return kExitOk;
+}
+
+}  // namespace
+
+void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<LagArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "lag",
+      "Fit the thermal lag from the case (or chamber) temperature to the sensor temperature: "
+      "1 or 2 first-order nodes with self-heating, CVODES + Ceres; writes lag.json");
+  sub->add_option("logs", args->logs, "Chamber logs (one unit; fitted together)")->required();
+  sub->add_option("--out", args->out, "Output lag model (thermocal.lag JSON)")->required();
+  sub->add_option("--drive", args->drive,
+                  "Drive temperature: case, chamber, or auto (case when every log has it)")
+      ->capture_default_str();
+  sub->add_option("--nodes", args->nodes, "First-order nodes between drive and sensor: 1 or 2")
+      ->check(CLI::Range(1, 2))
+      ->capture_default_str();
+  sub->add_option("--decimate-s", args->decimate_s,
+                  "Block-average length the fit runs on [s] (0 = every row)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  sub->add_option("--initial-state", args->initial_state,
+                  "steady-state (at the first drive value) or fitted")
+      ->capture_default_str();
+  sub->add_option("--gap-policy", args->gap_policy,
+                  "Drive across recorded gaps: interpolate or hold")
+      ->capture_default_str();
+  sub->add_flag("--no-self-heating", args->no_self_heating, "Hold the self-heating offset at 0");
+  sub->add_option("--initial-tau-s", args->initial_tau_s,
+                  "Starting time constants [s], one per node (default: grid search)");
+  sub->add_option("--min-drive-span-c", args->min_drive_span_c,
+                  "Refuse when the drive spans less [degC]")
+      ->capture_default_str();
+  sub->add_option("--max-relative-std-error", args->max_relative_std_error,
+                  "Refuse a time constant with a larger relative standard error")
+      ->capture_default_str();
+  sub->add_option("--max-iterations", args->max_iterations, "Ceres iterations")
+      ->capture_default_str();
+  AddReadOptions(sub, &args->read);
+  table.emplace_back(sub, [args, &global] { return RunLag(*args, global, CommandLine(*args)); });
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,174 @@
+#include "fit_pipeline.h"
+
+#include <fmt/core.h>
+
+#include <span>
+
+#include "chamber/input_error.h"
+#include "compensate.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+models::Branch BranchOf(chamber::SegmentKind k) {
+  switch (k) {
+    case chamber::SegmentKind::kHeating:
+      return models::Branch::kHeating;
+    case chamber::SegmentKind::kCooling:
+      return models::Branch::kCooling;
+    case chamber::SegmentKind::kSoak:
+      break;
+  }
+  return models::Branch::kSoak;
+}
+
+TemperatureSource DefaultSource(const std::vector<const chamber::ChamberLog*>& logs) {
+  for (chamber::Column c : chamber::kTemperatureColumns) {
+    bool all = true;
+    for (const auto* l : logs) all = all && l->Has(c);
+    if (all) return SourceOfColumn(c);
+  }
+  throw chamber::InputError(logs.front()->report.path,
+                            "no temperature column (sensor, case or chamber) common to all logs");
+}
+
+}  // namespace
+
+bool FitPipelineOptions::IsValid(std::string* why) const {
+  if (!fit.IsValid(why)) return false;
+  if (!reduction.IsValid(why)) return false;
+  if (!motion.IsValid(why)) return false;
+  if (!segmentation.IsValid(why)) return false;
+  for (chamber::Column c : channels)
+    if (!chamber::IsSensorChannel(c)) {
+      if (why) *why = fmt::format("{} is not a sensor channel", chamber::ColumnName(c));
+      return false;
+    }
+  return true;
+}
+
+FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
+                          const FitPipelineOptions& options, const std::string& command_line,
+                          const std::function<void(const std::string&)>& progress) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (logs.empty()) throw std::invalid_argument("FitLogs: no log");
+  auto say = [&](const std::string& s) {
+    if (progress) progress(s);
+  };
+  const TemperatureSource source = options.temperature ? *options.temperature : DefaultSource(logs);
+  if (source == TemperatureSource::kLag &&
+      (options.lag_temperature_c.size() != logs.size() || !options.lag))
+    throw std::invalid_argument(
+        "FitLogs: temperature source lag needs a lag model and the "
+        "lag-predicted temperature of every log");
+  // Channels: given, else every sensor channel present in all logs.
+  std::vector<chamber::Column> channels = options.channels;
+  if (channels.empty()) {
+    for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
+      const chamber::Column c = chamber::SensorChannel(i);
+      bool all = true;
+      for (const auto* l : logs) all = all && l->Has(c);
+      if (all) channels.push_back(c);
+    }
+    if (channels.empty())
+      throw chamber::InputError(logs.front()->report.path,
+                                "no gyro or accelerometer column common to all logs");
+  }
+  for (const auto* l : logs)
+    for (chamber::Column c : channels)
+      if (!l->Has(c))
+        throw chamber::InputError(l->report.path,
+                                  fmt::format("the log has no {} column", chamber::ColumnName(c)));
+
+  FitPipelineResult result;
+  ModelFile& mf = result.model;
+  mf.provenance.tool_version = THERMOCAL_VERSION;
+  mf.provenance.command_line = command_line;
+  mf.provenance.created_utc = UtcNow();
+  mf.derivative_window_s = options.segmentation.derivative_window_s;
+  mf.derivative_poly_order = options.segmentation.derivative_poly_order;
+  mf.lag = options.lag;
+
+  std::vector<models::FitData> data(channels.size());
+  std::vector<SegmentMetrics> segment_table;
+  int next_segment = 0, next_block = 0;
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    const chamber::ChamberLog& log = *logs[li];
+    say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
+                    log.rows()));
+    ModelInputs in;
+    if (source == TemperatureSource::kLag) {
+      if (options.lag_temperature_c[li].size() != log.rows())
+        throw std::invalid_argument("FitLogs: lag temperature of a different length than the log");
+      chamber::ChamberLog tmp;
+      tmp[chamber::Column::kTime] = log.time();
+      tmp[chamber::Column::kSensorTemp] = options.lag_temperature_c[li];
+      tmp.report = log.report;
+      in = ComputeModelInputs(tmp, chamber::Column::kSensorTemp, mf.derivative_window_s,
+                              mf.derivative_poly_order);
+    } else {
+      in = ComputeModelInputs(log, *TemperatureColumn(source), mf.derivative_window_s,
+                              mf.derivative_poly_order);
+    }
+    chamber::SegmentationOptions so = options.segmentation;
+    if (source != TemperatureSource::kLag) so.temperature = *TemperatureColumn(source);
+    const chamber::Segmentation seg = chamber::SegmentLog(log, so);
+    std::vector<models::RowSpan> spans;
+    for (std::size_t s = 0; s < seg.segments.size(); ++s) {
+      const chamber::Segment& sg = seg.segments[s];
+      spans.push_back({sg.begin_row, sg.end_row, BranchOf(sg.kind)});
+      segment_table.push_back({li, s, std::string(chamber::ToString(sg.kind)), 0, 0.0});
+    }
+    // Motion: every gyro/accelerometer column present.
+    std::vector<std::span<const double>> all_channels;
+    for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+      if (log.Has(chamber::SensorChannel(i)))
+        all_channels.emplace_back(log[chamber::SensorChannel(i)]);
+    std::vector<uint8_t> keep;
+    FitLogReport rep;
+    rep.path = log.report.path;
+    rep.rows = log.rows();
+    rep.segments = seg.segments.size();
+    rep.motion = models::RejectMotion(log.time(), all_channels, spans, options.motion, &keep);
+    rep.rows_rejected_motion = rep.motion.rows_rejected;
+    std::vector<std::span<const double>> fit_channels;
+    for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
+    std::vector<models::FitData> part;
+    models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans, keep,
+                       options.reduction, &next_segment, &next_block, &part);
+    for (std::size_t c = 0; c < channels.size(); ++c) data[c].Append(part[c]);
+    InputProvenance ip;
+    ip.path = log.report.path;
+    ip.sha256 = log.report.sha256;
+    ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : log.rows();
+    ip.lines_skipped = log.report.lines_skipped;
+    ip.rows_rejected_motion = rep.rows_rejected_motion;
+    ip.rows_used = log.rows() - rep.rows_rejected_motion;
+    mf.provenance.inputs.push_back(ip);
+    say(fmt::format("log {}: {} segments, {} rows rejected as motion, {} observations per channel",
+                    log.report.path, rep.segments, rep.rows_rejected_motion,
+                    part.empty() ? 0 : part[0].size()));
+    result.logs.push_back(std::move(rep));
+  }
+
+  for (std::size_t c = 0; c < channels.size(); ++c) {
+    const std::string name(chamber::ColumnName(channels[c]));
+    say(fmt::format("fitting {} ({} observations)", name, data[c].size()));
+    models::OffsetFitResult fit;
+    try {
+      fit = models::FitOffset(data[c], options.fit);
+    } catch (const models::FitError& e) {
+      throw models::FitError(e.kind(), fmt::format("{}: {}", name, e.what()));
+    }
+    ChannelModel cm = MakeChannelModel(channels[c], source, fit, segment_table);
+    cm.loss = std::string(models::ToString(options.fit.loss));
+    cm.weighting = std::string(models::ToString(options.fit.weighting));
+    mf.channels.push_back(std::move(cm));
+    result.summaries.push_back(fit.summary);
+  }
+  return result;
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,60 @@
+#pragma once
+/// \file fit_pipeline.h
+/// \brief The `fit` step as a library function: logs in, ModelFile out.
+///
+/// Per log: the temperature source column smoothed with its dT/dt (ComputeModelInputs, the same
+/// path compensate takes), segmentation into heating/cooling/soak (chamber::SegmentLog), motion
+/// rejection over every gyro/accelerometer column present (models::RejectMotion), reduction to
+/// short-window averages that never cross a segment (models::ReduceRows). The observations of
+/// all logs are pooled per channel and fitted by models::FitOffset.
+
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "chamber/log.h"
+#include "chamber/segmentation.h"
+#include "model_io.h"
+#include "thermal_models/offset_fit.h"
+
+namespace thermocal::cli {
+
+struct FitPipelineOptions {
+  /// Temperature the offsets are a function of. Default: sensor when every log has it, else case,
+  /// else chamber.
+  std::optional<TemperatureSource> temperature;
+  /// For TemperatureSource::kLag: the lag-predicted sensor temperature of each log (same order as
+  /// the logs) and the lag model it came from (issue 4).
+  std::vector<std::vector<double>> lag_temperature_c;
+  std::optional<LagReference> lag;
+  /// Channels to fit. Empty: every sensor channel present in all logs.
+  std::vector<chamber::Column> channels;
+  models::OffsetFitOptions fit;
+  models::ReductionOptions reduction;
+  models::MotionOptions motion;
+  /// Its derivative_window_s and derivative_poly_order also give the model's dT/dt.
+  chamber::SegmentationOptions segmentation;
+  bool IsValid(std::string* why) const;
+};
+
+/// What happened per log (for the readable summary).
+struct FitLogReport {
+  std::string path;
+  std::size_t rows = 0, rows_rejected_motion = 0, segments = 0;
+  models::MotionSummary motion;
+};
+
+struct FitPipelineResult {
+  ModelFile model;
+  std::vector<FitLogReport> logs;
+  std::vector<models::OffsetFitSummary> summaries;  ///< per fitted channel, same order
+};
+
+/// Throws chamber::InputError (missing columns), models::FitError (refusals, with the channel
+/// name prepended) or std::invalid_argument (options).
+FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
+                          const FitPipelineOptions& options, const std::string& command_line,
+                          const std::function<void(const std::string&)>& progress = {});
+
+}  // namespace thermocal::cli

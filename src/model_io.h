@@ -1,0 +1,139 @@
+#pragma once
+/// \file model_io.h
+/// \brief model.json: the fitted thermal models of a unit ("format": "thermocal.model",
+/// "version": 1). Written by `thermocal fit`, read by compensate, lut, export and validate.
+///
+/// Layout (docs/model-format.md has the full description):
+/// \code
+/// { "format": "thermocal.model", "version": 1,
+///   "provenance": { "tool_version", "command_line", "created_utc",
+///                   "inputs": [ { "path", "sha256", "rows_read", "lines_skipped", "rows_used",
+///                                 "rows_rejected_motion" } ] },
+///   "derivative": { "window_s", "poly_order" },        // how dT/dt was computed
+///   "lag": null | { "path", "sha256", "model": {...} }, // issue 4: lag model for source "lag"
+///   "channels": { "gyro_x_rad_s": {
+///       "unit", "temperature_source": "sensor"|"case"|"chamber"|"lag",
+///       "calibrated_range_c": [tmin, tmax], "reference_temp_c", "time_origin_s",
+///       "terms": { "poly_order", "dtdt_order" (-1 = off), "rbf_count", "drift" },
+///       "basis": "chebyshev",
+///       "parameters": { "names": [...], "values": [...] }, "covariance": [[...]] | null,
+///       "metrics": { "sigma_before", "sigma_after", "residual_rms", "noise_sigma",
+///                    "condition_number", "observations", "samples",
+///                    "segments": [ { "log", "index", "kind", "samples", "residual_rms" } ] },
+///       "fit": { "loss", "weighting", "ceres_termination", "ceres_iterations" },
+///       "selection": { "candidates": [ { "label", "terms", "cv_rms", "chosen", "note" } ],
+///                      "excluded": [ "..." ] } } } }
+/// \endcode
+/// Reading checks the format tag, the version and every field, and throws chamber::InputError
+/// naming the file and the JSON path (e.g. "model.json: /channels/gyro_x_rad_s/terms/poly_order:
+/// expected an integer").
+
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "chamber/log.h"
+#include "thermal_models/offset_fit.h"
+#include "thermal_models/offset_model.h"
+
+namespace thermocal::cli {
+
+inline constexpr std::string_view kModelFormat = "thermocal.model";
+inline constexpr int kModelVersion = 1;
+
+/// Which temperature a channel's model is a function of.
+enum class TemperatureSource { kSensor, kCase, kChamber, kLag };
+std::string_view ToString(TemperatureSource s);  ///< "sensor", "case", "chamber", "lag"
+std::optional<TemperatureSource> TemperatureSourceFromString(std::string_view s);
+/// The log column of a measured source; nullopt for kLag.
+std::optional<chamber::Column> TemperatureColumn(TemperatureSource s);
+TemperatureSource SourceOfColumn(chamber::Column c);  ///< c must be a temperature column
+
+struct SegmentMetrics {
+  std::size_t log = 0;    ///< index into provenance.inputs
+  std::size_t index = 0;  ///< segment index within that log
+  std::string kind;       ///< "heating", "cooling", "soak"
+  std::size_t samples = 0;
+  double residual_rms = 0;  ///< [unit]
+};
+
+struct SelectionRecord {
+  models::OffsetTerms terms;
+  double cv_rms = 0;  ///< NaN = not scored
+  bool chosen = false;
+  std::string note;
+};
+
+/// One fitted channel.
+struct ChannelModel {
+  chamber::Column channel = chamber::Column::kGyroX;
+  TemperatureSource temperature_source = TemperatureSource::kSensor;
+  models::OffsetModel model;    ///< terms, calibrated range (scale), t0, parameters, covariance
+  double reference_temp_c = 0;  ///< midpoint of the calibrated range (exports' TREF)
+  // metrics
+  double sigma_before = 0, sigma_after = 0, residual_rms = 0, noise_sigma = 0;
+  double condition_number = 0;
+  std::size_t observations = 0, samples = 0;
+  std::vector<SegmentMetrics> segments;
+  // fit
+  std::string loss = "none", weighting = "temperature";
+  std::string ceres_termination;
+  int ceres_iterations = 0;
+  // selection
+  std::vector<SelectionRecord> candidates;
+  std::vector<std::string> excluded;
+};
+
+struct InputProvenance {
+  std::string path, sha256;
+  std::size_t rows_read = 0, lines_skipped = 0, rows_used = 0, rows_rejected_motion = 0;
+};
+
+struct Provenance {
+  std::string tool_version;  ///< THERMOCAL_VERSION
+  std::string command_line;
+  std::string created_utc;  ///< ISO 8601
+  std::vector<InputProvenance> inputs;
+};
+
+/// The lag model a "lag" temperature source refers to (issue 4): kept verbatim.
+struct LagReference {
+  std::string path, sha256;  ///< the lag.json it came from ("" when embedded only)
+  nlohmann::json model;      ///< the embedded lag model document
+};
+
+struct ModelFile {
+  Provenance provenance;
+  double derivative_window_s = 300.0;  ///< smoothing window used for dT/dt (compensate reuses it)
+  int derivative_poly_order = 1;
+  std::optional<LagReference> lag;
+  std::vector<ChannelModel> channels;  ///< in canonical channel order
+
+  /// nullptr when the channel was not fitted.
+  const ChannelModel* Find(chamber::Column c) const;
+};
+
+nlohmann::json ToJson(const ModelFile& m);
+/// `file` is used in error messages. Throws chamber::InputError.
+ModelFile ModelFileFromJson(const nlohmann::json& j, const std::string& file);
+
+/// Writes through chamber::AtomicFile.
+void WriteModelFile(const std::string& path, const ModelFile& m);
+/// Throws chamber::InputError (unreadable, not JSON with line:column, foreign format, bad field).
+ModelFile ReadModelFile(const std::string& path);
+
+/// ChannelModel from a fit result (metrics, selection, terms copied). `segment_table[g]` gives
+/// log, index and kind of the fitter's global segment id g (samples and residual_rms are filled
+/// from the fit).
+ChannelModel MakeChannelModel(chamber::Column channel, TemperatureSource source,
+                              const models::OffsetFitResult& fit,
+                              const std::vector<SegmentMetrics>& segment_table);
+
+/// Current UTC time, ISO 8601 ("2026-12-13T03:17:37Z").
+std::string UtcNow();
+
+}  // namespace thermocal::cli
