@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   RegisterSimulate(app, global, table);
   RegisterFit(app, global, table);
   RegisterCompensate(app, global, table);
+  RegisterLut(app, global, table);
+  RegisterExport(app, global, table);
   RegisterLag(app, global, table);
 
   try {

@@ -1,0 +1,411 @@
+#include "lut_output.h"
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdlib>
+
+#include "chamber/input_error.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+using chamber::Column;
+using chamber::InputError;
+
+std::string Name(Column c) { return std::string(chamber::ColumnName(c)); }
+std::string Unit(Column c) { return std::string(chamber::ColumnUnit(c)); }
+
+std::string Upper(std::string s) {
+  for (char& ch : s) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+  return s;
+}
+
+bool IsCIdentifier(const std::string& s) {
+  if (s.empty() || std::isdigit(static_cast<unsigned char>(s[0]))) return false;
+  return std::all_of(s.begin(), s.end(), [](char ch) {
+    return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_';
+  });
+}
+
+std::string FloatLiteral(double v) {
+  std::string s = fmt::format("{:.9g}", static_cast<double>(static_cast<float>(v)));
+  if (s.find_first_of(".eE") == std::string::npos) s += ".0";
+  return s + "f";
+}
+
+/// Node ranges "0..3, 78..80" of a mask.
+std::string Ranges(const std::vector<bool>& mask) {
+  std::string out;
+  const int n = static_cast<int>(mask.size());
+  for (int i = 0; i < n;) {
+    if (!mask[i]) {
+      ++i;
+      continue;
+    }
+    int j = i;
+    while (j + 1 < n && mask[j + 1]) ++j;
+    if (!out.empty()) out += ", ";
+    out += i == j ? fmt::format("{}", i) : fmt::format("{}..{}", i, j);
+    i = j + 1;
+  }
+  return out.empty() ? "none" : out;
+}
+
+}  // namespace
+
+std::vector<PerChannelValue> ParsePerChannelValues(const std::vector<std::string>& items,
+                                                   const std::vector<Column>& channels,
+                                                   const std::string& option,
+                                                   std::optional<PerChannelValue> fallback) {
+  // Specificity: 0 = all, 1 = sensor, 2 = channel.
+  std::vector<int> level(channels.size(), -1);
+  std::vector<PerChannelValue> out(channels.size());
+  for (const std::string& item : items) {
+    std::string key, number = item;
+    if (const auto eq = item.find('='); eq != std::string::npos) {
+      key = item.substr(0, eq);
+      number = item.substr(eq + 1);
+    }
+    PerChannelValue v;
+    std::string digits = number;
+    if (!digits.empty() && digits.back() == '%') {
+      v.relative = true;
+      digits.pop_back();
+    }
+    char* end = nullptr;
+    const double x = digits.empty() ? 0.0 : std::strtod(digits.c_str(), &end);
+    if (digits.empty() || end != digits.c_str() + digits.size() || !std::isfinite(x))
+      throw InputError(option, fmt::format("'{}': expected V, V%, gyro=V, accel=V or <channel>=V "
+                                           "with V a number",
+                                           item));
+    if (!(x > 0.0)) throw InputError(option, fmt::format("'{}': the value must be > 0", item));
+    v.value = v.relative ? x / 100.0 : x;
+    int lv = 0;
+    std::optional<Column> only;
+    if (key.empty()) {
+      lv = 0;
+    } else if (key == "gyro" || key == "accel") {
+      lv = 1;
+    } else {
+      only = chamber::ColumnFromName(key);
+      if (!only || !chamber::IsSensorChannel(*only))
+        throw InputError(option, fmt::format("'{}': unknown channel '{}' (expected gyro, accel or "
+                                             "a channel name such as gyro_x_rad_s)",
+                                             item, key));
+      if (std::find(channels.begin(), channels.end(), *only) == channels.end())
+        throw InputError(
+            option, fmt::format("'{}': channel {} is not among the channels exported", item, key));
+      lv = 2;
+    }
+    for (std::size_t i = 0; i < channels.size(); ++i) {
+      const Column c = channels[i];
+      const bool applies =
+          lv == 0 || (lv == 1 && (key == "gyro") == chamber::IsGyro(c)) || (lv == 2 && c == *only);
+      if (applies && lv >= level[i]) {
+        level[i] = lv;
+        out[i] = v;
+      }
+    }
+  }
+  for (std::size_t i = 0; i < channels.size(); ++i) {
+    if (level[i] >= 0) continue;
+    if (!fallback)
+      throw InputError(option, fmt::format("no value for channel {}", Name(channels[i])));
+    out[i] = *fallback;
+  }
+  return out;
+}
+
+std::optional<LutFormat> LutFormatFromString(std::string_view s) {
+  if (s == "csv") return LutFormat::kCsv;
+  if (s == "json") return LutFormat::kJson;
+  if (s == "c-header") return LutFormat::kCHeader;
+  return std::nullopt;
+}
+
+std::optional<CType> CTypeFromString(std::string_view s) {
+  if (s == "float") return CType::kFloat;
+  if (s == "int16") return CType::kInt16;
+  if (s == "int32") return CType::kInt32;
+  return std::nullopt;
+}
+
+std::string_view ToString(CType t) {
+  switch (t) {
+    case CType::kFloat:
+      return "float";
+    case CType::kInt16:
+      return "int16";
+    case CType::kInt32:
+      return "int32";
+  }
+  return "float";
+}
+
+std::string CDoubleLiteral(double v) {
+  std::string s = fmt::format("{:.17g}", v);
+  if (s.find_first_of(".eE") == std::string::npos) s += ".0";
+  return s;
+}
+
+std::string FormatLutCsv(const LutDocument& doc) {
+  const models::LutTable& t = doc.table;
+  std::string out;
+  auto meta = [&](const std::string& key, const std::string& value) {
+    out += "# " + key + ": " + value + "\n";
+  };
+  meta("format", std::string(kLutFormat));
+  meta("version", std::to_string(kLutVersion));
+  meta("tool_version", THERMOCAL_VERSION);
+  meta("model", doc.model_path);
+  meta("model_sha256", doc.model_sha256);
+  meta("quantity",
+       "steady-state offset (dT/dt = 0, no drift) to subtract: corrected = raw - offset(T)");
+  meta("interpolation", "linear between rows; beyond the first/last row, that row's value");
+  meta("units", "temp_c degC; each channel in the unit of its name (rad/s, m/s^2)");
+  meta("grid", fmt::format("t0_c={:.12g} step_c={:.12g} n={} to_c={:.12g}", t.t0_c, t.step_c, t.n,
+                           t.to_c()));
+  meta("step", t.automatic_step
+                   ? std::string("automatic (coarsest uniform step meeting max_interp_error)")
+                   : fmt::format("fixed (requested {:.12g} degC)", t.requested_step_c));
+  meta("clamp", doc.clamp_allowed
+                    ? fmt::format("allowed ({} rows clamped)",
+                                  std::count(t.clamped.begin(), t.clamped.end(), true))
+                    : std::string("not allowed"));
+  for (std::size_t k = 0; k < t.channels.size(); ++k) {
+    const models::LutChannel& ch = t.channels[k];
+    std::string s = fmt::format("unit={} calibrated_range_c={:.12g}..{:.12g} interp_error={:.6g}",
+                                Unit(doc.channels[k]), ch.t_min_c, ch.t_max_c, ch.interp_error);
+    if (t.automatic_step) s += fmt::format(" max_interp_error={:.6g}", ch.max_interp_error);
+    meta("channel " + ch.name, s);
+  }
+  if (doc.band)
+    meta("band",
+         "<channel>_lo95, <channel>_hi95: 95 % band of the offset (1.96 sigma, parameter "
+         "covariance)");
+  if (doc.clamp_allowed)
+    meta("clamped_column", "1 = outside the calibrated range of a channel: value at its end");
+  out += "temp_c";
+  for (const auto& ch : t.channels) out += "," + ch.name;
+  if (doc.band)
+    for (const auto& ch : t.channels) out += "," + ch.name + "_lo95," + ch.name + "_hi95";
+  if (doc.clamp_allowed) out += ",clamped";
+  out += "\n";
+  for (int i = 0; i < t.n; ++i) {
+    out += fmt::format("{:.12g}", t.temp_c[i]);
+    for (const auto& ch : t.channels) out += fmt::format(",{}", ch.offset[i]);
+    if (doc.band)
+      for (const auto& ch : t.channels) out += fmt::format(",{},{}", ch.lo95[i], ch.hi95[i]);
+    if (doc.clamp_allowed) out += t.clamped[i] ? ",1" : ",0";
+    out += "\n";
+  }
+  return out;
+}
+
+nlohmann::ordered_json LutJson(const LutDocument& doc) {
+  const models::LutTable& t = doc.table;
+  nlohmann::ordered_json j;
+  j["format"] = kLutFormat;
+  j["version"] = kLutVersion;
+  j["tool_version"] = THERMOCAL_VERSION;
+  j["model"] = {{"path", doc.model_path}, {"sha256", doc.model_sha256}};
+  j["quantity"] =
+      "steady-state offset (dT/dt = 0, no drift) to subtract: corrected = raw - offset(T)";
+  j["interpolation"] = "linear, clamped to the first and last node";
+  j["grid"] = {{"t0_c", t.t0_c},
+               {"step_c", t.step_c},
+               {"n", t.n},
+               {"to_c", t.to_c()},
+               {"step_mode", t.automatic_step ? "automatic" : "fixed"},
+               {"requested_step_c", t.automatic_step ? nlohmann::ordered_json(nullptr)
+                                                     : nlohmann::ordered_json(t.requested_step_c)}};
+  j["clamp_allowed"] = doc.clamp_allowed;
+  j["band"] = doc.band;
+  j["temp_c"] = t.temp_c;
+  if (doc.clamp_allowed) j["clamped"] = t.clamped;
+  nlohmann::ordered_json order = nlohmann::ordered_json::array();
+  nlohmann::ordered_json chans = nlohmann::ordered_json::object();
+  for (std::size_t k = 0; k < t.channels.size(); ++k) {
+    const models::LutChannel& ch = t.channels[k];
+    order.push_back(ch.name);
+    nlohmann::ordered_json c;
+    c["unit"] = Unit(doc.channels[k]);
+    c["calibrated_range_c"] = {ch.t_min_c, ch.t_max_c};
+    c["interp_error"] = ch.interp_error;
+    c["max_interp_error"] = t.automatic_step ? nlohmann::ordered_json(ch.max_interp_error)
+                                             : nlohmann::ordered_json(nullptr);
+    c["offset"] = ch.offset;
+    if (doc.band) {
+      c["lo95"] = ch.lo95;
+      c["hi95"] = ch.hi95;
+    }
+    c["clamped"] = ch.clamped;
+    chans[ch.name] = c;
+  }
+  j["channel_order"] = order;
+  j["channels"] = chans;
+  return j;
+}
+
+std::vector<QuantisedChannel> QuantiseLut(const LutDocument& doc, CType type) {
+  std::vector<QuantisedChannel> out;
+  if (type == CType::kFloat) return out;
+  const auto ft =
+      type == CType::kInt16 ? models::FixedPointType::kInt16 : models::FixedPointType::kInt32;
+  for (const auto& ch : doc.table.channels) {
+    double max_abs = 0.0;
+    for (double v : ch.offset) max_abs = std::max(max_abs, std::abs(v));
+    for (double v : ch.lo95) max_abs = std::max(max_abs, std::abs(v));
+    for (double v : ch.hi95) max_abs = std::max(max_abs, std::abs(v));
+    const double scale = models::FixedPointScale(max_abs, ft);
+    QuantisedChannel q;
+    q.offset = models::Quantise(ch.offset, scale, ft);
+    q.lo95 = models::Quantise(ch.lo95, scale, ft);
+    q.hi95 = models::Quantise(ch.hi95, scale, ft);
+    out.push_back(std::move(q));
+  }
+  return out;
+}
+
+std::vector<double> FloatStorageError(const LutDocument& doc) {
+  std::vector<double> out;
+  for (const auto& ch : doc.table.channels) {
+    double worst = 0.0;
+    for (double v : ch.offset)
+      worst = std::max(worst, std::abs(static_cast<double>(static_cast<float>(v)) - v));
+    out.push_back(worst);
+  }
+  return out;
+}
+
+std::string FormatLutCHeader(const LutDocument& doc, const CHeaderOptions& options) {
+  if (!IsCIdentifier(options.prefix))
+    throw InputError("--c-name", fmt::format("'{}' is not a C identifier", options.prefix));
+  const models::LutTable& t = doc.table;
+  const std::string p = options.prefix, P = Upper(options.prefix);
+  const std::vector<QuantisedChannel> quant = QuantiseLut(doc, options.type);
+  const std::vector<double> float_err = FloatStorageError(doc);
+  const bool fixed = options.type != CType::kFloat;
+  const std::string ctype = options.type == CType::kInt16   ? "int16_t"
+                            : options.type == CType::kInt32 ? "int32_t"
+                                                            : "float";
+  std::string o;
+  o += "/* " + p + ": thermal offset lookup table generated by thermocal " THERMOCAL_VERSION ".\n";
+  o += " *\n";
+  o += " * Steady-state offset (dT/dt = 0, no drift) to SUBTRACT from the raw reading:\n";
+  o += " *   corrected = raw - offset(T)\n";
+  o += " * Model: " + doc.model_path + "\n";
+  o += " * Model SHA-256: " + doc.model_sha256 + "\n";
+  o += fmt::format(
+      " * Grid: T_i = {0}_T0_C + i * {0}_STEP_C, i = 0 .. {0}_N - 1 [degC] ({1:.12g} .. "
+      "{2:.12g} degC, {3} nodes).\n",
+      P, t.t0_c, t.to_c(), t.n);
+  o +=
+      " * Lookup: linear interpolation between nodes; temperatures beyond the first or last node\n";
+  o += " * (and NaN) give the value of that end node. Arithmetic in float.\n";
+  if (fixed)
+    o += fmt::format(" * Storage: {} codes; value = code * <CHANNEL>_SCALE (a power of two).\n",
+                     ctype);
+  else
+    o += " * Storage: float.\n";
+  o += " *\n * channel: unit, calibrated range, interpolation error, storage error"
+       "\n * (both worst case, in the channel unit; the lookup is within their sum of the model)\n";
+  for (std::size_t k = 0; k < t.channels.size(); ++k) {
+    const auto& ch = t.channels[k];
+    const double storage = fixed ? quant[k].offset.max_error : float_err[k];
+    o += fmt::format(" *   {}: {}, {:.12g} .. {:.12g} degC, {:.6g}, {:.6g}", ch.name,
+                     Unit(doc.channels[k]), ch.t_min_c, ch.t_max_c, ch.interp_error, storage);
+    if (fixed) o += fmt::format(", scale {:.6g} per LSB", quant[k].offset.scale);
+    o += "\n";
+    if (std::any_of(ch.clamped.begin(), ch.clamped.end(), [](bool b) { return b; }))
+      o += " *     clamped nodes (outside the calibrated range, end value): " + Ranges(ch.clamped) +
+           "\n";
+  }
+  if (doc.band)
+    o += " * <channel>_lo95 / _hi95: 95 % band of the offset (1.96 sigma of the fit).\n";
+  o += " *\n * Valid C99 and C++.\n */\n";
+  const std::string guard = P + "_H_";
+  o += "#ifndef " + guard + "\n#define " + guard + "\n\n";
+  if (fixed) o += "#include <stdint.h>\n\n";
+  o += fmt::format("#define {}_N {}\n", P, t.n);
+  o += fmt::format("#define {}_T0_C {}\n", P, CDoubleLiteral(t.t0_c));
+  o += fmt::format("#define {}_STEP_C {}\n", P, CDoubleLiteral(t.step_c));
+  o += fmt::format("#define {}_NUM_CHANNELS {}\n", P, t.channels.size());
+  for (std::size_t k = 0; k < t.channels.size(); ++k)
+    if (fixed)
+      o += fmt::format("#define {}_{}_SCALE {} /* {} per LSB */\n", P, Upper(t.channels[k].name),
+                       CDoubleLiteral(quant[k].offset.scale), Unit(doc.channels[k]));
+  o += "\n";
+
+  auto array = [&](const std::string& name, const std::vector<double>& values,
+                   const models::FixedPointArray* q) {
+    o += fmt::format("static const {} {}_{}[{}_N] = {{", ctype, p, name, P);
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      o += i % 6 == 0 ? "\n    " : " ";
+      if (q) {
+        o += fmt::format("{}", q->codes[i]);
+      } else {
+        o += FloatLiteral(values[i]);
+      }
+      if (i + 1 < values.size()) o += ",";
+    }
+    o += "};\n";
+  };
+  for (std::size_t k = 0; k < t.channels.size(); ++k) {
+    const auto& ch = t.channels[k];
+    o += fmt::format("/* {} [{}] at T_i */\n", ch.name, Unit(doc.channels[k]));
+    array(ch.name, ch.offset, fixed ? &quant[k].offset : nullptr);
+    if (doc.band) {
+      array(ch.name + "_lo95", ch.lo95, fixed ? &quant[k].lo95 : nullptr);
+      array(ch.name + "_hi95", ch.hi95, fixed ? &quant[k].hi95 : nullptr);
+    }
+  }
+  o += "\n";
+  o +=
+      "/* Interval index i in [0, N-2] and fraction *frac in [0, 1] of temp_c; clamps at the ends. "
+      "*/\n";
+  o += fmt::format("static inline int {}_locate(float temp_c, float* frac) {{\n", p);
+  o += fmt::format("  const float u = (temp_c - (float){0}_T0_C) / (float){0}_STEP_C;\n", P);
+  o += "  int i;\n";
+  o += "  if (!(u > 0.0f)) {\n    *frac = 0.0f;\n    return 0;\n  }\n";
+  o += fmt::format(
+      "  if (u >= (float)({0}_N - 1)) {{\n    *frac = 1.0f;\n    return {0}_N - 2;\n  }}\n", P);
+  o += "  i = (int)u;\n";
+  o += fmt::format("  if (i > {}_N - 2) i = {}_N - 2;\n", P, P);
+  o += "  *frac = u - (float)i;\n";
+  o += "  return i;\n}\n\n";
+  o += "/* Linear interpolation of a table of this grid at temp_c";
+  if (fixed) o += " (codes times scale)";
+  o += ". */\n";
+  if (fixed)
+    o += fmt::format(
+        "static inline float {}_interp(const {}* table, float scale, float temp_c) {{\n", p, ctype);
+  else
+    o += fmt::format("static inline float {}_interp(const float* table, float temp_c) {{\n", p);
+  o += "  float f;\n";
+  o += fmt::format("  const int i = {}_locate(temp_c, &f);\n", p);
+  o += "  const float a = (float)table[i], b = (float)table[i + 1];\n";
+  o += fixed ? "  return (a + (b - a) * f) * scale;\n" : "  return a + (b - a) * f;\n";
+  o += "}\n\n";
+  for (std::size_t k = 0; k < t.channels.size(); ++k) {
+    const auto& ch = t.channels[k];
+    o +=
+        fmt::format("/* Offset of {} [{}] at temp_c [degC]: subtract it from the raw reading. */\n",
+                    ch.name, Unit(doc.channels[k]));
+    o += fmt::format("static inline float {}_{}_at(float temp_c) {{\n", p, ch.name);
+    if (fixed)
+      o += fmt::format("  return {0}_interp({0}_{1}, (float){2}_{3}_SCALE, temp_c);\n", p, ch.name,
+                       P, Upper(ch.name));
+    else
+      o += fmt::format("  return {0}_interp({0}_{1}, temp_c);\n", p, ch.name);
+    o += "}\n";
+  }
+  o += "\n#endif /* " + guard + " */\n";
+  return o;
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,219 @@
+#include "thermal_models/firmware_export.h"
+
+#include <fmt/core.h>
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace thermocal::models {
+namespace {
+
+constexpr int kFitPoints = 2001;    // Lawson grid
+constexpr int kCheckPoints = 4001;  // reported worst case
+constexpr int kLawsonIterations = 400;
+
+double ClampedSteadyState(const OffsetModel& m, double temp_c) {
+  return m.SteadyState(m.ClampTemperature(temp_c));
+}
+
+double EvalMonomials(const std::vector<double>& m, double ref_c, double temp_c) {
+  double p = 0.0;
+  for (int j = static_cast<int>(m.size()) - 1; j >= 0; --j) p = p * (temp_c - ref_c) + m[j];
+  return p;
+}
+
+double UniformPoint(double lo, double hi, int n, int i) {
+  return i == n - 1 ? hi : lo + (hi - lo) * static_cast<double>(i) / (n - 1);
+}
+
+double ToFloat(double v) { return static_cast<double>(static_cast<float>(v)); }
+
+// Range ends rounded to float32 towards the inside, so that the firmware's clamp never reaches
+// beyond the calibrated range.
+double LowerEndToFloat(double v) {
+  float f = static_cast<float>(v);
+  if (static_cast<double>(f) < v) f = std::nextafter(f, std::numeric_limits<float>::infinity());
+  return static_cast<double>(f);
+}
+double UpperEndToFloat(double v) {
+  float f = static_cast<float>(v);
+  if (static_cast<double>(f) > v) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
+  return static_cast<double>(f);
+}
+
+}  // namespace
+
+std::vector<double> MinimaxMonomialFit(const OffsetModel& model, int degree, double lo_c,
+                                       double hi_c, double ref_c, double* max_abs_error) {
+  if (degree < 0 || degree > kMaxPolyOrder)
+    throw std::invalid_argument(
+        fmt::format("MinimaxMonomialFit: degree {} outside 0..{}", degree, kMaxPolyOrder));
+  if (!(hi_c > lo_c))
+    throw std::invalid_argument(
+        fmt::format("MinimaxMonomialFit: empty range {} .. {} degC", lo_c, hi_c));
+  const TemperatureScale scale{lo_c, hi_c};
+  const int n = degree + 1;
+  Eigen::MatrixXd a(kFitPoints, n);
+  Eigen::VectorXd y(kFitPoints);
+  double y_max = 0.0;
+  for (int g = 0; g < kFitPoints; ++g) {
+    const double t = UniformPoint(lo_c, hi_c, kFitPoints, g);
+    double v[kMaxPolyOrder + 1];
+    ChebyshevValues(scale.ToX(t), n, v);
+    for (int k = 0; k < n; ++k) a(g, k) = v[k];
+    y[g] = ClampedSteadyState(model, t);
+    y_max = std::max(y_max, std::abs(y[g]));
+  }
+  // Lawson: weights w <- w |e| / sum(w |e|) drive weighted least squares towards minimax.
+  Eigen::VectorXd w = Eigen::VectorXd::Constant(kFitPoints, 1.0 / kFitPoints);
+  Eigen::VectorXd best;
+  double best_err = std::numeric_limits<double>::infinity();
+  const double negligible = 1e-15 * std::max(y_max, std::numeric_limits<double>::min());
+  for (int it = 0; it < kLawsonIterations; ++it) {
+    const Eigen::MatrixXd aw = w.asDiagonal() * a;
+    const Eigen::MatrixXd normal = a.transpose() * aw;
+    const Eigen::VectorXd c = normal.ldlt().solve(aw.transpose() * y);
+    const Eigen::VectorXd e = (a * c - y).cwiseAbs();
+    const double err = e.maxCoeff();
+    if (!std::isfinite(err)) break;
+    if (err < best_err) {
+      best_err = err;
+      best = c;
+    }
+    if (err <= negligible) break;
+    const Eigen::VectorXd we = w.cwiseProduct(e);
+    const double sum = we.sum();
+    if (!(sum > 0.0)) break;
+    w = we / sum;
+  }
+  if (best.size() != n)
+    throw FirmwareExportError("polynomial fit failed: the steady-state curve is not finite");
+  std::vector<double> cheb(best.data(), best.data() + n);
+  std::vector<double> mono = ChebyshevToMonomial(cheb, scale, ref_c);
+  if (max_abs_error) {
+    double worst = 0.0;
+    for (int g = 0; g < kCheckPoints; ++g) {
+      const double t = UniformPoint(lo_c, hi_c, kCheckPoints, g);
+      worst =
+          std::max(worst, std::abs(EvalMonomials(mono, ref_c, t) - ClampedSteadyState(model, t)));
+    }
+    *max_abs_error = worst;
+  }
+  return mono;
+}
+
+std::array<double, 2> CommonRange(const std::vector<const OffsetModel*>& models) {
+  double lo = -std::numeric_limits<double>::infinity();
+  double hi = std::numeric_limits<double>::infinity();
+  for (const OffsetModel* m : models) {
+    assert(m != nullptr);
+    lo = std::max(lo, m->scale().t_min_c);
+    hi = std::min(hi, m->scale().t_max_c);
+  }
+  if (models.empty() || !(hi > lo))
+    throw FirmwareExportError(fmt::format(
+        "the calibrated ranges of the exported channels have no common part ({} .. {} degC)", lo,
+        hi));
+  return {lo, hi};
+}
+
+Px4SensorCalibration MakePx4Calibration(const std::array<const OffsetModel*, 3>& axes, bool accel) {
+  const std::array<double, 2> range = CommonRange({axes[0], axes[1], axes[2]});
+  Px4SensorCalibration cal;
+  cal.accel = accel;
+  cal.t_min_c = LowerEndToFloat(range[0]);
+  cal.t_max_c = UpperEndToFloat(range[1]);
+  cal.t_ref_c = ToFloat(0.5 * (range[0] + range[1]));
+  for (int axis = 0; axis < 3; ++axis) {
+    const std::vector<double> m =
+        MinimaxMonomialFit(*axes[axis], 3, range[0], range[1], cal.t_ref_c);
+    for (int k = 0; k < 4; ++k) cal.x[axis][k] = ToFloat(m[k]);
+    if (accel) {
+      cal.removed_constant[axis] = m[0];
+      cal.x[axis][0] = 0.0;
+    }
+    double worst = 0.0;
+    for (int g = 0; g < kCheckPoints; ++g) {
+      const double t = UniformPoint(cal.t_min_c, cal.t_max_c, kCheckPoints, g);
+      const double fw = Px4Offset(cal, axis, t) + cal.removed_constant[axis];
+      worst = std::max(worst, std::abs(fw - ClampedSteadyState(*axes[axis], t)));
+    }
+    cal.max_error[axis] = worst;
+  }
+  return cal;
+}
+
+double Px4Offset(const Px4SensorCalibration& cal, int axis, double temp_c) {
+  assert(axis >= 0 && axis < 3);
+  // TemperatureCompensation: clip to [min_temp, max_temp], then the cubic in float.
+  const float t = static_cast<float>(temp_c);
+  const float tmin = static_cast<float>(cal.t_min_c), tmax = static_cast<float>(cal.t_max_c);
+  const float tref = static_cast<float>(cal.t_ref_c);
+  float delta_temp;
+  if (t > tmax)
+    delta_temp = tmax - tref;
+  else if (t < tmin)
+    delta_temp = tmin - tref;
+  else
+    delta_temp = t - tref;
+  const float delta_temp_2 = delta_temp * delta_temp;
+  const float delta_temp_3 = delta_temp_2 * delta_temp;
+  const auto& x = cal.x[axis];
+  const float offset = static_cast<float>(x[0]) + static_cast<float>(x[1]) * delta_temp +
+                       static_cast<float>(x[2]) * delta_temp_2 +
+                       static_cast<float>(x[3]) * delta_temp_3;
+  return static_cast<double>(offset);
+}
+
+double ArduPilotPolynomial(const std::array<double, 3>& coeff, double t_min_c, double t_max_c,
+                           double temp_c) {
+  const float tmin = static_cast<float>(t_min_c), tmax = static_cast<float>(t_max_c);
+  const float temperature = std::clamp(static_cast<float>(temp_c), tmin, tmax);
+  const float tdiff = temperature - static_cast<float>(kArduPilotReferenceC);
+  const float c0 = static_cast<float>(coeff[0]), c1 = static_cast<float>(coeff[1]),
+              c2 = static_cast<float>(coeff[2]);
+  const float coeff_scale = static_cast<float>(kArduPilotCoeffScale);
+  return static_cast<double>((c0 + (c1 + c2 * tdiff) * tdiff) * tdiff * coeff_scale);
+}
+
+double ArduPilotCorrection(const std::array<double, 3>& coeff, double t_min_c, double t_max_c,
+                           double temp_c, double cal_temp_c) {
+  return ArduPilotPolynomial(coeff, t_min_c, t_max_c, temp_c) -
+         ArduPilotPolynomial(coeff, t_min_c, t_max_c, cal_temp_c);
+}
+
+ArduPilotImuCalibration MakeArduPilotCalibration(const std::array<const OffsetModel*, 3>* gyro,
+                                                 const std::array<const OffsetModel*, 3>* accel) {
+  std::vector<const OffsetModel*> all;
+  if (gyro) all.insert(all.end(), gyro->begin(), gyro->end());
+  if (accel) all.insert(all.end(), accel->begin(), accel->end());
+  if (all.empty()) throw FirmwareExportError("nothing to export: neither gyro nor accelerometer");
+  const std::array<double, 2> range = CommonRange(all);
+  ArduPilotImuCalibration cal;
+  cal.t_min_c = LowerEndToFloat(range[0]);
+  cal.t_max_c = UpperEndToFloat(range[1]);
+  cal.has_gyro = gyro != nullptr;
+  cal.has_accel = accel != nullptr;
+  auto fill = [&](const std::array<const OffsetModel*, 3>& axes,
+                  std::array<std::array<double, 3>, 3>& coeff, std::array<double, 3>& error) {
+    for (int axis = 0; axis < 3; ++axis) {
+      const std::vector<double> m =
+          MinimaxMonomialFit(*axes[axis], 3, range[0], range[1], kArduPilotReferenceC);
+      for (int k = 0; k < 3; ++k) coeff[axis][k] = ToFloat(m[k + 1] / kArduPilotCoeffScale);
+      double worst = 0.0;
+      for (int g = 0; g < kCheckPoints; ++g) {
+        const double t = UniformPoint(cal.t_min_c, cal.t_max_c, kCheckPoints, g);
+        const double fw = ArduPilotPolynomial(coeff[axis], cal.t_min_c, cal.t_max_c, t) + m[0];
+        worst = std::max(worst, std::abs(fw - ClampedSteadyState(*axes[axis], t)));
+      }
+      error[axis] = worst;
+    }
+  };
+  if (gyro) fill(*gyro, cal.gyr, cal.gyr_error);
+  if (accel) fill(*accel, cal.acc, cal.acc_error);
+  return cal;
+}
+
+}  // namespace thermocal::models
