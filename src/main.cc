@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   RegisterCompensate(app, global, table);
   RegisterLut(app, global, table);
   RegisterExport(app, global, table);
+  RegisterValidate(app, global, table);
   RegisterLag(app, global, table);
 
   try {

@@ -1,0 +1,171 @@
+// thermocal validate model.json LOG... --report DIR [--spec spec.json] [--bin-c 2]: compensate
+// each log with the model (the same path as `compensate`), split the residual into heating,
+// cooling and soak samples by the ramp segmentation, bin it by temperature and measure hysteresis,
+// systematic residual, sigma before/after, their noise floors, the raw signal's metrics and the
+// improvement factors; with several logs the run-to-run repeatability. Verdicts against the spec;
+// DIR/report.json and DIR/report.html (gnuplot SVG inline) written as a unit.
+// Exit 0 pass or no spec, 1 a limit exceeded, 2 error (no report directory written).
+#include <fmt/core.h>
+
+#include <cmath>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/log.h"
+#include "chamber/reader.h"
+#include "commands.h"
+#include "log_options.h"
+#include "model_io.h"
+#include "progress.h"
+#include "validate.h"
+
+namespace thermocal::cli {
+namespace {
+
+struct ValidateArgs {
+  std::string model, report, spec;
+  std::vector<std::string> logs;
+  double bin_c = 2.0;
+  std::size_t min_branch_samples = 5;
+  bool apply_drift = false, no_html = false;
+  chamber::SegmentationOptions segmentation;
+  LogReadArgs read;
+};
+
+std::string G(double v) { return std::isfinite(v) ? fmt::format("{:.3g}", v) : "n/a"; }
+
+std::string CommandLine(const ValidateArgs& a) {
+  std::string s = "thermocal validate " + a.model;
+  for (const auto& l : a.logs) s += " " + l;
+  s += " --report " + a.report;
+  if (!a.spec.empty()) s += " --spec " + a.spec;
+  s += fmt::format(" --bin-c {:g}", a.bin_c);
+  if (a.apply_drift) s += " --apply-drift";
+  if (a.no_html) s += " --no-html";
+  return s;
+}
+
+int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
+  const Progress progress(global);
+  ValidateOptions opt;
+  opt.hysteresis.bin_width_c = a.bin_c;
+  opt.hysteresis.min_branch_samples = a.min_branch_samples;
+  opt.segmentation = a.segmentation;
+  opt.compensate.apply_drift = a.apply_drift;
+  std::string why;
+  if (!opt.IsValid(&why)) throw std::invalid_argument("validate: " + why);
+
+  CheckReportDirectory(a.report);
+  progress.Step("reading model {}", a.model);
+  const ModelFile model = ReadModelFile(a.model);
+  ReportInputs in;
+  in.model_path = a.model;
+  {
+    std::ifstream f(a.model, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    in.model_sha256 = chamber::Sha256Hex(bytes);
+  }
+  std::optional<Spec> spec;
+  if (!a.spec.empty()) {
+    spec = ReadSpecFile(a.spec);
+    in.spec_path = a.spec;
+    in.spec_sha256 = spec->sha256;
+    for (const auto& [c, limits] : spec->channels)
+      if (!model.Find(c))
+        fmt::print(stderr,
+                   "thermocal: note: spec limits for {} (not fitted in the model) are unused\n",
+                   chamber::ColumnName(c));
+  }
+  in.command_line = CommandLine(a);
+  in.model = &model;
+  in.options = opt;
+
+  const chamber::ReadOptions read = MakeReadOptions(a.read);
+  Validator validator(model, opt);
+  for (const auto& path : a.logs) {
+    progress.Step("reading {}", path);
+    const chamber::ChamberLog log = LoadLog(path, read, global);
+    progress.Step("validating {} ({} rows)", path, log.rows());
+    validator.AddLog(log);
+  }
+  const ValidationResult result = validator.Finish(spec ? &*spec : nullptr);
+  const std::string json_text = ReportToJson(result, in).dump(2) + "\n";
+  std::string html;
+  if (!a.no_html) {
+    progress.Step("plotting with gnuplot");
+    html = RenderReportHtml(result, in);
+  }
+  WriteReportDirectory(a.report, json_text, html);
+
+  fmt::print("{:<14} {:>8} {:>21} {:>7} {:>21} {:>21}  {}\n", "channel", "verdict",
+             "hysteresis_max", "/floor", "residual_rms", "sigma", "");
+  fmt::print("{:<14} {:>8} {:>21} {:>7} {:>21} {:>21}\n", "", "", "raw -> compensated", "",
+             "raw -> compensated", "before -> after");
+  for (const ChannelResult& c : result.channels) {
+    const auto& v = c.values;
+    fmt::print("{:<14} {:>8} {:>21} {:>7} {:>21} {:>21}\n", chamber::ColumnName(c.channel),
+               ToString(c.verdict),
+               G(v.at("raw.hysteresis_max")) + " -> " + G(v.at("hysteresis_max")),
+               G(v.at("floor_ratio.hysteresis_max")),
+               G(v.at("raw.residual_rms")) + " -> " + G(v.at("residual_rms")),
+               G(v.at("sigma_before")) + " -> " + G(v.at("sigma_after")));
+    for (const LimitCheck& k : c.checks)
+      if (!k.passed) fmt::print("    FAIL {}: {}\n", k.metric, k.note);
+    if (c.repeatability)
+      fmt::print(
+          "    repeatability over {} runs: spread_rms {} (floor {}), spread_max {}, "
+          "offset_spread {}\n",
+          c.repeatability->runs, G(c.repeatability->spread_rms),
+          G(c.repeatability->spread_rms_floor), G(c.repeatability->spread_max),
+          G(c.repeatability->offset_spread));
+  }
+  fmt::print("overall verdict: {}\n", ToString(result.overall));
+  fmt::print("report written to {}/report.json{}\n", a.report,
+             a.no_html ? "" : fmt::format(" and {}/report.html", a.report));
+  return result.overall == Verdict::kFail ? kExitValidationFailed : kExitOk;
+}
+
+}  // namespace
+
+void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<ValidateArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "validate",
+      "Hysteresis and residual validation of a model on chamber logs, verdicts against a spec, "
+      "and the calibration report (exit 0 pass/no spec, 1 limit exceeded, 2 error)");
+  sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
+  sub->add_option("LOG", args->logs, "Chamber log(s) of the unit (several: repeatability)")
+      ->required();
+  sub->add_option("--report", args->report,
+                  "Report directory (report.json, report.html); replaced as a whole")
+      ->required();
+  sub->add_option("--spec", args->spec, "Spec file with limits (format thermocal.spec)");
+  sub->add_option("--bin-c", args->bin_c, "Temperature bin width, degC")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--min-branch-samples", args->min_branch_samples,
+                  "Samples a branch needs in a bin to enter its hysteresis")
+      ->capture_default_str()
+      ->check(CLI::Range(std::size_t{1}, std::size_t{1} << 40));
+  sub->add_flag("--apply-drift", args->apply_drift,
+                "Also subtract the fitted time drift (as compensate --apply-drift)");
+  sub->add_flag("--no-html", args->no_html, "Write report.json only (no gnuplot needed)");
+  chamber::SegmentationOptions& o = args->segmentation;
+  sub->add_option("--soak-rate-c-per-min", o.soak_rate_c_per_min,
+                  "Segmentation: |dT/dt| below this is a soak, degC/min")
+      ->capture_default_str();
+  sub->add_option("--min-soak-s", o.min_soak_s, "Segmentation: shortest soak inside a run, s")
+      ->capture_default_str();
+  sub->add_option("--min-ramp-c", o.min_ramp_c,
+                  "Segmentation: a ramp changes the temperature by at least this, degC")
+      ->capture_default_str();
+  AddReadOptions(sub, &args->read);
+  table.emplace_back(sub, [args, &global] { return RunValidate(*args, global); });
+}
+
+}  // namespace thermocal::cli

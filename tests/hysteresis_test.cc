@@ -1,0 +1,385 @@
+// Hysteresis, systematic residual, noise floors, repeatability (thermal_models/hysteresis.h) and
+// the spec / verdict logic of `thermocal validate` (src/validate.h).
+//
+// Simulated runs (chamber/simulator.h) with a known dT/dt coefficient d and ramp rate r: the die
+// thermometer IS the sensing structure (all time constants 0), so the raw offset at temperature T
+// is b(T) + d * dT/dt: +d r on heating, -d r on cooling, and the raw hysteresis per bin is 2 |d| r.
+#include "thermal_models/hysteresis.h"
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/profile.h"
+#include "chamber/segmentation.h"
+#include "chamber/simulator.h"
+#include "validate.h"
+
+namespace thermocal {
+namespace {
+
+using chamber::Column;
+using models::Branch;
+
+constexpr double kRateCPerMin = 1.0;
+constexpr double kD = 0.03;      // dT/dt coefficient [rad/s per degC/s]
+constexpr double kSigma = 2e-4;  // white noise per sample [rad/s]
+constexpr double kRateHz = 2.0;
+
+chamber::Profile TestProfile() {
+  const std::string text = R"({"format": "thermocal.profile", "version": 1, "name": "hyst",
+    "start_c": 25.0,
+    "steps": [{"soak": 20}, {"ramp": 65, "rate_c_per_min": 1.0}, {"soak": 20},
+              {"ramp": -15, "rate_c_per_min": 1.0}, {"soak": 20},
+              {"ramp": 25, "rate_c_per_min": 1.0}, {"soak": 10}]})";
+  return chamber::ParseProfile(text, "test-profile");
+}
+
+chamber::SensorDescription TestSensor(double turn_on) {
+  chamber::SensorDescription s;
+  s.name = "hysteresis-test";
+  s.sensor_thermometer.present = true;
+  s.sensor_thermometer.noise_c = 0.005;
+  s.case_thermometer.present = false;
+  s.chamber_thermometer.present = false;
+  chamber::ChannelSpec c;
+  c.reference_c = 25.0;
+  c.offset_coefficients = {0.01, 2e-4, -3e-6};
+  c.rate_coefficients = {kD};
+  c.noise_sigma = kSigma;
+  c.turn_on_offset = turn_on;
+  s.channels[0] = c;
+  return s;
+}
+
+struct SimRun {
+  chamber::SimulationResult sim;
+  std::vector<Branch> branch;
+};
+
+SimRun Simulate(std::uint64_t seed, double turn_on = 0.0) {
+  chamber::SimulationOptions o;
+  o.rate_hz = kRateHz;
+  o.seed = seed;
+  SimRun run;
+  run.sim = chamber::Simulate(TestProfile(), TestSensor(turn_on), o);
+  const chamber::Segmentation seg = chamber::SegmentLog(run.sim.log, {});
+  run.branch.assign(run.sim.log.rows(), Branch::kSoak);
+  for (const auto& s : seg.segments)
+    for (std::size_t r = s.begin_row; r < s.end_row; ++r)
+      run.branch[r] = s.kind == chamber::SegmentKind::kHeating   ? Branch::kHeating
+                      : s.kind == chamber::SegmentKind::kCooling ? Branch::kCooling
+                                                                 : Branch::kSoak;
+  return run;
+}
+
+/// The residual after subtracting the true model (noise-free output; the turn-on offset kept when
+/// keep_turn_on, as a model fitted on another run would leave it).
+std::vector<double> TrueResidual(const SimRun& run, bool keep_turn_on = false,
+                                 double turn_on = 0.0) {
+  const auto& y = run.sim.log[Column::kGyroX];
+  const auto& truth = run.sim.noise_free[0];
+  std::vector<double> r(y.size());
+  for (std::size_t i = 0; i < y.size(); ++i)
+    r[i] = y[i] - truth[i] + (keep_turn_on ? turn_on : 0.0);
+  return r;
+}
+
+TEST(Hysteresis, RawHysteresisIsTwiceDTimesRate) {
+  const SimRun run = Simulate(11);
+  const auto& y = run.sim.log[Column::kGyroX];
+  const auto& temp = run.sim.log[Column::kSensorTemp];
+  const auto a = models::AnalyseHysteresis(y, temp, run.branch, {});
+  const double expected = 2.0 * kD * kRateCPerMin / 60.0;  // 1e-3 rad/s
+  // The bin means carry noise sigma sqrt(2/240) ~ 1.8e-5 (1.8 % of 2 d r); the largest of ~40
+  // bins lies ~2.5 of those above: within the 10 % the issue asks for, with room.
+  ASSERT_GE(a.hysteresis_bins, 35u);
+  EXPECT_NEAR(a.metrics.hysteresis_rms, expected, 0.10 * expected);
+  EXPECT_NEAR(a.metrics.hysteresis_max, expected, 0.10 * expected);
+  // Every bin with both branches, edge bins included.
+  for (const auto& b : a.bins)
+    if (b.has_hysteresis) {
+      EXPECT_NEAR(b.hysteresis, expected, 0.10 * expected) << "bin " << b.centre_c;
+    }
+  // The raw signal is far above its noise floor.
+  EXPECT_GT(a.metrics.hysteresis_max / a.floor.hysteresis_max, 10.0);
+  EXPECT_GT(a.heating_samples, 0u);
+  EXPECT_GT(a.cooling_samples, 0u);
+  EXPECT_GT(a.soak_samples, 0u);
+}
+
+TEST(Hysteresis, TrueModelLeavesEveryMetricAtItsNoiseFloor) {
+  const SimRun run = Simulate(12);
+  const std::vector<double> r = TrueResidual(run);
+  const auto a = models::AnalyseHysteresis(r, run.sim.log[Column::kSensorTemp], run.branch, {});
+  ASSERT_GE(a.hysteresis_bins, 35u);
+  // Noise estimate from ~8000 soak first differences: MAD sigma has relative sd ~1.2/sqrt(n)
+  // ~ 1.3 %; 5 % is ~4 sd.
+  EXPECT_NEAR(a.floor.noise_sigma, kSigma, 0.05 * kSigma);
+  EXPECT_EQ(a.floor.noise_method, "soak first differences (MAD)");
+  // rms^2 / floor^2 ~ chi^2_B / B with B ~ 40: sd sqrt(2/40) = 0.22 on the square, ~0.11 on the
+  // ratio; [0.6, 1.5] is beyond 3.5 sd. The maxima (of ~40 half-normals) have sd ~0.2 of their
+  // mean: [0.5, 2.0].
+  const double rh = a.metrics.hysteresis_rms / a.floor.hysteresis_rms;
+  const double mh = a.metrics.hysteresis_max / a.floor.hysteresis_max;
+  const double rr = a.metrics.residual_rms / a.floor.residual_rms;
+  const double pr = a.metrics.residual_peak / a.floor.residual_peak;
+  EXPECT_GT(rh, 0.6);
+  EXPECT_LT(rh, 1.5);
+  EXPECT_GT(mh, 0.5);
+  EXPECT_LT(mh, 2.0);
+  EXPECT_GT(rr, 0.6);
+  EXPECT_LT(rr, 1.5);
+  EXPECT_GT(pr, 0.5);
+  EXPECT_LT(pr, 2.0);
+  // sigma after: the residual is white noise, its sd equals the noise sigma (to the estimate's 5
+  // %).
+  EXPECT_NEAR(a.metrics.sigma / a.floor.sigma, 1.0, 0.05);
+  // Per bin: every hysteresis is below 4.5 of its own sd (p ~ 7e-6 per bin for a half-normal).
+  for (const auto& b : a.bins)
+    if (b.has_hysteresis) {
+      const double s_b = b.hysteresis_floor / std::sqrt(2.0 / std::numbers::pi);
+      EXPECT_LT(b.hysteresis, 4.5 * s_b) << "bin " << b.centre_c;
+    }
+}
+
+TEST(Hysteresis, NoiseFloorFormulasMatchMonteCarlo) {
+  // B bins with unequal branch counts, pure white noise of known sigma (given, so that the
+  // formulas are tested, not the estimator).
+  constexpr int kBins = 15, kTrials = 400;
+  constexpr double sigma = 1.0;
+  std::vector<double> temp, base_branch_f;
+  std::vector<Branch> branch;
+  for (int b = 0; b < kBins; ++b) {
+    const int nh = 8 + 2 * b, nc = 12 + 3 * (kBins - b), ns = 20 + b;
+    const double t = 2.0 * b + 1.0;  // bin centres of the default 2 degC grid
+    for (int i = 0; i < nh; ++i) temp.push_back(t), branch.push_back(Branch::kHeating);
+    for (int i = 0; i < nc; ++i) temp.push_back(t), branch.push_back(Branch::kCooling);
+    for (int i = 0; i < ns; ++i) temp.push_back(t), branch.push_back(Branch::kSoak);
+  }
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n01;
+  std::vector<double> x(temp.size());
+  double sum_max = 0, sum_max2 = 0, sum_rms2 = 0, sum_rms2_2 = 0, sum_rr2 = 0, sum_rr2_2 = 0;
+  double sum_peak = 0, sum_peak2 = 0, sum_b0 = 0, sum_b0_2 = 0;
+  int above_p95 = 0;
+  models::HysteresisAnalysis first;
+  for (int k = 0; k < kTrials; ++k) {
+    for (double& v : x) v = sigma * n01(rng);
+    const auto a = models::AnalyseHysteresis(x, temp, branch, {}, sigma);
+    if (k == 0) first = a;
+    const auto& m = a.metrics;
+    sum_max += m.hysteresis_max, sum_max2 += m.hysteresis_max * m.hysteresis_max;
+    const double rms2 = m.hysteresis_rms * m.hysteresis_rms;
+    sum_rms2 += rms2, sum_rms2_2 += rms2 * rms2;
+    const double rr2 = m.residual_rms * m.residual_rms;
+    sum_rr2 += rr2, sum_rr2_2 += rr2 * rr2;
+    sum_peak += m.residual_peak, sum_peak2 += m.residual_peak * m.residual_peak;
+    sum_b0 += a.bins[0].hysteresis, sum_b0_2 += a.bins[0].hysteresis * a.bins[0].hysteresis;
+    if (m.hysteresis_max > a.floor.hysteresis_max_p95) ++above_p95;
+  }
+  ASSERT_EQ(first.hysteresis_bins, static_cast<std::size_t>(kBins));
+  const double n = kTrials;
+  auto se = [&](double s, double s2) { return std::sqrt((s2 / n - (s / n) * (s / n)) / n); };
+  const auto& f = first.floor;
+  // Means within 4 standard errors of the Monte Carlo mean (a false alarm ~6e-5 per check).
+  EXPECT_NEAR(sum_max / n, f.hysteresis_max, 4 * se(sum_max, sum_max2));
+  EXPECT_NEAR(sum_rms2 / n, f.hysteresis_rms * f.hysteresis_rms, 4 * se(sum_rms2, sum_rms2_2));
+  EXPECT_NEAR(sum_rr2 / n, f.residual_rms * f.residual_rms, 4 * se(sum_rr2, sum_rr2_2));
+  EXPECT_NEAR(sum_b0 / n, first.bins[0].hysteresis_floor, 4 * se(sum_b0, sum_b0_2));
+  // residual_peak: independence approximation of weakly correlated deviations (-1/(B-1)); allow
+  // 3 % on top of the sampling error.
+  EXPECT_NEAR(sum_peak / n, f.residual_peak, 4 * se(sum_peak, sum_peak2) + 0.03 * f.residual_peak);
+  // 95 % point: binomial(400, 0.05) -> 20 +- 4.4; 4 sd either side.
+  EXPECT_GE(above_p95, 3);
+  EXPECT_LE(above_p95, 38);
+}
+
+TEST(Hysteresis, ExpectedMaxOfHalfNormals) {
+  // One bin: the half-normal mean sqrt(2/pi) s (the formula in the brief).
+  const std::vector<double> one = {0.7};
+  EXPECT_NEAR(models::ExpectedMaxAbsNormal(one), std::sqrt(2.0 / std::numbers::pi) * 0.7, 1e-9);
+  // Two iid half-normals: E[max] = E|X1| + E|X2| - E[min], and
+  // E[min] = int_0^inf erfc(x / (s sqrt 2))^2 dx = s sqrt(2/pi) (2 - sqrt 2).
+  const std::vector<double> two = {1.0, 1.0};
+  const double emin = std::sqrt(2.0 / std::numbers::pi) * (2.0 - std::numbers::sqrt2);
+  EXPECT_NEAR(models::ExpectedMaxAbsNormal(two), 2.0 * std::sqrt(2.0 / std::numbers::pi) - emin,
+              1e-9);
+  // 95 % point of one half-normal: 1.959964 s.
+  EXPECT_NEAR(models::QuantileMaxAbsNormal(one, 0.95), 1.959963985 * 0.7, 1e-8);
+  EXPECT_EQ(models::ExpectedMaxAbsNormal(std::vector<double>{}), 0.0);
+}
+
+TEST(Hysteresis, WhiteNoiseEstimateIgnoresSlowSignalAndSpikes) {
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> n01;
+  const std::size_t n = 20000;
+  std::vector<double> x(n);
+  std::vector<Branch> br(n, Branch::kSoak);
+  for (std::size_t i = 0; i < n; ++i) {
+    x[i] = 0.5 * n01(rng) + 3.0 * std::sin(2e-4 * static_cast<double>(i));
+    if (i % 1000 == 17) x[i] += 25.0;  // 0.1 % spikes of 50 sigma
+  }
+  std::size_t pairs = 0;
+  bool soak = false;
+  const double s = models::EstimateWhiteNoise(x, br, &pairs, &soak);
+  // n = 20000 differences: MAD sd ~ 1.2/sqrt(n) ~ 0.9 %; 4 % bound.
+  EXPECT_NEAR(s, 0.5, 0.02);
+  EXPECT_TRUE(soak);
+  EXPECT_EQ(pairs, n - 1);
+}
+
+TEST(Hysteresis, RejectsBadInput) {
+  const std::vector<double> a = {1, 2, 3}, t = {1, 2};
+  const std::vector<Branch> b = {Branch::kSoak, Branch::kSoak, Branch::kSoak};
+  EXPECT_THROW(models::AnalyseHysteresis(a, t, b, {}), std::invalid_argument);
+  models::HysteresisOptions o;
+  o.bin_width_c = 0.0;
+  const std::vector<double> t3 = {1, 2, 3};
+  EXPECT_THROW(models::AnalyseHysteresis(a, t3, b, o), std::invalid_argument);
+  const std::vector<double> bad = {1, NAN, 3};
+  EXPECT_THROW(models::AnalyseHysteresis(bad, t3, b, {}), std::invalid_argument);
+  // No cooling at all: hysteresis not measurable (NaN), residual still defined.
+  const auto r = models::AnalyseHysteresis(a, t3, b, {});
+  EXPECT_TRUE(std::isnan(r.metrics.hysteresis_max));
+  EXPECT_EQ(r.hysteresis_bins, 0u);
+}
+
+TEST(Hysteresis, RepeatabilityMeasuresTurnOnShift) {
+  constexpr double kShift = 1e-3;
+  std::vector<SimRun> runs;
+  std::vector<models::HysteresisAnalysis> an;
+  for (int k = 0; k < 3; ++k) {
+    runs.push_back(Simulate(100 + k, k * kShift));
+    // A model fitted on run 0 (turn-on 0) leaves each run's turn-on offset in the residual.
+    const std::vector<double> r = TrueResidual(runs.back(), true, k * kShift);
+    an.push_back(models::AnalyseHysteresis(r, runs.back().sim.log[Column::kSensorTemp],
+                                           runs.back().branch, {}));
+  }
+  const std::vector<const models::HysteresisAnalysis*> ptr = {&an[0], &an[1], &an[2]};
+  const auto rep = models::AnalyseRepeatability(ptr);
+  ASSERT_GE(rep.bins.size(), 35u);
+  ASSERT_EQ(rep.run_offsets.size(), 3u);
+  // Bin means carry noise ~sigma/sqrt(N_b) ~ 2e-4/sqrt(500) ~ 9e-6 (1 % of the shift): the
+  // per-bin sd of {0, D, 2D} is D, the range 2D, the offsets k D, within 3 %.
+  EXPECT_NEAR(rep.spread_rms, kShift, 0.03 * kShift);
+  EXPECT_NEAR(rep.spread_max, 2 * kShift, 0.03 * 2 * kShift);
+  EXPECT_NEAR(rep.offset_spread, kShift, 0.03 * kShift);
+  EXPECT_NEAR(rep.run_offsets[1] - rep.run_offsets[0], kShift, 0.03 * kShift);
+  EXPECT_NEAR(rep.run_offsets[2] - rep.run_offsets[0], 2 * kShift, 0.03 * kShift);
+  // Without a shift the spread is at its floor (mean of ~40 chi^2_2/2: ratio sd ~0.08).
+  const std::vector<double> r0 = TrueResidual(runs[0]);
+  const std::vector<double> r1 = TrueResidual(runs[1]);
+  const auto a0 =
+      models::AnalyseHysteresis(r0, runs[0].sim.log[Column::kSensorTemp], runs[0].branch, {});
+  const auto a1 =
+      models::AnalyseHysteresis(r1, runs[1].sim.log[Column::kSensorTemp], runs[1].branch, {});
+  const std::vector<const models::HysteresisAnalysis*> p2 = {&a0, &a1};
+  const auto rep0 = models::AnalyseRepeatability(p2);
+  EXPECT_GT(rep0.spread_rms / rep0.spread_rms_floor, 0.6);
+  EXPECT_LT(rep0.spread_rms / rep0.spread_rms_floor, 1.5);
+  // One run: nothing to compare.
+  const std::vector<const models::HysteresisAnalysis*> p1 = {&a0};
+  EXPECT_TRUE(std::isnan(models::AnalyseRepeatability(p1).spread_rms));
+}
+
+// ---- spec and verdicts (src/validate.h) ----
+
+cli::Spec SpecFrom(const char* text) {
+  return cli::SpecFromJson(nlohmann::json::parse(text), "spec.json");
+}
+
+TEST(Verdict, PrecedenceAndLimits) {
+  const cli::Spec s = SpecFrom(R"({"format": "thermocal.spec", "version": 1,
+    "defaults": {"all": {"hysteresis_max": 1.0, "floor_ratio.hysteresis_max": 3},
+                 "gyro": {"hysteresis_max": 0.5},
+                 "accel": {"improvement.hysteresis_max": {"min": 10}}},
+    "channels": {"gyro_z_rad_s": {"hysteresis_max": {"max": 0.1}}}})");
+  EXPECT_EQ(*s.For(Column::kGyroX).at("hysteresis_max").max, 0.5);
+  EXPECT_EQ(*s.For(Column::kGyroZ).at("hysteresis_max").max, 0.1);
+  EXPECT_EQ(*s.For(Column::kAccelX).at("hysteresis_max").max, 1.0);
+  EXPECT_EQ(*s.For(Column::kAccelX).at("improvement.hysteresis_max").min, 10.0);
+  EXPECT_EQ(s.For(Column::kGyroX).count("improvement.hysteresis_max"), 0u);
+
+  cli::MetricValues v = {{"hysteresis_max", 0.3}, {"floor_ratio.hysteresis_max", 1.2}};
+  std::vector<cli::LimitCheck> checks;
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kGyroX), v, 1, &checks), cli::Verdict::kPass);
+  EXPECT_EQ(checks.size(), 2u);
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kGyroZ), v, 1, &checks), cli::Verdict::kFail);
+  v["floor_ratio.hysteresis_max"] = 3.5;
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kGyroX), v, 1, &checks), cli::Verdict::kFail);
+  // A limit exactly met passes.
+  v["floor_ratio.hysteresis_max"] = 3.0;
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kGyroX), v, 1, &checks), cli::Verdict::kPass);
+  // min limit.
+  cli::MetricValues va = {{"hysteresis_max", 0.3},
+                          {"floor_ratio.hysteresis_max", 1},
+                          {"improvement.hysteresis_max", 5}};
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kAccelX), va, 1, &checks), cli::Verdict::kFail);
+  va["improvement.hysteresis_max"] = 50;
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kAccelX), va, 1, &checks), cli::Verdict::kPass);
+  // Not measurable (NaN, or missing) fails.
+  v["hysteresis_max"] = NAN;
+  EXPECT_EQ(cli::EvaluateLimits(s.For(Column::kGyroX), v, 1, &checks), cli::Verdict::kFail);
+  // No limits: no spec.
+  EXPECT_EQ(cli::EvaluateLimits({}, v, 1, &checks), cli::Verdict::kNoSpec);
+}
+
+TEST(Verdict, RepeatabilityLimitsNeedTwoLogs) {
+  cli::LimitSet l;
+  l["repeatability.spread_rms"].max = 1e-3;
+  cli::MetricValues v = {{"repeatability.spread_rms", NAN}};
+  std::vector<cli::LimitCheck> checks;
+  EXPECT_EQ(cli::EvaluateLimits(l, v, 1, &checks), cli::Verdict::kNoSpec);
+  ASSERT_EQ(checks.size(), 1u);
+  EXPECT_TRUE(checks[0].skipped);
+  v["repeatability.spread_rms"] = 2e-3;
+  EXPECT_EQ(cli::EvaluateLimits(l, v, 2, &checks), cli::Verdict::kFail);
+  v["repeatability.spread_rms"] = 5e-4;
+  EXPECT_EQ(cli::EvaluateLimits(l, v, 2, &checks), cli::Verdict::kPass);
+}
+
+TEST(Verdict, Combine) {
+  using cli::Verdict;
+  EXPECT_EQ(cli::CombineVerdicts({}), Verdict::kNoSpec);
+  EXPECT_EQ(cli::CombineVerdicts({Verdict::kNoSpec, Verdict::kPass}), Verdict::kPass);
+  EXPECT_EQ(cli::CombineVerdicts({Verdict::kPass, Verdict::kFail, Verdict::kNoSpec}),
+            Verdict::kFail);
+  EXPECT_EQ(cli::ToString(Verdict::kNoSpec), "no spec");
+}
+
+TEST(Verdict, BadSpecsAreRejectedWithTheirPath) {
+  auto msg = [](const char* text) {
+    try {
+      SpecFrom(text);
+    } catch (const chamber::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(msg(R"({"format": "thermocal.model", "version": 1})").find("/format"),
+            std::string::npos);
+  EXPECT_NE(msg(R"({"format": "thermocal.spec", "version": 2})").find("/version"),
+            std::string::npos);
+  EXPECT_NE(
+      msg(R"({"format": "thermocal.spec", "version": 1, "defaults": {"gyro": {"hysteresis": 1}}})")
+          .find("/defaults/gyro/hysteresis: unknown metric"),
+      std::string::npos);
+  EXPECT_NE(msg(R"({"format": "thermocal.spec", "version": 1, "channels": {"gyro_w": {}}})")
+                .find("/channels/gyro_w"),
+            std::string::npos);
+  EXPECT_NE(
+      msg(R"({"format": "thermocal.spec", "version": 1, "defaults": {"all": {"residual_rms": "x"}}})")
+          .find("/defaults/all/residual_rms"),
+      std::string::npos);
+  EXPECT_NE(msg(R"({"format": "thermocal.spec", "version": 1, "limits": {}})").find("/limits"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace thermocal

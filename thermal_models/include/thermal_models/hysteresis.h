@@ -1,0 +1,194 @@
+#pragma once
+/// \file hysteresis.h
+/// \brief Hysteresis and systematic-residual metrics of a (compensated or raw) sensor signal,
+/// binned by temperature and split by branch (heating / cooling / soak), with their noise floors.
+///
+/// Pure maths on arrays (no file I/O). Used by `thermocal validate` (src/validate.h) on the
+/// residual raw - offset(T, dT/dt) and on the raw signal.
+///
+/// ## Definitions (per channel and log)
+/// Bins: \f$[T_0 + k w, T_0 + (k+1) w)\f$ with width \f$w\f$ (default 2 degC) on a fixed grid
+/// (origin \f$T_0\f$ = 0 degC), so that bins of different runs match by index k.
+/// In bin b, for branch \f$\beta \in \{h, c, s\}\f$ (heating, cooling, soak): count
+/// \f$n_{b\beta}\f$, mean \f$m_{b\beta}\f$, standard deviation; over all samples of the bin:
+/// \f$N_b\f$, \f$m_b\f$.
+/// - hysteresis per bin \f$D_b = |m_{bh} - m_{bc}|\f$, where both branches have at least
+///   min_branch_samples samples (B_h such bins);
+///   \f$\mathrm{hysteresis\_max} = \max_b D_b\f$,
+///   \f$\mathrm{hysteresis\_rms} = \sqrt{\frac{1}{B_h}\sum_b D_b^2}\f$;
+/// - systematic residual: over the B bins with at least min_bin_samples samples,
+///   \f$\bar m = \frac1B \sum_b m_b\f$ (uniform in temperature),
+///   \f$\mathrm{residual\_rms} = \sqrt{\frac1B \sum_b (m_b - \bar m)^2}\f$,
+///   \f$\mathrm{residual\_peak} = \max_b |m_b - \bar m|\f$;
+/// - sigma: standard deviation of all samples (sigma before/after compensation when applied to the
+///   raw and the compensated signal).
+///
+/// ## Noise floor (the value each metric takes on pure white noise of the same sampling)
+/// White-noise sigma \f$\sigma\f$ from the soak samples: \f$\hat\sigma = 1.4826\,
+/// \mathrm{MAD}(\Delta r) / \sqrt 2\f$ over first differences \f$\Delta r_i = r_i - r_{i-1}\f$ of
+/// consecutive soak samples (all samples when fewer than 16 soak pairs). Why first differences: the
+/// difference of two white samples has variance \f$2\sigma^2\f$, while a thermal signal varying on
+/// minute time scales contributes \f$(\dot r\,\Delta t)^2\f$, negligible at the sample rate; the
+/// within-bin sigma would instead include the offset's slope across the bin
+/// (\f$\approx |b'| w / \sqrt{12}\f$) on the raw signal. Why the MAD: rare spikes (50 sigma) would
+/// inflate a plain RMS. WARNING: correlated noise (flicker, bias random walk, a low-pass filter in
+/// the sensor) makes bin means scatter more than \f$\sigma/\sqrt n\f$; the floor is then
+/// optimistic and ratios above 1 may be noise, not hysteresis.
+///
+/// Under pure white noise, \f$m_{bh} - m_{bc} \sim N(0, s_b^2)\f$ with
+/// \f$s_b^2 = \sigma^2 (1/n_{bh} + 1/n_{bc})\f$, so \f$D_b\f$ is half-normal with
+/// \f$E[D_b] = \sqrt{2/\pi}\, s_b\f$ (the per-bin floor, HysteresisBin::hysteresis_floor).
+/// - hysteresis_rms floor \f$= \sqrt{\frac{1}{B_h}\sum_b s_b^2}\f$ (exactly
+/// \f$\sqrt{E[\mathrm{rms}^2]}\f$);
+/// - hysteresis_max floor \f$= E[\max_b D_b] = \int_0^\infty \big(1 - \prod_b
+///   \mathrm{erf}(x / (s_b\sqrt 2))\big)\,dx\f$ (bins independent), by quadrature; its 95 % point
+///   solves \f$\prod_b \mathrm{erf}(x/(s_b\sqrt2)) = 0.95\f$. One bin gives \f$\sqrt{2/\pi}\,s\f$.
+/// - residual: \f$m_b \sim N(\mu, v_b)\f$, \f$v_b = \sigma^2/N_b\f$;
+///   \f$\mathrm{Var}(m_b - \bar m) = u_b = v_b (1 - 2/B) + \frac{1}{B^2}\sum_k v_k\f$ and
+///   \f$E[\sum_b (m_b - \bar m)^2] = (1 - 1/B) \sum_b v_b\f$: residual_rms floor
+///   \f$= \sqrt{(1 - 1/B)\,\overline{v}}\f$; residual_peak floor = the expected maximum of
+///   \f$|N(0, u_b)|\f$ by the integral above (the deviations are weakly correlated, -1/(B-1); the
+///   independence approximation is checked by Monte Carlo in tests/hysteresis_test.cc);
+/// - sigma floor = \f$\hat\sigma\f$.
+/// The ratio metric / floor is about 1 for a signal at its noise floor (hysteresis_rms^2/floor^2
+/// is chi^2_B/B distributed for equal s_b: 1 +- sqrt(2/B)).
+///
+/// ## Repeatability (several runs of one unit)
+/// For every bin present (>= min_bin_samples) in at least two runs: the sample standard deviation
+/// \f$S_b\f$ and the range (max - min) of the runs' bin means. spread_rms =
+/// \f$\sqrt{\overline{S_b^2}}\f$, spread_max = the largest range; offsets per run = mean of its bin
+/// means over the bins common to ALL runs (the turn-on offset after compensation), offset_spread =
+/// their sample standard deviation. Floor of spread_rms: \f$E[S_b^2] = \frac1L\sum_i v_{ib}\f$ for
+/// independent runs with the same mean, so floor = \f$\sqrt{\overline{\frac1L \sum_i v_{ib}}}\f$.
+/// A turn-on shift of Delta between two runs gives range Delta and S_b = Delta/sqrt 2 per bin.
+
+#include <cstddef>
+#include <cstdint>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "thermal_models/offset_fit.h"
+
+namespace thermocal::models {
+
+/// Branch labels are models::Branch of thermal_models/offset_fit.h (heating / cooling / soak, the
+/// same labels the fitter uses).
+std::string_view BranchName(Branch b);  ///< "soak", "heating", "cooling"
+
+struct HysteresisOptions {
+  double bin_width_c = 2.0;   ///< w [degC], finite, > 0
+  double bin_origin_c = 0.0;  ///< T_0 [degC], finite
+  /// A branch enters the hysteresis of a bin only with at least this many samples there (>= 1).
+  std::size_t min_branch_samples = 5;
+  /// A bin enters the systematic residual only with at least this many samples (>= 1).
+  std::size_t min_bin_samples = 5;
+  /// False with the reason (field, value, rule) in *why.
+  bool IsValid(std::string* why) const;
+};
+
+struct BranchStats {
+  std::size_t count = 0;
+  double mean = 0.0;   ///< [U]; 0 when count == 0
+  double sigma = 0.0;  ///< sample standard deviation [U]; 0 when count < 2
+};
+
+struct HysteresisBin {
+  long index = 0;                 ///< k: the bin is [origin + k w, origin + (k+1) w)
+  double lo_c = 0.0, hi_c = 0.0;  ///< bin edges [degC]
+  double centre_c = 0.0;          ///< (lo + hi) / 2
+  double mean_temp_c = 0.0;       ///< mean temperature of the samples in the bin
+  BranchStats heating, cooling, soak, all;
+  bool has_hysteresis = false;    ///< both branches have >= min_branch_samples
+  double hysteresis = 0.0;        ///< |mean_h - mean_c| (when has_hysteresis)
+  double hysteresis_floor = 0.0;  ///< sqrt(2/pi) sigma sqrt(1/n_h + 1/n_c) (when has_hysteresis)
+  bool in_residual = false;       ///< all.count >= min_bin_samples
+  double deviation = 0.0;         ///< m_b - mean over bins of m_b (when in_residual)
+};
+
+/// The scalar metrics of one signal; NaN where not measurable (e.g. no bin with both branches).
+struct SignalMetrics {
+  double hysteresis_max = 0.0;
+  double hysteresis_rms = 0.0;
+  double hysteresis_max_temp_c = 0.0;  ///< bin centre where the maximum is
+  double residual_rms = 0.0;
+  double residual_peak = 0.0;
+  double residual_peak_temp_c = 0.0;
+  double sigma = 0.0;  ///< standard deviation of all samples
+  double mean = 0.0;   ///< mean of all samples
+};
+
+/// Expected values of the metrics under pure white noise (see the file comment).
+struct NoiseFloor {
+  double noise_sigma = 0.0;     ///< white-noise sigma estimate [U]
+  std::string noise_method;     ///< "soak first differences (MAD)" or "all first differences (MAD)"
+  std::size_t noise_pairs = 0;  ///< first differences used
+  double hysteresis_max = 0.0;  ///< E[max D_b]
+  double hysteresis_max_p95 = 0.0;  ///< 95 % point of max D_b
+  double hysteresis_rms = 0.0;
+  double residual_rms = 0.0;
+  double residual_peak = 0.0;
+  double sigma = 0.0;  ///< = noise_sigma
+};
+
+struct HysteresisAnalysis {
+  std::vector<HysteresisBin> bins;  ///< non-empty bins, ascending temperature
+  SignalMetrics metrics;
+  NoiseFloor floor;
+  std::size_t hysteresis_bins = 0;  ///< B_h
+  std::size_t residual_bins = 0;    ///< B
+  std::size_t samples = 0, heating_samples = 0, cooling_samples = 0, soak_samples = 0;
+  /// metric / floor (NaN when the floor is 0 or the metric not measurable).
+  double Ratio(double metric, double floor) const;
+};
+
+/// Analyses one signal. `residual`, `temp_c` and `branch` have equal sizes (>= 2) and finite values
+/// (else std::invalid_argument naming the first bad index). `noise_sigma`, when given, replaces the
+/// estimate (e.g. the compensated signal's estimate reused for the raw signal, whose first
+/// differences are the same up to the offset's tiny change per sample).
+HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
+                                     std::span<const double> temp_c, std::span<const Branch> branch,
+                                     const HysteresisOptions& options,
+                                     std::optional<double> noise_sigma = std::nullopt);
+
+/// White-noise sigma from first differences (see the file comment). `pairs` receives the number of
+/// differences used and `from_soak` whether only soak pairs were used.
+double EstimateWhiteNoise(std::span<const double> residual, std::span<const Branch> branch,
+                          std::size_t* pairs = nullptr, bool* from_soak = nullptr);
+
+/// E[max_b |X_b|] for independent X_b ~ N(0, scales[b]^2) (quadrature of 1 - prod erf). 0 for an
+/// empty list.
+double ExpectedMaxAbsNormal(std::span<const double> scales);
+/// The q-quantile (0 < q < 1) of max_b |X_b| (bisection).
+double QuantileMaxAbsNormal(std::span<const double> scales, double q);
+
+/// Run-to-run repeatability of one channel over several runs' analyses (same options).
+struct RepeatabilityBin {
+  long index = 0;
+  double centre_c = 0.0;
+  std::vector<std::optional<double>> run_means;  ///< per run: bin mean, nullopt when absent
+  std::size_t runs = 0;                          ///< runs present
+  double spread_sigma = 0.0;                     ///< sample std of the present runs' means
+  double range = 0.0;                            ///< max - min
+  double floor_sigma = 0.0;                      ///< sqrt(mean_i v_ib)
+};
+
+struct Repeatability {
+  std::size_t runs = 0;
+  std::vector<RepeatabilityBin> bins;  ///< bins present in >= 2 runs
+  double spread_rms = 0.0;             ///< NaN when no bin is shared
+  double spread_max = 0.0;             ///< largest range
+  double spread_max_temp_c = 0.0;
+  double spread_rms_floor = 0.0;
+  std::vector<double> run_offsets;  ///< per run, over the bins common to all runs
+  std::size_t common_bins = 0;
+  double offset_spread = 0.0;  ///< sample std of run_offsets (NaN without common bins)
+};
+
+/// `runs` are analyses of the same channel on different logs (>= 2 for meaningful numbers; with
+/// one run the result has no bins and NaN metrics).
+Repeatability AnalyseRepeatability(std::span<const HysteresisAnalysis* const> runs);
+
+}  // namespace thermocal::models

@@ -1,0 +1,381 @@
+#include "thermal_models/hysteresis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <numbers>
+#include <stdexcept>
+
+namespace thermocal::models {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Welford accumulator.
+struct Accumulator {
+  std::size_t n = 0;
+  double mean = 0.0, m2 = 0.0;
+  void Add(double x) {
+    ++n;
+    const double d = x - mean;
+    mean += d / static_cast<double>(n);
+    m2 += d * (x - mean);
+  }
+  BranchStats Stats() const {
+    BranchStats s;
+    s.count = n;
+    s.mean = n > 0 ? mean : 0.0;
+    s.sigma = n > 1 ? std::sqrt(m2 / static_cast<double>(n - 1)) : 0.0;
+    return s;
+  }
+};
+
+double Median(std::vector<double>& v) {
+  if (v.empty()) return 0.0;
+  const std::size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid), v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) {
+    const double lower = *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(mid));
+    m = 0.5 * (m + lower);
+  }
+  return m;
+}
+
+/// 1.4826 MAD / sqrt(2) of the differences.
+double RobustSigmaOfDifferences(std::vector<double> d) {
+  if (d.empty()) return 0.0;
+  const double med = Median(d);
+  for (double& x : d) x = std::abs(x - med);
+  return 1.4826 * Median(d) / std::numbers::sqrt2;
+}
+
+/// log P(max_b |X_b| <= x) for X_b ~ N(0, s_b^2).
+double LogCdfMax(std::span<const double> scales, double x) {
+  double s = 0.0;
+  for (double sb : scales) {
+    if (sb <= 0.0) continue;
+    const double p = std::erf(x / (sb * std::numbers::sqrt2));
+    if (p <= 0.0) return -std::numeric_limits<double>::infinity();
+    s += std::log(p);
+  }
+  return s;
+}
+
+}  // namespace
+
+std::string_view BranchName(Branch b) {
+  switch (b) {
+    case Branch::kSoak:
+      return "soak";
+    case Branch::kHeating:
+      return "heating";
+    case Branch::kCooling:
+      return "cooling";
+  }
+  return "soak";
+}
+
+bool HysteresisOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& msg) {
+    if (why) *why = msg;
+    return false;
+  };
+  if (!std::isfinite(bin_width_c) || bin_width_c <= 0.0)
+    return fail("bin_width_c = " + std::to_string(bin_width_c) + ": must be finite and > 0");
+  if (!std::isfinite(bin_origin_c))
+    return fail("bin_origin_c = " + std::to_string(bin_origin_c) + ": must be finite");
+  if (min_branch_samples < 1) return fail("min_branch_samples = 0: must be >= 1");
+  if (min_bin_samples < 1) return fail("min_bin_samples = 0: must be >= 1");
+  return true;
+}
+
+double HysteresisAnalysis::Ratio(double metric, double floor_value) const {
+  if (!std::isfinite(metric) || !(floor_value > 0.0)) return kNaN;
+  return metric / floor_value;
+}
+
+double EstimateWhiteNoise(std::span<const double> residual, std::span<const Branch> branch,
+                          std::size_t* pairs, bool* from_soak) {
+  std::vector<double> soak, all;
+  all.reserve(residual.size());
+  for (std::size_t i = 1; i < residual.size(); ++i) {
+    const double d = residual[i] - residual[i - 1];
+    all.push_back(d);
+    if (branch[i] == Branch::kSoak && branch[i - 1] == Branch::kSoak) soak.push_back(d);
+  }
+  constexpr std::size_t kMinPairs = 16;
+  const bool use_soak = soak.size() >= kMinPairs;
+  if (pairs) *pairs = use_soak ? soak.size() : all.size();
+  if (from_soak) *from_soak = use_soak;
+  return RobustSigmaOfDifferences(use_soak ? std::move(soak) : std::move(all));
+}
+
+double ExpectedMaxAbsNormal(std::span<const double> scales) {
+  double smax = 0.0;
+  for (double s : scales) smax = std::max(smax, s);
+  if (smax <= 0.0) return 0.0;
+  // E[M] = int_0^inf (1 - F(x)) dx, F = prod erf(x / (s_b sqrt 2)). 1 - F < 1e-16 beyond
+  // x = smax * (sqrt(2 ln(2 B)) + 9); composite Simpson on 4000 intervals (the integrand is smooth,
+  // error far below 1e-6 relative).
+  const double b = static_cast<double>(scales.size());
+  const double upper = smax * (std::sqrt(2.0 * std::log(2.0 * b + 1.0)) + 9.0);
+  constexpr int kIntervals = 4000;
+  const double h = upper / kIntervals;
+  double sum = 0.0;
+  for (int i = 0; i <= kIntervals; ++i) {
+    const double x = i * h;
+    const double f = 1.0 - std::exp(LogCdfMax(scales, x));
+    const double w = (i == 0 || i == kIntervals) ? 1.0 : (i % 2 == 1 ? 4.0 : 2.0);
+    sum += w * f;
+  }
+  return sum * h / 3.0;
+}
+
+double QuantileMaxAbsNormal(std::span<const double> scales, double q) {
+  if (!(q > 0.0 && q < 1.0))
+    throw std::invalid_argument("QuantileMaxAbsNormal: q must be in (0, 1)");
+  double smax = 0.0;
+  for (double s : scales) smax = std::max(smax, s);
+  if (smax <= 0.0) return 0.0;
+  const double target = std::log(q);
+  double lo = 0.0, hi = smax;
+  while (LogCdfMax(scales, hi) < target) hi *= 2.0;
+  for (int it = 0; it < 100 && hi - lo > 1e-12 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (LogCdfMax(scales, mid) < target ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
+                                     std::span<const double> temp_c, std::span<const Branch> branch,
+                                     const HysteresisOptions& options,
+                                     std::optional<double> noise_sigma) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("HysteresisOptions: " + why);
+  if (residual.size() != temp_c.size() || residual.size() != branch.size())
+    throw std::invalid_argument(
+        "AnalyseHysteresis: residual, temperature and branch sizes differ (" +
+        std::to_string(residual.size()) + ", " + std::to_string(temp_c.size()) + ", " +
+        std::to_string(branch.size()) + ")");
+  if (residual.size() < 2)
+    throw std::invalid_argument("AnalyseHysteresis: at least 2 samples are needed");
+  for (std::size_t i = 0; i < residual.size(); ++i)
+    if (!std::isfinite(residual[i]) || !std::isfinite(temp_c[i]))
+      throw std::invalid_argument("AnalyseHysteresis: non-finite value at sample " +
+                                  std::to_string(i));
+
+  HysteresisAnalysis out;
+  out.samples = residual.size();
+
+  struct BinAcc {
+    Accumulator h, c, s, all;
+    double temp_sum = 0.0;
+  };
+  std::map<long, BinAcc> acc;
+  Accumulator total;
+  for (std::size_t i = 0; i < residual.size(); ++i) {
+    const long k =
+        static_cast<long>(std::floor((temp_c[i] - options.bin_origin_c) / options.bin_width_c));
+    BinAcc& b = acc[k];
+    const double r = residual[i];
+    b.all.Add(r);
+    b.temp_sum += temp_c[i];
+    total.Add(r);
+    switch (branch[i]) {
+      case Branch::kHeating:
+        b.h.Add(r);
+        ++out.heating_samples;
+        break;
+      case Branch::kCooling:
+        b.c.Add(r);
+        ++out.cooling_samples;
+        break;
+      case Branch::kSoak:
+        b.s.Add(r);
+        ++out.soak_samples;
+        break;
+    }
+  }
+
+  // Noise.
+  NoiseFloor& fl = out.floor;
+  if (noise_sigma) {
+    fl.noise_sigma = *noise_sigma;
+    fl.noise_method = "given";
+  } else {
+    bool from_soak = false;
+    fl.noise_sigma = EstimateWhiteNoise(residual, branch, &fl.noise_pairs, &from_soak);
+    fl.noise_method = from_soak ? "soak first differences (MAD)" : "all first differences (MAD)";
+  }
+  const double sigma = fl.noise_sigma;
+  fl.sigma = sigma;
+
+  // Bins.
+  std::vector<double> hyst_scales, resid_var;
+  for (const auto& [k, b] : acc) {
+    HysteresisBin bin;
+    bin.index = k;
+    bin.lo_c = options.bin_origin_c + static_cast<double>(k) * options.bin_width_c;
+    bin.hi_c = bin.lo_c + options.bin_width_c;
+    bin.centre_c = 0.5 * (bin.lo_c + bin.hi_c);
+    bin.mean_temp_c = b.temp_sum / static_cast<double>(b.all.n);
+    bin.heating = b.h.Stats();
+    bin.cooling = b.c.Stats();
+    bin.soak = b.s.Stats();
+    bin.all = b.all.Stats();
+    if (b.h.n >= options.min_branch_samples && b.c.n >= options.min_branch_samples) {
+      bin.has_hysteresis = true;
+      bin.hysteresis = std::abs(bin.heating.mean - bin.cooling.mean);
+      const double s_b =
+          sigma * std::sqrt(1.0 / static_cast<double>(b.h.n) + 1.0 / static_cast<double>(b.c.n));
+      bin.hysteresis_floor = std::sqrt(2.0 / std::numbers::pi) * s_b;
+      hyst_scales.push_back(s_b);
+    }
+    if (b.all.n >= options.min_bin_samples) {
+      bin.in_residual = true;
+      resid_var.push_back(sigma * sigma / static_cast<double>(b.all.n));
+    }
+    out.bins.push_back(bin);
+  }
+
+  // Metrics.
+  SignalMetrics& m = out.metrics;
+  m.mean = total.Stats().mean;
+  m.sigma = total.Stats().sigma;
+  out.hysteresis_bins = hyst_scales.size();
+  if (hyst_scales.empty()) {
+    m.hysteresis_max = m.hysteresis_rms = m.hysteresis_max_temp_c = kNaN;
+    fl.hysteresis_max = fl.hysteresis_max_p95 = fl.hysteresis_rms = kNaN;
+  } else {
+    double sum2 = 0.0, scale2 = 0.0;
+    m.hysteresis_max = -1.0;
+    for (const HysteresisBin& b : out.bins) {
+      if (!b.has_hysteresis) continue;
+      sum2 += b.hysteresis * b.hysteresis;
+      if (b.hysteresis > m.hysteresis_max) {
+        m.hysteresis_max = b.hysteresis;
+        m.hysteresis_max_temp_c = b.centre_c;
+      }
+    }
+    for (double s : hyst_scales) scale2 += s * s;
+    const double nb = static_cast<double>(hyst_scales.size());
+    m.hysteresis_rms = std::sqrt(sum2 / nb);
+    fl.hysteresis_rms = std::sqrt(scale2 / nb);
+    fl.hysteresis_max = ExpectedMaxAbsNormal(hyst_scales);
+    fl.hysteresis_max_p95 = QuantileMaxAbsNormal(hyst_scales, 0.95);
+  }
+
+  out.residual_bins = resid_var.size();
+  if (resid_var.empty()) {
+    m.residual_rms = m.residual_peak = m.residual_peak_temp_c = kNaN;
+    fl.residual_rms = fl.residual_peak = kNaN;
+  } else {
+    double mbar = 0.0;
+    for (const HysteresisBin& b : out.bins)
+      if (b.in_residual) mbar += b.all.mean;
+    const double nb = static_cast<double>(resid_var.size());
+    mbar /= nb;
+    double sum2 = 0.0;
+    m.residual_peak = -1.0;
+    for (HysteresisBin& b : out.bins) {
+      if (!b.in_residual) continue;
+      b.deviation = b.all.mean - mbar;
+      sum2 += b.deviation * b.deviation;
+      if (std::abs(b.deviation) > m.residual_peak) {
+        m.residual_peak = std::abs(b.deviation);
+        m.residual_peak_temp_c = b.centre_c;
+      }
+    }
+    m.residual_rms = std::sqrt(sum2 / nb);
+    double vsum = 0.0;
+    for (double v : resid_var) vsum += v;
+    fl.residual_rms = std::sqrt((1.0 - 1.0 / nb) * vsum / nb);
+    std::vector<double> u;
+    u.reserve(resid_var.size());
+    for (double v : resid_var)
+      u.push_back(std::sqrt(std::max(0.0, v * (1.0 - 2.0 / nb) + vsum / (nb * nb))));
+    fl.residual_peak = ExpectedMaxAbsNormal(u);
+  }
+  return out;
+}
+
+Repeatability AnalyseRepeatability(std::span<const HysteresisAnalysis* const> runs) {
+  Repeatability rep;
+  rep.runs = runs.size();
+  rep.spread_rms = rep.spread_max = rep.spread_max_temp_c = rep.spread_rms_floor = kNaN;
+  rep.offset_spread = kNaN;
+  const std::size_t L = runs.size();
+  struct Cell {
+    double centre_c = 0.0;
+    std::vector<std::optional<double>> means;
+    std::vector<double> vars;
+  };
+  std::map<long, Cell> cells;
+  for (std::size_t i = 0; i < L; ++i) {
+    const HysteresisAnalysis& a = *runs[i];
+    const double s2 = a.floor.noise_sigma * a.floor.noise_sigma;
+    for (const HysteresisBin& b : a.bins) {
+      if (!b.in_residual) continue;
+      Cell& c = cells[b.index];
+      if (c.means.empty()) c.means.assign(L, std::nullopt);
+      c.centre_c = b.centre_c;
+      c.means[i] = b.all.mean;
+      c.vars.push_back(s2 / static_cast<double>(b.all.count));
+    }
+  }
+  double s2_sum = 0.0, floor2_sum = 0.0;
+  std::vector<double> offsets(L, 0.0);
+  for (const auto& [k, c] : cells) {
+    Accumulator acc;
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (const auto& v : c.means)
+      if (v) {
+        acc.Add(*v);
+        lo = std::min(lo, *v);
+        hi = std::max(hi, *v);
+      }
+    if (acc.n < 2) continue;
+    RepeatabilityBin rb;
+    rb.index = k;
+    rb.centre_c = c.centre_c;
+    rb.run_means = c.means;
+    rb.runs = acc.n;
+    rb.spread_sigma = acc.Stats().sigma;
+    rb.range = hi - lo;
+    double vmean = 0.0;
+    for (double v : c.vars) vmean += v;
+    vmean /= static_cast<double>(c.vars.size());
+    rb.floor_sigma = std::sqrt(vmean);
+    s2_sum += rb.spread_sigma * rb.spread_sigma;
+    floor2_sum += vmean;
+    if (std::isnan(rep.spread_max) || rb.range > rep.spread_max) {
+      rep.spread_max = rb.range;
+      rep.spread_max_temp_c = rb.centre_c;
+    }
+    if (acc.n == L) {
+      ++rep.common_bins;
+      for (std::size_t i = 0; i < L; ++i) offsets[i] += *c.means[i];
+    }
+    rep.bins.push_back(std::move(rb));
+  }
+  if (!rep.bins.empty()) {
+    const double nb = static_cast<double>(rep.bins.size());
+    rep.spread_rms = std::sqrt(s2_sum / nb);
+    rep.spread_rms_floor = std::sqrt(floor2_sum / nb);
+  }
+  if (rep.common_bins > 0 && L >= 2) {
+    Accumulator acc;
+    for (double& o : offsets) {
+      o /= static_cast<double>(rep.common_bins);
+      acc.Add(o);
+    }
+    rep.run_offsets = offsets;
+    rep.offset_spread = acc.Stats().sigma;
+  }
+  return rep;
+}
+
+}  // namespace thermocal::models
