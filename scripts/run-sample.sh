@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # The README's first command: installs what is missing, builds in Release, and runs the whole
-# thermocal pipeline on the bundled sample chamber log, leaving the results in out/sample/.
+# thermocal pipeline on the bundled sample chamber log (data/sample/standard-1hz.csv), leaving the
+# results in out/sample/:
+#   check -> segment -> simulate a held-out run -> fit -> lag (+ fit from the case temperature)
+#   -> compensate -> lut -> export (PX4, ArduPilot) -> validate (report.json + report.html)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -9,14 +12,60 @@ bash "$root/scripts/build.sh" "$root/build" >/dev/null
 tc="$root/build/src/thermocal"
 log="$root/data/sample/standard-1hz.csv"
 out="$root/out/sample"
+rm -rf "$out"
 mkdir -p "$out"
+step() { echo; echo "[sample] $*"; }
 
-echo "[sample] 1/2 check: $log"
+step "1/10 check: read and validate $log"
 "$tc" check "$log" | tee "$out/check.txt"
-echo "[sample] 2/2 segment"
+
+step "2/10 segment: soaks, heating and cooling ramps"
 "$tc" segment "$log" | tee "$out/segments.txt"
-"$tc" segment "$log" --json --out "$out/segments.json" >/dev/null
+"$tc" --quiet segment "$log" --json --out "$out/segments.json" >/dev/null
+
+step "3/10 simulate: a held-out run of the same unit (other ramp rates and range)"
+"$tc" simulate --profile "$root/data/profiles/mixed-rates.json" \
+  --sensor "$root/data/sensors/consumer-mems.json" --rate-hz 1 --seed 2 \
+  --out "$out/heldout.csv" --truth "$out/heldout-truth.json"
+# A copy without the die thermometer: as a unit whose sensor temperature is missing.
+awk -F, 'BEGIN { OFS = "," }
+  /^#/ { print; next }
+  !h { for (i = 1; i <= NF; ++i) if ($i == "sensor_temp_c") s = i; h = 1 }
+  { n = 0; line = ""; for (i = 1; i <= NF; ++i) if (i != s) line = line (n++ ? "," : "") $i; print line }' \
+  "$out/heldout.csv" > "$out/heldout-case-only.csv"
+
+step "4/10 fit: offset models (polynomial, dT/dt, RBF, drift; chosen by cross-validation)"
+"$tc" fit "$log" --out "$out/model.json" | tee "$out/fit.txt"
+
+step "5/10 lag: case -> die thermal lag (CVODES + Ceres), and a fit on the lag-predicted temperature"
+"$tc" lag "$log" --drive case --nodes 1 --out "$out/lag.json" | tee "$out/lag.txt"
+"$tc" fit --temperature lag --lag "$out/lag.json" "$log" --out "$out/model-lag.json" \
+  > "$out/fit-lag.txt"
+echo "fit on the lag-predicted temperature: $out/model-lag.json (summary in fit-lag.txt)"
+
+step "6/10 compensate: the held-out run, and its case-only copy with the lag model"
+"$tc" compensate "$out/model.json" "$out/heldout.csv" --out "$out/heldout-compensated.csv"
+"$tc" compensate "$out/model-lag.json" "$out/heldout-case-only.csv" \
+  --out "$out/heldout-case-only-compensated.csv"
+
+step "7/10 lut: lookup tables (automatic step for 0.1 % interpolation error)"
+"$tc" lut "$out/model.json" --format csv --band --out "$out/lut.csv"
+"$tc" lut "$out/model.json" --format json --out "$out/lut.json"
+"$tc" lut "$out/model.json" --format c-header --c-type float --out "$out/thermocal_lut.h"
+
+step "8/10 export: flight-stack parameter files"
+"$tc" export "$out/model.json" --format px4 --out "$out/px4-tc.params"
+"$tc" export "$out/model.json" --format ardupilot --out "$out/ardupilot-tcal.parm"
+
+step "9/10 validate: hysteresis and residuals on both runs against data/specs/consumer-mems.json"
+"$tc" validate "$out/model.json" "$log" "$out/heldout.csv" \
+  --spec "$root/data/specs/consumer-mems.json" --report "$out/report"
+
+step "10/10 validate: the case-only calibration on the case-only held-out run"
+"$tc" validate "$out/model-lag.json" "$out/heldout-case-only.csv" \
+  --spec "$root/data/specs/consumer-mems.json" --report "$out/report-case-only"
 
 echo
 echo "[sample] results in $out:"
 ls -1 "$out" | sed 's/^/  /'
+echo "[sample] open $out/report/report.html in a browser for the calibration report"
