@@ -99,22 +99,26 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
                     log.rows()));
     ModelInputs in;
+    // With the lag source the lag-predicted temperature stands for the sensor temperature: it is
+    // smoothed, differentiated and segmented like one (as validate does).
+    chamber::ChamberLog lag_log;
     if (source == TemperatureSource::kLag) {
       if (options.lag_temperature_c[li].size() != log.rows())
         throw std::invalid_argument("FitLogs: lag temperature of a different length than the log");
-      chamber::ChamberLog tmp;
-      tmp[chamber::Column::kTime] = log.time();
-      tmp[chamber::Column::kSensorTemp] = options.lag_temperature_c[li];
-      tmp.report = log.report;
-      in = ComputeModelInputs(tmp, chamber::Column::kSensorTemp, mf.derivative_window_s,
+      lag_log[chamber::Column::kTime] = log.time();
+      lag_log[chamber::Column::kSensorTemp] = options.lag_temperature_c[li];
+      lag_log.report = log.report;
+      in = ComputeModelInputs(lag_log, chamber::Column::kSensorTemp, mf.derivative_window_s,
                               mf.derivative_poly_order);
     } else {
       in = ComputeModelInputs(log, *TemperatureColumn(source), mf.derivative_window_s,
                               mf.derivative_poly_order);
     }
     chamber::SegmentationOptions so = options.segmentation;
-    if (source != TemperatureSource::kLag) so.temperature = *TemperatureColumn(source);
-    const chamber::Segmentation seg = chamber::SegmentLog(log, so);
+    so.temperature = source == TemperatureSource::kLag ? chamber::Column::kSensorTemp
+                                                       : *TemperatureColumn(source);
+    const chamber::Segmentation seg =
+        chamber::SegmentLog(source == TemperatureSource::kLag ? lag_log : log, so);
     std::vector<models::RowSpan> spans;
     for (std::size_t s = 0; s < seg.segments.size(); ++s) {
       const chamber::Segment& sg = seg.segments[s];
