@@ -26,5 +26,8 @@ if(THERMOCAL_BUILD_BENCHMARKS)
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
     target_link_libraries(${name} PRIVATE thermocal::pipeline benchmark::benchmark benchmark::benchmark_main)
+    target_compile_definitions(${name} PRIVATE
+      THERMOCAL_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+      THERMOCAL_BINARY="$<TARGET_FILE:thermocal>")
   endforeach()
 endif()

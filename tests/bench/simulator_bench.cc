@@ -56,9 +56,9 @@ BENCHMARK(BM_ThermalChain24h)
     ->Args({0, 1})
     ->Unit(benchmark::kMillisecond);
 
-/// The bundled data, found from this file's path (benchmarks get no source-directory macro).
+/// The bundled data (THERMOCAL_SOURCE_DIR is defined by tests/CMakeLists.txt).
 std::string DataFile(const char* relative) {
-  return (std::filesystem::path(__FILE__).parent_path() / "../../data" / relative).string();
+  return (std::filesystem::path(THERMOCAL_SOURCE_DIR) / "data" / relative).string();
 }
 
 void BM_SimulateStandard10Hz(benchmark::State& state) {
