@@ -27,6 +27,12 @@ endif()
 if(THERMOCAL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Eigen switches to its hand-made aligned allocator under AddressSanitizer
+  # (Eigen/src/Core/util/Memory.h), but libceres was built without it: an Eigen matrix allocated
+  # inside libceres and freed in our code (ceres::GradientChecker::ProbeResults) would then be
+  # freed with the wrong function. ASan's malloc is 16-byte aligned on x86-64, as glibc's is, so
+  # keep Eigen on plain malloc/free like the library.
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

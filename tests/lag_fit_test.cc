@@ -251,6 +251,25 @@ TEST(LagFit, DecimationDoesNotChangeTheResult) {
   EXPECT_NEAR(taus[1], kDieTauS, kTauRelTol * kDieTauS);
 }
 
+TEST(LagFit, FastIntegratorOptionsGiveTheSameFit) {
+  // The fit's default integration (no stop times at the samples, no sensitivity error control)
+  // against stop times at every sample with sensitivity error control: the same tau and q to far
+  // below their standard errors (what is left is the integrator's error, ~1e-4 degC).
+  const chamber::SimulationResult a = Simulate(kProfileA, 11);
+  const LagSeries s = Series(a.log, Column::kCaseTemp);
+  LagFitOptions fast;
+  LagFitOptions stops;
+  stops.chain.stop_at_drive_samples = true;
+  stops.chain.sensitivity_error_control = true;
+  const LagFitResult f = FitLag({s}, fast);
+  const LagFitResult g = FitLag({s}, stops);
+  ASSERT_TRUE(f.summary.IsUsable()) << f.summary.BriefReport();
+  ASSERT_TRUE(g.summary.IsUsable()) << g.summary.BriefReport();
+  EXPECT_NEAR(f.model.tau_s[0], g.model.tau_s[0], 0.1 * g.std_errors(0));
+  EXPECT_NEAR(f.model.self_heating_c, g.model.self_heating_c, 0.1 * g.std_errors(1));
+  EXPECT_LT(f.summary.chain.steps, g.summary.chain.steps);
+}
+
 /// Central differences of the cost's residuals, compared with its sensitivity Jacobian.
 void ExpectJacobianMatchesCentralDifferences(const LagCostFunction& cost,
                                              std::vector<std::vector<double>> blocks) {

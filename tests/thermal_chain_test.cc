@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -195,16 +197,20 @@ Eigen::MatrixXd Solve(const DriveSignal& drive, ThermalChainParams params,
   return SimulateThermalChain(drive, params, out, o).temp_c;
 }
 
+/// `base`: the options of the sensitivity run; the central differences always use Tight() (stop
+/// and reinitialisation at every sample: the smoothest integration error in the parameters).
 void CheckSensitivities(const DriveSignal& drive, const ThermalChainParams& params,
-                        GapPolicy policy) {
+                        GapPolicy policy, const ThermalChainOptions& base = Tight()) {
   const std::vector<double> out = Grid(drive.time_s.front(), drive.time_s.back(), 37.0);
-  ThermalChainOptions o = Tight();
+  ThermalChainOptions o = base;
   o.gap_policy = policy;
   o.sensitivities = true;
   const ThermalChainResult res = SimulateThermalChain(drive, params, out, o);
   const ThermalChainLayout layout(params);
   ASSERT_EQ(static_cast<int>(res.d_temp_d_param.size()), layout.size());
   EXPECT_GT(res.summary.sens_rhs_evals, 0);
+  o = Tight();
+  o.gap_policy = policy;
   o.sensitivities = false;
   const std::vector<double> p0 = layout.ToVector(params);
   for (int k = 0; k < layout.size(); ++k) {
@@ -259,6 +265,129 @@ TEST(ThermalChain, SensitivitiesMatchCentralDifferencesGivenInitialState) {
   EXPECT_NEAR(res.d_temp_d_param[layout.initial(0)](1, 0), std::exp(-200.0 / 90.0), 1e-8);
   EXPECT_EQ(layout.Name(layout.initial(2)), "initial_2_c");
   EXPECT_EQ(layout.Name(layout.self_heating()), "self_heating_c");
+}
+
+/// Tight options without stop times at the drive samples (only at breaks and the end).
+ThermalChainOptions TightNoStops() {
+  ThermalChainOptions o = Tight();
+  o.reinit_at_drive_samples = false;
+  o.stop_at_drive_samples = false;
+  return o;
+}
+
+TEST(ThermalChain, WithoutStopTimesMatchesAnalyticResponsesAcrossKinks) {
+  // The ramp-soak kink at 600 s is no stop time: CVODE's error control alone must resolve it.
+  const double tau = 100.0, r = 0.05;
+  DriveSignal drive;
+  drive.time_s = {0.0, 600.0, 2000.0};
+  drive.temp_c = {0.0, r * 600.0, r * 600.0};
+  ThermalChainParams params;
+  params.tau_s = {tau};
+  const std::vector<double> out = Grid(0.0, 2000.0, 25.0);
+  for (IntegratorMethod m : {IntegratorMethod::kBdf, IntegratorMethod::kAdams}) {
+    ThermalChainOptions o = TightNoStops();
+    o.method = m;
+    const ThermalChainResult res = SimulateThermalChain(drive, params, out, o);
+    const double at_kink = r * (600.0 - tau * (1.0 - std::exp(-600.0 / tau)));
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      const double t = out[k];
+      const double expected = t <= 600.0 ? r * (t - tau * (1.0 - std::exp(-t / tau)))
+                                         : 30.0 + (at_kink - 30.0) * std::exp(-(t - 600.0) / tau);
+      EXPECT_NEAR(res.temp_c(static_cast<Eigen::Index>(k), 0), expected, kAnalyticTolC)
+          << ToString(m) << " t = " << t;
+    }
+    EXPECT_EQ(res.summary.reinits, 0);
+  }
+  // Two nodes on a ramp sampled every 100 s: outputs every 13 s are CVODE interpolations.
+  const double base = 10.0, rr = 0.5 / 60.0, t1 = 240.0, t2 = 45.0;
+  const DriveSignal ramp = Ramp(base, rr, 5000.0, 100.0);
+  params.tau_s = {t1, t2};
+  const std::vector<double> out2 = Grid(0.0, 5000.0, 13.0);
+  const ThermalChainResult res = SimulateThermalChain(ramp, params, out2, TightNoStops());
+  double worst = 0.0;
+  for (std::size_t k = 0; k < out2.size(); ++k) {
+    const double t = out2[k];
+    const double y1 =
+        base + rr * (t - (t1 + t2) +
+                     (t1 * t1 * std::exp(-t / t1) - t2 * t2 * std::exp(-t / t2)) / (t1 - t2));
+    worst = std::max(worst, std::abs(res.temp_c(static_cast<Eigen::Index>(k), 1) - y1));
+  }
+  EXPECT_LT(worst, kAnalyticTolC);
+}
+
+TEST(ThermalChain, WithoutStopTimesGapsAreStillRespected) {
+  // Same as GapPolicies: the break is a reinitialisation (and stop) point in both modes.
+  DriveSignal drive;
+  drive.time_s = {0.0, 100.0, 1000.0, 1100.0};
+  drive.temp_c = {10.0, 10.0, 55.0, 55.0};
+  drive.break_rows = {2};
+  ThermalChainParams params;
+  params.tau_s = {50.0};
+  const std::vector<double> out = {50.0, 1000.0, 1050.0, 1100.0};
+  ThermalChainOptions o = TightNoStops();
+  o.gap_policy = GapPolicy::kHold;
+  const ThermalChainResult hold = SimulateThermalChain(drive, params, out, o);
+  EXPECT_NEAR(hold.temp_c(1, 0), 10.0, 1e-9);
+  EXPECT_NEAR(hold.temp_c(3, 0), 55.0 - 45.0 * std::exp(-2.0), kAnalyticTolC);
+  EXPECT_EQ(hold.summary.reinits, 2);  // at the last sample before the gap and at the break
+  o.gap_policy = GapPolicy::kInterpolate;
+  const ThermalChainResult lin = SimulateThermalChain(drive, params, out, o);
+  const double r = 45.0 / 900.0;
+  EXPECT_NEAR(lin.temp_c(1, 0), 10.0 + r * (900.0 - 50.0 * (1.0 - std::exp(-18.0))), kAnalyticTolC);
+}
+
+TEST(ThermalChain, WithoutStopTimesAgreesWithStopTimesOnANoisyDenseDrive) {
+  // 2 h of 10 s samples of a ramp-soak drive with 0.02 degC noise (a kink at every sample):
+  // both modes agree to the integration tolerance, the free-stepping one with fewer steps.
+  DriveSignal drive;
+  std::uint64_t state = 12345;
+  for (int j = 0; j <= 720; ++j) {
+    const double t = 10.0 * j;
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    const double u = static_cast<double>(state >> 11) / 9007199254740992.0 - 0.5;
+    drive.time_s.push_back(t);
+    drive.temp_c.push_back(20.0 + std::min(t, 3600.0) / 60.0 + 0.04 * u);
+  }
+  ThermalChainParams params;
+  params.tau_s = {300.0, 60.0};
+  params.self_heating_c = 0.5;
+  params.self_heating_node = 1;
+  ThermalChainOptions stops;
+  stops.rel_tol = stops.abs_tol_c = 1e-6;
+  stops.reinit_at_drive_samples = false;
+  stops.sensitivities = true;
+  ThermalChainOptions no_stops = stops;
+  no_stops.stop_at_drive_samples = false;
+  const ThermalChainResult a = SimulateThermalChain(drive, params, drive.time_s, stops);
+  const ThermalChainResult b = SimulateThermalChain(drive, params, drive.time_s, no_stops);
+  // Tolerance 1e-6 relative on ~80 degC: local errors ~1e-4 degC at most; 1e-3 degC is a loose
+  // bound on the difference of two such global errors that still catches a wrong drive segment
+  // (a one-sample shift of a 1 degC/min ramp is 0.17 degC).
+  EXPECT_LT((a.temp_c - b.temp_c).cwiseAbs().maxCoeff(), 1e-3);
+  for (std::size_t p = 0; p < a.d_temp_d_param.size(); ++p) {
+    const double scale = std::max(a.d_temp_d_param[p].cwiseAbs().maxCoeff(), 1e-3);
+    EXPECT_LT((a.d_temp_d_param[p] - b.d_temp_d_param[p]).cwiseAbs().maxCoeff(), 1e-3 * scale) << p;
+  }
+  EXPECT_LT(b.summary.steps, a.summary.steps);
+}
+
+TEST(ThermalChain, SensitivityOptionsMatchCentralDifferences) {
+  // Without stop times, with the simultaneous corrector, without sensitivity error control.
+  ThermalChainParams params;
+  params.tau_s = {150.0, 40.0};
+  params.self_heating_c = 0.8;
+  params.self_heating_node = 1;
+  for (SensitivityMethod m : {SensitivityMethod::kStaggered, SensitivityMethod::kSimultaneous})
+    for (bool errcon : {true, false}) {
+      ThermalChainOptions o = TightNoStops();
+      o.sensitivity_method = m;
+      o.sensitivity_error_control = errcon;
+      SCOPED_TRACE(std::string(ToString(m)) + (errcon ? " errcon" : " no errcon"));
+      for (GapPolicy g : {GapPolicy::kInterpolate, GapPolicy::kHold})
+        CheckSensitivities(CycleWithGap(), params, g, o);
+    }
+  EXPECT_EQ(SensitivityMethodFromString("simultaneous"), SensitivityMethod::kSimultaneous);
+  EXPECT_FALSE(SensitivityMethodFromString("joint").has_value());
 }
 
 TEST(ThermalChain, FailedIntegrationIsATypedError) {

@@ -67,11 +67,20 @@ void BM_FitLag24h(benchmark::State& state) {
     benchmark::DoNotOptimize(fit.model.tau_s.data());
     state.counters["iterations"] = fit.summary.iterations;
     state.counters["integrations"] = static_cast<double>(fit.summary.cost_evaluations);
+    // CVODES steps of the last integration (with sensitivities, at the solution) per block.
+    state.counters["steps"] = static_cast<double>(fit.summary.chain.steps);
+    state.counters["steps_per_block"] =
+        static_cast<double>(fit.summary.chain.steps) / static_cast<double>(fit.logs[0].blocks);
   }
   state.counters["hours"] = (s.time_s.back() - s.time_s.front()) / 3600.0;
 }
 BENCHMARK(BM_FitLag24h)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
+/// One integration over the 10 s blocks of the chamber drive (7081 knots), 2 nodes.
+/// Args: sensitivities (0/1); -log10 of the tolerances (0 = the fit's); stepping (0 = the fit's,
+/// 1 = stop time at every drive sample, 2 = stop and reinitialise at every sample, 3 = stop times
+/// only at breaks and the end); sensitivity corrector (0 = the fit's, 1 = staggered,
+/// 2 = simultaneous); sensitivity error control (0 = the fit's, 1 = on, 2 = off).
 void BM_SensitivityIntegration24h(benchmark::State& state) {
   const models::LagSeries d = models::Decimate(Series(Column::kChamberTemp), 10.0).series;
   models::ThermalChainParams params;
@@ -81,9 +90,31 @@ void BM_SensitivityIntegration24h(benchmark::State& state) {
   models::ThermalChainOptions options = models::LagFitOptions{}.chain;
   options.sensitivities = state.range(0) != 0;
   if (state.range(1) > 0) options.rel_tol = options.abs_tol_c = std::pow(10.0, -state.range(1));
-  options.reinit_at_drive_samples = state.range(2) != 0;
-  state.SetLabel(fmt::format("tol {:g}, {}", options.rel_tol,
-                             options.reinit_at_drive_samples ? "reinit" : "stop times"));
+  switch (state.range(2)) {
+    case 1:
+      options.stop_at_drive_samples = true;
+      options.reinit_at_drive_samples = false;
+      break;
+    case 2:
+      options.stop_at_drive_samples = options.reinit_at_drive_samples = true;
+      break;
+    case 3:
+      options.stop_at_drive_samples = options.reinit_at_drive_samples = false;
+      break;
+    default:
+      break;
+  }
+  if (state.range(3) == 1) options.sensitivity_method = models::SensitivityMethod::kStaggered;
+  if (state.range(3) == 2) options.sensitivity_method = models::SensitivityMethod::kSimultaneous;
+  if (state.range(4) != 0) options.sensitivity_error_control = state.range(4) == 1;
+  const bool stops = options.stop_at_drive_samples || options.reinit_at_drive_samples;
+  state.SetLabel(
+      fmt::format("tol {:g}, {}{}", options.rel_tol,
+                  options.reinit_at_drive_samples ? "reinit" : (stops ? "stop times" : "no stops"),
+                  options.sensitivities
+                      ? fmt::format(", {}, errcon {}", models::ToString(options.sensitivity_method),
+                                    options.sensitivity_error_control ? "on" : "off")
+                      : std::string()));
   const models::DriveSignal drive{d.time_s, d.drive_c, d.break_rows};
   for (auto _ : state) {
     const auto r = models::SimulateThermalChain(drive, params, d.time_s, options);
@@ -92,14 +123,18 @@ void BM_SensitivityIntegration24h(benchmark::State& state) {
   }
   state.counters["knots"] = static_cast<double>(d.time_s.size());
 }
-// Args: sensitivities (0/1), -log10 of the tolerances (0 = the fit's default), reinit (0/1).
 BENCHMARK(BM_SensitivityIntegration24h)
-    ->Args({0, 0, 0})
-    ->Args({1, 0, 0})
-    ->Args({1, 5, 0})
-    ->Args({1, 6, 0})
-    ->Args({1, 6, 1})
-    ->Args({1, 8, 0})
+    ->Args({0, 0, 0, 0, 0})  // the fit's residual-only integration
+    ->Args({1, 0, 0, 0, 0})  // the fit's integration with the Jacobian
+    ->Args({0, 0, 1, 0, 0})  // before: stop times at every sample
+    ->Args({1, 0, 1, 1, 1})  // before: stop times, staggered, error control on
+    ->Args({1, 0, 2, 1, 1})  // reinit at every sample
+    ->Args({1, 0, 3, 1, 1})  // no stops, staggered, error control on
+    ->Args({1, 0, 3, 2, 1})  // no stops, simultaneous, error control on
+    ->Args({1, 0, 3, 1, 2})  // no stops, staggered, error control off
+    ->Args({1, 0, 3, 2, 2})  // no stops, simultaneous, error control off
+    ->Args({1, 0, 1, 2, 2})  // stop times, simultaneous, error control off
+    ->Args({1, 8, 0, 0, 0})
     ->Unit(benchmark::kMillisecond);
 
 void BM_PredictLag24hRows(benchmark::State& state) {

@@ -604,6 +604,12 @@ LagFitResult FitLag(const std::vector<LagSeries>& logs, const LagFitOptions& opt
     solver_options.function_tolerance = function_tolerance;
     solver_options.parameter_tolerance = options.parameter_tolerance;
     solver_options.gradient_tolerance = 1e-14;
+    // No projected line search on the bounded problem: Plus() already projects every step onto
+    // the bounds, and near the optimum (where the integrator's error, not the model, decides the
+    // cost to ~1e-4 relative) each rejected step would cost Jacobian evaluations (CVODES with
+    // sensitivities) for nothing: 83 -> 40 chain integrations on a 20 h log
+    // (tests/bench/lag_bench.cc).
+    solver_options.max_num_line_search_step_size_iterations = 0;
     solver_options.num_threads = 1;
     solver_options.logging_type = ceres::SILENT;
     solver_options.minimizer_progress_to_stdout = false;

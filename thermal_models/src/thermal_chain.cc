@@ -43,6 +43,22 @@ std::optional<IntegratorMethod> IntegratorMethodFromString(std::string_view s) {
   return std::nullopt;
 }
 
+std::string_view ToString(SensitivityMethod m) {
+  switch (m) {
+    case SensitivityMethod::kStaggered:
+      return "staggered";
+    case SensitivityMethod::kSimultaneous:
+      return "simultaneous";
+  }
+  return "staggered";
+}
+
+std::optional<SensitivityMethod> SensitivityMethodFromString(std::string_view s) {
+  if (s == "staggered") return SensitivityMethod::kStaggered;
+  if (s == "simultaneous") return SensitivityMethod::kSimultaneous;
+  return std::nullopt;
+}
+
 // ---------------------------------------------------------------------------------------------
 // DriveSignal
 
@@ -173,15 +189,29 @@ double ThermalChainResult::Rate(const DriveSignal& drive, const ThermalChainPara
 
 namespace {
 
-/// The drive on the current interval: d0 + slope (t - t0).
-struct Segment {
-  double t0 = 0.0, d0 = 0.0, slope = 0.0;
+/// The drive over the stretch being integrated: the samples lo..hi+1 (segments lo..hi), evaluated
+/// at any t by a search from the segment of the previous call (t moves by about one step between
+/// calls) and extrapolated linearly beyond the stretch's ends (CVODE may probe slightly outside).
+struct Piece {
+  const double* time = nullptr;
+  const double* temp = nullptr;
+  std::size_t lo = 0, hi = 0;  ///< first and last segment of the stretch
+  std::size_t k = 0;           ///< cached segment, in [lo, hi]
+  bool hold = false;           ///< a gap under GapPolicy::kHold: D = temp[lo] throughout
+
+  double At(double t) {
+    if (hold) return temp[lo];
+    while (k < hi && t >= time[k + 1]) ++k;
+    while (k > lo && t < time[k]) --k;
+    const double slope = (temp[k + 1] - temp[k]) / (time[k + 1] - time[k]);
+    return temp[k] + slope * (t - time[k]);
+  }
 };
 
 struct UserData {
   const ThermalChainParams* params = nullptr;
   ThermalChainLayout layout;
-  Segment segment;
+  Piece piece;
   sundials::CallbackGuard guard;
   std::string last_error;  ///< last message from CVODE's error handler (instead of stderr)
   explicit UserData(const ThermalChainParams& p) : params(&p), layout(p) {}
@@ -202,7 +232,7 @@ int Rhs(realtype t, N_Vector y, N_Vector ydot, void* user_data) {
   auto* u = static_cast<UserData*>(user_data);
   return u->guard.Run([&]() -> int {
     const ThermalChainParams& p = *u->params;
-    const double drive = u->segment.d0 + u->segment.slope * (t - u->segment.t0);
+    const double drive = u->piece.At(t);
     const double* temp = N_VGetArrayPointer(y);
     double* f = N_VGetArrayPointer(ydot);
     ThermalChainRhs(drive, temp, p.tau_s.data(), p.self_heating_c, p.self_heating_node,
@@ -308,6 +338,8 @@ ThermalChainResult SimulateThermalChain(const DriveSignal& drive, const ThermalC
                     "CVodeSetLinearSolver");
   sundials::CheckLs(CVodeSetJacFn(mem.get(), Jacobian), "CVodeSetJacFn");
 
+  const int ism =
+      options.sensitivity_method == SensitivityMethod::kStaggered ? CV_STAGGERED : CV_SIMULTANEOUS;
   sundials::VectorArray ys;
   if (np > 0) {
     ys = sundials::VectorArray(np, y);
@@ -317,15 +349,16 @@ ThermalChainResult SimulateThermalChain(const DriveSignal& drive, const ThermalC
     } else {
       for (int i = params.self_heating_node; i < n; ++i) ys.data(layout.self_heating())[i] = 1.0;
     }
-    sundials::Check(CVodeSensInit1(mem.get(), np, CV_STAGGERED, SensRhs, ys.get()),
-                    "CVodeSensInit1");
+    sundials::Check(CVodeSensInit1(mem.get(), np, ism, SensRhs, ys.get()), "CVodeSensInit1");
     sundials::Check(CVodeSensEEtolerances(mem.get()), "CVodeSensEEtolerances");
     // Scale of each parameter for the sensitivity error estimate (must be non-zero).
     std::vector<realtype> pbar = layout.ToVector(params);
     for (double& v : pbar) v = std::max(std::abs(v), 1.0);
     sundials::Check(CVodeSetSensParams(mem.get(), nullptr, pbar.data(), nullptr),
                     "CVodeSetSensParams");
-    sundials::Check(CVodeSetSensErrCon(mem.get(), SUNTRUE), "CVodeSetSensErrCon");
+    sundials::Check(
+        CVodeSetSensErrCon(mem.get(), options.sensitivity_error_control ? SUNTRUE : SUNFALSE),
+        "CVodeSetSensErrCon");
   }
 
   ThermalChainSummary& summary = result.summary;
@@ -364,21 +397,32 @@ ThermalChainResult SimulateThermalChain(const DriveSignal& drive, const ThermalC
     t_now = tret;
   };
 
-  for (std::size_t j = 0; j + 1 < ns && row < nout; ++j) {
-    const double ta = drive.time_s[j], tb = drive.time_s[j + 1];
-    const bool gap_after = IsBreak(drive.break_rows, j + 1);
-    Segment seg{ta, drive.temp_c[j], (drive.temp_c[j + 1] - drive.temp_c[j]) / (tb - ta)};
-    if (gap_after && options.gap_policy == GapPolicy::kHold) seg.slope = 0.0;
+  // Stretches [ja, jb] of drive samples, each integrated up to the stop time time_s[jb]: every
+  // drive interval on its own when stopping at every sample, else the runs between breaks, each
+  // gap interval (t_{b-1}, t_b) being a stretch of its own.
+  const bool stop_at_samples = options.stop_at_drive_samples || options.reinit_at_drive_samples;
+  const std::vector<std::size_t>& breaks = drive.break_rows;
+  user.piece.time = drive.time_s.data();
+  user.piece.temp = drive.temp_c.data();
+  for (std::size_t ja = 0; ja + 1 < ns && row < nout;) {
+    std::size_t jb = ja + 1;
+    const bool gap_after = IsBreak(breaks, jb);
+    if (!stop_at_samples && !gap_after) {
+      const auto next = std::upper_bound(breaks.begin(), breaks.end(), ja);
+      jb = next == breaks.end() ? ns - 1 : *next - 1;  // the sample before the next gap
+    }
+    const double ta = drive.time_s[ja], tb = drive.time_s[jb];
     const bool reinit =
-        j > 0 && (options.reinit_at_drive_samples || gap_after || IsBreak(drive.break_rows, j));
+        ja > 0 && (options.reinit_at_drive_samples || gap_after || IsBreak(breaks, ja));
     if (reinit) {
       accumulate_stats();
       sundials::Check(CVodeReInit(mem.get(), ta, y.get()), "CVodeReInit");
-      if (np > 0)
-        sundials::Check(CVodeSensReInit(mem.get(), CV_STAGGERED, ys.get()), "CVodeSensReInit");
+      if (np > 0) sundials::Check(CVodeSensReInit(mem.get(), ism, ys.get()), "CVodeSensReInit");
       ++summary.reinits;
     }
-    user.segment = seg;
+    user.piece.lo = user.piece.k = ja;
+    user.piece.hi = jb - 1;
+    user.piece.hold = gap_after && options.gap_policy == GapPolicy::kHold;
     sundials::Check(CVodeSetStopTime(mem.get(), tb), "CVodeSetStopTime");
     // Output times closer than this to the current time are taken from the current state
     // (CVODE refuses a tout within a few rounding units of t).
@@ -390,6 +434,7 @@ ThermalChainResult SimulateThermalChain(const DriveSignal& drive, const ThermalC
     }
     if (row < nout && tb - t_now > same_time) advance(tb);
     t_now = tb;
+    ja = jb;
   }
   // Outputs exactly at the last drive sample were recorded in the loop; nothing can remain.
   assert(row == nout);

@@ -128,13 +128,17 @@ struct LagFitOptions {
   int max_iterations = 100;            ///< Ceres iterations, >= 1
   double function_tolerance = 1e-10;   ///< Ceres relative cost decrease for convergence
   double parameter_tolerance = 1e-10;  ///< Ceres relative step for convergence
-  /// Integrator options; `sensitivities` is set by the fitter. Stop times at every drive sample
-  /// without reinitialising (fewer steps than restarting at every knot), tolerances 1e-6 (local
-  /// errors ~1e-5 degC, far below the ~5e-3 degC noise of a 10 s block of a 0.02 degC
-  /// thermometer).
+  /// Integrator options; `sensitivities` is set by the fitter. Tolerances 1e-6 (local errors
+  /// ~1e-5 degC, far below the ~5e-3 degC noise of a 10 s block of a 0.02 degC thermometer). No
+  /// stop times or reinitialisations at the drive samples (CVODE's error control resolves the
+  /// kinks; stop times only at breaks), and the step controlled by the state alone (the
+  /// sensitivities are corrected on the same steps but not in the error test): 2.5x fewer steps
+  /// than stopping at every sample with sensitivity error control (tests/bench/lag_bench.cc).
   ThermalChainOptions chain = [] {
     ThermalChainOptions o;
     o.reinit_at_drive_samples = false;
+    o.stop_at_drive_samples = false;
+    o.sensitivity_error_control = false;
     o.rel_tol = 1e-6;
     o.abs_tol_c = 1e-6;
     return o;

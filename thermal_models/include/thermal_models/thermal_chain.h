@@ -16,11 +16,15 @@
 ///
 /// ## Drive
 /// Samples \f$(t_j, D_j)\f$ with strictly increasing times; \f$D(t)\f$ is the piecewise-linear
-/// interpolant. The drive has a kink at every sample, so the integrator never steps across one:
-/// every sample is a CVODE stop time (`CVodeSetStopTime`), and by default CVODE is also
-/// reinitialised there (`reinit_at_drive_samples`), restarting its multistep history.
+/// interpolant. The drive has a kink at every sample. By default (`stop_at_drive_samples`) the
+/// integrator never steps across one: every sample is a CVODE stop time (`CVodeSetStopTime`), and
+/// by default CVODE is also reinitialised there (`reinit_at_drive_samples`), restarting its
+/// multistep history. With `stop_at_drive_samples = false` (and no reinitialisation) the RHS
+/// evaluates the interpolant at any t and the stop times are only the breaks and the end of the
+/// drive: CVODE's error control alone decides how finely a kink is resolved, and the outputs are
+/// interpolated by CVODE (CV_NORMAL) — far fewer, longer steps on a densely sampled drive.
 /// Breaks (`break_rows`: the first sample after a recorded time gap) are always reinitialisation
-/// points. Across a gap \f$(t_{b-1}, t_b)\f$ the drive is, by `GapPolicy`:
+/// points (and so stop times). Across a gap \f$(t_{b-1}, t_b)\f$ the drive is, by `GapPolicy`:
 /// - `kInterpolate` (default): the straight line between the two samples — the physical system
 ///   keeps evolving during the gap and the straight line is the least-assuming drive;
 /// - `kHold`: held at \f$D_{b-1}\f$ until \f$t_b\f$, where it jumps to \f$D_b\f$ (the state is
@@ -33,7 +37,9 @@
 /// ## Sensitivities
 /// With `ThermalChainOptions::sensitivities`, CVODES integrates the forward sensitivities
 /// \f$s_p = \partial T / \partial p\f$ with the analytic sensitivity RHS
-/// \f$\dot s_p = J s_p + \partial f / \partial p\f$ (CVodeSensInit1, staggered corrector), for the
+/// \f$\dot s_p = J s_p + \partial f / \partial p\f$ (CVodeSensInit1; staggered corrector and
+/// sensitivities in the error test by default, see `sensitivity_method` and
+/// `sensitivity_error_control`), for the
 /// parameters in ThermalChainLayout order: \f$\tau_0..\tau_{n-1}\f$, \f$q\f$, and — only when the
 /// initial state is given — \f$T_0(t_0)..T_{n-1}(t_0)\f$. With the steady-state initial state,
 /// \f$s_q(t_0) = [i \ge k]\f$ and \f$s_\tau(t_0) = 0\f$. For a log-parametrised fit use
@@ -63,6 +69,11 @@ std::optional<GapPolicy> GapPolicyFromString(std::string_view s);
 enum class IntegratorMethod { kBdf, kAdams };
 std::string_view ToString(IntegratorMethod m);  ///< "bdf", "adams"
 std::optional<IntegratorMethod> IntegratorMethodFromString(std::string_view s);
+
+/// How CVODES corrects the forward sensitivities (the `ism` of CVodeSensInit1).
+enum class SensitivityMethod { kStaggered, kSimultaneous };
+std::string_view ToString(SensitivityMethod m);  ///< "staggered", "simultaneous"
+std::optional<SensitivityMethod> SensitivityMethodFromString(std::string_view s);
 
 /// The drive temperature signal D(t), piecewise linear between samples.
 struct DriveSignal {
@@ -127,6 +138,14 @@ struct ThermalChainOptions {
   long max_steps = 100000;     ///< CVodeSetMaxNumSteps: steps allowed per output interval, >= 1
   double max_step_s = 0.0;     ///< CVodeSetMaxStep; 0 = unlimited, else > 0
   bool reinit_at_drive_samples = true;  ///< CVodeReInit at every drive sample (else only at breaks)
+  /// CVodeSetStopTime at every drive sample, so that no step crosses a kink of the drive (implied
+  /// by reinit_at_drive_samples). false: stop times only at breaks and at the end of the drive.
+  bool stop_at_drive_samples = true;
+  /// CVODES corrector for the sensitivities (CVodeSensInit1 / CVodeSensReInit).
+  SensitivityMethod sensitivity_method = SensitivityMethod::kStaggered;
+  /// CVodeSetSensErrCon: include the sensitivities in the local error test (else only the state
+  /// controls the step; the sensitivities are still corrected to convergence on those steps).
+  bool sensitivity_error_control = true;
   GapPolicy gap_policy = GapPolicy::kInterpolate;  ///< drive across breaks
   bool sensitivities = false;  ///< also integrate dT/dp for p in ThermalChainLayout order
 
