@@ -7,13 +7,19 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <bit>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <exception>
 #include <map>
+#include <memory>
 #include <stdexcept>
+#include <system_error>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -80,6 +86,20 @@ class FileBytes {
     return fallback_;
   }
 
+  /// Whether the bytes are a mapping of the file (else an in-memory copy).
+  bool mapped() const { return addr_ != nullptr; }
+
+  /// Copies up to n bytes at file offset `offset` into out with pread (thread-safe); returns the
+  /// count, 0 at the end of the file. Only for mapped (regular) files.
+  std::size_t ReadAt(std::size_t offset, char* out, std::size_t n, const std::string& path) const {
+    while (true) {
+      const ssize_t r = ::pread(fd_, out, n, static_cast<off_t>(offset));
+      if (r >= 0) return static_cast<std::size_t>(r);
+      if (errno == EINTR) continue;
+      throw InputError(path, std::string("read error: ") + std::strerror(errno));
+    }
+  }
+
  private:
   int fd_ = -1;
   void* addr_ = nullptr;
@@ -112,6 +132,19 @@ class LineCursor {
     ++line_no_;
     return true;
   }
+  /// Steps over a line that the caller has parsed itself: `next` is just past its '\n'.
+  void SkipLine(const char* next) {
+    pos_ = static_cast<std::size_t>(next - text_.data());
+    has_newline_ = true;
+    ++line_no_;
+  }
+  /// Continues on the next window of the same file (ChunkReader); line numbers go on.
+  void Rebase(std::string_view text) {
+    text_ = text;
+    pos_ = 0;
+  }
+  const char* here() const { return text_.data() + pos_; }
+  const char* end() const { return text_.data() + text_.size(); }
   std::size_t line_no() const { return line_no_; }
   bool has_newline() const { return has_newline_; }
   std::size_t pos() const { return pos_; }
@@ -255,6 +288,297 @@ std::string NeededSensors() {
   return s;
 }
 
+// ---------------------------------------------------------------------------------------------
+// Fast path for well-formed data lines.
+//
+// Nearly every line of a real log is plain numbers separated by the delimiter. For those lines,
+// FastRow parses the numbers straight from the bytes: no Split, no field vector, no message
+// strings. Any line it is not sure about (blank, comment, spaces around a field, quotes, a number
+// in a form it does not handle, a wrong field count, no newline at the end, ...) makes it return
+// nullptr and the line goes through the general path (Split + ParseNumber), which is the
+// reference behaviour and builds every message. So the fast path only has to be right on the
+// lines it accepts, and there it gives exactly the values of the general path.
+
+/// 10^0 .. 10^22: all exactly representable as doubles.
+constexpr double kPow10[] = {1e0,  1e1,  1e2,  1e3,  1e4,  1e5,  1e6,  1e7,  1e8,  1e9,  1e10, 1e11,
+                             1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
+
+inline bool IsDigit(char c) { return c >= '0' && c <= '9'; }
+
+/// Whether the 8 bytes at p are all ASCII digits (SWAR, as in fast_float).
+inline bool EightDigits(const char* p) {
+  std::uint64_t x;
+  std::memcpy(&x, p, 8);
+  return (((x & 0xF0F0F0F0F0F0F0F0ull) |
+           (((x + 0x0606060606060606ull) & 0xF0F0F0F0F0F0F0F0ull) >> 4)) == 0x3333333333333333ull);
+}
+
+/// The value of the 8 ASCII digits at p (SWAR, as in fast_float's parse_eight_digits_unrolled).
+inline std::uint64_t ParseEightDigits(const char* p) {
+  std::uint64_t x;
+  std::memcpy(&x, p, 8);  // little-endian: p[0] is the low byte
+  constexpr std::uint64_t kMask = 0x000000FF000000FFull;
+  constexpr std::uint64_t kMul1 = 0x000F424000000064ull;  // 100 + (1000000 << 32)
+  constexpr std::uint64_t kMul2 = 0x0000271000000001ull;  // 1 + (10000 << 32)
+  x -= 0x3030303030303030ull;
+  x = (x * 10) + (x >> 8);
+  return (((x & kMask) * kMul1) + (((x >> 16) & kMask) * kMul2)) >> 32;
+}
+
+/// Accumulates the decimal digits at p into *m (m = 10 m + digit), 8 at a time where possible.
+/// Returns the end of the digits. *m wraps beyond 19 digits; the caller counts the digits.
+inline const char* Digits(const char* p, const char* end, std::uint64_t* m) {
+  std::uint64_t v = *m;
+  if constexpr (std::endian::native == std::endian::little)
+    while (end - p >= 8 && EightDigits(p)) {
+      v = 100000000ull * v + ParseEightDigits(p);
+      p += 8;
+    }
+  while (p < end && IsDigit(*p)) v = 10 * v + static_cast<unsigned>(*p++ - '0');
+  *m = v;
+  return p;
+}
+
+/// Parses a number of the form -?D+(.D+)?([eE][+-]?D+)? starting at p, when it can be converted
+/// exactly with one IEEE operation (Clinger's fast path: an integer mantissa m <= 2^53 times or
+/// divided by 10^k with k <= 22; both are exact doubles, so the single correctly rounded multiply
+/// or divide equals the correctly rounded value that std::from_chars returns). Returns the end of
+/// the number, or nullptr for anything else (the caller then uses the general path).
+inline const char* FastNumber(const char* p, const char* end, double* out) {
+  const bool neg = p < end && *p == '-';
+  if (neg) ++p;
+  std::uint64_t m = 0;
+  const char* digits = p;
+  p = Digits(p, end, &m);
+  std::ptrdiff_t n_digits = p - digits;
+  if (n_digits == 0) return nullptr;
+  int exp10 = 0;
+  if (p < end && *p == '.') {
+    ++p;
+    const char* frac = p;
+    p = Digits(p, end, &m);
+    if (p == frac) return nullptr;  // "5." is left to from_chars
+    exp10 = -static_cast<int>(p - frac);
+    n_digits += p - frac;
+  }
+  if (n_digits > 19) return nullptr;  // m may have overflowed
+  if (p < end && (*p == 'e' || *p == 'E')) {
+    ++p;
+    bool exp_neg = false;
+    if (p < end && (*p == '+' || *p == '-')) exp_neg = *p++ == '-';
+    const char* exp_digits = p;
+    int e = 0;
+    while (p < end && IsDigit(*p) && p - exp_digits < 4) e = 10 * e + (*p++ - '0');
+    if (p == exp_digits || (p < end && IsDigit(*p))) return nullptr;
+    exp10 += exp_neg ? -e : e;
+  }
+  if (m > (std::uint64_t{1} << 53) || exp10 < -22 || exp10 > 22) return nullptr;
+  double v = static_cast<double>(m);
+  v = exp10 < 0 ? v / kPow10[-exp10] : v * kPow10[exp10];
+  *out = neg ? -v : v;
+  return p;
+}
+
+/// Parses one data line starting at p (text ends at `end`) when every target field is a plain
+/// number (FastNumber), fields are separated by exactly the delimiter (or by runs of blanks for
+/// Delimiter::kWhitespace), the line has exactly n_fields fields and ends with "\n" or "\r\n".
+/// Fills values[column] = scale * raw + offset for every target (targets sorted by field) and
+/// returns the position after the '\n'; nullptr when the line needs the general path.
+const char* FastRow(const char* p, const char* end, Delimiter d, std::size_t n_fields,
+                    const std::vector<Target>& targets, double* values) {
+  const bool ws = d == Delimiter::kWhitespace;
+  const char delim = d == Delimiter::kComma ? ',' : d == Delimiter::kSemicolon ? ';' : '\t';
+  auto blank = [](char c) { return c == ' ' || c == '\t'; };
+  if (ws)
+    while (p < end && blank(*p)) ++p;
+  // Blank lines, comments and leading blanks (trimmed by Split) are the general path's.
+  if (p == end || *p == '\n' || *p == '\r' || *p == '#' || blank(*p)) return nullptr;
+  std::size_t ti = 0;
+  for (std::size_t f = 0; f < n_fields; ++f) {
+    if (f > 0) {  // the separator before field f
+      if (ws) {
+        if (p == end || !blank(*p)) return nullptr;
+        while (p < end && blank(*p)) ++p;
+        if (p == end || *p == '\n' || *p == '\r') return nullptr;
+      } else {
+        if (p == end || *p != delim) return nullptr;
+        ++p;
+      }
+    }
+    if (ti < targets.size() && targets[ti].field == f) {
+      double raw = 0.0;
+      p = FastNumber(p, end, &raw);
+      if (!p) return nullptr;
+      for (; ti < targets.size() && targets[ti].field == f; ++ti)
+        values[static_cast<int>(targets[ti].column)] = targets[ti].scale * raw + targets[ti].offset;
+    } else if (ws) {  // an unused field: only the field count matters
+      while (p < end && !blank(*p) && *p != '\n') ++p;
+    } else {
+      while (p < end && *p != delim && *p != '\n') ++p;
+    }
+  }
+  if (ws)
+    while (p < end && blank(*p)) ++p;
+  if (p < end && *p == '\n') return p + 1;
+  if (end - p >= 2 && p[0] == '\r' && p[1] == '\n') return p + 2;
+  return nullptr;  // more fields, stray characters, or the last line has no newline
+}
+
+/// Asks for transparent huge pages on a large buffer about to be filled (the columns): one page
+/// fault per 2 MB instead of one per 4 kB, which matters where page faults are expensive (VMs).
+/// Only a hint: without THP (or with "never") nothing changes.
+void AdviseHugePages(const void* data, std::size_t bytes) {
+#ifdef MADV_HUGEPAGE
+  constexpr std::uintptr_t kHuge = std::uintptr_t{2} << 20;
+  const auto p = reinterpret_cast<std::uintptr_t>(data);
+  const std::uintptr_t b = (p + kHuge - 1) & ~(kHuge - 1);
+  const std::uintptr_t e = (p + bytes) & ~(kHuge - 1);
+  if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
+
+// ---------------------------------------------------------------------------------------------
+// SHA-256 on a second thread, and dropping the pages already read.
+
+std::string HexDigest(const unsigned char* md, unsigned int len) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string s;
+  s.reserve(2 * len);
+  for (unsigned int i = 0; i < len; ++i) {
+    s.push_back(kHex[md[i] >> 4]);
+    s.push_back(kHex[md[i] & 0xF]);
+  }
+  return s;
+}
+
+/// Computes the SHA-256 of the file on a second thread while the calling thread parses. The
+/// thread reads the file itself with pread into its own small buffer (no page faults on a
+/// mapping, nothing shared with the parser), or hashes the in-memory copy when the file could not
+/// be mapped. The destructor stops and joins the thread, so an exception from the parser needs no
+/// care; declare it after the FileBytes it reads.
+class BackgroundSha256 {
+ public:
+  static constexpr std::size_t kChunk = std::size_t{1} << 20;
+
+  BackgroundSha256(const FileBytes& file, const std::string& path) : file_(file), path_(path) {
+    try {
+      thread_ = std::thread([this] { Run(); });
+    } catch (const std::system_error&) {  // no thread: hash here, up front, in one pass
+      Run();
+    }
+  }
+  ~BackgroundSha256() {
+    stop_.store(true, std::memory_order_relaxed);
+    if (thread_.joinable()) thread_.join();
+  }
+  BackgroundSha256(const BackgroundSha256&) = delete;
+  BackgroundSha256& operator=(const BackgroundSha256&) = delete;
+
+  /// Lowercase hex SHA-256 of the file bytes; waits for the thread.
+  std::string Get() {
+    if (thread_.joinable()) thread_.join();
+    if (error_) std::rethrow_exception(error_);
+    return hex_;
+  }
+
+ private:
+  void Run() {
+    try {
+      if (!file_.mapped()) {  // the bytes are in memory already
+        hex_ = Sha256Hex(file_.bytes());
+        return;
+      }
+      std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> ctx(EVP_MD_CTX_new(),
+                                                                  &EVP_MD_CTX_free);
+      if (!ctx || EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr) != 1)
+        throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+      std::vector<char> buf(kChunk);
+      const std::size_t size = file_.bytes().size();
+      std::size_t pos = 0;
+      while (pos < size) {
+        if (stop_.load(std::memory_order_relaxed)) return;
+        const std::size_t n =
+            file_.ReadAt(pos, buf.data(), std::min(buf.size(), size - pos), path_);
+        if (n == 0) {  // the file shrank under us: hash what the mapping shows, as before
+          if (EVP_DigestUpdate(ctx.get(), file_.bytes().data() + pos, size - pos) != 1)
+            throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+          break;
+        }
+        if (EVP_DigestUpdate(ctx.get(), buf.data(), n) != 1)
+          throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+        pos += n;
+      }
+      unsigned char md[EVP_MAX_MD_SIZE];
+      unsigned int len = 0;
+      if (EVP_DigestFinal_ex(ctx.get(), md, &len) != 1)
+        throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+      hex_ = HexDigest(md, len);
+    } catch (...) {
+      error_ = std::current_exception();
+    }
+  }
+
+  const FileBytes& file_;
+  const std::string& path_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+  std::string hex_;           // written by the thread before it ends
+  std::exception_ptr error_;  // idem
+};
+
+/// The data lines of a mapped file, read through a reusable buffer with pread instead of touching
+/// the mapping: first touches of mapped pages are page faults, which cost far more than the copy
+/// (several times the whole parse on some VMs), and the resident memory stays ~ the buffer, not
+/// the file. Each window holds whole lines only (ending in '\n'), except that the last window of
+/// the file also holds a last line without a newline; a line longer than the buffer grows it.
+class ChunkReader {
+ public:
+  static constexpr std::size_t kBuffer = std::size_t{4} << 20;
+
+  /// Reads [offset, size) of the file.
+  ChunkReader(const FileBytes& file, std::size_t offset, std::size_t size, const std::string& path)
+      : file_(file), path_(path), next_(offset), size_(size), buf_(kBuffer) {}
+
+  /// The next window; empty at the end of the file.
+  std::string_view Next() {
+    std::memmove(buf_.data(), buf_.data() + carry_begin_, carry_len_);
+    std::size_t have = carry_len_;
+    carry_begin_ = carry_len_ = 0;
+    while (next_ < size_) {
+      if (have == buf_.size()) buf_.resize(2 * buf_.size());
+      const std::size_t n = file_.ReadAt(next_, buf_.data() + have,
+                                         std::min(buf_.size() - have, size_ - next_), path_);
+      if (n == 0) {  // the file shrank: what is left of it is the end
+        size_ = next_;
+        break;
+      }
+      const void* nl = ::memrchr(buf_.data() + have, '\n', n);
+      have += n;
+      next_ += n;
+      if (nl) {
+        const std::size_t end =
+            static_cast<std::size_t>(static_cast<const char*>(nl) - buf_.data()) + 1;
+        carry_begin_ = end;
+        carry_len_ = have - end;
+        return {buf_.data(), end};
+      }
+    }
+    return {buf_.data(), have};  // the end of the file (maybe a last line without '\n')
+  }
+
+ private:
+  const FileBytes& file_;
+  const std::string& path_;
+  std::size_t next_;  ///< next file offset to read
+  std::size_t size_;
+  std::vector<char> buf_;
+  std::size_t carry_begin_ = 0;  ///< a started line after the last window, kept for the next
+  std::size_t carry_len_ = 0;
+};
+
 }  // namespace
 
 std::string_view ToString(BadLinePolicy p) { return p == BadLinePolicy::kSkip ? "skip" : "error"; }
@@ -290,14 +614,7 @@ std::string Sha256Hex(std::string_view bytes) {
   unsigned int len = 0;
   if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1)
     throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
-  static constexpr char kHex[] = "0123456789abcdef";
-  std::string s;
-  s.reserve(2 * len);
-  for (unsigned int i = 0; i < len; ++i) {
-    s.push_back(kHex[md[i] >> 4]);
-    s.push_back(kHex[md[i] & 0xF]);
-  }
-  return s;
+  return HexDigest(md, len);
 }
 
 ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
@@ -324,11 +641,14 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
   ReadReport& rep = log.report;
   rep.path = path;
 
-  const FileBytes file(path);
+  FileBytes file(path);
   std::string_view text = file.bytes();
   if (text.empty()) throw InputError(path, "empty file");
-  if (options.compute_hash) rep.sha256 = Sha256Hex(text);
+  // The SHA-256 of the file bytes runs on a second thread while this one parses.
+  std::optional<BackgroundSha256> sha256;
+  if (options.compute_hash) sha256.emplace(file, path);
   if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // BOM
+  const std::size_t text_offset = static_cast<std::size_t>(text.data() - file.bytes().data());
 
   LineCursor cur(text);
   std::string_view line;
@@ -517,6 +837,7 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
         static_cast<std::size_t>(1.02 * static_cast<double>(cur.remaining()) / approx_len) + 16;
     for (const auto& t : targets) log[t.column].reserve(approx_rows + 1);
     if (!has_time) log[Column::kTime].reserve(approx_rows + 1);
+    for (const auto& c : log.columns) AdviseHugePages(c.data(), c.capacity() * sizeof(double));
   }
 
   // 5. Data lines.
@@ -536,59 +857,93 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
       rep.skipped.push_back({line_no, col, std::move(reason)});
   };
 
+  std::vector<Target> temperature_targets;
+  for (const Target& t : targets)
+    if (IsTemperature(t.column)) temperature_targets.push_back(t);
+  // The header and the probes above read the first lines through the mapping; the data lines of
+  // a mapped file are read through a ChunkReader (see there why), from where the cursor is.
+  std::optional<ChunkReader> chunks;
+
   while (true) {
     if (!pending) {
-      if (!cur.Next(&line)) break;
-    }
-    pending = false;
-    const std::size_t line_no = cur.line_no();
-    if (line.empty() || IsBlank(line)) {
-      ++rep.blank_lines;
-      continue;
-    }
-    if (IsComment(line)) {
-      note_comment(line);
-      continue;
-    }
-    const std::size_t k = data_ordinal++;
-    const bool cut_off = !cur.has_newline();
-    Split(line, delim, &spans);
-    if (spans.size() != n_fields) {
-      const std::size_t col = spans.size() > n_fields ? spans[n_fields].begin + 1 : line.size() + 1;
-      bad(line_no, col, fmt::format("expected {} fields, found {}", n_fields, spans.size()),
-          cut_off);
-      continue;
-    }
-    bool ok = true;
-    for (const Target& t : targets) {
-      const Span& s = spans[t.field];
-      double raw = 0.0;
-      std::string err = ParseNumber(line.substr(s.begin, s.end - s.begin), &raw);
-      if (!err.empty()) {
-        bad(line_no, s.begin + 1, FieldLabel(t.field, t.column) + ": " + err, cut_off);
-        ok = false;
+      if (file.mapped()) {  // (the previous `line` is not used any more)
+        if (!chunks) {
+          chunks.emplace(file, text_offset + cur.pos(), file.bytes().size(), path);
+          cur.Rebase(chunks->Next());
+        } else if (cur.remaining() == 0) {
+          cur.Rebase(chunks->Next());  // empty at the end of the file: cur.Next fails below
+        }
+      }
+      // Fast path: a well-formed data line, parsed in place into values[].
+      const char* const begin = cur.here();
+      const char* const next = FastRow(begin, cur.end(), delim, n_fields, targets, values.data());
+      if (next) {
+        cur.SkipLine(next);
+        std::size_t len = static_cast<std::size_t>(next - begin) - 1;  // without the '\n'
+        if (len > 0 && begin[len - 1] == '\r') --len;
+        line = std::string_view(begin, len);  // for the messages of the checks below
+      } else if (!cur.Next(&line)) {
         break;
       }
-      values[static_cast<int>(t.column)] = t.scale * raw + t.offset;
+      pending = next == nullptr;  // general path for this line
     }
-    if (!ok) continue;
+    const std::size_t line_no = cur.line_no();
+    const std::size_t k = pending ? data_ordinal : data_ordinal++;
+    if (pending) {  // the general path: every line the fast path did not take
+      pending = false;
+      if (line.empty() || IsBlank(line)) {
+        ++rep.blank_lines;
+        continue;
+      }
+      if (IsComment(line)) {
+        note_comment(line);
+        continue;
+      }
+      ++data_ordinal;
+      const bool cut_off = !cur.has_newline();
+      Split(line, delim, &spans);
+      if (spans.size() != n_fields) {
+        const std::size_t col =
+            spans.size() > n_fields ? spans[n_fields].begin + 1 : line.size() + 1;
+        bad(line_no, col, fmt::format("expected {} fields, found {}", n_fields, spans.size()),
+            cut_off);
+        continue;
+      }
+      bool ok = true;
+      for (const Target& t : targets) {
+        const Span& s = spans[t.field];
+        double raw = 0.0;
+        std::string err = ParseNumber(line.substr(s.begin, s.end - s.begin), &raw);
+        if (!err.empty()) {
+          bad(line_no, s.begin + 1, FieldLabel(t.field, t.column) + ": " + err, cut_off);
+          ok = false;
+          break;
+        }
+        values[static_cast<int>(t.column)] = t.scale * raw + t.offset;
+      }
+      if (!ok) continue;
+    }
+    // A parsed row (either path): the checks that are always errors, then store it. The field
+    // positions for the messages come from Split on the error path only.
     const double t_s = has_time ? values[0] : static_cast<double>(k) / rate;
     if (has_time && !log[Column::kTime].empty() && !(t_s > last_t)) {
+      Split(line, delim, &spans);
       const Span& s = spans[by_column[0]->field];
       throw InputError(
           path, line_no, s.begin + 1,
           fmt::format("time {}: {} s after {} s on line {}",
                       t_s == last_t ? "repeats" : "goes backwards", t_s, last_t, last_t_line));
     }
-    for (const Target& t : targets) {
-      if (!IsTemperature(t.column)) continue;
+    for (const Target& t : temperature_targets) {
       const double v = values[static_cast<int>(t.column)];
-      if (v < options.temp_min_c || v > options.temp_max_c)
+      if (v < options.temp_min_c || v > options.temp_max_c) {
+        Split(line, delim, &spans);
         throw InputError(
             path, line_no, spans[t.field].begin + 1,
             fmt::format("{} = {} degC is outside [{}, {}] degC (wrong column or "
                         "unit?)",
                         ColumnName(t.column), v, options.temp_min_c, options.temp_max_c));
+      }
     }
     const std::size_t row = log[Column::kTime].size();
     if (row == 0 || line_no != last_row_line + 1) row_line.emplace_back(row, line_no);
@@ -643,6 +998,7 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
     for (std::size_t i = 1; i < t.size(); ++i)
       if (t[i] - t[i - 1] > limit) rep.gaps.push_back({t[i - 1], t[i], i, line_of(i)});
   }
+  if (sha256) rep.sha256 = sha256->Get();  // waits for the hasher
   return log;
 }
 

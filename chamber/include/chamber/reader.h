@@ -7,8 +7,11 @@
 /// temperature and one sensor channel), then one row per sample. Unknown columns are ignored and
 /// listed in ReadReport::unknown_columns. Other layouts are read through a ColumnMap.
 ///
-/// The file is memory-mapped and parsed in place with std::from_chars; only the used columns are
-/// parsed and stored (as doubles, in canonical units).
+/// The file is memory-mapped for the header and the first lines; the data lines are then read
+/// through a reusable buffer (pread), so the resident memory is ~ the columns, not the text. Only
+/// the used columns are parsed and stored (as doubles, in canonical units): plain numbers on a
+/// fast path, everything else (and every message) through std::from_chars. The SHA-256
+/// (compute_hash) is computed on a second thread while the data is parsed.
 ///
 /// Errors: every problem is a chamber::InputError "file:line:column: what is wrong" (1-based line
 /// and character column). Under BadLinePolicy::kSkip, isolated broken data lines (unparseable
