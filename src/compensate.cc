@@ -7,22 +7,29 @@
 
 namespace thermocal::cli {
 
-ModelInputs ComputeModelInputs(const chamber::ChamberLog& log, chamber::Column column,
-                               double window_s, int poly_order) {
+void RequireModelInputColumn(const chamber::ChamberLog& log, chamber::Column column) {
   if (!log.Has(column))
     throw chamber::InputError(
         log.report.path, fmt::format("the log has no {} column (the model's temperature source)",
                                      chamber::ColumnName(column)));
+}
+
+ModelInputs ModelInputsFromSmoothed(chamber::Column column, chamber::SmoothedSignal smoothed) {
+  ModelInputs in;
+  in.source = column;
+  in.temp_c = std::move(smoothed.value);
+  in.dtdt_c_per_s = std::move(smoothed.derivative);
+  return in;
+}
+
+ModelInputs ComputeModelInputs(const chamber::ChamberLog& log, chamber::Column column,
+                               double window_s, int poly_order) {
+  RequireModelInputColumn(log, column);
   chamber::DerivativeOptions d;
   d.window_s = window_s;
   d.poly_order = poly_order;
   d.break_rows = chamber::BreakRows(log);
-  chamber::SmoothedSignal s = chamber::SmoothDerivative(log.time(), log[column], d);
-  ModelInputs in;
-  in.source = column;
-  in.temp_c = std::move(s.value);
-  in.dtdt_c_per_s = std::move(s.derivative);
-  return in;
+  return ModelInputsFromSmoothed(column, chamber::SmoothDerivative(log.time(), log[column], d));
 }
 
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,

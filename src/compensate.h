@@ -13,6 +13,7 @@
 #include <optional>
 #include <vector>
 
+#include "chamber/derivative.h"
 #include "chamber/log.h"
 #include "model_io.h"
 
@@ -29,6 +30,15 @@ struct ModelInputs {
 /// naming `log.report.path` when the column is absent.
 ModelInputs ComputeModelInputs(const chamber::ChamberLog& log, chamber::Column column,
                                double window_s, int poly_order);
+
+/// The InputError ComputeModelInputs throws when `log` has no `column` (nothing when it has).
+void RequireModelInputColumn(const chamber::ChamberLog& log, chamber::Column column);
+
+/// ModelInputs from a smoothing already computed the way ComputeModelInputs computes it
+/// (chamber::SmoothDerivative of log[column] with the same window and order and
+/// BreakRows(log)), e.g. chamber::Segmentation::smoothed of SegmentLog with the same
+/// derivative_window_s / derivative_poly_order on that column: the same values, computed once.
+ModelInputs ModelInputsFromSmoothed(chamber::Column column, chamber::SmoothedSignal smoothed);
 
 struct CompensateOptions {
   /// Also subtract the fitted time drift e (t - t0). Off by default: the drift belongs to the

@@ -2,7 +2,12 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
+#include <atomic>
+#include <exception>
+#include <future>
 #include <span>
+#include <thread>
 
 #include "chamber/input_error.h"
 #include "compensate.h"
@@ -98,27 +103,30 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     const chamber::ChamberLog& log = *logs[li];
     say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
                     log.rows()));
-    ModelInputs in;
     // With the lag source the lag-predicted temperature stands for the sensor temperature: it is
     // smoothed, differentiated and segmented like one (as validate does).
     chamber::ChamberLog lag_log;
+    const chamber::ChamberLog* temp_log = &log;
+    chamber::Column temp_column = chamber::Column::kSensorTemp;
     if (source == TemperatureSource::kLag) {
       if (options.lag_temperature_c[li].size() != log.rows())
         throw std::invalid_argument("FitLogs: lag temperature of a different length than the log");
       lag_log[chamber::Column::kTime] = log.time();
       lag_log[chamber::Column::kSensorTemp] = options.lag_temperature_c[li];
       lag_log.report = log.report;
-      in = ComputeModelInputs(lag_log, chamber::Column::kSensorTemp, mf.derivative_window_s,
-                              mf.derivative_poly_order);
+      temp_log = &lag_log;
     } else {
-      in = ComputeModelInputs(log, *TemperatureColumn(source), mf.derivative_window_s,
-                              mf.derivative_poly_order);
+      temp_column = *TemperatureColumn(source);
     }
+    RequireModelInputColumn(*temp_log, temp_column);
     chamber::SegmentationOptions so = options.segmentation;
-    so.temperature = source == TemperatureSource::kLag ? chamber::Column::kSensorTemp
-                                                       : *TemperatureColumn(source);
-    const chamber::Segmentation seg =
-        chamber::SegmentLog(source == TemperatureSource::kLag ? lag_log : log, so);
+    so.temperature = temp_column;
+    chamber::Segmentation seg = chamber::SegmentLog(*temp_log, so);
+    // SegmentLog smoothed temp_column with derivative_window_s / derivative_poly_order (=
+    // mf.derivative_*) and BreakRows(*temp_log): exactly what ComputeModelInputs(*temp_log,
+    // temp_column, mf.derivative_window_s, mf.derivative_poly_order) computes (compensate's
+    // path), so it is taken over instead of computed a second time.
+    const ModelInputs in = ModelInputsFromSmoothed(temp_column, std::move(seg.smoothed));
     std::vector<models::RowSpan> spans;
     for (std::size_t s = 0; s < seg.segments.size(); ++s) {
       const chamber::Segment& sg = seg.segments[s];
@@ -157,15 +165,58 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     result.logs.push_back(std::move(rep));
   }
 
-  for (std::size_t c = 0; c < channels.size(); ++c) {
+  // The channels are fitted independently, by up to hardware_concurrency worker threads taking
+  // them in order. Progress and results stay those of the sequential run: the calling thread
+  // reports "fitting ..." and takes the results (or the first error) channel by channel in order;
+  // the progress callback is only ever called from it.
+  const std::size_t nc = channels.size();
+  std::vector<models::OffsetFitResult> fits(nc);
+  std::vector<std::exception_ptr> errors(nc);
+  std::vector<std::promise<void>> done(nc);
+  std::vector<std::future<void>> ready;
+  for (auto& d : done) ready.push_back(d.get_future());
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> stop{false};
+  auto fit_channel = [&](std::size_t c) {
+    try {
+      fits[c] = models::FitOffset(data[c], options.fit);
+    } catch (...) {
+      errors[c] = std::current_exception();
+    }
+  };
+  const std::size_t workers =
+      std::min<std::size_t>(nc, std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::jthread> pool;  // joined before the state above goes away
+  // On every way out (an error included) the workers start no further channel.
+  struct StopOnExit {
+    std::atomic<bool>& stop;
+    ~StopOnExit() { stop = true; }
+  } stop_on_exit{stop};
+  if (workers > 1)
+    for (std::size_t w = 0; w < workers; ++w)
+      pool.emplace_back([&] {
+        for (std::size_t c; !stop && (c = next.fetch_add(1)) < nc;) {
+          fit_channel(c);
+          done[c].set_value();
+        }
+      });
+  for (std::size_t c = 0; c < nc; ++c) {
     const std::string name(chamber::ColumnName(channels[c]));
     say(fmt::format("fitting {} ({} observations)", name, data[c].size()));
-    models::OffsetFitResult fit;
-    try {
-      fit = models::FitOffset(data[c], options.fit);
-    } catch (const models::FitError& e) {
-      throw models::FitError(e.kind(), fmt::format("{}: {}", name, e.what()));
+    if (workers > 1)
+      ready[c].wait();
+    else
+      fit_channel(c);
+    if (errors[c]) {
+      stop = true;
+      pool.clear();  // join: the others may still be fitting
+      try {
+        std::rethrow_exception(errors[c]);
+      } catch (const models::FitError& e) {
+        throw models::FitError(e.kind(), fmt::format("{}: {}", name, e.what()));
+      }
     }
+    const models::OffsetFitResult& fit = fits[c];
     ChannelModel cm = MakeChannelModel(channels[c], source, fit, segment_table);
     cm.loss = std::string(models::ToString(options.fit.loss));
     cm.weighting = std::string(models::ToString(options.fit.weighting));

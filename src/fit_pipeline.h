@@ -2,11 +2,15 @@
 /// \file fit_pipeline.h
 /// \brief The `fit` step as a library function: logs in, ModelFile out.
 ///
-/// Per log: the temperature source column smoothed with its dT/dt (ComputeModelInputs, the same
-/// path compensate takes), segmentation into heating/cooling/soak (chamber::SegmentLog), motion
-/// rejection over every gyro/accelerometer column present (models::RejectMotion), reduction to
-/// short-window averages that never cross a segment (models::ReduceRows). The observations of
-/// all logs are pooled per channel and fitted by models::FitOffset.
+/// Per log: segmentation into heating/cooling/soak (chamber::SegmentLog) of the temperature
+/// source column, whose smoothed temperature and dT/dt are also the model inputs (the same values
+/// ComputeModelInputs, compensate's path, gives: computed once, taken over from the
+/// segmentation), motion rejection over every gyro/accelerometer column present
+/// (models::RejectMotion), reduction to short-window averages that never cross a segment
+/// (models::ReduceRows). The observations of all logs are pooled per channel and fitted by
+/// models::FitOffset, the channels on up to std::thread::hardware_concurrency() threads; the
+/// result, the progress messages (all from the calling thread, in channel order) and the error
+/// thrown (the first failing channel's) are those of fitting them one after another.
 
 #include <functional>
 #include <optional>

@@ -2,9 +2,12 @@
 #include "chamber/derivative.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <thread>
+#include <vector>
 
 namespace thermocal::chamber {
 namespace {
@@ -88,9 +91,26 @@ void Validate(std::span<const double> t, std::span<const double> y) {
   }
 }
 
-// Smooths rows [begin, end) (one gap-free stretch).
+// Rows of [begin, end) where SmoothStretch re-anchors (rebuilds its sums); depends on t only.
+std::vector<std::size_t> RebuildRows(std::span<const double> t, std::size_t begin, std::size_t end,
+                                     double h) {
+  std::vector<std::size_t> rows;
+  double anchor = t[begin];
+  for (std::size_t i = begin; i < end; ++i)
+    if (std::abs(t[i] - anchor) > h) {
+      anchor = t[i];
+      rows.push_back(i);
+    }
+  return rows;
+}
+
+// Smooths rows [from, to) of the gap-free stretch [begin, end). `from` is `begin` or a row where
+// the run over the whole stretch re-anchors (RebuildRows): its state there (window [lo, hi),
+// anchor, sums computed from scratch) depends on t and y only, so the pieces between such rows
+// can be computed independently and give bit for bit the values of one run over the stretch.
 void SmoothStretch(std::span<const double> t, std::span<const double> y, std::size_t begin,
-                   std::size_t end, double h, int order, SmoothedSignal& out) {
+                   std::size_t end, std::size_t from, std::size_t to, double h, int order,
+                   SmoothedSignal& out) {
   Moments m;
   double anchor = t[begin], y_ref = y[begin];
   std::size_t lo = begin, hi = begin;  // window rows [lo, hi)
@@ -100,7 +120,22 @@ void SmoothStretch(std::span<const double> t, std::span<const double> y, std::si
     m.Clear();
     for (std::size_t j = lo; j < hi; ++j) m.Add((t[j] - anchor) / h, y[j] - y_ref, 1.0);
   };
-  for (std::size_t i = begin; i < end; ++i) {
+  if (from > begin) {
+    // The window of row `from` exactly as the loop below would have moved it there (same
+    // predicates, monotone in the row), then the re-anchoring that the run does at `from`.
+    const double tf = t[from];
+    const auto base = t.begin();
+    hi = static_cast<std::size_t>(std::partition_point(base + static_cast<std::ptrdiff_t>(from),
+                                                       base + static_cast<std::ptrdiff_t>(end),
+                                                       [&](double tj) { return tj - tf <= h; }) -
+                                  base);
+    lo = static_cast<std::size_t>(std::partition_point(base + static_cast<std::ptrdiff_t>(begin),
+                                                       base + static_cast<std::ptrdiff_t>(from),
+                                                       [&](double tj) { return tf - tj > h; }) -
+                                  base);
+    rebuild(from);
+  }
+  for (std::size_t i = from; i < to; ++i) {
     const double ti = t[i];
     while (hi < end && t[hi] - ti <= h) {
       m.Add((t[hi] - anchor) / h, y[hi] - y_ref, 1.0);
@@ -185,8 +220,48 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
   breaks.erase(std::unique(breaks.begin(), breaks.end()), breaks.end());
 
   const double h = 0.5 * options.window_s;
-  for (std::size_t k = 0; k + 1 < breaks.size(); ++k)
-    SmoothStretch(time_s, value, breaks[k], breaks[k + 1], h, options.poly_order, out);
+  // Long stretches are cut at re-anchoring rows into pieces smoothed by up to
+  // hardware_concurrency threads: the same values as one sequential run (see SmoothStretch).
+  constexpr std::size_t kMinPiece = std::size_t{1} << 18;
+  const std::size_t workers = std::max(1u, std::thread::hardware_concurrency());
+  struct Piece {
+    std::size_t begin, end, from, to;
+  };
+  std::vector<Piece> pieces;
+  for (std::size_t k = 0; k + 1 < breaks.size(); ++k) {
+    const std::size_t b = breaks[k], e = breaks[k + 1];
+    const std::size_t parts = std::min(workers, (e - b) / kMinPiece);
+    if (parts < 2) {
+      pieces.push_back({b, e, b, e});
+      continue;
+    }
+    const std::vector<std::size_t> rebuilds = RebuildRows(time_s, b, e, h);
+    std::size_t from = b;
+    for (std::size_t p = 1; p < parts; ++p) {
+      const std::size_t target = b + (e - b) * p / parts;
+      const auto it = std::lower_bound(rebuilds.begin(), rebuilds.end(), target);
+      if (it == rebuilds.end() || *it <= from) continue;
+      pieces.push_back({b, e, from, *it});
+      from = *it;
+    }
+    pieces.push_back({b, e, from, e});
+  }
+  auto smooth = [&](const Piece& p) {
+    SmoothStretch(time_s, value, p.begin, p.end, p.from, p.to, h, options.poly_order, out);
+  };
+  if (workers < 2 || pieces.size() < 2) {
+    for (const Piece& p : pieces) smooth(p);
+    return out;
+  }
+  std::atomic<std::size_t> next{0};
+  auto work = [&] {
+    for (std::size_t i; (i = next.fetch_add(1)) < pieces.size();) smooth(pieces[i]);
+  };
+  {
+    std::vector<std::jthread> threads;
+    for (std::size_t w = 1; w < std::min(workers, pieces.size()); ++w) threads.emplace_back(work);
+    work();
+  }
   return out;
 }
 

@@ -10,12 +10,18 @@
 // freed before any benchmark runs. A 1-hour log (5 and 10 degC/min ramps over the same range) is
 // the fast case.
 //
-// Benchmarks (wall time; everything here is single-threaded):
+// Benchmarks (wall time; FitLogs fits the channels, and RejectMotion processes them, on up to
+// std::thread::hardware_concurrency() threads, everything else is single-threaded):
 //   BM_ReadLog/<size>/hash:<0|1>  chamber::ReadLog; hash:1 is what the CLI does (SHA-256 on).
 //   BM_FitLogs/<size>             cli::FitLogs (smoothing, segmentation, motion rejection,
 //                                 reduction, FitOffset of the six channels with selection) on an
 //                                 already-read log, with the CLI's default options.
-//   BM_FitStages/<size>           the same steps one by one, as FitLogs runs them (counters in s).
+//   BM_FitStages/<size>           the same steps one by one, as FitLogs runs them (counters in s):
+//                                 segment_s (SegmentLog, including the one temperature smoothing
+//                                 that FitLogs shares with the model inputs), motion_s, reduce_s,
+//                                 fitoffset6_s (the six FitOffset calls one after another here;
+//                                 fit_<c>_s each). smooth_s: the smoothing alone, timed apart and
+//                                 not part of the total (it is inside segment_s).
 //   BM_FitInProcess/<size>        cli::LoadLog + FitLogs + WriteModelFile, as RunFit does.
 //   BM_FitBinary/<size>           the built `thermocal -q fit LOG --out M` (posix_spawn, wait4):
 //                                 wall time, user/sys CPU and the child's peak RSS.
@@ -347,13 +353,18 @@ void BM_FitStages(benchmark::State& state) {
   double t_inputs = 0, t_segment = 0, t_motion = 0, t_reduce = 0, t_fit = 0;
   std::vector<double> t_channel(chamber::kNumSensorChannels, 0.0);
   for (auto _ : state) {
-    const auto t0 = Clock::now();
-    const cli::ModelInputs in = cli::ComputeModelInputs(
-        log, temp, o.segmentation.derivative_window_s, o.segmentation.derivative_poly_order);
+    {  // the smoothing alone (information: FitLogs does it once, inside SegmentLog)
+      const auto a = Clock::now();
+      const cli::ModelInputs alone = cli::ComputeModelInputs(
+          log, temp, o.segmentation.derivative_window_s, o.segmentation.derivative_poly_order);
+      benchmark::DoNotOptimize(alone.temp_c.data());
+      t_inputs += Seconds(a, Clock::now());
+    }
     const auto t1 = Clock::now();
     chamber::SegmentationOptions so = o.segmentation;
     so.temperature = temp;
-    const chamber::Segmentation seg = chamber::SegmentLog(log, so);
+    chamber::Segmentation seg = chamber::SegmentLog(log, so);
+    const cli::ModelInputs in = cli::ModelInputsFromSmoothed(temp, std::move(seg.smoothed));
     std::vector<models::RowSpan> spans;
     for (const chamber::Segment& sg : seg.segments)
       spans.push_back({sg.begin_row, sg.end_row,
@@ -386,12 +397,11 @@ void BM_FitStages(benchmark::State& state) {
       t_channel[c] += Seconds(a, Clock::now());
     }
     const auto t5 = Clock::now();
-    t_inputs += Seconds(t0, t1);
     t_segment += Seconds(t1, t2);
     t_motion += Seconds(t2, t3);
     t_reduce += Seconds(t3, t4);
     t_fit += Seconds(t4, t5);
-    state.SetIterationTime(Seconds(t0, t5));
+    state.SetIterationTime(Seconds(t1, t5));
   }
   const auto n = static_cast<double>(state.iterations());
   state.counters["smooth_s"] = t_inputs / n;

@@ -24,7 +24,10 @@
 /// Cost O(n): running moment sums over a two-pointer window. The sums are kept about a local
 /// anchor time (re-anchored and recomputed from scratch whenever the centre moves more than half a
 /// window away), in time units of w/2 and with the anchor value subtracted, so that neither long
-/// absolute times (1e9 s epochs) nor 10^7 samples cause cancellation.
+/// absolute times (1e9 s epochs) nor 10^7 samples cause cancellation. Since the state after a
+/// re-anchoring depends on the data only, a long gap-free stretch (at least 2 x 2^18 samples) is
+/// cut at re-anchoring rows into pieces smoothed by up to std::thread::hardware_concurrency()
+/// threads, with bit for bit the values of one sequential pass.
 ///
 /// Units: values in X, time in seconds -> derivative in X per second.
 

@@ -130,6 +130,13 @@ struct MotionSummary {
 /// the medians of the two halves, level from the median of the detrended values; robust sigma =
 /// 1.4826 * the median absolute deviation over all rows). Sets keep[r] = 0
 /// for rejected rows (keep resized to the row count, initialised to 1 if empty).
+///
+/// Cost: the medians are exact (the same values std::nth_element gives, hence the same decisions
+/// as a plain implementation) but cheaper: the window medians select within one bucket of a
+/// histogram over the window's [min, max] range, the all-rows median within one bin of a 16-bit
+/// radix histogram of the float deviations (no copy of them). The channels are independent and
+/// are processed by up to std::thread::hardware_concurrency() threads; the result does not depend
+/// on their number.
 MotionSummary RejectMotion(std::span<const double> time_s,
                            const std::vector<std::span<const double>>& channels,
                            const std::vector<RowSpan>& spans, const MotionOptions& options,
