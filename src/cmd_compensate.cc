@@ -46,17 +46,8 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
   const chamber::ChamberLog log = LoadLog(a.log, a.read, global);
   CompensateOptions o;
   o.apply_drift = a.apply_drift;
-  bool uses_lag = false;
-  for (const ChannelModel& c : model.channels)
-    if (c.temperature_source == TemperatureSource::kLag && log.Has(c.channel)) uses_lag = true;
-  if (uses_lag) {
-    if (!model.lag)
-      throw chamber::InputError(a.model,
-                                "the model uses the lag-predicted temperature but has no "
-                                "lag block");
-    progress.Step("predicting the sensor temperature from the lag model");
-    o.lag_temperature_c = PredictSensorTemperature(model.lag->model, a.model + " lag block", log);
-  }
+  o.lag_temperature_c = ModelLagTemperature(model, a.model, log);
+  if (o.lag_temperature_c) progress.Step("predicted the sensor temperature from the lag model");
   const CompensationResult r = Compensate(model, log, o);
   if (r.compensated.empty())
     throw chamber::InputError(a.log, "the log has none of the channels the model fits");

@@ -6,14 +6,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "command_line.h"
 #include "commands.h"
 #include "fit_pipeline.h"
 #include "lag_io.h"
@@ -41,19 +40,9 @@ struct FitArgs {
 };
 
 std::string CommandLine(const FitArgs& a) {
-  std::ifstream in("/proc/self/cmdline", std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string raw = ss.str();
-  if (!raw.empty()) {
-    for (char& c : raw)
-      if (c == '\0') c = ' ';
-    while (!raw.empty() && raw.back() == ' ') raw.pop_back();
-    return raw;
-  }
   std::string s = "thermocal fit";
   for (const auto& l : a.logs) s += " " + l;
-  return s + " --out " + a.out;
+  return InvocationCommandLine(s + " --out " + a.out);
 }
 
 // "auto" -> nullopt, "off" -> off_value, else an integer in [lo, hi].

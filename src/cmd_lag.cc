@@ -5,14 +5,13 @@
 // not observable, non-convergence, failed integration); nothing is written on error.
 #include <fmt/core.h>
 
-#include <fstream>
 #include <memory>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "command_line.h"
 #include "commands.h"
 #include "lag_io.h"
 #include "log_options.h"
@@ -39,19 +38,9 @@ struct LagArgs {
 };
 
 std::string CommandLine(const LagArgs& a) {
-  std::ifstream in("/proc/self/cmdline", std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string raw = ss.str();
-  if (!raw.empty()) {
-    for (char& c : raw)
-      if (c == '\0') c = ' ';
-    while (!raw.empty() && raw.back() == ' ') raw.pop_back();
-    return raw;
-  }
   std::string s = "thermocal lag";
   for (const auto& l : a.logs) s += " " + l;
-  return s + " --out " + a.out;
+  return InvocationCommandLine(s + " --out " + a.out);
 }
 
 int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {

@@ -13,6 +13,7 @@
 #include "chamber/atomic_file.h"
 #include "chamber/derivative.h"
 #include "chamber/input_error.h"
+#include "chamber/json_parse.h"
 #include "chamber/reader.h"
 #include "thermocal_version.h"
 
@@ -372,23 +373,7 @@ std::string ReadText(const std::string& path) {
 }  // namespace
 
 LagDocument ReadLagFile(const std::string& path) {
-  const std::string text = ReadText(path);
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::size_t line = 1, column = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
-    }
-    throw chamber::InputError(path, line, column, std::string("invalid JSON: ") + e.what());
-  }
+  const json j = chamber::ParseJsonText(ReadText(path), path);
   return LagDocumentFromJson(j, path);
 }
 
@@ -433,6 +418,19 @@ std::vector<double> PredictSensorTemperature(const LagDocument& doc,
 std::vector<double> PredictSensorTemperature(const json& lag_document, const std::string& source,
                                              const chamber::ChamberLog& log) {
   return PredictSensorTemperature(LagDocumentFromJson(lag_document, source), log);
+}
+
+std::optional<std::vector<double>> ModelLagTemperature(const ModelFile& model,
+                                                       const std::string& source,
+                                                       const chamber::ChamberLog& log) {
+  bool uses_lag = false;
+  for (const ChannelModel& c : model.channels)
+    if (c.temperature_source == TemperatureSource::kLag && log.Has(c.channel)) uses_lag = true;
+  if (!uses_lag) return std::nullopt;
+  if (!model.lag)
+    throw chamber::InputError(source,
+                              "the model uses the lag-predicted temperature but has no lag block");
+  return PredictSensorTemperature(model.lag->model, source + " lag block", log);
 }
 
 std::string LagSummaryText(const LagDocument& d) {

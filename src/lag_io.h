@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "chamber/log.h"
+#include "model_io.h"
 #include "thermal_models/lag_fit.h"
 
 namespace thermocal::cli {
@@ -84,6 +85,14 @@ std::vector<double> PredictSensorTemperature(const LagDocument& doc,
 std::vector<double> PredictSensorTemperature(const nlohmann::json& lag_document,
                                              const std::string& source,
                                              const chamber::ChamberLog& log);
+
+/// The lag-predicted sensor temperature `model` needs to compensate `log` (compensate and validate
+/// take this same path): nullopt when none of the model's channels present in the log uses the lag
+/// source. `source` names the model in errors; throws chamber::InputError when such a channel has
+/// no lag block to predict from.
+std::optional<std::vector<double>> ModelLagTemperature(const ModelFile& model,
+                                                       const std::string& source,
+                                                       const chamber::ChamberLog& log);
 
 /// Multi-line readable summary (parameters with standard errors, RMS, solver) for stdout.
 std::string LagSummaryText(const LagDocument& doc);

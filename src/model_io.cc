@@ -11,6 +11,7 @@
 
 #include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
+#include "chamber/json_parse.h"
 
 namespace thermocal::cli {
 namespace {
@@ -396,23 +397,8 @@ ModelFile ReadModelFile(const std::string& path) {
   ss << in.rdbuf();
   if (in.bad()) throw InputError(path, "cannot read the model file");
   const std::string text = ss.str();
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    // e.byte is the 1-based offset of the error; turn it into line:column.
-    std::size_t line = 1, col = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        col = 1;
-      } else {
-        ++col;
-      }
-    }
-    throw InputError(path, line, col, "not valid JSON (a thermocal model file is expected)");
-  }
+  const json j =
+      chamber::ParseJsonText(text, path, "not valid JSON (a thermocal model file is expected)");
   return ModelFileFromJson(j, path);
 }
 

@@ -19,6 +19,7 @@
 
 #include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
+#include "chamber/json_parse.h"
 #include "chamber/reader.h"
 #include "lag_io.h"
 #include "thermocal_version.h"
@@ -349,13 +350,7 @@ Spec SpecFromJson(const json& j, const std::string& file) {
 
 Spec ReadSpecFile(const std::string& path) {
   const std::string bytes = ReadFileBytes(path);
-  json j;
-  try {
-    j = json::parse(bytes);
-  } catch (const json::parse_error& e) {
-    throw InputError(path, std::string("not valid JSON: ") + e.what());
-  }
-  Spec s = SpecFromJson(j, path);
+  Spec s = SpecFromJson(chamber::ParseJsonText(bytes, path, "not valid JSON"), path);
   s.sha256 = chamber::Sha256Hex(bytes);
   return s;
 }
@@ -447,14 +442,8 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
   // Channels on the lag-predicted temperature: predict it from model.json's lag block, exactly as
   // `compensate` does (lag_io.h), unless the caller supplied it.
   CompensateOptions copt = options_.compensate;
-  bool uses_lag = false;
-  for (const ChannelModel& cm : model_.channels)
-    if (cm.temperature_source == TemperatureSource::kLag && log.Has(cm.channel)) uses_lag = true;
-  if (uses_lag && !copt.lag_temperature_c) {
-    if (!model_.lag)
-      throw InputError(path, "the model uses the lag-predicted temperature but has no lag block");
-    copt.lag_temperature_c = PredictSensorTemperature(model_.lag->model, "model.json lag", log);
-  }
+  if (!copt.lag_temperature_c)
+    copt.lag_temperature_c = ModelLagTemperature(model_, "model.json", log);
   const CompensationResult comp = Compensate(model_, log, copt);
   if (comp.compensated.empty())
     throw InputError(path, "none of the model's fitted channels is in this log");

@@ -10,7 +10,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <sstream>
 #include <string>
 
@@ -20,6 +19,7 @@
 #include "chamber/writer.h"
 #include "compensate.h"
 #include "model_io.h"
+#include "sim_hysteresis.h"
 
 namespace thermocal::cli {
 namespace {
@@ -122,33 +122,7 @@ const chamber::Profile& ProfileB() {
   return p;
 }
 
-// Hysteresis of a residual: max over 2 degC bins (of the true structure temperature) of
-// |mean(heating) - mean(cooling)|, ramps identified by the true structure rate. `noise` is the
-// level that statistic reaches on pure white noise of sigma kGyroSigma: the largest standard error
-// of a bin difference, times 3.5 (the maximum of ~40 standard normals stays below 3.5 in >98 % of
-// runs).
-struct HysteresisStat {
-  double max = 0;
-  double noise = 0;
-};
-HysteresisStat Hysteresis(const std::vector<double>& resid, const chamber::SimulationResult& sim) {
-  std::map<int, std::array<double, 4>> bins;
-  for (std::size_t i = 0; i < resid.size(); ++i) {
-    const double rate = sim.structure_rate_c_per_s[i] * 60;
-    if (std::abs(rate) < 0.3) continue;
-    auto& b = bins[static_cast<int>(std::floor(sim.structure_c[i] / 2))];
-    const int o = rate > 0 ? 0 : 2;
-    b[o] += resid[i];
-    b[o + 1] += 1;
-  }
-  HysteresisStat h;
-  for (const auto& [k, b] : bins)
-    if (b[1] >= 20 && b[3] >= 20) {
-      h.max = std::max(h.max, std::abs(b[0] / b[1] - b[2] / b[3]));
-      h.noise = std::max(h.noise, 3.5 * kGyroSigma * std::sqrt(1 / b[1] + 1 / b[3]));
-    }
-  return h;
-}
+using test_support::HysteresisStat;
 
 TEST_F(Cli, FitAndCompensateRoundTrip) {
   const auto a = Simulate(ProfileA(), 1);
@@ -199,7 +173,7 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
   for (double v : resid) ss += v * v;
   // Residual at the noise floor: RMS within 10 % of the white noise (turn-on offset is 0 here).
   EXPECT_LT(std::sqrt(ss / resid.size()), 1.1 * kGyroSigma);
-  const HysteresisStat h = Hysteresis(resid, b);
+  const HysteresisStat h = test_support::SimHysteresis(resid, b, kGyroSigma);
 
   // The flight stacks' cubic in T on the same data.
   ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("cubic.json") +
@@ -212,7 +186,7 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
       0)
       << err;
   const chamber::ChamberLog cub = chamber::ReadLog(P("b_cubic.csv"), chamber::ReadOptions{});
-  const HysteresisStat hc = Hysteresis(cub[Column::kGyroX], b);
+  const HysteresisStat hc = test_support::SimHysteresis(cub[Column::kGyroX], b, kGyroSigma);
   // The cubic leaves the dT/dt hysteresis (2 d r = 2 * 0.05 * up to 0.05 degC/s): far above the
   // noise. The fitted model brings it down to the noise level of the statistic.
   EXPECT_GT(hc.max, 3 * hc.noise) << "cubic " << hc.max << " noise " << hc.noise;

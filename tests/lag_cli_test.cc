@@ -9,12 +9,10 @@
 
 #include <nlohmann/json.hpp>
 
-#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <map>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -24,6 +22,7 @@
 #include "chamber/reader.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "sim_hysteresis.h"
 
 namespace thermocal {
 namespace {
@@ -74,32 +73,7 @@ struct LagCli : ::testing::Test {
   }
 };
 
-// Max over 2 degC bins of the true structure temperature of |mean(heating) - mean(cooling)|
-// of a residual, and the level the statistic reaches on white noise of sigma alone (3.5 times the
-// largest standard error of a bin difference; the maximum of ~60 standard normals rarely exceeds
-// 3.5).
-struct HysteresisStat {
-  double max = 0, noise = 0;
-};
-HysteresisStat Hysteresis(const std::vector<double>& resid, const chamber::SimulationResult& sim,
-                          double sigma) {
-  std::map<int, std::array<double, 4>> bins;
-  for (std::size_t i = 0; i < resid.size(); ++i) {
-    const double rate = sim.structure_rate_c_per_s[i] * 60;
-    if (std::abs(rate) < 0.3) continue;
-    auto& b = bins[static_cast<int>(std::floor(sim.structure_c[i] / 2))];
-    const int o = rate > 0 ? 0 : 2;
-    b[o] += resid[i];
-    b[o + 1] += 1;
-  }
-  HysteresisStat h;
-  for (const auto& [k, b] : bins)
-    if (b[1] >= 20 && b[3] >= 20) {
-      h.max = std::max(h.max, std::abs(b[0] / b[1] - b[2] / b[3]));
-      h.noise = std::max(h.noise, 3.5 * sigma * std::sqrt(1 / b[1] + 1 / b[3]));
-    }
-  return h;
-}
+using test_support::HysteresisStat;
 
 TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
   const chamber::SimulationResult a = Simulate("standard.json", 11);
@@ -152,8 +126,8 @@ TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
                              .at(std::string(chamber::ColumnName(c)))
                              .at("parameters")
                              .at("noise_sigma");
-    const HysteresisStat hd = Hysteresis(die[c], b, sigma);
-    const HysteresisStat hl = Hysteresis(viacase[c], b, sigma);
+    const HysteresisStat hd = test_support::SimHysteresis(die[c], b, sigma);
+    const HysteresisStat hl = test_support::SimHysteresis(viacase[c], b, sigma);
     EXPECT_LE(hl.max, 2 * std::max(hd.max, hd.noise))
         << chamber::ColumnName(c) << ": case-only " << hl.max << ", die " << hd.max << ", noise "
         << hd.noise;

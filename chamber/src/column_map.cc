@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "chamber/input_error.h"
+#include "chamber/json_parse.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -158,20 +159,6 @@ void CheckDistinctSources(const ColumnMap& map, const std::string& source) {
                                      " are both mapped to " + x.Describe());
     }
   }
-}
-
-// 1-based line and column of byte offset `pos` in `text`.
-std::pair<std::size_t, std::size_t> LineColumn(const std::string& text, std::size_t pos) {
-  std::size_t line = 1, col = 1;
-  for (std::size_t i = 0; i < pos && i < text.size(); ++i) {
-    if (text[i] == '\n') {
-      ++line;
-      col = 1;
-    } else {
-      ++col;
-    }
-  }
-  return {line, col};
 }
 
 }  // namespace
@@ -341,15 +328,7 @@ ColumnMap LoadColumnMap(const std::string& path) {
   std::ostringstream ss;
   ss << in.rdbuf();
   const std::string text = ss.str();
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    const std::size_t pos = e.byte > 0 ? e.byte - 1 : 0;
-    const auto [line, col] = LineColumn(text, pos);
-    throw InputError(path, line, col, std::string("invalid JSON: ") + e.what());
-  }
-  return ParseColumnMap(j, path);
+  return ParseColumnMap(ParseJsonText(text, path), path);
 }
 
 void ApplyColumnOverride(ColumnMap* map, std::string_view spec) {

@@ -1,7 +1,7 @@
 #pragma once
 // Private helpers for the JSON inputs of the chamber library (profiles, sensor descriptions):
-// reading a file, parsing with positions, and typed field access that throws InputError naming the
-// file and the field.
+// reading a file and typed field access that throws InputError naming the file and the field
+// (parsing with positions: chamber/json_parse.h).
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -15,6 +15,7 @@
 #include <string_view>
 
 #include "chamber/input_error.h"
+#include "chamber/json_parse.h"
 
 namespace thermocal::chamber::detail {
 
@@ -27,29 +28,6 @@ inline std::string ReadTextFile(const std::string& path, const char* what) {
   ss << in.rdbuf();
   if (in.bad()) throw InputError(path, std::string("cannot read ") + what);
   return ss.str();
-}
-
-/// Parses JSON; a syntax error becomes InputError(source, line, column, ...).
-inline json ParseJson(std::string_view text, const std::string& source) {
-  try {
-    return json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    // e.byte is the 1-based byte offset of the error; turn it into line and column.
-    std::size_t line = 1, column = 1;
-    const std::size_t end = std::min<std::size_t>(e.byte > 0 ? e.byte - 1 : 0, text.size());
-    for (std::size_t i = 0; i < end; ++i) {
-      if (text[i] == '\n') {
-        ++line;
-        column = 1;
-      } else {
-        ++column;
-      }
-    }
-    std::string msg = e.what();
-    const auto pos = msg.find("parse error");
-    if (pos != std::string::npos) msg = msg.substr(pos);
-    throw InputError(source, line, column, "invalid JSON: " + msg);
-  }
 }
 
 /// Checks "format" and "version".

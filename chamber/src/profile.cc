@@ -47,7 +47,7 @@ void Profile::Knots(std::vector<double>* time_s, std::vector<double>* temp_c) co
 
 Profile ParseProfile(std::string_view json_text, const std::string& source) {
   using detail::Fields;
-  const detail::json j = detail::ParseJson(json_text, source);
+  const detail::json j = ParseJsonText(json_text, source);
   detail::CheckFormat(j, source, "thermocal.profile", 1);
   const Fields top(j, source, "");
   top.OnlyKeys({"format", "version", "name", "description", "start_c", "steps"});

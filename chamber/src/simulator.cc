@@ -112,7 +112,7 @@ ChannelSpec ParseChannel(const json& j, const std::string& source, const std::st
 }  // namespace
 
 SensorDescription ParseSensor(std::string_view json_text, const std::string& source) {
-  const json j = detail::ParseJson(json_text, source);
+  const json j = ParseJsonText(json_text, source);
   detail::CheckFormat(j, source, "thermocal.sensor", 1);
   const Fields top(j, source, "");
   top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels"});
