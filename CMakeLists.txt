@@ -33,6 +33,10 @@ if(THERMOCAL_SANITIZE)
   # freed with the wrong function. ASan's malloc is 16-byte aligned on x86-64, as glibc's is, so
   # keep Eigen on plain malloc/free like the library.
   add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+  # GCC documents that the sanitizers make -Wmaybe-uninitialized unreliable (the instrumentation
+  # defeats the data-flow analysis it relies on); keep the warning visible but not fatal there.
+  # The Release build keeps it fatal under THERMOCAL_WERROR.
+  add_compile_options(-Wno-error=maybe-uninitialized)
 endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)

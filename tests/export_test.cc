@@ -5,6 +5,7 @@
 // model within the approximation error the file reports, exactly (to float32 rounding) for a
 // model that is itself a cubic. Models are built with known parameters (no fit) over 0..60 degC,
 // whose midpoint (30) differs from ArduPilot's fixed 35 degC reference.
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -12,14 +13,16 @@
 #include <algorithm>
 #include <array>
 #include <cfloat>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <regex>
+#include <set>
 #include <sstream>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "model_io.h"
@@ -108,12 +111,20 @@ cli::ModelFile Model(bool rich, const std::vector<int>& channels = {0, 1, 2, 3, 
 // Worst-case errors the file reports: "# <channel>: worst-case |firmware - model| <V> <unit> ...".
 std::map<std::string, double> ReportedErrors(const std::string& text) {
   std::map<std::string, double> out;
-  const std::regex re(R"(^# (\w+): worst-case \|firmware - model\| (\S+) )");
+  static constexpr std::string_view kMarker = ": worst-case |firmware - model| ";
   std::istringstream in(text);
   std::string line;
-  std::smatch m;
-  while (std::getline(in, line))
-    if (std::regex_search(line, m, re)) out[m[1]] = std::stod(m[2]);
+  while (std::getline(in, line)) {
+    if (!line.starts_with("# ")) continue;
+    const auto at = line.find(kMarker);
+    if (at == std::string::npos) continue;
+    const std::string channel = line.substr(2, at - 2);
+    const bool word = !channel.empty() && std::all_of(channel.begin(), channel.end(), [](char c) {
+      return std::isalnum(static_cast<unsigned char>(c)) || c == '_';
+    });
+    if (!word) continue;
+    out[channel] = std::stod(line.substr(at + kMarker.size()));
+  }
   return out;
 }
 
@@ -159,7 +170,11 @@ std::map<std::string, double> ParseParm(const std::string& text) {
     EXPECT_NE(comma, std::string::npos) << line;
     if (comma == std::string::npos) continue;
     const std::string name = line.substr(0, comma);
-    EXPECT_TRUE(std::regex_match(name, std::regex("[A-Z0-9_]{1,16}"))) << name;
+    const bool valid = !name.empty() && name.size() <= 16 &&
+                       std::all_of(name.begin(), name.end(), [](char c) {
+                         return (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
+                       });
+    EXPECT_TRUE(valid) << name;
     std::size_t used = 0;
     out[name] = std::stod(line.substr(comma + 1), &used);
     EXPECT_EQ(used, line.size() - comma - 1) << line;
@@ -213,9 +228,15 @@ void CheckPx4(bool rich) {
   const auto p = ParsePx4(text);
   // Names and types as PX4 defines them: 2 x (ID, TMIN, TMAX, TREF, 12 coefficients) + 2 enables.
   EXPECT_EQ(p.size(), 34u);
-  const std::regex name_re(R"(TC_[GA](1_(ID|TMIN|TMAX|TREF|X[0-3]_[0-2])|_ENABLE))");
+  std::set<std::string> px4_names;
+  for (const char* s : {"G", "A"}) {
+    px4_names.insert(fmt::format("TC_{}_ENABLE", s));
+    for (const char* f : {"ID", "TMIN", "TMAX", "TREF"}) px4_names.insert(fmt::format("TC_{}1_{}", s, f));
+    for (int k = 0; k < 4; ++k)
+      for (int a = 0; a < 3; ++a) px4_names.insert(fmt::format("TC_{}1_X{}_{}", s, k, a));
+  }
   for (const auto& [name, v] : p) {
-    EXPECT_TRUE(std::regex_match(name, name_re)) << name;
+    EXPECT_TRUE(px4_names.contains(name)) << name;
     const bool is_int = name.ends_with("_ID") || name.ends_with("_ENABLE");
     EXPECT_EQ(v.type, is_int ? 6 : 9) << name;
   }
@@ -281,8 +302,11 @@ void CheckArduPilot(bool rich) {
   const std::string text = Slurp(out);
   const auto p = ParseParm(text);
   EXPECT_EQ(p.size(), 21u);  // ENABLE, TMIN, TMAX, ACC1..3 and GYR1..3 x X/Y/Z
-  const std::regex name_re(R"(INS_TCAL2_(ENABLE|TMIN|TMAX|(ACC|GYR)[1-3]_[XYZ]))");
-  for (const auto& [name, v] : p) EXPECT_TRUE(std::regex_match(name, name_re)) << name;
+  std::set<std::string> ap_names{"INS_TCAL2_ENABLE", "INS_TCAL2_TMIN", "INS_TCAL2_TMAX"};
+  for (const char* s : {"ACC", "GYR"})
+    for (int k = 1; k <= 3; ++k)
+      for (const char* a : {"X", "Y", "Z"}) ap_names.insert(fmt::format("INS_TCAL2_{}{}_{}", s, k, a));
+  for (const auto& [name, v] : p) EXPECT_TRUE(ap_names.contains(name)) << name;
   EXPECT_EQ(p.at("INS_TCAL2_ENABLE"), 1);
   EXPECT_EQ(p.at("INS_TCAL2_TMIN"), kLo);
   EXPECT_EQ(p.at("INS_TCAL2_TMAX"), kHi);
