@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <map>
 
 #include "fit_test_util.h"
@@ -174,6 +175,48 @@ TEST(OffsetFit, RbfRemovesALocalisedBumpAndIsNotSelectedWithoutOne) {
   EXPECT_TRUE(said);
 }
 
+// Where the noise dilutes the cross-validation score, a real bump lowers it by less than the
+// relative gain rbf_min_cv_gain demands; the paired per-fold test still finds it. A bump of
+// 0.45 sigma per sample (1.8e-3 at 4e-3 noise): the RBF is selected in at least 4 of 5 seeds, in
+// at least one with a score gain below 10 % (which the relative rule alone would have missed),
+// and the curve is recovered within the noise tolerance where a cubic is off by half the bump or
+// more. Over 5 seeds without a bump, the RBF is never selected.
+TEST(OffsetFit, RbfIsFoundWhenTheNoiseDilutesTheScore) {
+  constexpr double kNoise = 4 * kSigma;
+  const auto small_bump = [](double t) { return 0.3 * Bump(t); };  // 1.8e-3
+  const auto truth = [&](double temp, double rate, double t) {
+    return Truth(temp, rate, t) + small_bump(temp);
+  };
+  const auto full = [&](double t) { return Cubic(t) + small_bump(t); };
+  int found = 0, diluted = 0;
+  for (int seed = 1; seed <= 5; ++seed) {
+    const auto run = Generate(25, ProfileA(), kRateHz, truth, kNoise, 300 + seed);
+    const OffsetFitResult r = FitOffset(Reduce(run, 30.0), OffsetFitOptions{});
+    if (r.summary.terms.rbf_count == 0) continue;
+    ++found;
+    double best0 = 1e300, chosen = 0;
+    for (const auto& c : r.summary.candidates) {
+      if (c.terms.rbf_count == 0 && std::isfinite(c.cv_rms)) best0 = std::min(best0, c.cv_rms);
+      if (c.chosen) chosen = c.cv_rms;
+    }
+    if (chosen > 0.9 * best0) ++diluted;
+    const double tol = 5.0 * kNoise *
+                       std::sqrt(2.0 * r.model.layout().size() / static_cast<double>(run.value.size()));
+    EXPECT_LT(MaxCurveError(r.model, full, -20, 70), tol) << seed << " " << r.summary.BriefReport();
+    const OffsetFitResult cubic = FitOffset(Reduce(run, 30.0), Fixed(3, 1));
+    EXPECT_GT(MaxCurveError(cubic.model, full, -20, 70), 0.5 * small_bump(40)) << seed;
+  }
+  std::printf("found %d of 5, %d with a gain below 10 %%\n", found, diluted);
+  EXPECT_GE(found, 4);
+  EXPECT_GE(diluted, 1);
+  int false_rbf = 0;
+  for (int seed = 1; seed <= 5; ++seed) {
+    const auto run = Generate(25, ProfileA(), kRateHz, Truth, kNoise, 400 + seed);
+    false_rbf += FitOffset(Reduce(run, 30.0), OffsetFitOptions{}).summary.terms.rbf_count > 0;
+  }
+  EXPECT_EQ(false_rbf, 0);
+}
+
 TEST(OffsetFit, RobustLossIgnoresRareLargeSpikes) {
   // Fit raw samples (no reduction) so that each spike is its own observation.
   const auto clean = Generate(25, ProfileA(), kRateHz, Truth, kSigma, 6);
@@ -224,6 +267,38 @@ TEST(OffsetFit, ModelSelectionPicksTheTrueOrder) {
     EXPECT_EQ(chosen, 1);
   }
   EXPECT_GE(hits, 9) << log;
+}
+
+// A slow linear drift in time is kept apart from the temperature dependence: with the drift
+// term the steady-state curve is the offset at the start of the run (t0 = first sample) within
+// the noise tolerance and the drift rate within 3 standard errors; without it, the drift is
+// mistaken for temperature dependence; automatic selection includes it.
+TEST(OffsetFit, DriftIsNotMistakenForTemperatureDependence) {
+  constexpr double kDrift = 1e-3 / 3600.0;  // U per second: ~4e-3 over the 4-hour run
+  const auto run = Generate(
+      25, ProfileA(), kRateHz,
+      [](double temp, double rate, double t) { return Truth(temp, rate, t) + kDrift * t; }, kSigma,
+      21);
+  const FitData d = Reduce(run, 30.0);
+  const OffsetFitResult r = FitOffset(d, Fixed(3, 1, 0, true));
+  ASSERT_TRUE(r.summary.IsUsable());
+  EXPECT_DOUBLE_EQ(r.model.time_origin_s(), run.time_s.front());
+  const double tol = Tolerance(7, run.value.size());
+  EXPECT_LT(MaxCurveError(r.model, Cubic, -20, 70), tol);
+  for (double t = -20; t <= 70; t += 1)
+    EXPECT_LT(std::abs(r.model.SteadyState(t) - Cubic(t)), 4.0 * r.model.SteadyStateStdDev(t)) << t;
+  const int k = r.model.layout().Drift();
+  EXPECT_LT(std::abs(r.model.parameter(k) - kDrift), 3.0 * std::sqrt(r.model.covariance()(k, k)));
+
+  const OffsetFitResult no_drift = FitOffset(d, Fixed(3, 1, 0, false));
+  EXPECT_GT(MaxCurveError(no_drift.model, Cubic, -20, 70), 5 * tol);
+
+  OffsetFitOptions o;
+  o.max_rbf_count = 0;
+  const OffsetFitResult sel = FitOffset(d, o);
+  EXPECT_TRUE(sel.summary.terms.drift) << sel.summary.terms.Label();
+  EXPECT_LT(MaxCurveError(sel.model, Cubic, -20, 70), Tolerance(sel.model.terms().num_parameters(),
+                                                                run.value.size()));
 }
 
 TEST(OffsetFit, RefusesTooSmallASpanForTheOrder) {

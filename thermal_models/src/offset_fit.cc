@@ -151,13 +151,12 @@ TemperatureScale ScaleOf(const FitData& d) {
   return s;
 }
 
+// The drift term's origin: the start of the calibration run (its first sample), so that the
+// steady-state curve (t = t0) is the offset the unit had when the run began, as a drift model
+// offset(T) + e * (t - t_start) states it; the earliest observation when the start is unknown.
 double TimeOrigin(const FitData& d) {
-  double sw = 0, st = 0;
-  for (std::size_t i = 0; i < d.size(); ++i) {
-    sw += d.count[i];
-    st += d.count[i] * d.time_s[i];
-  }
-  return st / sw;
+  if (std::isfinite(d.start_time_s)) return d.start_time_s;
+  return *std::min_element(d.time_s.begin(), d.time_s.end());
 }
 
 // ----- robust losses -----------------------------------------------------------------------------
@@ -644,6 +643,9 @@ void FitData::Append(const FitData& o) {
   cat(segment, o.segment);
   cat(block, o.block);
   cat(branch, o.branch);
+  if (std::isfinite(o.start_time_s))
+    start_time_s =
+        std::isfinite(start_time_s) ? std::min(start_time_s, o.start_time_s) : o.start_time_s;
   if (std::isfinite(o.temp_min_c))
     temp_min_c = std::isfinite(temp_min_c) ? std::min(temp_min_c, o.temp_min_c) : o.temp_min_c;
   if (std::isfinite(o.temp_max_c))
@@ -740,6 +742,8 @@ void ReduceRows(std::span<const double> time_s, std::span<const double> temp_c,
     }
   for (std::size_t c = 0; c < nc; ++c) {
     FitData& f = (*out)[c];
+    if (n > 0)
+      f.start_time_s = std::isfinite(f.start_time_s) ? std::min(f.start_time_s, time_s[0]) : time_s[0];
     if (std::isfinite(tmin))
       f.temp_min_c = std::isfinite(f.temp_min_c) ? std::min(f.temp_min_c, tmin) : tmin;
     if (std::isfinite(tmax))
@@ -1022,6 +1026,8 @@ bool OffsetFitOptions::IsValid(std::string* why) const {
     return Fail(why, fmt::format("one_se_factor = {} must be >= 0", one_se_factor));
   if (!(rbf_min_cv_gain >= 0 && rbf_min_cv_gain < 1))
     return Fail(why, fmt::format("rbf_min_cv_gain = {} must be in [0, 1)", rbf_min_cv_gain));
+  if (!(rbf_significance_se > 0))
+    return Fail(why, fmt::format("rbf_significance_se = {} must be > 0", rbf_significance_se));
   if (!(rbf_min_width_c > 0))
     return Fail(why, fmt::format("rbf_min_width_c = {} must be > 0", rbf_min_width_c));
   if (!(rbf_weight_ridge >= 0))
@@ -1309,53 +1315,72 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
           cand_sse.push_back(std::move(sse));
         }
   // --- choice
+  // Paired test over the folds of candidate a against candidate b: mean and standard error of
+  // the per-fold log ratio of held-out squared error. Log ratios, not differences: the folds hold
+  // very different amounts of misfit (the folds at the ends of the range extrapolate), and a
+  // difference test is then dominated by one fold and loses its power; the ratio is comparable
+  // across folds. False when fewer than 2 folds can be compared.
+  auto paired = [&](std::size_t a_i, std::size_t b_i, double* mean, double* se) {
+    const auto& a = cand_sse[a_i];
+    const auto& b = cand_sse[b_i];
+    std::vector<double> lr;
+    for (std::size_t q = 0; q < a.size() && q < b.size(); ++q)
+      if (grams.n[q] > 0 && a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
+    const int k = static_cast<int>(lr.size());
+    if (k < 2) return false;
+    double m = 0;
+    for (double v : lr) m += v;
+    m /= k;
+    double var = 0;
+    for (double v : lr) var += (v - m) * (v - m);
+    var /= (k - 1);
+    *mean = m;
+    *se = std::sqrt(var / k);
+    return true;
+  };
   double best0 = std::numeric_limits<double>::infinity();
-  for (const auto& c : cands)
-    if (c.terms.rbf_count == 0 && std::isfinite(c.cv_rms)) best0 = std::min(best0, c.cv_rms);
+  int best0_i = -1;
+  for (std::size_t i = 0; i < cands.size(); ++i)
+    if (cands[i].terms.rbf_count == 0 && std::isfinite(cands[i].cv_rms) && cands[i].cv_rms < best0) {
+      best0 = cands[i].cv_rms;
+      best0_i = static_cast<int>(i);
+    }
   const bool rbf_forced = rbfs.size() == 1 && rbfs[0] > 0;
-  auto eligible = [&](const SelectionCandidate& c) {
+  // An RBF candidate competes only when it beats the best model without one clearly: by the
+  // relative gain rbf_min_cv_gain, or (when the noise dilutes the score, so that a real feature
+  // lowers it by less) by a paired improvement of rbf_significance_se standard errors.
+  auto eligible = [&](std::size_t i) {
+    const SelectionCandidate& c = cands[i];
     if (!std::isfinite(c.cv_rms)) return false;
-    if (c.terms.rbf_count == 0 || rbf_forced || !std::isfinite(best0)) return true;
-    return c.cv_rms <= best0 * (1.0 - o.rbf_min_cv_gain);
+    if (c.terms.rbf_count == 0 || rbf_forced || best0_i < 0) return true;
+    if (c.cv_rms <= best0 * (1.0 - o.rbf_min_cv_gain)) return true;
+    double mean = 0, se = 0;
+    return c.cv_rms < best0 && paired(i, static_cast<std::size_t>(best0_i), &mean, &se) &&
+           mean < -o.rbf_significance_se * se;
   };
   double best = std::numeric_limits<double>::infinity();
-  for (const auto& c : cands)
-    if (eligible(c)) best = std::min(best, c.cv_rms);
+  for (std::size_t i = 0; i < cands.size(); ++i)
+    if (eligible(i)) best = std::min(best, cands[i].cv_rms);
   if (!std::isfinite(best))
     throw FitError(FitErrorKind::kIllConditioned,
                    "no candidate model could be scored: " +
                        (cands.empty() ? std::string("none") : cands.front().note));
   int best_i = -1;
   for (std::size_t i = 0; i < cands.size(); ++i)
-    if (eligible(cands[i]) && cands[i].cv_rms == best) best_i = static_cast<int>(i);
-  // Paired test over the folds: a candidate is as good as the best when its score lies within
-  // selection_tolerance of the best one, or when the per-fold log ratio of its held-out squared
-  // error to the best one's is not significantly positive (mean below one_se_factor standard
-  // errors). Log ratios, not differences: the folds hold very different amounts of misfit (the
-  // folds at the ends of the range extrapolate), and a difference test is then dominated by one
-  // fold and loses its power; the ratio is comparable across folds.
+    if (eligible(i) && cands[i].cv_rms == best) best_i = static_cast<int>(i);
+  // A candidate is as good as the best when its score lies within selection_tolerance of the
+  // best one, or when its paired log ratio to the best one is not significantly positive (mean
+  // below one_se_factor standard errors).
   auto as_good = [&](std::size_t i) {
     if (cands[i].cv_rms <= best * (1.0 + o.selection_tolerance)) return true;
-    const auto& a = cand_sse[i];
-    const auto& b = cand_sse[static_cast<std::size_t>(best_i)];
-    std::vector<double> lr;
-    for (std::size_t q = 0; q < a.size(); ++q)
-      if (grams.n[q] > 0 && a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
-    const int k = static_cast<int>(lr.size());
-    if (k < 2) return false;
-    double mean = 0;
-    for (double v : lr) mean += v;
-    mean /= k;
-    double var = 0;
-    for (double v : lr) var += (v - mean) * (v - mean);
-    var /= (k - 1);
-    const double se = std::sqrt(var / k);
+    double mean = 0, se = 0;
+    if (!paired(i, static_cast<std::size_t>(best_i), &mean, &se)) return false;
     return mean <= o.one_se_factor * se;
   };
   int chosen = -1;
   for (std::size_t i = 0; i < cands.size(); ++i) {
     const auto& c = cands[i];
-    if (!eligible(c) || !as_good(i)) continue;
+    if (!eligible(i) || !as_good(i)) continue;
     if (chosen < 0) {
       chosen = static_cast<int>(i);
       continue;
@@ -1366,11 +1391,16 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
   }
   cands[chosen].chosen = true;
   const OffsetTerms terms = cands[chosen].terms;
-  if (std::isfinite(best0) && !rbf_forced && terms.rbf_count == 0 && max_r > 0)
+  if (std::isfinite(best0) && !rbf_forced && terms.rbf_count == 0 && max_r > 0) {
+    bool any_rbf = false;
+    for (std::size_t i = 0; i < cands.size(); ++i)
+      any_rbf = any_rbf || (cands[i].terms.rbf_count > 0 && eligible(i));
     excluded.push_back(
-        fmt::format("RBF term not selected: it did not lower the cross-validation "
-                    "score by {:.0f} %",
-                    100.0 * o.rbf_min_cv_gain));
+        any_rbf ? std::string("RBF term not selected: a model without it is as good (paired test)")
+                : fmt::format("RBF term not selected: it did not lower the cross-validation "
+                              "score by {:.0f} % or by {:.0f} paired standard errors",
+                              100.0 * o.rbf_min_cv_gain, o.rbf_significance_se));
+  }
 
   // --- final fit of the chosen terms
   const OffsetModel* init = nullptr;

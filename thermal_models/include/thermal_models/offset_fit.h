@@ -35,7 +35,8 @@
 ///     al., Elements of Statistical Learning, 7.10, with a factor 2 by default; log ratios because
 ///     the folds at the ends of the range hold most of the misfit and would dominate a test on
 ///     differences); an RBF is kept only when it lowers the score by at least
-///     rbf_min_cv_gain (relative). CV scores come from per-fold Gram matrices of the
+///     rbf_min_cv_gain (relative) or by rbf_significance_se paired standard errors (where the
+///     noise dilutes the score a real feature lowers it by less than the relative gain). CV scores come from per-fold Gram matrices of the
 ///     column-equilibrated design (candidates whose condition number exceeds the limit are not
 ///     scored, so the squared condition number stays far below 1/eps); the final fit is by QR.
 
@@ -75,6 +76,10 @@ struct FitData {
   /// span); otherwise the span of temp_c.
   double temp_min_c = std::numeric_limits<double>::quiet_NaN();
   double temp_max_c = std::numeric_limits<double>::quiet_NaN();
+  /// Time of the first sample of the (earliest) run [s]: the drift term's origin t0, so that the
+  /// steady-state curve is the offset at the start of the calibration run. NaN = the earliest
+  /// observation's time.
+  double start_time_s = std::numeric_limits<double>::quiet_NaN();
 
   std::size_t size() const { return value.size(); }
   /// Appends one observation.
@@ -186,7 +191,8 @@ struct OffsetFitOptions {
   /// errors of zero. With 1 (the classic one-standard-error rule) a superfluous order still
   /// wins ~16 % of the time per comparison; 2 brings that to a few per cent.
   double one_se_factor = 2.0;
-  double rbf_min_cv_gain = 0.10;  ///< an RBF must lower the CV score by this fraction
+  double rbf_min_cv_gain = 0.10;  ///< an RBF must lower the CV score by this fraction ...
+  double rbf_significance_se = 4.0;  ///< ... or by this many paired standard errors
 
   // RBF
   double rbf_min_width_c = 2.0;    ///< lower bound of sigma_i [degC]
