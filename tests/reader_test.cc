@@ -523,6 +523,68 @@ TEST_F(ReaderTest, TimeUnitsMicroAndNanoSecondsAndOption) {
   EXPECT_NEAR(log.time()[1], 0.25, kTight);
 }
 
+// Clock-time columns. Expected values worked out by hand: 2026-12-16 is day 20 803 since
+// 1970-01-01 (56 years with 14 leap days to 2026-01-01 = 20 454 days, + 349 days into 2026),
+// i.e. 1 797 379 200 s at midnight UTC.
+TEST_F(ReaderTest, Iso8601TimestampsToUnixSeconds) {
+  constexpr double kMidnight = 1797379200.0;
+  ColumnMap map;
+  ApplyColumnOverride(&map, "time_s=stamp:iso8601");
+  ApplyColumnOverride(&map, "sensor_temp_c=temp");
+  ApplyColumnOverride(&map, "gyro_x_rad_s=gx");
+  ReadOptions o;
+  o.column_map = map;
+  const ChamberLog log = ReadLog(Write("iso.csv",
+                                       "stamp,temp,gx\n"
+                                       "2026-12-16T04:31:47Z,20,0.1\n"
+                                       "2026-12-16 04:31:47.25,20,0.1\n"
+                                       "2026-12-16T05:31:48.5+01:00,20,0.1\n"
+                                       "2026-12-16T04:31:49-0000,20,0.1\n"
+                                       "2026-12-16T04:32,20,0.1\n"
+                                       "2026-12-17,20,0.1\n"),
+                                 o);
+  ASSERT_EQ(log.rows(), 6u);
+  const double t0 = kMidnight + 4 * 3600 + 31 * 60 + 47;
+  const double expect[] = {t0, t0 + 0.25, t0 + 1.5, t0 + 2, kMidnight + 4 * 3600 + 32 * 60,
+                           kMidnight + 86400};
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_NEAR(log.time()[i], expect[i], 1e-6) << i;
+  EXPECT_EQ(log.report.lines_skipped, 0u);
+  // Leap years: 2024-02-29 exists, 2025-02-29 does not.
+  ExpectError("stamp,temp,gx\n2024-02-29T00:00:00Z,20,0.1\n2025-02-29T00:00:00Z,20,0.1\n", o, 3, 1,
+              "field 1 (time_s): '2025-02-29T00:00:00Z' is not an ISO 8601 date-time "
+              "(2025-02-29 is not a date)");
+  ExpectError("stamp,temp,gx\n2026-12-16T25:00:00Z,20,0.1\n", o, 2, 1, "is not a time of day");
+  ExpectError("stamp,temp,gx\n2026-12-16T04:00:00Q,20,0.1\n", o, 2, 1,
+              "unexpected characters after the date-time");
+  ExpectError("stamp,temp,gx\n1797379200,20,0.1\n", o, 2, 1, "expected YYYY-MM-DD");
+  // --time-unit on a canonical file, and the fast path (every line well formed) = general path.
+  ReadOptions c;
+  c.time_unit = Unit::kIso8601;
+  const ChamberLog fast =
+      ReadLog(Write("c.csv", kHeader + "2026-12-16T00:00:00.125Z,20,0\n2026-12-16T00:00:01Z,20,0\n"),
+              c);
+  EXPECT_NEAR(fast.time()[0], kMidnight + 0.125, 1e-6);
+  EXPECT_NEAR(fast.time()[1], kMidnight + 1.0, 1e-6);
+}
+
+TEST_F(ReaderTest, TimeOfDayCountsMidnights) {
+  ReadOptions o;
+  o.time_unit = Unit::kTimeOfDay;
+  const ChamberLog log = ReadLog(
+      Write("tod.csv", kHeader + "23:59:58.5,20,0\n23:59:59.75,20,0\n00:00:01,20,0\n12:00:00,20,0\n"
+                                 "23:59:59,20,0\n00:00:00.5,20,0\n"),
+      o);
+  ASSERT_EQ(log.rows(), 6u);
+  const double base = 86399.0;  // 23:59:59
+  const double expect[] = {base - 0.5, base + 0.75, 86401.0, 86400.0 + 43200.0,
+                           86400.0 + base, 2 * 86400.0 + 0.5};
+  for (std::size_t i = 0; i < 6; ++i) EXPECT_NEAR(log.time()[i], expect[i], 1e-9) << i;
+  // A step back of less than 12 h is time going backwards, not a new day.
+  ExpectError(kHeader + "10:00:00,20,0\n09:00:00,20,0\n", o, 3, 1, "time goes backwards");
+  ExpectError(kHeader + "10:00,20,0\n", o, 2, 1,
+              "field 1 (time_s): '10:00' is not a time of day hh:mm:ss (expected hh:mm:ss)");
+}
+
 TEST_F(ReaderTest, ColumnMapOverridesAndHeaderCanonicalNamesCombine) {
   // The map renames one column; the canonical names in the header are used as well.
   ColumnMap map;

@@ -3,12 +3,15 @@
 #include <algorithm>
 #include <cerrno>
 #include <charconv>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <fstream>
 #include <numbers>
 #include <sstream>
 #include <vector>
+
+#include <fmt/format.h>
 
 #include "chamber/input_error.h"
 #include "chamber/json_parse.h"
@@ -26,6 +29,7 @@ struct UnitName {
 constexpr UnitName kUnitNames[] = {
     {"s", Unit::kSeconds},       {"ms", Unit::kMilliseconds},
     {"us", Unit::kMicroseconds}, {"ns", Unit::kNanoseconds},
+    {"iso8601", Unit::kIso8601}, {"time-of-day", Unit::kTimeOfDay},
     {"rad/s", Unit::kRadPerS},   {"deg/s", Unit::kDegPerS},
     {"m/s2", Unit::kMPerS2},     {"g", Unit::kG},
     {"C", Unit::kCelsius},       {"F", Unit::kFahrenheit},
@@ -36,7 +40,8 @@ constexpr UnitName kUnitNames[] = {
     {"m_s2", Unit::kMPerS2},     {"degC", Unit::kCelsius},
     {"c", Unit::kCelsius},       {"degF", Unit::kFahrenheit},
     {"f", Unit::kFahrenheit},    {"k", Unit::kKelvin},
-    {"raw", Unit::kCounts},
+    {"raw", Unit::kCounts},      {"datetime", Unit::kIso8601},
+    {"hms", Unit::kTimeOfDay},
 };
 
 std::string UnitChoices(Column c) {
@@ -206,6 +211,8 @@ bool UnitFits(Column c, Unit u) {
     case Unit::kMilliseconds:
     case Unit::kMicroseconds:
     case Unit::kNanoseconds:
+    case Unit::kIso8601:
+    case Unit::kTimeOfDay:
       return c == Column::kTime;
     case Unit::kRadPerS:
     case Unit::kDegPerS:
@@ -229,6 +236,107 @@ Unit CanonicalUnit(Column c) {
   return Unit::kMPerS2;
 }
 
+bool IsClockTime(Unit u) { return u == Unit::kIso8601 || u == Unit::kTimeOfDay; }
+
+namespace {
+
+// Reads exactly `digits` decimal digits at *p (advancing it); false if they are not there.
+bool Digits(std::string_view f, std::size_t* p, int digits, int* out) {
+  int v = 0;
+  for (int k = 0; k < digits; ++k, ++*p) {
+    if (*p >= f.size() || f[*p] < '0' || f[*p] > '9') return false;
+    v = 10 * v + (f[*p] - '0');
+  }
+  *out = v;
+  return true;
+}
+
+// "hh:mm[:ss[.f...]]" at *p -> seconds of the day; "" or what is wrong.
+std::string ClockOfDay(std::string_view f, std::size_t* p, bool seconds_required, double* out) {
+  int hh = 0, mm = 0, ss = 0;
+  if (!Digits(f, p, 2, &hh) || *p >= f.size() || f[*p] != ':' || !Digits(f, &++*p, 2, &mm))
+    return "expected hh:mm";
+  double frac = 0;
+  if (*p < f.size() && f[*p] == ':') {
+    ++*p;
+    if (!Digits(f, p, 2, &ss)) return "expected two digits of seconds";
+    if (*p < f.size() && (f[*p] == '.' || f[*p] == ',')) {
+      ++*p;
+      const std::size_t b = *p;
+      double scale = 0.1;
+      while (*p < f.size() && f[*p] >= '0' && f[*p] <= '9') {
+        frac += scale * (f[*p] - '0');
+        scale *= 0.1;
+        ++*p;
+      }
+      if (*p == b) return "expected digits after the decimal point";
+    }
+  } else if (seconds_required) {
+    return "expected hh:mm:ss";
+  }
+  if (hh > 23 || mm > 59 || ss > 60)  // 60: a leap second as written by some loggers
+    return fmt::format("{:02}:{:02}:{:02} is not a time of day", hh, mm, ss);
+  *out = 3600.0 * hh + 60.0 * mm + ss + frac;
+  return {};
+}
+
+}  // namespace
+
+std::string ParseClockTime(std::string_view f, Unit u, double* seconds) {
+  const auto bad = [&](std::string_view what) {
+    return fmt::format("'{}' is not {} ({})", f,
+                       u == Unit::kIso8601 ? "an ISO 8601 date-time" : "a time of day hh:mm:ss",
+                       what);
+  };
+  if (f.empty()) return "empty field";
+  std::size_t p = 0;
+  if (u == Unit::kTimeOfDay) {
+    double s = 0;
+    const std::string e = ClockOfDay(f, &p, true, &s);
+    if (!e.empty()) return bad(e);
+    if (p != f.size()) return bad("unexpected characters after the time");
+    *seconds = s;
+    return {};
+  }
+  if (u != Unit::kIso8601) return bad("not a clock-time unit");
+  int y = 0, mo = 0, d = 0;
+  if (!Digits(f, &p, 4, &y) || p >= f.size() || f[p] != '-' || !Digits(f, &++p, 2, &mo) ||
+      p >= f.size() || f[p] != '-' || !Digits(f, &++p, 2, &d))
+    return bad("expected YYYY-MM-DD");
+  const std::chrono::year_month_day ymd{std::chrono::year{y},
+                                        std::chrono::month{static_cast<unsigned>(mo)},
+                                        std::chrono::day{static_cast<unsigned>(d)}};
+  if (!ymd.ok()) return bad(fmt::format("{:04}-{:02}-{:02} is not a date", y, mo, d));
+  double tod = 0;
+  if (p < f.size()) {
+    if (f[p] != 'T' && f[p] != 't' && f[p] != ' ') return bad("expected 'T' or a space after the date");
+    ++p;
+    const std::string e = ClockOfDay(f, &p, false, &tod);
+    if (!e.empty()) return bad(e);
+  }
+  double zone = 0;
+  if (p < f.size()) {
+    if (f[p] == 'Z' || f[p] == 'z') {
+      ++p;
+    } else if (f[p] == '+' || f[p] == '-') {
+      const double sign = f[p] == '-' ? -1.0 : 1.0;
+      ++p;
+      int zh = 0, zm = 0;
+      if (!Digits(f, &p, 2, &zh)) return bad("expected a zone offset +hh[:mm]");
+      if (p < f.size()) {
+        if (f[p] == ':') ++p;
+        if (!Digits(f, &p, 2, &zm)) return bad("expected a zone offset +hh[:mm]");
+      }
+      if (zh > 23 || zm > 59) return bad("zone offset out of range");
+      zone = sign * (3600.0 * zh + 60.0 * zm);
+    }
+  }
+  if (p != f.size()) return bad("unexpected characters after the date-time");
+  const auto days = std::chrono::sys_days{ymd}.time_since_epoch().count();
+  *seconds = 86400.0 * static_cast<double>(days) + tod - zone;
+  return {};
+}
+
 Affine UnitConversion(Unit u) {
   switch (u) {
     case Unit::kSeconds:
@@ -239,6 +347,9 @@ Affine UnitConversion(Unit u) {
       return {1e-6, 0.0};
     case Unit::kNanoseconds:
       return {1e-9, 0.0};
+    case Unit::kIso8601:
+    case Unit::kTimeOfDay:
+      return {1.0, 0.0};  // already seconds (ParseClockTime)
     case Unit::kRadPerS:
       return {1.0, 0.0};
     case Unit::kDegPerS:

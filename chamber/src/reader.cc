@@ -268,7 +268,13 @@ struct Target {
   Column column = Column::kTime;
   double scale = 1.0;
   double offset = 0.0;
+  Unit unit = Unit::kSeconds;  ///< IsClockTime: the field is date/clock text (ParseClockTime)
 };
+
+/// Parses a target's field: a number, or clock text for the clock-time units.
+std::string ParseField(std::string_view f, const Target& t, double* out) {
+  return IsClockTime(t.unit) ? ParseClockTime(f, t.unit, out) : ParseNumber(f, out);
+}
 
 std::string FieldLabel(std::size_t field, Column c) {
   return fmt::format("field {} ({})", field + 1, ColumnName(c));
@@ -407,7 +413,19 @@ const char* FastRow(const char* p, const char* end, Delimiter d, std::size_t n_f
     }
     if (ti < targets.size() && targets[ti].field == f) {
       double raw = 0.0;
-      p = FastNumber(p, end, &raw);
+      if (IsClockTime(targets[ti].unit)) {
+        const char* b = p;
+        if (ws)
+          while (p < end && !blank(*p) && *p != '\n' && *p != '\r') ++p;
+        else
+          while (p < end && *p != delim && *p != '\n' && *p != '\r') ++p;
+        if (!ParseClockTime(std::string_view(b, static_cast<std::size_t>(p - b)),
+                            targets[ti].unit, &raw)
+                 .empty())
+          return nullptr;
+      } else {
+        p = FastNumber(p, end, &raw);
+      }
       if (!p) return nullptr;
       for (; ti < targets.size() && targets[ti].field == f; ++ti)
         values[static_cast<int>(targets[ti].column)] = targets[ti].scale * raw + targets[ti].offset;
@@ -605,7 +623,8 @@ bool ReadOptions::IsValid(std::string* why) const {
     return fail(fmt::format("rate_hz = {} must be a finite number > 0", *rate_hz));
   if (time_unit && !UnitFits(Column::kTime, *time_unit))
     return fail(
-        fmt::format("time_unit = {} is not a time unit (s, ms, us, ns)", ToString(*time_unit)));
+        fmt::format("time_unit = {} is not a time unit (s, ms, us, ns, iso8601, time-of-day)",
+                    ToString(*time_unit)));
   return true;
 }
 
@@ -765,7 +784,7 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
         }
         field = static_cast<std::size_t>(it - names.begin());
       }
-      by_column[ci] = Target{field, c, src.scale, src.offset};
+      by_column[ci] = Target{field, c, src.scale, src.offset, src.unit};
       field_used[field] = 1;
     }
   }
@@ -791,6 +810,7 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
     const Affine a = UnitConversion(*options.time_unit);
     by_column[static_cast<int>(Column::kTime)]->scale = a.scale;
     by_column[static_cast<int>(Column::kTime)]->offset = a.offset;
+    by_column[static_cast<int>(Column::kTime)]->unit = *options.time_unit;
   }
   const bool any_temp = std::any_of(kTemperatureColumns.begin(), kTemperatureColumns.end(),
                                     [&](Column c) { return by_column[static_cast<int>(c)]; });
@@ -815,6 +835,8 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
                      fmt::format("no time column ({}) and no sample rate (--rate-hz)",
                                  ColumnName(Column::kTime)));
   rep.time_synthesised = !has_time;
+  const bool time_of_day = has_time && by_column[0]->unit == Unit::kTimeOfDay;
+  double day_offset_s = 0.0;
 
   std::vector<Target> targets;
   for (const auto& t : by_column)
@@ -913,7 +935,7 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
       for (const Target& t : targets) {
         const Span& s = spans[t.field];
         double raw = 0.0;
-        std::string err = ParseNumber(line.substr(s.begin, s.end - s.begin), &raw);
+        std::string err = ParseField(line.substr(s.begin, s.end - s.begin), t, &raw);
         if (!err.empty()) {
           bad(line_no, s.begin + 1, FieldLabel(t.field, t.column) + ": " + err, cut_off);
           ok = false;
@@ -925,6 +947,13 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
     }
     // A parsed row (either path): the checks that are always errors, then store it. The field
     // positions for the messages come from Split on the error path only.
+    if (time_of_day) {  // clock time of day: count the midnights (a step back of > 12 h)
+      values[0] += day_offset_s;
+      if (!log[Column::kTime].empty() && values[0] < last_t - 43200.0) {
+        day_offset_s += 86400.0;
+        values[0] += 86400.0;
+      }
+    }
     const double t_s = has_time ? values[0] : static_cast<double>(k) / rate;
     if (has_time && !log[Column::kTime].empty() && !(t_s > last_t)) {
       Split(line, delim, &spans);

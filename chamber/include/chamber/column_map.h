@@ -51,6 +51,8 @@ enum class Unit {
   kMilliseconds,
   kMicroseconds,
   kNanoseconds,  // time -> s
+  kIso8601,      // time: "YYYY-MM-DD[T ]hh:mm[:ss[.f]][Z|+hh[:mm]|-hh[:mm]]" -> Unix seconds (UTC)
+  kTimeOfDay,    // time: "hh:mm:ss[.f]" -> seconds since the first midnight (day rollover counted)
   kRadPerS,
   kDegPerS,  // gyro -> rad/s
   kMPerS2,
@@ -60,7 +62,8 @@ enum class Unit {
   kKelvin,
   kCounts,  // temperature -> degC
 };
-/// "s", "ms", "us", "ns", "rad/s", "deg/s", "m/s2", "g", "C", "F", "K", "counts".
+/// "s", "ms", "us", "ns", "iso8601", "time-of-day", "rad/s", "deg/s", "m/s2", "g", "C", "F", "K",
+/// "counts".
 std::string_view ToString(Unit u);
 /// Accepts the names of ToString plus a few spellings ("m/s^2", "degC", "degF", "dps", ...).
 std::optional<Unit> UnitFromString(std::string_view s);
@@ -80,6 +83,15 @@ struct ColumnSource {
   /// "index 3" or "column 'gx'", for messages.
   std::string Describe() const;
 };
+
+/// True for the time units written as calendar/clock text (kIso8601, kTimeOfDay), which are
+/// parsed by ParseClockTime rather than as numbers.
+bool IsClockTime(Unit u);
+
+/// Parses a clock-time field: kIso8601 -> seconds since 1970-01-01T00:00:00Z (a missing zone
+/// means UTC; leap seconds are not counted, as in Unix time), kTimeOfDay -> seconds since
+/// midnight. Returns "" on success, else what is wrong (for the reader's file:line:column message).
+std::string ParseClockTime(std::string_view field, Unit u, double* seconds);
 
 /// The affine conversion (scale, offset) of a unit that is not kCounts.
 struct Affine {
