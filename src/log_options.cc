@@ -35,11 +35,11 @@ void AddReadOptions(CLI::App* sub, LogReadArgs* args) {
           ->group(group)
           ->check(CLI::PositiveNumber);
   sub->add_option("--time-unit", args->time_unit,
-                  "Unit of the time column (default: s): s, ms, us, ns, iso8601 (date-time "
+                  "Unit of the time column (default: s): s, ms, us, ns, min, h, iso8601 (date-time "
                   "text, e.g. 2026-12-16T04:31:47.250Z, to Unix seconds) or time-of-day "
                   "(hh:mm:ss.f, midnights counted)")
       ->group(group)
-      ->check(CLI::IsMember({"s", "ms", "us", "ns", "iso8601", "time-of-day"}));
+      ->check(CLI::IsMember({"s", "ms", "us", "ns", "min", "h", "iso8601", "time-of-day"}));
   sub->add_option("--on-bad-line", args->on_bad_line,
                   "Broken data lines: error (default) or skip and count them")
       ->capture_default_str()
@@ -84,7 +84,7 @@ chamber::ReadOptions MakeReadOptions(const LogReadArgs& args) {
   if (!args.time_unit.empty()) {
     const auto u = chamber::UnitFromString(args.time_unit);
     if (!u || !chamber::UnitFits(chamber::Column::kTime, *u))
-      throw std::invalid_argument("--time-unit: '" + args.time_unit + "' is not s, ms, us, ns, iso8601 or time-of-day");
+      throw std::invalid_argument("--time-unit: '" + args.time_unit + "' is not s, ms, us, ns, min, h, iso8601 or time-of-day");
     o.time_unit = *u;
   }
   const auto p = chamber::BadLinePolicyFromString(args.on_bad_line);

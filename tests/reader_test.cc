@@ -503,6 +503,34 @@ TEST_F(ReaderTest, ColumnMapEveryUnitConversion) {
   }
 }
 
+// The units of navigation-grade test logs: elapsed time in minutes or hours, gyro bias in
+// deg/h, accelerometer bias in mg or ug.
+TEST_F(ReaderTest, NavigationGradeUnits) {
+  for (const auto& [unit, factor] :
+       std::vector<std::pair<std::string, double>>{{"min", 60.0}, {"h", 3600.0}, {"hr", 3600.0}}) {
+    ColumnMap map;
+    ApplyColumnOverride(&map, "time_s=0:" + unit);
+    ApplyColumnOverride(&map, "sensor_temp_c=1");
+    ApplyColumnOverride(&map, "gyro_x_rad_s=2:deg/h");
+    ApplyColumnOverride(&map, "gyro_y_rad_s=3:dph");
+    ApplyColumnOverride(&map, "accel_x_m_s2=4:mg");
+    ApplyColumnOverride(&map, "accel_y_m_s2=5:ug");
+    ReadOptions o;
+    o.column_map = map;
+    o.has_header = false;
+    const ChamberLog log = ReadLog(Write("n.csv", "0,20,0,0,0,0\n1.5,20,3600,-36,2,-500\n"), o);
+    ASSERT_EQ(log.rows(), 2u);
+    EXPECT_NEAR(log.time()[1], 1.5 * factor, kTight * factor) << unit;
+    EXPECT_NEAR(log[Column::kGyroX][1], std::numbers::pi / 180.0, kTight);  // 3600 deg/h = 1 deg/s
+    EXPECT_NEAR(log[Column::kGyroY][1], -0.01 * std::numbers::pi / 180.0, kTight);
+    EXPECT_NEAR(log[Column::kAccelX][1], 2e-3 * 9.80665, kTight);
+    EXPECT_NEAR(log[Column::kAccelY][1], -500e-6 * 9.80665, kTight);
+  }
+  // deg/h is a gyro unit only.
+  ColumnMap bad;
+  EXPECT_THROW(ApplyColumnOverride(&bad, "accel_x_m_s2=0:deg/h"), std::exception);
+}
+
 TEST_F(ReaderTest, TimeUnitsMicroAndNanoSecondsAndOption) {
   for (const auto& [unit, factor] :
        std::vector<std::pair<std::string, double>>{{"us", 1e-6}, {"ns", 1e-9}, {"s", 1.0}}) {
@@ -626,7 +654,7 @@ TEST_F(ReaderTest, ColumnMapFileErrors) {
   expect_map_error(R"({"columns": {"gyro_x_deg_s": 1}})", "'gyro_x_deg_s' is not a canonical");
   expect_map_error(R"({"columns": {"gyro_x_rad_s": {"index": 1, "unit": "g"}}})",
                    "columns.gyro_x_rad_s.unit: 'g' is not a unit for gyro_x_rad_s (use rad/s, "
-                   "deg/s)");
+                   "deg/s, deg/h)");
   expect_map_error(R"({"columns": {"case_temp_c": {"index": 1, "unit": "counts"}}})",
                    "needs a \"scale\"");
   expect_map_error(R"({"columns": {"case_temp_c": {"index": 1, "name": "x"}}})", "not both");

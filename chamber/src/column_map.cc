@@ -27,21 +27,46 @@ struct UnitName {
 };
 // The first spelling of each unit is its ToString.
 constexpr UnitName kUnitNames[] = {
-    {"s", Unit::kSeconds},       {"ms", Unit::kMilliseconds},
-    {"us", Unit::kMicroseconds}, {"ns", Unit::kNanoseconds},
-    {"iso8601", Unit::kIso8601}, {"time-of-day", Unit::kTimeOfDay},
-    {"rad/s", Unit::kRadPerS},   {"deg/s", Unit::kDegPerS},
-    {"m/s2", Unit::kMPerS2},     {"g", Unit::kG},
-    {"C", Unit::kCelsius},       {"F", Unit::kFahrenheit},
-    {"K", Unit::kKelvin},        {"counts", Unit::kCounts},
-    {"sec", Unit::kSeconds},     {"µs", Unit::kMicroseconds},
-    {"rad_s", Unit::kRadPerS},   {"dps", Unit::kDegPerS},
-    {"deg_s", Unit::kDegPerS},   {"m/s^2", Unit::kMPerS2},
-    {"m_s2", Unit::kMPerS2},     {"degC", Unit::kCelsius},
-    {"c", Unit::kCelsius},       {"degF", Unit::kFahrenheit},
-    {"f", Unit::kFahrenheit},    {"k", Unit::kKelvin},
-    {"raw", Unit::kCounts},      {"datetime", Unit::kIso8601},
+    {"s", Unit::kSeconds},
+    {"ms", Unit::kMilliseconds},
+    {"us", Unit::kMicroseconds},
+    {"ns", Unit::kNanoseconds},
+    {"min", Unit::kMinutes},
+    {"h", Unit::kHours},
+    {"iso8601", Unit::kIso8601},
+    {"time-of-day", Unit::kTimeOfDay},
+    {"rad/s", Unit::kRadPerS},
+    {"deg/s", Unit::kDegPerS},
+    {"deg/h", Unit::kDegPerHour},
+    {"m/s2", Unit::kMPerS2},
+    {"g", Unit::kG},
+    {"mg", Unit::kMilliG},
+    {"ug", Unit::kMicroG},
+    {"C", Unit::kCelsius},
+    {"F", Unit::kFahrenheit},
+    {"K", Unit::kKelvin},
+    {"counts", Unit::kCounts},
+    // aliases
+    {"sec", Unit::kSeconds},
+    {"µs", Unit::kMicroseconds},
+    {"hr", Unit::kHours},
+    {"datetime", Unit::kIso8601},
     {"hms", Unit::kTimeOfDay},
+    {"rad_s", Unit::kRadPerS},
+    {"dps", Unit::kDegPerS},
+    {"deg_s", Unit::kDegPerS},
+    {"dph", Unit::kDegPerHour},
+    {"deg/hr", Unit::kDegPerHour},
+    {"deg_h", Unit::kDegPerHour},
+    {"m/s^2", Unit::kMPerS2},
+    {"m_s2", Unit::kMPerS2},
+    {"µg", Unit::kMicroG},
+    {"degC", Unit::kCelsius},
+    {"c", Unit::kCelsius},
+    {"degF", Unit::kFahrenheit},
+    {"f", Unit::kFahrenheit},
+    {"k", Unit::kKelvin},
+    {"raw", Unit::kCounts},
 };
 
 std::string UnitChoices(Column c) {
@@ -211,14 +236,19 @@ bool UnitFits(Column c, Unit u) {
     case Unit::kMilliseconds:
     case Unit::kMicroseconds:
     case Unit::kNanoseconds:
+    case Unit::kMinutes:
+    case Unit::kHours:
     case Unit::kIso8601:
     case Unit::kTimeOfDay:
       return c == Column::kTime;
     case Unit::kRadPerS:
     case Unit::kDegPerS:
+    case Unit::kDegPerHour:
       return IsGyro(c);
     case Unit::kMPerS2:
     case Unit::kG:
+    case Unit::kMilliG:
+    case Unit::kMicroG:
       return IsSensorChannel(c) && !IsGyro(c);
     case Unit::kCelsius:
     case Unit::kFahrenheit:
@@ -347,6 +377,10 @@ Affine UnitConversion(Unit u) {
       return {1e-6, 0.0};
     case Unit::kNanoseconds:
       return {1e-9, 0.0};
+    case Unit::kMinutes:
+      return {60.0, 0.0};
+    case Unit::kHours:
+      return {3600.0, 0.0};
     case Unit::kIso8601:
     case Unit::kTimeOfDay:
       return {1.0, 0.0};  // already seconds (ParseClockTime)
@@ -354,10 +388,16 @@ Affine UnitConversion(Unit u) {
       return {1.0, 0.0};
     case Unit::kDegPerS:
       return {std::numbers::pi / 180.0, 0.0};
+    case Unit::kDegPerHour:
+      return {std::numbers::pi / (180.0 * 3600.0), 0.0};
     case Unit::kMPerS2:
       return {1.0, 0.0};
     case Unit::kG:
       return {kStandardGravity, 0.0};
+    case Unit::kMilliG:
+      return {kStandardGravity * 1e-3, 0.0};
+    case Unit::kMicroG:
+      return {kStandardGravity * 1e-6, 0.0};
     case Unit::kCelsius:
       return {1.0, 0.0};
     case Unit::kFahrenheit:

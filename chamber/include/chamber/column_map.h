@@ -51,19 +51,24 @@ enum class Unit {
   kMilliseconds,
   kMicroseconds,
   kNanoseconds,  // time -> s
+  kMinutes,
+  kHours,        // time -> s (elapsed-time columns of chamber controllers)
   kIso8601,      // time: "YYYY-MM-DD[T ]hh:mm[:ss[.f]][Z|+hh[:mm]|-hh[:mm]]" -> Unix seconds (UTC)
   kTimeOfDay,    // time: "hh:mm:ss[.f]" -> seconds since the first midnight (day rollover counted)
   kRadPerS,
-  kDegPerS,  // gyro -> rad/s
+  kDegPerS,
+  kDegPerHour,  // gyro -> rad/s (deg/h: the unit of navigation-grade gyro bias)
   kMPerS2,
-  kG,  // accel -> m/s^2
+  kG,
+  kMilliG,
+  kMicroG,  // accel -> m/s^2
   kCelsius,
   kFahrenheit,
   kKelvin,
   kCounts,  // temperature -> degC
 };
-/// "s", "ms", "us", "ns", "iso8601", "time-of-day", "rad/s", "deg/s", "m/s2", "g", "C", "F", "K",
-/// "counts".
+/// "s", "ms", "us", "ns", "min", "h", "iso8601", "time-of-day", "rad/s", "deg/s", "deg/h", "m/s2",
+/// "g", "mg", "ug", "C", "F", "K", "counts".
 std::string_view ToString(Unit u);
 /// Accepts the names of ToString plus a few spellings ("m/s^2", "degC", "degF", "dps", ...).
 std::optional<Unit> UnitFromString(std::string_view s);
