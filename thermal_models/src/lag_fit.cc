@@ -696,7 +696,14 @@ LagFitResult FitLag(const std::vector<LagSeries>& logs, const LagFitOptions& opt
             std::move(result), LagFitStatus::kIntegrationFailed,
             fmt::format("the thermal chain integration failed at the solution (log {}): {}", l + 1,
                         costs[l]->last_error()));
-      summary.chain = costs[l]->last_summary();
+      {  // integrator statistics at the solution, summed over the logs
+        const ThermalChainSummary& cs = costs[l]->last_summary();
+        summary.chain.steps += cs.steps;
+        summary.chain.rhs_evals += cs.rhs_evals;
+        summary.chain.sens_rhs_evals += cs.sens_rhs_evals;
+        summary.chain.reinits += cs.reinits;
+        summary.chain.error_test_failures += cs.error_test_failures;
+      }
       double ss = 0.0;
       for (std::size_t j = 0; j < ml; ++j, ++row) {
         r(row) = res[j];

@@ -164,7 +164,7 @@ struct LagFitSummary {
   double initial_cost = 0.0, final_cost = 0.0;  ///< Ceres 0.5 * sum r^2 [degC^2]
   long cost_evaluations = 0;  ///< chain integrations in the cost (with and without Jacobian)
   double solve_time_s = 0.0;  ///< wall time of the Ceres solve
-  ThermalChainSummary chain;  ///< integrator statistics at the solution
+  ThermalChainSummary chain;  ///< integrator statistics at the solution (summed over the logs)
 
   bool IsUsable() const { return status == LagFitStatus::kConverged; }
   std::string BriefReport() const;
