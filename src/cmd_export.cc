@@ -263,6 +263,12 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
           "{} (threshold {:.3g}; a cubic in temperature cannot follow this model)\n",
           Name(r.column), r.error, Unit(r.column), r.threshold);
   }
+  for (const ChannelModel& c : mf.channels)
+    if (c.structure_tau_s > 0)
+      fmt::print(stderr,
+                 "thermocal: warning: {}: the model has a structure lag of {:.1f} s; the exported "
+                 "steady-state cubic leaves it (and the dT/dt term) uncorrected on ramps\n",
+                 chamber::ColumnName(c.channel), c.structure_tau_s);
   (void)global;
   return kExitOk;
 }

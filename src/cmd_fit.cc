@@ -29,6 +29,7 @@ struct FitArgs {
   std::string temperature;  // "" = default
   std::string lag;          // lag.json for --temperature lag
   std::string order = "auto", dtdt_order = "auto", rbf = "auto", drift = "auto";
+  std::string structure_lag_s = "auto";
   std::string loss = "none", weighting = "temperature";
   std::vector<std::string> channels;
   int max_order = 6, max_rbf = 3;
@@ -104,6 +105,7 @@ void PrintSummary(const FitPipelineResult& r) {
                c.model.scale().t_min_c, c.model.scale().t_max_c);
     fmt::print("  model: {} ({} parameters), condition number {:.3g}\n", c.model.terms().Label(),
                c.model.layout().size(), c.condition_number);
+    if (!c.structure_lag_note.empty()) fmt::print("  {}\n", c.structure_lag_note);
     fmt::print(
         "  sigma before {:.6g}, after {:.6g}, white noise {:.6g}, systematic residual RMS {:.6g}\n",
         c.sigma_before, c.sigma_after, c.noise_sigma, c.residual_rms);
@@ -162,6 +164,23 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
     o.fit.terms.drift = false;
   else if (a.drift != "auto")
     throw std::invalid_argument("--drift " + a.drift + ": expected on, off or auto");
+  if (a.structure_lag_s == "off") {
+    o.structure_tau_s = 0.0;
+  } else if (a.structure_lag_s != "auto") {
+    double tau = 0;
+    try {
+      std::size_t pos = 0;
+      tau = std::stod(a.structure_lag_s, &pos);
+      if (pos != a.structure_lag_s.size()) throw std::invalid_argument(a.structure_lag_s);
+    } catch (const std::exception&) {
+      throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
+                                  ": expected auto, off or a time constant in seconds");
+    }
+    if (!(tau > 0) || !std::isfinite(tau))
+      throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
+                                  ": the time constant must be > 0 (or off)");
+    o.structure_tau_s = tau;
+  }
   const auto loss = models::RobustLossFromString(a.loss);
   if (!loss) throw std::invalid_argument("--loss " + a.loss + ": expected none, huber or cauchy");
   o.fit.loss = *loss;
@@ -227,6 +246,10 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                   "Order of the dT/dt coefficient: 0..2, off or auto");
   sub->add_option("--rbf", args->rbf, "Number of Gaussian RBFs: N, off or auto");
   sub->add_option("--drift", args->drift, "Linear time drift: on, off or auto");
+  sub->add_option("--structure-lag-s", args->structure_lag_s,
+                  "Lag of the sensing structure behind the temperature source: auto (chosen by "
+                  "cross-validation, kept only when it helps significantly), off, or a time "
+                  "constant in s (default auto)");
   sub->add_option("--loss", args->loss, "Robust loss: none|huber|cauchy (default none)");
   sub->add_option("--weighting", args->weighting,
                   "temperature (each temperature bin and branch equal, default) or time");

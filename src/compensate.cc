@@ -4,6 +4,7 @@
 
 #include "chamber/derivative.h"
 #include "chamber/input_error.h"
+#include "thermal_models/structure_lag.h"
 
 namespace thermocal::cli {
 
@@ -73,7 +74,18 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
   }
   for (const ChannelModel& c : model.channels) {
     if (!log.Has(c.channel)) continue;
-    const ModelInputs& in = inputs_for(c);
+    const ModelInputs& source_in = inputs_for(c);
+    // With a structure lag the model's T and dT/dt are those of the structure, filtered from
+    // the smoothed source temperature over the whole log (as in the fit).
+    ModelInputs lagged;
+    if (c.structure_tau_s > 0 && n > 0) {
+      lagged.source = source_in.source;
+      lagged.temp_c.resize(n);
+      lagged.dtdt_c_per_s.resize(n);
+      models::StructureLagResponse(log.time(), source_in.temp_c, source_in.dtdt_c_per_s[0],
+                                   c.structure_tau_s, lagged.temp_c, lagged.dtdt_c_per_s);
+    }
+    const ModelInputs& in = c.structure_tau_s > 0 && n > 0 ? lagged : source_in;
     const std::vector<double>& raw = log[c.channel];
     std::vector<double>& dst = out.corrected[c.channel];
     std::vector<double> off(n);

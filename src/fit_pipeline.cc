@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <exception>
 #include <future>
 #include <span>
@@ -45,6 +46,11 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   if (!reduction.IsValid(why)) return false;
   if (!motion.IsValid(why)) return false;
   if (!segmentation.IsValid(why)) return false;
+  if (!structure_lag.IsValid(why)) return false;
+  if (structure_tau_s && !(*structure_tau_s >= 0 && std::isfinite(*structure_tau_s))) {
+    if (why) *why = fmt::format("structure lag {} s must be >= 0", *structure_tau_s);
+    return false;
+  }
   for (chamber::Column c : channels)
     if (!chamber::IsSensorChannel(c)) {
       if (why) *why = fmt::format("{} is not a sensor channel", chamber::ColumnName(c));
@@ -97,6 +103,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   mf.lag = options.lag;
 
   std::vector<models::FitData> data(channels.size());
+  std::vector<std::size_t> records;  // first observation of each log (the same in every channel)
   std::vector<SegmentMetrics> segment_table;
   int next_segment = 0, next_block = 0;
   for (std::size_t li = 0; li < logs.size(); ++li) {
@@ -150,6 +157,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     std::vector<models::FitData> part;
     models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans, keep,
                        options.reduction, &next_segment, &next_block, &part);
+    if (!channels.empty()) records.push_back(data[0].size());
     for (std::size_t c = 0; c < channels.size(); ++c) data[c].Append(part[c]);
     InputProvenance ip;
     ip.path = log.report.path;
@@ -177,9 +185,29 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   for (auto& d : done) ready.push_back(d.get_future());
   std::atomic<std::size_t> next{0};
   std::atomic<bool> stop{false};
+  // The structure lag: one for the unit, searched over all channels together (before the
+  // channels' own fits), or fixed.
+  std::vector<models::StructureLagFit> lags(nc);
+  if (!options.structure_tau_s) {
+    say(fmt::format("searching the structure lag ({} channels)", nc));
+    std::vector<const models::FitData*> ptrs;
+    for (const auto& d : data) ptrs.push_back(&d);
+    lags = models::FitStructureLag(ptrs, records, options.fit, options.structure_lag,
+                                   std::max(1u, std::thread::hardware_concurrency()));
+  } else {
+    for (auto& l : lags) {
+      l.tau_s = *options.structure_tau_s;
+      l.kept = l.tau_s > 0;
+      l.reason = l.kept ? fmt::format("structure lag fixed at {} s", l.tau_s) : std::string();
+    }
+  }
   auto fit_channel = [&](std::size_t c) {
     try {
-      fits[c] = models::FitOffset(data[c], options.fit);
+      if (lags[c].kept)
+        fits[c] = models::FitOffset(models::WithStructureLag(data[c], records, lags[c].tau_s),
+                                    options.fit);
+      else
+        fits[c] = models::FitOffset(data[c], options.fit);
     } catch (...) {
       errors[c] = std::current_exception();
     }
@@ -218,6 +246,9 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     }
     const models::OffsetFitResult& fit = fits[c];
     ChannelModel cm = MakeChannelModel(channels[c], source, fit, segment_table);
+    cm.structure_tau_s = lags[c].kept ? lags[c].tau_s : 0.0;
+    cm.structure_lag_note = lags[c].reason;
+    cm.structure_lag_trials = lags[c].trials;
     cm.loss = std::string(models::ToString(options.fit.loss));
     cm.weighting = std::string(models::ToString(options.fit.weighting));
     mf.channels.push_back(std::move(cm));

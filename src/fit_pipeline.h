@@ -21,6 +21,7 @@
 #include "chamber/segmentation.h"
 #include "model_io.h"
 #include "thermal_models/offset_fit.h"
+#include "thermal_models/structure_lag.h"
 
 namespace thermocal::cli {
 
@@ -39,6 +40,11 @@ struct FitPipelineOptions {
   models::MotionOptions motion;
   /// Its derivative_window_s and derivative_poly_order also give the model's dT/dt.
   chamber::SegmentationOptions segmentation;
+  /// Lag of the sensing structure behind the temperature source (thermal_models/structure_lag.h):
+  /// nullopt = chosen per channel by cross-validation (kept only when it helps significantly),
+  /// 0 = none, > 0 = fixed [s].
+  std::optional<double> structure_tau_s;
+  models::StructureLagOptions structure_lag;
   bool IsValid(std::string* why) const;
 };
 

@@ -139,7 +139,12 @@ json ChannelJson(const ChannelModel& c) {
                      {"cv_rms", Num(s.cv_rms)},
                      {"chosen", s.chosen},
                      {"note", s.note}});
+  json lag_trials = json::array();
+  for (const models::StructureLagTrial& t : c.structure_lag_trials)
+    lag_trials.push_back({{"tau_s", Num(t.tau_s)}, {"cv_rms", Num(t.cv_rms)}, {"terms", t.terms}});
   return {{"unit", std::string(chamber::ColumnUnit(c.channel))},
+          {"structure_lag",
+           {{"tau_s", c.structure_tau_s}, {"note", c.structure_lag_note}, {"trials", lag_trials}}},
           {"temperature_source", std::string(ToString(c.temperature_source))},
           {"calibrated_range_c", {m.scale().t_min_c, m.scale().t_max_c}},
           {"reference_temp_c", c.reference_temp_c},
@@ -240,6 +245,20 @@ ChannelModel ChannelFrom(const Node& n, chamber::Column col) {
   }
   const Node exc = sel["excluded"];
   for (std::size_t i = 0; i < exc.Size(); ++i) c.excluded.push_back(exc.At(i).String());
+  if (n.Has("structure_lag")) {  // optional: files without it have no structure lag
+    const Node sl = n["structure_lag"];
+    c.structure_tau_s = sl["tau_s"].FiniteNumber();
+    if (!(c.structure_tau_s >= 0)) sl["tau_s"].Fail("must be >= 0 (0 = no structure lag)");
+    if (sl.Has("note")) c.structure_lag_note = sl["note"].String();
+    if (sl.Has("trials")) {
+      const Node tr = sl["trials"];
+      for (std::size_t i = 0; i < tr.Size(); ++i) {
+        const Node t = tr.At(i);
+        c.structure_lag_trials.push_back(
+            {t["tau_s"].Number(), t["cv_rms"].Number(), t["terms"].String()});
+      }
+    }
+  }
   return c;
 }
 

@@ -39,6 +39,7 @@
 #include "chamber/log.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/offset_model.h"
+#include "thermal_models/structure_lag.h"
 
 namespace thermocal::cli {
 
@@ -86,6 +87,11 @@ struct ChannelModel {
   // selection
   std::vector<SelectionRecord> candidates;
   std::vector<std::string> excluded;
+  // lag of the sensing structure behind the temperature source (thermal_models/structure_lag.h):
+  // the model's T and dT/dt are the structure's, filtered from the smoothed source temperature
+  double structure_tau_s = 0;  ///< 0 = none
+  std::string structure_lag_note;
+  std::vector<models::StructureLagTrial> structure_lag_trials;
 };
 
 struct InputProvenance {

@@ -199,6 +199,49 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
                 1e-9 * std::max(1.0, std::abs(resid[i])));
 }
 
+// A unit whose sensing structure lags its die thermometer by 5 minutes: the lag is found by the
+// fit (one tau for the unit, within 20 % of the simulator's), stored in model.json, and
+// compensate applies it: on a run with another profile the residual is at the noise floor and
+// heating and cooling agree, where the model without the lag leaves a clear hysteresis.
+TEST_F(Cli, LongStructureLagIsFittedStoredAndCompensated) {
+  chamber::SensorDescription s = Sensor();
+  s.thermal.structure_tau_s = 300;
+  chamber::SimulationOptions so;
+  so.rate_hz = 2.0;  // a denser log than the other tests: the lag is told apart by its transients
+  so.seed = 7;
+  const auto a = chamber::Simulate(ProfileA(), s, so);
+  so.seed = 8;
+  const auto b = chamber::Simulate(ProfileB(), s, so);
+  chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
+  chamber::WriteCanonicalCsvFile(P("b.csv"), b.log);
+  std::string err;
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("lag.json"), &err), 0) << err;
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("nolag.json") + " --structure-lag-s off", &err),
+            0)
+      << err;
+  const ModelFile m = ReadModelFile(P("lag.json"));
+  const ChannelModel* g = m.Find(Column::kGyroX);
+  ASSERT_NE(g, nullptr);
+  EXPECT_NEAR(g->structure_tau_s, 300, 60) << g->structure_lag_note;
+  EXPECT_GE(g->structure_lag_trials.size(), 10u);
+  EXPECT_EQ(ReadModelFile(P("nolag.json")).Find(Column::kGyroX)->structure_tau_s, 0.0);
+  for (const char* model : {"lag", "nolag"})
+    ASSERT_EQ(Run(std::string("compensate ") + P(std::string(model) + ".json") + " " + P("b.csv") +
+                      " --out " + P(std::string(model) + "_b.csv"),
+                  &err),
+              0)
+        << err;
+  const auto with = chamber::ReadLog(P("lag_b.csv"), chamber::ReadOptions{});
+  const auto without = chamber::ReadLog(P("nolag_b.csv"), chamber::ReadOptions{});
+  double ss = 0;
+  for (double v : with[Column::kGyroX]) ss += v * v;
+  EXPECT_LT(std::sqrt(ss / with.rows()), 1.1 * kGyroSigma);
+  const HysteresisStat h = test_support::SimHysteresis(with[Column::kGyroX], b, kGyroSigma);
+  const HysteresisStat h0 = test_support::SimHysteresis(without[Column::kGyroX], b, kGyroSigma);
+  EXPECT_LT(h.max, h.noise) << "with the lag " << h.max << ", without " << h0.max;
+  EXPECT_GT(h0.max, 2 * h.max) << "with the lag " << h.max << ", without " << h0.max;
+}
+
 TEST_F(Cli, CompensateClampsOutsideTheCalibratedRangeAndMarksTheRows) {
   const auto a = Simulate(MakeProfile(25, {{10, 0}, {50, 2.0}, {10, 0}, {0, 2.0}, {10, 0}}), 3);
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
@@ -315,6 +358,9 @@ TEST(ModelIo, JsonRoundTripKeepsEverything) {
   c.candidates = {{models::OffsetTerms{3, 1, 1, true}, 2e-4, true, ""},
                   {models::OffsetTerms{2, -1, 0, false}, std::nan(""), false, "ill-conditioned"}};
   c.excluded = {"drift term left out: ..."};
+  c.structure_tau_s = 287.5;
+  c.structure_lag_note = "structure lag 287.5 s kept (...)";
+  c.structure_lag_trials = {{0.0, 3e-4, "poly3+dtdt0"}, {287.5, 2e-4, "poly3+dtdt0"}};
   m.channels.push_back(c);
   const ModelFile back = ModelFileFromJson(ToJson(m), "mem");
   ASSERT_EQ(back.channels.size(), 1u);
@@ -328,6 +374,11 @@ TEST(ModelIo, JsonRoundTripKeepsEverything) {
   EXPECT_TRUE(std::isnan(b.candidates[1].cv_rms));
   EXPECT_EQ(b.candidates[1].note, "ill-conditioned");
   EXPECT_EQ(b.segments[0].kind, "heating");
+  EXPECT_EQ(b.structure_tau_s, 287.5);
+  EXPECT_EQ(b.structure_lag_note, c.structure_lag_note);
+  ASSERT_EQ(b.structure_lag_trials.size(), 2u);
+  EXPECT_EQ(b.structure_lag_trials[1].tau_s, 287.5);
+  EXPECT_EQ(b.structure_lag_trials[1].terms, "poly3+dtdt0");
   EXPECT_EQ(back.provenance.inputs[0].rows_rejected_motion, 3u);
   EXPECT_EQ(ToJson(back).dump(), ToJson(m).dump());
   // A lag source needs the lag block.

@@ -1311,6 +1311,7 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
           }
           std::vector<double> sse;
           c.cv_rms = CvScore(grams, idx, &sse);
+          c.fold_sse = sse;
           cands.push_back(c);
           cand_sse.push_back(std::move(sse));
         }

@@ -231,6 +231,7 @@ struct SelectionCandidate {
   double cv_rms = 0;  ///< weighted RMS of held-out residuals [U]; NaN when not scored
   bool chosen = false;
   std::string note;  ///< why it was not scored (refusal), if so
+  std::vector<double> fold_sse;  ///< held-out weighted squared error per fold (paired tests)
 };
 
 struct SegmentResidual {

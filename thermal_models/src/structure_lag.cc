@@ -1,0 +1,306 @@
+#include "thermal_models/structure_lag.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+namespace thermocal::models {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+bool Fail(std::string* why, std::string msg) {
+  if (why) *why = std::move(msg);
+  return false;
+}
+
+// The best-scoring linear candidate of a selection on `d`: its CV score and per-fold SSE.
+struct Score {
+  double cv_rms = kNaN;
+  std::vector<double> fold_sse;
+  std::string terms;
+};
+
+// `search`: the score of the tau search, without the dT/dt term unless the user fixed it. A lag
+// is to first order a dT/dt coefficient (b(T - tau Tdot) ~ b(T) - tau b'(T) Tdot), so with the
+// term free the score is nearly flat in tau and the lag poorly located; without it the lag
+// explains what it can and the decision (with every term free) tells whether it helps.
+Score ScoreOf(const FitData& d, const OffsetFitOptions& fit, bool search = false) {
+  Score s;
+  OffsetFitOptions o = fit;
+  if (search && !o.terms.dtdt_order) o.terms.dtdt_order = 0;
+  o.max_rbf_count = 0;  // the search is over linear candidates; RBFs in the final fit only
+  if (o.terms.rbf_count && *o.terms.rbf_count > 0) o.terms.rbf_count.reset();
+  try {
+    const OffsetFitResult r = FitOffset(d, o);
+    for (const auto& c : r.summary.candidates)
+      if (std::isfinite(c.cv_rms) && !(c.cv_rms >= s.cv_rms)) {
+        s.cv_rms = c.cv_rms;
+        s.fold_sse = c.fold_sse;
+        s.terms = c.terms.Label();
+      }
+  } catch (const FitError&) {
+    // not scorable at this tau: NaN
+  }
+  return s;
+}
+
+// Mean and standard error of the per-fold log ratio a / b (folds where both are > 0).
+bool PairedLogRatio(const std::vector<double>& a, const std::vector<double>& b, double* mean,
+                    double* se) {
+  std::vector<double> lr;
+  for (std::size_t q = 0; q < a.size() && q < b.size(); ++q)
+    if (a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
+  const std::size_t k = lr.size();
+  if (k < 2) return false;
+  double m = 0;
+  for (double v : lr) m += v;
+  m /= static_cast<double>(k);
+  double var = 0;
+  for (double v : lr) var += (v - m) * (v - m);
+  var /= static_cast<double>(k - 1);
+  *mean = m;
+  *se = std::sqrt(var / static_cast<double>(k));
+  return true;
+}
+
+}  // namespace
+
+void StructureLagResponse(std::span<const double> time_s, std::span<const double> temp_c,
+                          double initial_rate_c_per_s, double tau_s,
+                          std::span<double> structure_c, std::span<double> structure_rate_c_per_s) {
+  const std::size_t n = time_s.size();
+  if (temp_c.size() != n || structure_c.size() != n || structure_rate_c_per_s.size() != n)
+    throw std::invalid_argument("StructureLagResponse: arrays of different lengths");
+  if (!(tau_s > 0) || !std::isfinite(tau_s))
+    throw std::invalid_argument(fmt::format("StructureLagResponse: tau_s = {} must be > 0", tau_s));
+  if (!std::isfinite(initial_rate_c_per_s))
+    throw std::invalid_argument("StructureLagResponse: the initial rate is not finite");
+  if (n == 0) return;
+  double ts = temp_c[0] - tau_s * initial_rate_c_per_s;
+  double last_dt = kNaN, decay = 0;
+  structure_c[0] = ts;
+  structure_rate_c_per_s[0] = (temp_c[0] - ts) / tau_s;
+  for (std::size_t k = 1; k < n; ++k) {
+    const double dt = time_s[k] - time_s[k - 1];
+    if (!(dt >= 0) || !std::isfinite(temp_c[k]))
+      throw std::invalid_argument(
+          fmt::format("StructureLagResponse: time decreases or value not finite at {}", k));
+    if (dt > 0) {
+      if (dt != last_dt) {  // regular sampling: one exp per record
+        decay = std::exp(-dt / tau_s);
+        last_dt = dt;
+      }
+      const double slope = (temp_c[k] - temp_c[k - 1]) / dt;
+      ts = temp_c[k] - tau_s * slope + (ts - temp_c[k - 1] + tau_s * slope) * decay;
+    }
+    structure_c[k] = ts;
+    structure_rate_c_per_s[k] = (temp_c[k] - ts) / tau_s;
+  }
+}
+
+bool StructureLagOptions::IsValid(std::string* why) const {
+  if (!(min_tau_s > 0) || !std::isfinite(min_tau_s))
+    return Fail(why, fmt::format("min_tau_s = {} must be > 0", min_tau_s));
+  if (!(max_tau_s > min_tau_s) || !std::isfinite(max_tau_s))
+    return Fail(why, fmt::format("max_tau_s = {} must be > min_tau_s", max_tau_s));
+  if (grid_points < 2) return Fail(why, fmt::format("grid_points = {} must be >= 2", grid_points));
+  if (refine_iterations < 0)
+    return Fail(why, fmt::format("refine_iterations = {} must be >= 0", refine_iterations));
+  if (!(one_se_factor >= 0))
+    return Fail(why, fmt::format("one_se_factor = {} must be >= 0", one_se_factor));
+  if (!(min_cv_gain > 0 && min_cv_gain < 1))
+    return Fail(why, fmt::format("min_cv_gain = {} must be in (0, 1)", min_cv_gain));
+  return true;
+}
+
+FitData WithStructureLag(const FitData& data, const std::vector<std::size_t>& records,
+                         double tau_s) {
+  FitData out = data;
+  if (tau_s == 0.0) return out;
+  std::vector<std::size_t> b = records;
+  if (b.empty() || b.front() != 0) b.insert(b.begin(), 0);
+  b.push_back(data.size());
+  for (std::size_t r = 0; r + 1 < b.size(); ++r) {
+    const std::size_t lo = b[r], hi = std::min(b[r + 1], data.size());
+    if (hi <= lo) continue;
+    const auto len = hi - lo;
+    StructureLagResponse(std::span(data.time_s).subspan(lo, len),
+                         std::span(data.temp_c).subspan(lo, len), data.dtdt_c_per_s[lo], tau_s,
+                         std::span(out.temp_c).subspan(lo, len),
+                         std::span(out.dtdt_c_per_s).subspan(lo, len));
+  }
+  return out;
+}
+
+std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& channels,
+                                             const std::vector<std::size_t>& records,
+                                             const OffsetFitOptions& fit,
+                                             const StructureLagOptions& options,
+                                             unsigned threads) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("StructureLagOptions: " + why);
+  const std::size_t nc = channels.size();
+  std::vector<StructureLagFit> out(nc);
+  if (nc == 0) return out;
+  auto leave_all = [&](const std::string& reason) {
+    for (auto& o : out) o.reason = reason;
+    return out;
+  };
+  if (!fit.terms.IsAutomatic())
+    return leave_all(
+        "structure lag left out: every term is fixed, so there is no cross-validation to choose "
+        "it (fix it with --structure-lag-s)");
+  const FitData& d0 = *channels[0];
+  // The longest record bounds the lag that can be told apart from a slow drift.
+  double longest = 0;
+  {
+    std::vector<std::size_t> b = records;
+    if (b.empty() || b.front() != 0) b.insert(b.begin(), 0);
+    b.push_back(d0.size());
+    for (std::size_t r = 0; r + 1 < b.size(); ++r)
+      if (b[r + 1] > b[r]) longest = std::max(longest, d0.time_s[b[r + 1] - 1] - d0.time_s[b[r]]);
+  }
+  const double max_tau = std::min(options.max_tau_s, 0.25 * longest);
+
+  // Scores of every channel at one tau (the lagged temperature is the same for all channels:
+  // they share the reduction windows), on up to `threads` threads.
+  auto score_all = [&](double tau, bool search) {
+    std::vector<Score> sc(nc);
+    auto work = [&](std::size_t c) {
+      const FitData& d = *channels[c];
+      sc[c] = tau == 0.0 ? ScoreOf(d, fit, search)
+                         : ScoreOf(WithStructureLag(d, records, tau), fit, search);
+    };
+    const unsigned nt = std::max(1u, std::min<unsigned>(threads, static_cast<unsigned>(nc)));
+    if (nt == 1) {
+      for (std::size_t c = 0; c < nc; ++c) work(c);
+    } else {
+      std::atomic<std::size_t> next{0};
+      std::vector<std::jthread> pool;
+      for (unsigned t = 0; t < nt; ++t)
+        pool.emplace_back([&] {
+          for (std::size_t c; (c = next.fetch_add(1)) < nc;) work(c);
+        });
+    }
+    if (search)
+      for (std::size_t c = 0; c < nc; ++c)
+        out[c].trials.push_back({tau, sc[c].cv_rms, sc[c].terms});
+    return sc;
+  };
+  const std::vector<Score> none_search = score_all(0.0, true);
+  const std::vector<Score> none = score_all(0.0, false);
+  std::vector<std::size_t> usable;  // channels scored without a lag
+  for (std::size_t c = 0; c < nc; ++c)
+    if (std::isfinite(none[c].cv_rms) && none[c].cv_rms > 0 && std::isfinite(none_search[c].cv_rms) &&
+        none_search[c].cv_rms > 0)
+      usable.push_back(c);
+  if (usable.empty()) return leave_all("structure lag left out: no model without it could be scored");
+  if (!(max_tau > options.min_tau_s))
+    return leave_all(fmt::format(
+        "structure lag left out: the longest record ({:.0f} s) is too short for a lag of at least "
+        "{:.0f} s",
+        longest, options.min_tau_s));
+
+  std::vector<double> taus;
+  auto objective = [&](double tau) {
+    std::vector<Score> sc = score_all(tau, true);
+    double j = 0;
+    for (std::size_t c : usable)
+      j += std::isfinite(sc[c].cv_rms) && sc[c].cv_rms > 0
+               ? std::log(sc[c].cv_rms / none_search[c].cv_rms)
+               : std::numeric_limits<double>::infinity();
+    taus.push_back(tau);
+    return j;
+  };
+  const double l0 = std::log(options.min_tau_s), l1 = std::log(max_tau);
+  const int g = options.grid_points;
+  std::vector<double> grid_j;
+  for (int i = 0; i < g; ++i) grid_j.push_back(objective(std::exp(l0 + (l1 - l0) * i / (g - 1))));
+  const int bi =
+      static_cast<int>(std::min_element(grid_j.begin(), grid_j.end()) - grid_j.begin());
+  // Golden-section search in ln tau between the best grid point's neighbours.
+  double a = l0 + (l1 - l0) * std::max(0, bi - 1) / (g - 1);
+  double b = l0 + (l1 - l0) * std::min(g - 1, bi + 1) / (g - 1);
+  const double phi = 0.5 * (std::sqrt(5.0) - 1.0);
+  double x1 = b - phi * (b - a), x2 = a + phi * (b - a);
+  double f1 = objective(std::exp(x1)), f2 = objective(std::exp(x2));
+  std::vector<double> js = grid_j;
+  js.push_back(f1);
+  js.push_back(f2);
+  for (int it = 0; it < options.refine_iterations; ++it) {
+    if (f1 <= f2) {
+      b = x2;
+      x2 = x1;
+      f2 = f1;
+      x1 = b - phi * (b - a);
+      f1 = objective(std::exp(x1));
+      js.push_back(f1);
+    } else {
+      a = x1;
+      x1 = x2;
+      f1 = f2;
+      x2 = a + phi * (b - a);
+      f2 = objective(std::exp(x2));
+      js.push_back(f2);
+    }
+  }
+  const std::size_t best =
+      static_cast<std::size_t>(std::min_element(js.begin(), js.end()) - js.begin());
+  if (!std::isfinite(js[best])) return leave_all("structure lag left out: no lag could be scored");
+  const double tau = taus[best];
+  // The decision, with every term free: the best model at tau against the best without a lag.
+  const std::vector<Score> at = score_all(tau, false);
+  // Pooled paired test: the per-fold log ratios of every channel.
+  std::vector<double> pooled_a, pooled_b;
+  for (std::size_t c : usable) {
+    pooled_a.insert(pooled_a.end(), at[c].fold_sse.begin(), at[c].fold_sse.end());
+    pooled_b.insert(pooled_b.end(), none[c].fold_sse.begin(), none[c].fold_sse.end());
+  }
+  double mean = 0, se = 0;
+  const bool paired = PairedLogRatio(pooled_a, pooled_b, &mean, &se);
+  // Geometric mean over the channels of the score ratio.
+  double log_ratio = 0;
+  for (std::size_t c : usable)
+    log_ratio += std::isfinite(at[c].cv_rms) && at[c].cv_rms > 0
+                     ? std::log(at[c].cv_rms / none[c].cv_rms)
+                     : std::numeric_limits<double>::infinity();
+  const double ratio = std::exp(log_ratio / static_cast<double>(usable.size()));
+  const bool kept = (paired && mean < -options.one_se_factor * se) ||
+                    ratio <= 1.0 - options.min_cv_gain;
+  const std::string pooled = fmt::format(
+      "{} channel{}: score x {:.3f}, paired log ratio {:.3f} +- {:.3f}", usable.size(),
+      usable.size() == 1 ? "" : "s", ratio, paired ? mean : kNaN, paired ? se : kNaN);
+  for (std::size_t c = 0; c < nc; ++c) {
+    StructureLagFit& o = out[c];
+    const double gain = std::isfinite(at[c].cv_rms) && std::isfinite(none[c].cv_rms)
+                            ? 1.0 - at[c].cv_rms / none[c].cv_rms
+                            : kNaN;
+    if (!kept) {
+      o.reason = fmt::format(
+          "structure lag left out: the best lag ({:.1f} s) is not clearly better ({}); this "
+          "channel's score {:+.1f} %",
+          tau, pooled, -100.0 * gain);
+    } else if (!(gain >= 0)) {
+      o.reason = fmt::format(
+          "structure lag left out for this channel: the unit's lag ({:.1f} s; {}) would raise its "
+          "cross-validation score by {:.1f} %",
+          tau, pooled, -100.0 * gain);
+    } else {
+      o.kept = true;
+      o.tau_s = tau;
+      o.reason = fmt::format(
+          "structure lag {:.1f} s kept ({}): cross-validation score {:.3g} -> {:.3g} ({:.1f} % "
+          "lower)",
+          tau, pooled, none[c].cv_rms, at[c].cv_rms, 100.0 * gain);
+    }
+  }
+  return out;
+}
+
+}  // namespace thermocal::models
