@@ -33,7 +33,8 @@ struct FitArgs {
   std::string loss = "none", weighting = "temperature";
   std::vector<std::string> channels;
   int max_order = 6, max_rbf = 3;
-  double reduce_window_s = 30.0, derivative_window_s = 300.0, weight_bin_c = 1.0;
+  double reduce_window_s = 30.0, weight_bin_c = 1.0;
+  std::string derivative_window_s = "auto";
   double motion_threshold_sigma = 8.0, motion_window_s = 300.0;
   bool no_motion_rejection = false;
   int cv_folds = 8;
@@ -96,6 +97,8 @@ void PrintSummary(const FitPipelineResult& r) {
   for (const FitLogReport& l : r.logs)
     fmt::print("{}: {} rows, {} segments, {} rows rejected as motion\n", l.path, l.rows, l.segments,
                l.rows_rejected_motion);
+  for (const std::string& w : r.window_notes) fmt::print("{}\n", w);
+  fmt::print("model temperature and dT/dt smoothed over {:.0f} s\n", r.model.derivative_window_s);
   for (std::size_t i = 0; i < r.model.channels.size(); ++i) {
     const ChannelModel& c = r.model.channels[i];
     const models::OffsetFitSummary& s = r.summaries[i];
@@ -196,7 +199,20 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   o.motion.enabled = !a.no_motion_rejection;
   o.motion.threshold_sigma = a.motion_threshold_sigma;
   o.motion.window_s = a.motion_window_s;
-  o.segmentation.derivative_window_s = a.derivative_window_s;
+  if (a.derivative_window_s == "auto") {
+    o.auto_model_window = true;  // segmentation at its default window, the model's chosen
+  } else {
+    double w = 0;
+    try {
+      std::size_t pos = 0;
+      w = std::stod(a.derivative_window_s, &pos);
+      if (pos != a.derivative_window_s.size()) throw std::invalid_argument(a.derivative_window_s);
+    } catch (const std::exception&) {
+      throw std::invalid_argument("--derivative-window-s " + a.derivative_window_s +
+                                  ": expected auto or a window in seconds");
+    }
+    o.segmentation.derivative_window_s = w;
+  }
   o.channels = ParseChannels(a.channels);
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
@@ -262,7 +278,9 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
       "--reduce-window-s", args->reduce_window_s,
       "Average samples over windows of this length before fitting, 0 = off (default 30)");
   sub->add_option("--derivative-window-s", args->derivative_window_s,
-                  "Smoothing window of the temperature and dT/dt (default 300)");
+                  "Smoothing window of the model's temperature and dT/dt in s, or auto: the "
+                  "shortest of 60..300 s the thermometer's noise and quantisation allow on the "
+                  "log's ramps (default auto; segmentation keeps 300 s)");
   sub->add_option("--weight-bin-c", args->weight_bin_c,
                   "Temperature bin of the weighting (default 1)");
   sub->add_option("--cv-folds", args->cv_folds, "Cross-validation folds (default 8)");

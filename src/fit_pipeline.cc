@@ -98,7 +98,6 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   mf.provenance.tool_version = THERMOCAL_VERSION;
   mf.provenance.command_line = command_line;
   mf.provenance.created_utc = UtcNow();
-  mf.derivative_window_s = options.segmentation.derivative_window_s;
   mf.derivative_poly_order = options.segmentation.derivative_poly_order;
   mf.lag = options.lag;
 
@@ -106,34 +105,80 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   std::vector<std::size_t> records;  // first observation of each log (the same in every channel)
   std::vector<SegmentMetrics> segment_table;
   int next_segment = 0, next_block = 0;
-  for (std::size_t li = 0; li < logs.size(); ++li) {
+  // With the lag source the lag-predicted temperature stands for the sensor temperature: it is
+  // smoothed, differentiated and segmented like one (as validate does).
+  std::vector<chamber::ChamberLog> lag_logs(logs.size());
+  auto temp_of = [&](std::size_t li) -> std::pair<const chamber::ChamberLog*, chamber::Column> {
     const chamber::ChamberLog& log = *logs[li];
-    say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
-                    log.rows()));
-    // With the lag source the lag-predicted temperature stands for the sensor temperature: it is
-    // smoothed, differentiated and segmented like one (as validate does).
-    chamber::ChamberLog lag_log;
-    const chamber::ChamberLog* temp_log = &log;
-    chamber::Column temp_column = chamber::Column::kSensorTemp;
-    if (source == TemperatureSource::kLag) {
-      if (options.lag_temperature_c[li].size() != log.rows())
-        throw std::invalid_argument("FitLogs: lag temperature of a different length than the log");
+    if (source != TemperatureSource::kLag) {
+      RequireModelInputColumn(log, *TemperatureColumn(source));
+      return {&log, *TemperatureColumn(source)};
+    }
+    if (options.lag_temperature_c[li].size() != log.rows())
+      throw std::invalid_argument("FitLogs: lag temperature of a different length than the log");
+    chamber::ChamberLog& lag_log = lag_logs[li];
+    if (lag_log.rows() == 0) {
       lag_log[chamber::Column::kTime] = log.time();
       lag_log[chamber::Column::kSensorTemp] = options.lag_temperature_c[li];
       lag_log.report = log.report;
-      temp_log = &lag_log;
-    } else {
-      temp_column = *TemperatureColumn(source);
     }
-    RequireModelInputColumn(*temp_log, temp_column);
+    return {&lag_log, chamber::Column::kSensorTemp};
+  };
+  auto segment = [&](std::size_t li) {
+    const auto [temp_log, temp_column] = temp_of(li);
+    say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", logs[li]->report.path,
+                    logs[li]->rows()));
     chamber::SegmentationOptions so = options.segmentation;
     so.temperature = temp_column;
-    chamber::Segmentation seg = chamber::SegmentLog(*temp_log, so);
-    // SegmentLog smoothed temp_column with derivative_window_s / derivative_poly_order (=
-    // mf.derivative_*) and BreakRows(*temp_log): exactly what ComputeModelInputs(*temp_log,
-    // temp_column, mf.derivative_window_s, mf.derivative_poly_order) computes (compensate's
-    // path), so it is taken over instead of computed a second time.
-    const ModelInputs in = ModelInputsFromSmoothed(temp_column, std::move(seg.smoothed));
+    return chamber::SegmentLog(*temp_log, so);
+  };
+  // The smoothing window of the model's T and dT/dt: the segmentation's, or (auto) the shortest
+  // every log's thermometer allows (chamber::ChooseDerivativeWindow on its typical ramp rate).
+  std::vector<std::optional<chamber::Segmentation>> pre(logs.size());
+  double model_window_s = options.segmentation.derivative_window_s;
+  if (options.auto_model_window) {
+    model_window_s = 0;
+    for (std::size_t li = 0; li < logs.size(); ++li) {
+      pre[li] = segment(li);
+      // Typical ramp rate: the duration-weighted median |rate| of the heating/cooling segments.
+      std::vector<std::pair<double, double>> rates;  // (|rate| degC/s, duration)
+      double total = 0;
+      for (const chamber::Segment& sg : pre[li]->segments)
+        if (sg.kind != chamber::SegmentKind::kSoak && sg.duration_s() > 0) {
+          rates.emplace_back(std::abs(sg.mean_rate_c_per_min) / 60.0, sg.duration_s());
+          total += sg.duration_s();
+        }
+      std::sort(rates.begin(), rates.end());
+      double rate = 0, acc = 0;
+      for (const auto& [r, d] : rates) {
+        acc += d;
+        rate = r;
+        if (acc >= 0.5 * total) break;
+      }
+      const auto [temp_log, temp_column] = temp_of(li);
+      const chamber::WindowChoice w =
+          chamber::ChooseDerivativeWindow(temp_log->time(), (*temp_log)[temp_column], rate);
+      model_window_s = std::max(model_window_s, w.window_s);
+      result.window_notes.push_back(
+          fmt::format("{}: dT/dt window {:.0f} s: {}", logs[li]->report.path, w.window_s, w.reason));
+    }
+  }
+  mf.derivative_window_s = model_window_s;
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    const chamber::ChamberLog& log = *logs[li];
+    const auto [temp_log, temp_column] = temp_of(li);
+    chamber::Segmentation seg = pre[li] ? std::move(*pre[li]) : segment(li);
+    pre[li].reset();
+    // SegmentLog smoothed temp_column with derivative_window_s / derivative_poly_order and
+    // BreakRows(*temp_log): when the model's window is the same, exactly what
+    // ComputeModelInputs(*temp_log, temp_column, mf.derivative_window_s, mf.derivative_poly_order)
+    // computes (compensate's path), so it is taken over instead of computed a second time.
+    const bool same_window = model_window_s == options.segmentation.derivative_window_s;
+    if (!same_window) seg.smoothed = chamber::SmoothedSignal{};  // freed before the new smoothing
+    const ModelInputs in = same_window
+                               ? ModelInputsFromSmoothed(temp_column, std::move(seg.smoothed))
+                               : ComputeModelInputs(*temp_log, temp_column, model_window_s,
+                                                    options.segmentation.derivative_poly_order);
     std::vector<models::RowSpan> spans;
     for (std::size_t s = 0; s < seg.segments.size(); ++s) {
       const chamber::Segment& sg = seg.segments[s];

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "chamber/derivative.h"
 #include "chamber/log.h"
 #include "chamber/segmentation.h"
 #include "model_io.h"
@@ -44,6 +45,10 @@ struct FitPipelineOptions {
   /// nullopt = chosen per channel by cross-validation (kept only when it helps significantly),
   /// 0 = none, > 0 = fixed [s].
   std::optional<double> structure_tau_s;
+  /// true: the model's T and dT/dt are smoothed with the shortest window the thermometers allow
+  /// (chamber::ChooseDerivativeWindow; the segmentation keeps segmentation.derivative_window_s);
+  /// false: with segmentation.derivative_window_s.
+  bool auto_model_window = false;
   models::StructureLagOptions structure_lag;
   bool IsValid(std::string* why) const;
 };
@@ -59,6 +64,7 @@ struct FitPipelineResult {
   ModelFile model;
   std::vector<FitLogReport> logs;
   std::vector<models::OffsetFitSummary> summaries;  ///< per fitted channel, same order
+  std::vector<std::string> window_notes;  ///< per log, with auto_model_window: the window chosen
 };
 
 /// Throws chamber::InputError (missing columns), models::FitError (refusals, with the channel

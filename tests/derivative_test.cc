@@ -10,6 +10,8 @@
 #include <cmath>
 #include <random>
 #include <stdexcept>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace thermocal::chamber {
@@ -222,6 +224,49 @@ TEST(SmoothDerivative, RejectsBadInput) {
   EXPECT_THROW(SmoothDerivative(std::vector<double>{0, 2, 1}, y, o), std::invalid_argument);
   EXPECT_THROW(SmoothDerivative(t, std::vector<double>{1, NAN, 3}, o), std::invalid_argument);
   EXPECT_TRUE(SmoothDerivative({}, {}, o).value.empty());
+}
+
+// ChooseDerivativeWindow: a ramp of 1 degC/min at 1 Hz through thermometers of known step and
+// noise; the expected windows follow from the two criteria (>= 10 steps per window, dT/dt noise
+// sigma sqrt(12 / w) / w <= 1 % of the rate).
+TEST(ChooseDerivativeWindow, FollowsTheThermometersStepAndNoise) {
+  constexpr double kRate = 1.0 / 60.0;
+  auto ramp = [&](double step, double noise, std::uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> n01;
+    std::vector<double> t, y;
+    for (int i = 0; i < 3600; ++i) {
+      t.push_back(i);
+      double v = 20 + kRate * i + noise * n01(rng);
+      if (step > 0) v = step * std::round(v / step);
+      y.push_back(v);
+    }
+    return std::make_pair(t, y);
+  };
+  struct Case {
+    double step, noise, expect;
+  };
+  // 1/512 degC die thermometer with 0.01 degC noise: 0.01 sqrt(12/60)/60 = 7e-5 < 1.7e-4 -> 60 s.
+  // 0.1 degC steps: 10 steps in 60 s -> 60 s. 0.25 degC: 8 steps in 120 s, 12 in 180 s -> 180 s.
+  // Whole degrees: 5 steps in 300 s, none qualifies -> the longest (300 s).
+  // 0.2 degC noise: the noise criterion needs w^1.5 >= 0.2 sqrt(12) / 1.7e-4 ~ 4200 -> 300 s.
+  for (const Case& c : {Case{1.0 / 512, 0.01, 60}, Case{0.1, 0.0, 60}, Case{0.25, 0.0, 180},
+                        Case{1.0, 0.0, 300}, Case{0.0, 0.2, 300}}) {
+    const auto [t, y] = ramp(c.step, c.noise, 7);
+    const WindowChoice w = ChooseDerivativeWindow(t, y, kRate);
+    EXPECT_EQ(w.window_s, c.expect) << "step " << c.step << " noise " << c.noise << ": " << w.reason;
+    if (c.step > 0.01) {
+      EXPECT_NEAR(w.quantisation_c, c.step, 1e-9);
+    }
+    EXPECT_NEAR(w.rate_hz, 1.0, 1e-12);
+  }
+  {
+    const auto [t, y] = ramp(0, 0.05, 8);
+    EXPECT_NEAR(ChooseDerivativeWindow(t, y, kRate).noise_c, 0.05, 0.005);  // 3600 samples: ~2 %
+  }
+  const auto [t, y] = ramp(1.0, 0, 9);
+  EXPECT_NE(ChooseDerivativeWindow(t, y, kRate).reason.find("no window"), std::string::npos);
+  EXPECT_EQ(ChooseDerivativeWindow(t, y, 0.0).window_s, 300.0);  // no ramp: the longest
 }
 
 }  // namespace

@@ -1,9 +1,12 @@
 // Smoothing derivative: local polynomial regression over a centred window, O(n) running sums.
 #include "chamber/derivative.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <thread>
@@ -273,6 +276,67 @@ std::vector<std::size_t> BreakRows(const ChamberLog& log) {
   std::sort(rows.begin(), rows.end());
   rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
   return rows;
+}
+
+WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<const double> temp_c,
+                                    double ramp_rate_c_per_s,
+                                    std::span<const double> candidates_s) {
+  if (time_s.size() != temp_c.size())
+    throw std::invalid_argument("ChooseDerivativeWindow: arrays of different lengths");
+  if (candidates_s.empty()) throw std::invalid_argument("ChooseDerivativeWindow: no candidates");
+  WindowChoice c;
+  c.window_s = candidates_s.back();
+  const std::size_t n = time_s.size();
+  if (n < 8 || !(ramp_rate_c_per_s > 0) || !std::isfinite(ramp_rate_c_per_s)) {
+    c.reason = "too few samples or no ramp: the longest window";
+    return c;
+  }
+  // The medians from at most ~2^18 evenly spread samples (memory stays small on long logs); the
+  // step from every sample.
+  const std::size_t stride = std::max<std::size_t>(1, n >> 18);
+  std::vector<double> dt, d2;
+  dt.reserve(n / stride + 1);
+  d2.reserve(n / stride + 1);
+  double q = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 1; i < n; ++i) {
+    const double d = std::abs(temp_c[i] - temp_c[i - 1]);
+    if (d > 1e-9) q = std::min(q, d);
+    if (i % stride) continue;
+    dt.push_back(time_s[i] - time_s[i - 1]);
+    if (i >= 2) d2.push_back(std::abs(temp_c[i] - 2 * temp_c[i - 1] + temp_c[i - 2]));
+  }
+  auto median = [](std::vector<double>& v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  const double mdt = median(dt);
+  const double sigma = 1.4826 * median(d2) / std::sqrt(6.0);
+  c.quantisation_c = std::isfinite(q) ? q : 0.0;
+  c.noise_c = sigma;
+  c.rate_hz = mdt > 0 ? 1.0 / mdt : 0.0;
+  if (!(c.rate_hz > 0)) {
+    c.reason = "no sample rate: the longest window";
+    return c;
+  }
+  for (double w : candidates_s) {
+    const double steps = c.quantisation_c > 0 ? ramp_rate_c_per_s * w / c.quantisation_c
+                                              : std::numeric_limits<double>::infinity();
+    const double samples = std::max(2.0, w * c.rate_hz);
+    const double rate_noise = sigma * std::sqrt(12.0 / samples) / w;
+    if (steps >= 10.0 && rate_noise <= 0.01 * ramp_rate_c_per_s) {
+      c.window_s = w;
+      c.reason = fmt::format(
+          "shortest window with >= 10 quantisation steps and dT/dt noise <= 1 % of the ramp rate "
+          "{:.3g} degC/min (step {:.3g} degC, noise {:.3g} degC, {:.3g} Hz)",
+          60 * ramp_rate_c_per_s, c.quantisation_c, sigma, c.rate_hz);
+      return c;
+    }
+  }
+  c.reason = fmt::format(
+      "no window up to {:.0f} s keeps dT/dt within 1 % of the ramp rate {:.3g} degC/min (step "
+      "{:.3g} degC, noise {:.3g} degC, {:.3g} Hz): the longest",
+      candidates_s.back(), 60 * ramp_rate_c_per_s, c.quantisation_c, sigma, c.rate_hz);
+  return c;
 }
 
 }  // namespace thermocal::chamber

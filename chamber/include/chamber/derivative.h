@@ -40,6 +40,9 @@
 
 namespace thermocal::chamber {
 
+/// Candidate windows of ChooseDerivativeWindow [s], shortest first.
+inline constexpr double kDerivativeWindowsS[] = {60.0, 90.0, 120.0, 180.0, 240.0, 300.0};
+
 struct DerivativeOptions {
   double window_s = 300.0;  ///< full window width w [s]; must be finite and > 0
   int poly_order = 1;       ///< 1 (local linear) or 2 (local quadratic)
@@ -70,5 +73,25 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
 
 /// Break rows of a log (the first row after each recorded gap), sorted and unique.
 std::vector<std::size_t> BreakRows(const ChamberLog& log);
+
+/// The shortest smoothing window for the model's T and dT/dt that this thermometer allows.
+///
+/// A long window rounds the corners of the chamber profile (the local line across the start or end
+/// of a ramp is off by a fraction of the rate change times the window, over a whole window), which
+/// biases a temperature model fitted through them; a short one lets the thermometer's noise and
+/// quantisation into dT/dt. From the raw temperature: its quantisation step q (the smallest
+/// non-zero difference between consecutive samples), its white noise sigma (from second
+/// differences, robustly: 1.4826 MAD / sqrt(6)) and the sample rate; and the typical ramp rate r
+/// (> 0, degC/s). The choice is the shortest candidate w for which the staircase spans at least
+/// 10 steps (r w / q >= 10: slope error <= 3 %) and the noise on dT/dt, sigma sqrt(12 / N) / w
+/// with N = w x rate, is at most 1 % of r; the longest candidate when none qualifies.
+struct WindowChoice {
+  double window_s = 0;
+  double quantisation_c = 0, noise_c = 0, rate_hz = 0;
+  std::string reason;
+};
+WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<const double> temp_c,
+                                    double ramp_rate_c_per_s,
+                                    std::span<const double> candidates_s = kDerivativeWindowsS);
 
 }  // namespace thermocal::chamber
