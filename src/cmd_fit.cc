@@ -47,6 +47,17 @@ std::string CommandLine(const FitArgs& a) {
   return InvocationCommandLine(s + " --out " + a.out);
 }
 
+// The whole of `v` as a number; else "OPTION V: expected EXPECTED".
+double ParseNumber(const std::string& v, const char* option, const char* expected) {
+  try {
+    std::size_t pos = 0;
+    const double x = std::stod(v, &pos);
+    if (pos == v.size()) return x;
+  } catch (const std::exception&) {
+  }
+  throw std::invalid_argument(fmt::format("{} {}: expected {}", option, v, expected));
+}
+
 // "auto" -> nullopt, "off" -> off_value, else an integer in [lo, hi].
 std::optional<int> ParseCount(const std::string& v, const char* option, int off_value, int lo,
                               int hi) {
@@ -170,15 +181,8 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   if (a.structure_lag_s == "off") {
     o.structure_tau_s = 0.0;
   } else if (a.structure_lag_s != "auto") {
-    double tau = 0;
-    try {
-      std::size_t pos = 0;
-      tau = std::stod(a.structure_lag_s, &pos);
-      if (pos != a.structure_lag_s.size()) throw std::invalid_argument(a.structure_lag_s);
-    } catch (const std::exception&) {
-      throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
-                                  ": expected auto, off or a time constant in seconds");
-    }
+    const double tau = ParseNumber(a.structure_lag_s, "--structure-lag-s",
+                                   "auto, off or a time constant in seconds");
     if (!(tau > 0) || !std::isfinite(tau))
       throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
                                   ": the time constant must be > 0 (or off)");
@@ -202,16 +206,8 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   if (a.derivative_window_s == "auto") {
     o.auto_model_window = true;  // segmentation at its default window, the model's chosen
   } else {
-    double w = 0;
-    try {
-      std::size_t pos = 0;
-      w = std::stod(a.derivative_window_s, &pos);
-      if (pos != a.derivative_window_s.size()) throw std::invalid_argument(a.derivative_window_s);
-    } catch (const std::exception&) {
-      throw std::invalid_argument("--derivative-window-s " + a.derivative_window_s +
-                                  ": expected auto or a window in seconds");
-    }
-    o.segmentation.derivative_window_s = w;
+    o.segmentation.derivative_window_s =
+        ParseNumber(a.derivative_window_s, "--derivative-window-s", "auto or a window in seconds");
   }
   o.channels = ParseChannels(a.channels);
   std::string why;

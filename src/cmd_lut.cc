@@ -216,9 +216,10 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
   }
   for (Column col : channels)
     if (const ChannelModel* c = mf.Find(col); c && c->structure_tau_s > 0)
-      fmt::print("  {}: steady-state table; the model's structure lag ({:.1f} s) is applied by "
-                 "filtering the temperature before the lookup, T += dt/tau (T_sensor - T)\n",
-                 chamber::ColumnName(col), c->structure_tau_s);
+      fmt::print(
+          "  {}: steady-state table; the model's structure lag ({:.1f} s) is applied by "
+          "filtering the temperature before the lookup, T += dt/tau (T_sensor - T)\n",
+          chamber::ColumnName(col), c->structure_tau_s);
   (void)global;
   return kExitOk;
 }

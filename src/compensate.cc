@@ -2,6 +2,9 @@
 
 #include <fmt/core.h>
 
+#include <map>
+#include <utility>
+
 #include "chamber/derivative.h"
 #include "chamber/input_error.h"
 #include "thermal_models/structure_lag.h"
@@ -72,20 +75,28 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     if (c && !log.Has(col)) out.not_in_log.push_back(col);
     if (!c && log.Has(col)) out.not_fitted.push_back(col);
   }
+  // With a structure lag the model's T and dT/dt are those of the structure, filtered from the
+  // smoothed source temperature over the whole log (as in the fit); computed once per source and
+  // time constant (the fit gives every channel of a unit the same one).
+  std::map<std::pair<int, double>, ModelInputs> lagged;
+  auto model_inputs_for = [&](const ChannelModel& c) -> const ModelInputs& {
+    const ModelInputs& src = inputs_for(c);
+    if (!(c.structure_tau_s > 0) || n == 0) return src;
+    auto [it, fresh] =
+        lagged.try_emplace({static_cast<int>(c.temperature_source), c.structure_tau_s});
+    ModelInputs& l = it->second;
+    if (fresh) {
+      l.source = src.source;
+      l.temp_c.resize(n);
+      l.dtdt_c_per_s.resize(n);
+      models::StructureLagResponse(log.time(), src.temp_c, src.dtdt_c_per_s[0], c.structure_tau_s,
+                                   l.temp_c, l.dtdt_c_per_s);
+    }
+    return l;
+  };
   for (const ChannelModel& c : model.channels) {
     if (!log.Has(c.channel)) continue;
-    const ModelInputs& source_in = inputs_for(c);
-    // With a structure lag the model's T and dT/dt are those of the structure, filtered from
-    // the smoothed source temperature over the whole log (as in the fit).
-    ModelInputs lagged;
-    if (c.structure_tau_s > 0 && n > 0) {
-      lagged.source = source_in.source;
-      lagged.temp_c.resize(n);
-      lagged.dtdt_c_per_s.resize(n);
-      models::StructureLagResponse(log.time(), source_in.temp_c, source_in.dtdt_c_per_s[0],
-                                   c.structure_tau_s, lagged.temp_c, lagged.dtdt_c_per_s);
-    }
-    const ModelInputs& in = c.structure_tau_s > 0 && n > 0 ? lagged : source_in;
+    const ModelInputs& in = model_inputs_for(c);
     const std::vector<double>& raw = log[c.channel];
     std::vector<double>& dst = out.corrected[c.channel];
     std::vector<double> off(n);

@@ -140,27 +140,12 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     model_window_s = 0;
     for (std::size_t li = 0; li < logs.size(); ++li) {
       pre[li] = segment(li);
-      // Typical ramp rate: the duration-weighted median |rate| of the heating/cooling segments.
-      std::vector<std::pair<double, double>> rates;  // (|rate| degC/s, duration)
-      double total = 0;
-      for (const chamber::Segment& sg : pre[li]->segments)
-        if (sg.kind != chamber::SegmentKind::kSoak && sg.duration_s() > 0) {
-          rates.emplace_back(std::abs(sg.mean_rate_c_per_min) / 60.0, sg.duration_s());
-          total += sg.duration_s();
-        }
-      std::sort(rates.begin(), rates.end());
-      double rate = 0, acc = 0;
-      for (const auto& [r, d] : rates) {
-        acc += d;
-        rate = r;
-        if (acc >= 0.5 * total) break;
-      }
       const auto [temp_log, temp_column] = temp_of(li);
-      const chamber::WindowChoice w =
-          chamber::ChooseDerivativeWindow(temp_log->time(), (*temp_log)[temp_column], rate);
+      const chamber::WindowChoice w = chamber::ChooseDerivativeWindow(
+          temp_log->time(), (*temp_log)[temp_column], chamber::TypicalRampRate(*pre[li]));
       model_window_s = std::max(model_window_s, w.window_s);
-      result.window_notes.push_back(
-          fmt::format("{}: dT/dt window {:.0f} s: {}", logs[li]->report.path, w.window_s, w.reason));
+      result.window_notes.push_back(fmt::format("{}: dT/dt window {:.0f} s: {}",
+                                                logs[li]->report.path, w.window_s, w.reason));
     }
   }
   mf.derivative_window_s = model_window_s;

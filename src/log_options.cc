@@ -84,7 +84,8 @@ chamber::ReadOptions MakeReadOptions(const LogReadArgs& args) {
   if (!args.time_unit.empty()) {
     const auto u = chamber::UnitFromString(args.time_unit);
     if (!u || !chamber::UnitFits(chamber::Column::kTime, *u))
-      throw std::invalid_argument("--time-unit: '" + args.time_unit + "' is not s, ms, us, ns, min, h, iso8601 or time-of-day");
+      throw std::invalid_argument("--time-unit: '" + args.time_unit +
+                                  "' is not s, ms, us, ns, min, h, iso8601 or time-of-day");
     o.time_unit = *u;
   }
   const auto p = chamber::BadLinePolicyFromString(args.on_bad_line);

@@ -254,7 +254,8 @@ TEST(ChooseDerivativeWindow, FollowsTheThermometersStepAndNoise) {
                         Case{1.0, 0.0, 300}, Case{0.0, 0.2, 300}}) {
     const auto [t, y] = ramp(c.step, c.noise, 7);
     const WindowChoice w = ChooseDerivativeWindow(t, y, kRate);
-    EXPECT_EQ(w.window_s, c.expect) << "step " << c.step << " noise " << c.noise << ": " << w.reason;
+    EXPECT_EQ(w.window_s, c.expect)
+        << "step " << c.step << " noise " << c.noise << ": " << w.reason;
     if (c.step > 0.01) {
       EXPECT_NEAR(w.quantisation_c, c.step, 1e-9);
     }

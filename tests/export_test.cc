@@ -12,8 +12,8 @@
 
 #include <algorithm>
 #include <array>
-#include <cfloat>
 #include <cctype>
+#include <cfloat>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -170,10 +170,10 @@ std::map<std::string, double> ParseParm(const std::string& text) {
     EXPECT_NE(comma, std::string::npos) << line;
     if (comma == std::string::npos) continue;
     const std::string name = line.substr(0, comma);
-    const bool valid = !name.empty() && name.size() <= 16 &&
-                       std::all_of(name.begin(), name.end(), [](char c) {
-                         return (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
-                       });
+    const bool valid =
+        !name.empty() && name.size() <= 16 && std::all_of(name.begin(), name.end(), [](char c) {
+          return (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '_';
+        });
     EXPECT_TRUE(valid) << name;
     std::size_t used = 0;
     out[name] = std::stod(line.substr(comma + 1), &used);
@@ -231,7 +231,8 @@ void CheckPx4(bool rich) {
   std::set<std::string> px4_names;
   for (const char* s : {"G", "A"}) {
     px4_names.insert(fmt::format("TC_{}_ENABLE", s));
-    for (const char* f : {"ID", "TMIN", "TMAX", "TREF"}) px4_names.insert(fmt::format("TC_{}1_{}", s, f));
+    for (const char* f : {"ID", "TMIN", "TMAX", "TREF"})
+      px4_names.insert(fmt::format("TC_{}1_{}", s, f));
     for (int k = 0; k < 4; ++k)
       for (int a = 0; a < 3; ++a) px4_names.insert(fmt::format("TC_{}1_X{}_{}", s, k, a));
   }
@@ -305,7 +306,8 @@ void CheckArduPilot(bool rich) {
   std::set<std::string> ap_names{"INS_TCAL2_ENABLE", "INS_TCAL2_TMIN", "INS_TCAL2_TMAX"};
   for (const char* s : {"ACC", "GYR"})
     for (int k = 1; k <= 3; ++k)
-      for (const char* a : {"X", "Y", "Z"}) ap_names.insert(fmt::format("INS_TCAL2_{}{}_{}", s, k, a));
+      for (const char* a : {"X", "Y", "Z"})
+        ap_names.insert(fmt::format("INS_TCAL2_{}{}_{}", s, k, a));
   for (const auto& [name, v] : p) EXPECT_TRUE(ap_names.contains(name)) << name;
   EXPECT_EQ(p.at("INS_TCAL2_ENABLE"), 1);
   EXPECT_EQ(p.at("INS_TCAL2_TMIN"), kLo);

@@ -200,8 +200,9 @@ TEST(OffsetFit, RbfIsFoundWhenTheNoiseDilutesTheScore) {
       if (c.chosen) chosen = c.cv_rms;
     }
     if (chosen > 0.9 * best0) ++diluted;
-    const double tol = 5.0 * kNoise *
-                       std::sqrt(2.0 * r.model.layout().size() / static_cast<double>(run.value.size()));
+    const double tol =
+        5.0 * kNoise *
+        std::sqrt(2.0 * r.model.layout().size() / static_cast<double>(run.value.size()));
     EXPECT_LT(MaxCurveError(r.model, full, -20, 70), tol) << seed << " " << r.summary.BriefReport();
     const OffsetFitResult cubic = FitOffset(Reduce(run, 30.0), Fixed(3, 1));
     EXPECT_GT(MaxCurveError(cubic.model, full, -20, 70), 0.5 * small_bump(40)) << seed;
@@ -297,8 +298,8 @@ TEST(OffsetFit, DriftIsNotMistakenForTemperatureDependence) {
   o.max_rbf_count = 0;
   const OffsetFitResult sel = FitOffset(d, o);
   EXPECT_TRUE(sel.summary.terms.drift) << sel.summary.terms.Label();
-  EXPECT_LT(MaxCurveError(sel.model, Cubic, -20, 70), Tolerance(sel.model.terms().num_parameters(),
-                                                                run.value.size()));
+  EXPECT_LT(MaxCurveError(sel.model, Cubic, -20, 70),
+            Tolerance(sel.model.terms().num_parameters(), run.value.size()));
 }
 
 TEST(OffsetFit, RefusesTooSmallASpanForTheOrder) {

@@ -573,8 +573,8 @@ TEST_F(ReaderTest, Iso8601TimestampsToUnixSeconds) {
                                  o);
   ASSERT_EQ(log.rows(), 6u);
   const double t0 = kMidnight + 4 * 3600 + 31 * 60 + 47;
-  const double expect[] = {t0, t0 + 0.25, t0 + 1.5, t0 + 2, kMidnight + 4 * 3600 + 32 * 60,
-                           kMidnight + 86400};
+  const double expect[] = {
+      t0, t0 + 0.25, t0 + 1.5, t0 + 2, kMidnight + 4 * 3600 + 32 * 60, kMidnight + 86400};
   for (std::size_t i = 0; i < 6; ++i) EXPECT_NEAR(log.time()[i], expect[i], 1e-6) << i;
   EXPECT_EQ(log.report.lines_skipped, 0u);
   // Leap years: 2024-02-29 exists, 2025-02-29 does not.
@@ -588,9 +588,8 @@ TEST_F(ReaderTest, Iso8601TimestampsToUnixSeconds) {
   // --time-unit on a canonical file, and the fast path (every line well formed) = general path.
   ReadOptions c;
   c.time_unit = Unit::kIso8601;
-  const ChamberLog fast =
-      ReadLog(Write("c.csv", kHeader + "2026-12-16T00:00:00.125Z,20,0\n2026-12-16T00:00:01Z,20,0\n"),
-              c);
+  const ChamberLog fast = ReadLog(
+      Write("c.csv", kHeader + "2026-12-16T00:00:00.125Z,20,0\n2026-12-16T00:00:01Z,20,0\n"), c);
   EXPECT_NEAR(fast.time()[0], kMidnight + 0.125, 1e-6);
   EXPECT_NEAR(fast.time()[1], kMidnight + 1.0, 1e-6);
 }
@@ -604,8 +603,8 @@ TEST_F(ReaderTest, TimeOfDayCountsMidnights) {
       o);
   ASSERT_EQ(log.rows(), 6u);
   const double base = 86399.0;  // 23:59:59
-  const double expect[] = {base - 0.5, base + 0.75, 86401.0, 86400.0 + 43200.0,
-                           86400.0 + base, 2 * 86400.0 + 0.5};
+  const double expect[] = {base - 0.5,        base + 0.75,    86401.0,
+                           86400.0 + 43200.0, 86400.0 + base, 2 * 86400.0 + 0.5};
   for (std::size_t i = 0; i < 6; ++i) EXPECT_NEAR(log.time()[i], expect[i], 1e-9) << i;
   // A step back of less than 12 h is time going backwards, not a new day.
   ExpectError(kHeader + "10:00:00,20,0\n09:00:00,20,0\n", o, 3, 1, "time goes backwards");

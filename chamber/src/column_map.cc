@@ -339,7 +339,8 @@ std::string ParseClockTime(std::string_view f, Unit u, double* seconds) {
   if (!ymd.ok()) return bad(fmt::format("{:04}-{:02}-{:02} is not a date", y, mo, d));
   double tod = 0;
   if (p < f.size()) {
-    if (f[p] != 'T' && f[p] != 't' && f[p] != ' ') return bad("expected 'T' or a space after the date");
+    if (f[p] != 'T' && f[p] != 't' && f[p] != ' ')
+      return bad("expected 'T' or a space after the date");
     ++p;
     const std::string e = ClockOfDay(f, &p, false, &tod);
     if (!e.empty()) return bad(e);

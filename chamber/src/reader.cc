@@ -419,8 +419,8 @@ const char* FastRow(const char* p, const char* end, Delimiter d, std::size_t n_f
           while (p < end && !blank(*p) && *p != '\n' && *p != '\r') ++p;
         else
           while (p < end && *p != delim && *p != '\n' && *p != '\r') ++p;
-        if (!ParseClockTime(std::string_view(b, static_cast<std::size_t>(p - b)),
-                            targets[ti].unit, &raw)
+        if (!ParseClockTime(std::string_view(b, static_cast<std::size_t>(p - b)), targets[ti].unit,
+                            &raw)
                  .empty())
           return nullptr;
       } else {

@@ -443,6 +443,24 @@ Segmentation SegmentLog(const ChamberLog& log, const SegmentationOptions& option
   return seg;
 }
 
+double TypicalRampRate(const Segmentation& seg) {
+  std::vector<std::pair<double, double>> rates;  // (|rate| degC/s, duration s)
+  double total = 0;
+  for (const Segment& sg : seg.segments)
+    if (sg.kind != SegmentKind::kSoak && sg.duration_s() > 0) {
+      rates.emplace_back(std::abs(sg.mean_rate_c_per_min) / 60.0, sg.duration_s());
+      total += sg.duration_s();
+    }
+  std::sort(rates.begin(), rates.end());
+  double rate = 0, acc = 0;
+  for (const auto& [r, d] : rates) {
+    acc += d;
+    rate = r;
+    if (acc >= 0.5 * total) break;
+  }
+  return rate;
+}
+
 nlohmann::json SegmentationToJson(const Segmentation& seg, const ChamberLog& log,
                                   const SegmentationOptions& options) {
   using nlohmann::json;

@@ -617,6 +617,24 @@ std::vector<int> AssignFolds(const FitData& d, int k, int* used_k) {
 
 }  // namespace
 
+bool PairedFoldLogRatio(std::span<const double> a, std::span<const double> b, double* mean,
+                        double* se) {
+  std::vector<double> lr;
+  for (std::size_t q = 0; q < a.size() && q < b.size(); ++q)
+    if (a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
+  const std::size_t k = lr.size();
+  if (k < 2) return false;
+  double m = 0;
+  for (double v : lr) m += v;
+  m /= static_cast<double>(k);
+  double var = 0;
+  for (double v : lr) var += (v - m) * (v - m);
+  var /= static_cast<double>(k - 1);
+  *mean = m;
+  *se = std::sqrt(var / static_cast<double>(k));
+  return true;
+}
+
 // ----- FitData --------------------------------------------------------------------------------
 
 void FitData::Push(double t, double temp, double dtdt, double v, double n, double var, int seg,
@@ -743,7 +761,8 @@ void ReduceRows(std::span<const double> time_s, std::span<const double> temp_c,
   for (std::size_t c = 0; c < nc; ++c) {
     FitData& f = (*out)[c];
     if (n > 0)
-      f.start_time_s = std::isfinite(f.start_time_s) ? std::min(f.start_time_s, time_s[0]) : time_s[0];
+      f.start_time_s =
+          std::isfinite(f.start_time_s) ? std::min(f.start_time_s, time_s[0]) : time_s[0];
     if (std::isfinite(tmin))
       f.temp_min_c = std::isfinite(f.temp_min_c) ? std::min(f.temp_min_c, tmin) : tmin;
     if (std::isfinite(tmax))
@@ -1274,7 +1293,6 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
   const FoldGrams grams = BuildGrams(x, yc, w, fold, folds);
 
   std::vector<SelectionCandidate> cands;
-  std::vector<std::vector<double>> cand_sse;
   for (int n : polys)
     for (int j : dtdts)
       for (bool dr : drifts)
@@ -1285,7 +1303,6 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
           if (r > static_cast<int>(rbf_models.size())) {
             c.note = "RBF search failed";
             cands.push_back(c);
-            cand_sse.emplace_back();
             continue;
           }
           std::vector<int> idx;
@@ -1298,7 +1315,6 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
           if (data.size() < need) {
             c.note = fmt::format("too few observations ({} < {})", data.size(), need);
             cands.push_back(c);
-            cand_sse.emplace_back();
             continue;
           }
           const double cond = GramCondition(Sub(grams.g_all, idx));
@@ -1306,43 +1322,22 @@ OffsetFitResult FitOffset(const FitData& data, const OffsetFitOptions& o) {
             c.note = fmt::format("ill-conditioned (condition number {:.3g} > {:.3g})", cond,
                                  o.max_condition_number);
             cands.push_back(c);
-            cand_sse.emplace_back();
             continue;
           }
           std::vector<double> sse;
           c.cv_rms = CvScore(grams, idx, &sse);
-          c.fold_sse = sse;
-          cands.push_back(c);
-          cand_sse.push_back(std::move(sse));
+          c.fold_sse = std::move(sse);
+          cands.push_back(std::move(c));
         }
   // --- choice
-  // Paired test over the folds of candidate a against candidate b: mean and standard error of
-  // the per-fold log ratio of held-out squared error. Log ratios, not differences: the folds hold
-  // very different amounts of misfit (the folds at the ends of the range extrapolate), and a
-  // difference test is then dominated by one fold and loses its power; the ratio is comparable
-  // across folds. False when fewer than 2 folds can be compared.
   auto paired = [&](std::size_t a_i, std::size_t b_i, double* mean, double* se) {
-    const auto& a = cand_sse[a_i];
-    const auto& b = cand_sse[b_i];
-    std::vector<double> lr;
-    for (std::size_t q = 0; q < a.size() && q < b.size(); ++q)
-      if (grams.n[q] > 0 && a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
-    const int k = static_cast<int>(lr.size());
-    if (k < 2) return false;
-    double m = 0;
-    for (double v : lr) m += v;
-    m /= k;
-    double var = 0;
-    for (double v : lr) var += (v - m) * (v - m);
-    var /= (k - 1);
-    *mean = m;
-    *se = std::sqrt(var / k);
-    return true;
+    return PairedFoldLogRatio(cands[a_i].fold_sse, cands[b_i].fold_sse, mean, se);
   };
   double best0 = std::numeric_limits<double>::infinity();
   int best0_i = -1;
   for (std::size_t i = 0; i < cands.size(); ++i)
-    if (cands[i].terms.rbf_count == 0 && std::isfinite(cands[i].cv_rms) && cands[i].cv_rms < best0) {
+    if (cands[i].terms.rbf_count == 0 && std::isfinite(cands[i].cv_rms) &&
+        cands[i].cv_rms < best0) {
       best0 = cands[i].cv_rms;
       best0_i = static_cast<int>(i);
     }

@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 namespace thermocal::models {
 namespace {
@@ -50,30 +51,25 @@ Score ScoreOf(const FitData& d, const OffsetFitOptions& fit, bool search = false
   return s;
 }
 
-// Mean and standard error of the per-fold log ratio a / b (folds where both are > 0).
-bool PairedLogRatio(const std::vector<double>& a, const std::vector<double>& b, double* mean,
-                    double* se) {
-  std::vector<double> lr;
-  for (std::size_t q = 0; q < a.size() && q < b.size(); ++q)
-    if (a[q] > 0 && b[q] > 0) lr.push_back(std::log(a[q] / b[q]));
-  const std::size_t k = lr.size();
-  if (k < 2) return false;
-  double m = 0;
-  for (double v : lr) m += v;
-  m /= static_cast<double>(k);
-  double var = 0;
-  for (double v : lr) var += (v - m) * (v - m);
-  var /= static_cast<double>(k - 1);
-  *mean = m;
-  *se = std::sqrt(var / static_cast<double>(k));
-  return true;
+// The non-empty observation ranges [lo, hi) of the records starting at `records` (0 implied).
+std::vector<std::pair<std::size_t, std::size_t>> RecordRanges(
+    const std::vector<std::size_t>& records, std::size_t n) {
+  std::vector<std::size_t> b = records;
+  if (b.empty() || b.front() != 0) b.insert(b.begin(), 0);
+  b.push_back(n);
+  std::vector<std::pair<std::size_t, std::size_t>> out;
+  for (std::size_t r = 0; r + 1 < b.size(); ++r) {
+    const std::size_t lo = b[r], hi = std::min(b[r + 1], n);
+    if (hi > lo) out.emplace_back(lo, hi);
+  }
+  return out;
 }
 
 }  // namespace
 
 void StructureLagResponse(std::span<const double> time_s, std::span<const double> temp_c,
-                          double initial_rate_c_per_s, double tau_s,
-                          std::span<double> structure_c, std::span<double> structure_rate_c_per_s) {
+                          double initial_rate_c_per_s, double tau_s, std::span<double> structure_c,
+                          std::span<double> structure_rate_c_per_s) {
   const std::size_t n = time_s.size();
   if (temp_c.size() != n || structure_c.size() != n || structure_rate_c_per_s.size() != n)
     throw std::invalid_argument("StructureLagResponse: arrays of different lengths");
@@ -123,12 +119,7 @@ FitData WithStructureLag(const FitData& data, const std::vector<std::size_t>& re
                          double tau_s) {
   FitData out = data;
   if (tau_s == 0.0) return out;
-  std::vector<std::size_t> b = records;
-  if (b.empty() || b.front() != 0) b.insert(b.begin(), 0);
-  b.push_back(data.size());
-  for (std::size_t r = 0; r + 1 < b.size(); ++r) {
-    const std::size_t lo = b[r], hi = std::min(b[r + 1], data.size());
-    if (hi <= lo) continue;
+  for (const auto& [lo, hi] : RecordRanges(records, data.size())) {
     const auto len = hi - lo;
     StructureLagResponse(std::span(data.time_s).subspan(lo, len),
                          std::span(data.temp_c).subspan(lo, len), data.dtdt_c_per_s[lo], tau_s,
@@ -141,8 +132,7 @@ FitData WithStructureLag(const FitData& data, const std::vector<std::size_t>& re
 std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& channels,
                                              const std::vector<std::size_t>& records,
                                              const OffsetFitOptions& fit,
-                                             const StructureLagOptions& options,
-                                             unsigned threads) {
+                                             const StructureLagOptions& options, unsigned threads) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("StructureLagOptions: " + why);
   const std::size_t nc = channels.size();
@@ -159,13 +149,8 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
   const FitData& d0 = *channels[0];
   // The longest record bounds the lag that can be told apart from a slow drift.
   double longest = 0;
-  {
-    std::vector<std::size_t> b = records;
-    if (b.empty() || b.front() != 0) b.insert(b.begin(), 0);
-    b.push_back(d0.size());
-    for (std::size_t r = 0; r + 1 < b.size(); ++r)
-      if (b[r + 1] > b[r]) longest = std::max(longest, d0.time_s[b[r + 1] - 1] - d0.time_s[b[r]]);
-  }
+  for (const auto& [lo, hi] : RecordRanges(records, d0.size()))
+    longest = std::max(longest, d0.time_s[hi - 1] - d0.time_s[lo]);
   const double max_tau = std::min(options.max_tau_s, 0.25 * longest);
 
   // Scores of every channel at one tau (the lagged temperature is the same for all channels:
@@ -197,10 +182,11 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
   const std::vector<Score> none = score_all(0.0, false);
   std::vector<std::size_t> usable;  // channels scored without a lag
   for (std::size_t c = 0; c < nc; ++c)
-    if (std::isfinite(none[c].cv_rms) && none[c].cv_rms > 0 && std::isfinite(none_search[c].cv_rms) &&
-        none_search[c].cv_rms > 0)
+    if (std::isfinite(none[c].cv_rms) && none[c].cv_rms > 0 &&
+        std::isfinite(none_search[c].cv_rms) && none_search[c].cv_rms > 0)
       usable.push_back(c);
-  if (usable.empty()) return leave_all("structure lag left out: no model without it could be scored");
+  if (usable.empty())
+    return leave_all("structure lag left out: no model without it could be scored");
   if (!(max_tau > options.min_tau_s))
     return leave_all(fmt::format(
         "structure lag left out: the longest record ({:.0f} s) is too short for a lag of at least "
@@ -222,8 +208,7 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
   const int g = options.grid_points;
   std::vector<double> grid_j;
   for (int i = 0; i < g; ++i) grid_j.push_back(objective(std::exp(l0 + (l1 - l0) * i / (g - 1))));
-  const int bi =
-      static_cast<int>(std::min_element(grid_j.begin(), grid_j.end()) - grid_j.begin());
+  const int bi = static_cast<int>(std::min_element(grid_j.begin(), grid_j.end()) - grid_j.begin());
   // Golden-section search in ln tau between the best grid point's neighbours.
   double a = l0 + (l1 - l0) * std::max(0, bi - 1) / (g - 1);
   double b = l0 + (l1 - l0) * std::min(g - 1, bi + 1) / (g - 1);
@@ -263,7 +248,7 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
     pooled_b.insert(pooled_b.end(), none[c].fold_sse.begin(), none[c].fold_sse.end());
   }
   double mean = 0, se = 0;
-  const bool paired = PairedLogRatio(pooled_a, pooled_b, &mean, &se);
+  const bool paired = PairedFoldLogRatio(pooled_a, pooled_b, &mean, &se);
   // Geometric mean over the channels of the score ratio.
   double log_ratio = 0;
   for (std::size_t c : usable)
@@ -271,11 +256,11 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
                      ? std::log(at[c].cv_rms / none[c].cv_rms)
                      : std::numeric_limits<double>::infinity();
   const double ratio = std::exp(log_ratio / static_cast<double>(usable.size()));
-  const bool kept = (paired && mean < -options.one_se_factor * se) ||
-                    ratio <= 1.0 - options.min_cv_gain;
-  const std::string pooled = fmt::format(
-      "{} channel{}: score x {:.3f}, paired log ratio {:.3f} +- {:.3f}", usable.size(),
-      usable.size() == 1 ? "" : "s", ratio, paired ? mean : kNaN, paired ? se : kNaN);
+  const bool kept =
+      (paired && mean < -options.one_se_factor * se) || ratio <= 1.0 - options.min_cv_gain;
+  const std::string pooled =
+      fmt::format("{} channel{}: score x {:.3f}, paired log ratio {:.3f} +- {:.3f}", usable.size(),
+                  usable.size() == 1 ? "" : "s", ratio, paired ? mean : kNaN, paired ? se : kNaN);
   for (std::size_t c = 0; c < nc; ++c) {
     StructureLagFit& o = out[c];
     const double gain = std::isfinite(at[c].cv_rms) && std::isfinite(none[c].cv_rms)

@@ -52,9 +52,9 @@ enum class Unit {
   kMicroseconds,
   kNanoseconds,  // time -> s
   kMinutes,
-  kHours,        // time -> s (elapsed-time columns of chamber controllers)
-  kIso8601,      // time: "YYYY-MM-DD[T ]hh:mm[:ss[.f]][Z|+hh[:mm]|-hh[:mm]]" -> Unix seconds (UTC)
-  kTimeOfDay,    // time: "hh:mm:ss[.f]" -> seconds since the first midnight (day rollover counted)
+  kHours,      // time -> s (elapsed-time columns of chamber controllers)
+  kIso8601,    // time: "YYYY-MM-DD[T ]hh:mm[:ss[.f]][Z|+hh[:mm]|-hh[:mm]]" -> Unix seconds (UTC)
+  kTimeOfDay,  // time: "hh:mm:ss[.f]" -> seconds since the first midnight (day rollover counted)
   kRadPerS,
   kDegPerS,
   kDegPerHour,  // gyro -> rad/s (deg/h: the unit of navigation-grade gyro bias)

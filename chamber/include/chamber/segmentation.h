@@ -92,6 +92,10 @@ struct Segmentation {
 /// std::invalid_argument (invalid options).
 Segmentation SegmentLog(const ChamberLog& log, const SegmentationOptions& options);
 
+/// The typical ramp rate of a segmentation [degC/s]: the duration-weighted median of |mean rate|
+/// over its heating and cooling segments; 0 when it has none.
+double TypicalRampRate(const Segmentation& seg);
+
 /// The "thermocal.segments" version-1 JSON document (docs/segmentation.md): input provenance,
 /// options, segments and summary.
 nlohmann::json SegmentationToJson(const Segmentation& seg, const ChamberLog& log,

@@ -36,9 +36,10 @@
 ///     the folds at the ends of the range hold most of the misfit and would dominate a test on
 ///     differences); an RBF is kept only when it lowers the score by at least
 ///     rbf_min_cv_gain (relative) or by rbf_significance_se paired standard errors (where the
-///     noise dilutes the score a real feature lowers it by less than the relative gain). CV scores come from per-fold Gram matrices of the
-///     column-equilibrated design (candidates whose condition number exceeds the limit are not
-///     scored, so the squared condition number stays far below 1/eps); the final fit is by QR.
+///     noise dilutes the score a real feature lowers it by less than the relative gain). CV scores
+///     come from per-fold Gram matrices of the column-equilibrated design (candidates whose
+///     condition number exceeds the limit are not scored, so the squared condition number stays far
+///     below 1/eps); the final fit is by QR.
 
 #include <cstddef>
 #include <cstdint>
@@ -191,7 +192,7 @@ struct OffsetFitOptions {
   /// errors of zero. With 1 (the classic one-standard-error rule) a superfluous order still
   /// wins ~16 % of the time per comparison; 2 brings that to a few per cent.
   double one_se_factor = 2.0;
-  double rbf_min_cv_gain = 0.10;  ///< an RBF must lower the CV score by this fraction ...
+  double rbf_min_cv_gain = 0.10;     ///< an RBF must lower the CV score by this fraction ...
   double rbf_significance_se = 4.0;  ///< ... or by this many paired standard errors
 
   // RBF
@@ -230,9 +231,18 @@ struct SelectionCandidate {
   OffsetTerms terms;
   double cv_rms = 0;  ///< weighted RMS of held-out residuals [U]; NaN when not scored
   bool chosen = false;
-  std::string note;  ///< why it was not scored (refusal), if so
+  std::string note;              ///< why it was not scored (refusal), if so
   std::vector<double> fold_sse;  ///< held-out weighted squared error per fold (paired tests)
 };
+
+/// Paired test of two candidates scored on the same cross-validation folds (SelectionCandidate::
+/// fold_sse): mean and standard error of the per-fold log ratio log(a_q / b_q) over the folds where
+/// both are > 0 (an empty fold holds 0). Log ratios, not differences: the folds hold very different
+/// amounts of misfit (those at the ends of the range extrapolate), and a difference test is then
+/// dominated by one fold and loses its power; the ratio is comparable across folds. False when
+/// fewer than 2 folds can be compared.
+bool PairedFoldLogRatio(std::span<const double> a, std::span<const double> b, double* mean,
+                        double* se);
 
 struct SegmentResidual {
   int segment = 0;  ///< global segment id

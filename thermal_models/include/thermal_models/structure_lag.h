@@ -6,11 +6,12 @@
 /// \f[ \dot T_s = (T(t) - T_s) / \tau_s, \f]
 /// with the thermometer temperature T(t) linear between samples. On each interval of length
 /// \f$\Delta\f$ with slope \f$s\f$ the response is exact:
-/// \f[ T_s(t_k + \Delta) = T(t_k + \Delta) - \tau s + (T_s(t_k) - T(t_k) + \tau s)\,e^{-\Delta/\tau}, \f]
-/// starting from the quasi-steady state of the first sample, \f$T_s(t_0) = T(t_0) - \tau \dot
-/// T(t_0)\f$ (the structure has followed the ramp it is on). No ODE solver is needed for one
-/// linear node driven by a piecewise-linear input; the chain of the thermal lag model
-/// (thermal_chain.h, CVODES) is the general case.
+/// \f[ T_s(t_k + \Delta) = T(t_k + \Delta) - \tau s
+///       + (T_s(t_k) - T(t_k) + \tau s)\,e^{-\Delta/\tau}, \f]
+/// starting from the quasi-steady state of the first sample,
+/// \f$T_s(t_0) = T(t_0) - \tau \dot T(t_0)\f$ (the structure has followed the ramp it is on).
+/// No ODE solver is needed for one linear node driven by a piecewise-linear input; the chain of
+/// the thermal lag model (thermal_chain.h, CVODES) is the general case.
 ///
 /// Fitting (FitStructureLag): variable projection over \f$\tau_s\f$. For each trial \f$\tau_s\f$
 /// the offset model's linear coefficients are solved exactly and scored by the same blocked
@@ -34,8 +35,8 @@ namespace thermocal::models {
 /// `time_s` strictly increasing, same length as `temp_c`; tau_s > 0. Throws std::invalid_argument
 /// otherwise.
 void StructureLagResponse(std::span<const double> time_s, std::span<const double> temp_c,
-                          double initial_rate_c_per_s, double tau_s,
-                          std::span<double> structure_c, std::span<double> structure_rate_c_per_s);
+                          double initial_rate_c_per_s, double tau_s, std::span<double> structure_c,
+                          std::span<double> structure_rate_c_per_s);
 
 struct StructureLagOptions {
   double min_tau_s = 5.0;     ///< search range of tau_s [s]
@@ -57,8 +58,9 @@ struct StructureLagTrial {
 struct StructureLagFit {
   double tau_s = 0.0;  ///< lag to use, 0 = none
   bool kept = false;
-  std::string reason;                     ///< why it was kept or left out
-  std::vector<StructureLagTrial> trials;  ///< this channel's scores, in the order tried (tau 0 first)
+  std::string reason;  ///< why it was kept or left out
+  /// This channel's scores, in the order tried (tau 0 first).
+  std::vector<StructureLagTrial> trials;
 };
 
 /// Chooses one structure lag for the channels of one unit by variable projection: the channels
