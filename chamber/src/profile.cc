@@ -1,10 +1,10 @@
 #include "chamber/profile.h"
 
-#include <cassert>
 #include <cmath>
 
 #include "chamber/input_error.h"
 #include "json_input.h"
+#include "thermal_models/check.h"
 
 namespace thermocal::chamber {
 
@@ -34,7 +34,7 @@ double Profile::SetpointAt(double t_s) const {
 }
 
 void Profile::Knots(std::vector<double>* time_s, std::vector<double>* temp_c) const {
-  assert(time_s != nullptr && temp_c != nullptr);
+  THERMOCAL_CHECK(time_s != nullptr && temp_c != nullptr);
   time_s->assign(1, 0.0);
   temp_c->assign(1, start_c);
   double t = 0.0;

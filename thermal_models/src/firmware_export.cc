@@ -7,6 +7,8 @@
 #include <cmath>
 #include <limits>
 
+#include "thermal_models/check.h"
+
 namespace thermocal::models {
 namespace {
 
@@ -108,7 +110,7 @@ std::array<double, 2> CommonRange(const std::vector<const OffsetModel*>& models)
   double lo = -std::numeric_limits<double>::infinity();
   double hi = std::numeric_limits<double>::infinity();
   for (const OffsetModel* m : models) {
-    assert(m != nullptr);
+    THERMOCAL_CHECK(m != nullptr, "no model");
     lo = std::max(lo, m->scale().t_min_c);
     hi = std::min(hi, m->scale().t_max_c);
   }
@@ -146,7 +148,7 @@ Px4SensorCalibration MakePx4Calibration(const std::array<const OffsetModel*, 3>&
 }
 
 double Px4Offset(const Px4SensorCalibration& cal, int axis, double temp_c) {
-  assert(axis >= 0 && axis < 3);
+  THERMOCAL_CHECK(axis >= 0 && axis < 3, "axis {}", axis);
   // TemperatureCompensation: clip to [min_temp, max_temp], then the cubic in float.
   const float t = static_cast<float>(temp_c);
   const float tmin = static_cast<float>(cal.t_min_c), tmax = static_cast<float>(cal.t_max_c);

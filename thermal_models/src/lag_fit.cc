@@ -5,12 +5,12 @@
 
 #include <Eigen/SVD>
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 #include <limits>
 #include <memory>
 #include <stdexcept>
 
+#include "thermal_models/check.h"
 #include "thermal_models/lag_cost.h"
 
 namespace thermocal::models {
@@ -207,7 +207,8 @@ std::vector<double> PredictRows(const LagModel& model, const LagSeries& in,
     std::vector<std::size_t> knot_stretch_begin;
     const auto row_stretches = Stretches(n, in.break_rows);
     const auto block_stretches = Stretches(blocks.time_s.size(), blocks.break_rows);
-    assert(row_stretches.size() == block_stretches.size());
+    THERMOCAL_CHECK(row_stretches.size() == block_stretches.size(), "{} row stretches, {} blocks",
+                    row_stretches.size(), block_stretches.size());
     for (std::size_t s = 0; s < row_stretches.size(); ++s) {
       const auto [b0, b1] = block_stretches[s];
       const auto [r0, r1] = row_stretches[s];
@@ -334,8 +335,9 @@ LagCostFunction::LagCostFunction(const LagSeries& data, int num_nodes,
       num_nodes_(num_nodes),
       initial_state_(initial_state),
       chain_(chain) {
-  assert(data.sensor_c.size() == data.time_s.size());
-  assert(num_nodes == 1 || num_nodes == 2);
+  THERMOCAL_CHECK(data.sensor_c.size() == data.time_s.size(), "{} sensor values, {} times",
+                  data.sensor_c.size(), data.time_s.size());
+  THERMOCAL_CHECK(num_nodes == 1 || num_nodes == 2, "{} nodes", num_nodes);
   chain_.gap_policy = gap_policy;
   set_num_residuals(static_cast<int>(measured_c_.size()));
   mutable_parameter_block_sizes()->push_back(num_nodes + 1);

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "thermal_models/check.h"
+
 namespace thermocal::models {
 
 bool LutOptions::IsValid(std::string* why) const {
@@ -27,14 +29,16 @@ bool LutTable::any_clamped() const {
 }
 
 double LutNode(double from_c, double to_c, int intervals, int i) {
-  assert(intervals >= 1 && i >= 0 && i <= intervals);
+  THERMOCAL_CHECK(intervals >= 1 && i >= 0 && i <= intervals, "node {} of {} intervals", i,
+                  intervals);
   if (i == intervals) return to_c;
   return from_c + (to_c - from_c) * static_cast<double>(i) / static_cast<double>(intervals);
 }
 
 double LutInterpolate(const std::vector<double>& values, double t0_c, double step_c,
                       double temp_c) {
-  assert(values.size() >= 2 && step_c > 0.0);
+  THERMOCAL_CHECK(values.size() >= 2 && step_c > 0.0, "{} values, step {} degC", values.size(),
+                  step_c);
   const int n = static_cast<int>(values.size());
   const double u = (temp_c - t0_c) / step_c;
   if (!(u > 0.0)) return values.front();
@@ -54,7 +58,9 @@ double ClampedSteadyState(const OffsetModel& m, double temp_c) {
 
 double LutInterpolationError(const OffsetModel& model, double from_c, double to_c, int intervals,
                              int check_points) {
-  assert(intervals >= 1 && check_points >= 1 && to_c > from_c);
+  THERMOCAL_CHECK(intervals >= 1 && check_points >= 1 && to_c > from_c,
+                  "{} intervals, {} check points, {} .. {} degC", intervals, check_points, from_c,
+                  to_c);
   double worst = 0.0;
   double t_lo = LutNode(from_c, to_c, intervals, 0);
   double b_lo = ClampedSteadyState(model, t_lo);
@@ -210,7 +216,9 @@ std::int64_t FixedPointMax(FixedPointType t) {
 }
 
 double FixedPointScale(double max_abs, FixedPointType type) {
-  assert(max_abs >= 0.0 && std::isfinite(max_abs));
+  if (!(max_abs >= 0.0) || !std::isfinite(max_abs))
+    throw LutError(
+        fmt::format("fixed point: the largest table magnitude is {}; it must be finite", max_abs));
   if (max_abs == 0.0) return 1.0;
   const double qmax = static_cast<double>(FixedPointMax(type));
   int e = static_cast<int>(std::ceil(std::log2(max_abs / qmax)));

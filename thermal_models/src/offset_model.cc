@@ -35,7 +35,7 @@ std::string OffsetTerms::Label() const {
 }
 
 std::string ParameterLayout::Name(int index) const {
-  assert(index >= 0 && index < size_);
+  THERMOCAL_CHECK(index >= 0 && index < size_, "parameter index {} of {}", index, size_);
   if (index < dtdt_begin_) return fmt::format("a{}", index);
   if (index < rbf_begin_) return fmt::format("d{}", index - dtdt_begin_);
   if (index < drift_index_) {

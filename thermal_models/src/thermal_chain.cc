@@ -3,10 +3,10 @@
 #include <fmt/core.h>
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 #include <stdexcept>
 
+#include "thermal_models/check.h"
 #include "thermal_models/sundials_raii.h"
 
 namespace thermocal::models {
@@ -94,7 +94,8 @@ bool IsBreak(const std::vector<std::size_t>& breaks, std::size_t row) {
 }  // namespace
 
 double DriveSignal::At(double t_s, GapPolicy policy) const {
-  assert(time_s.size() >= 2 && temp_c.size() == time_s.size());
+  THERMOCAL_CHECK(time_s.size() >= 2 && temp_c.size() == time_s.size(),
+                  "drive of {} times and {} temperatures", time_s.size(), temp_c.size());
   if (t_s <= time_s.front()) return temp_c.front();
   if (t_s >= time_s.back()) return temp_c.back();
   const auto it = std::upper_bound(time_s.begin(), time_s.end(), t_s);
@@ -178,7 +179,8 @@ std::string ThermalChainSummary::BriefReport() const {
 
 double ThermalChainResult::Rate(const DriveSignal& drive, const ThermalChainParams& params,
                                 std::size_t row, int node, GapPolicy policy) const {
-  assert(row < time_s.size() && node >= 0 && node < params.num_nodes());
+  THERMOCAL_CHECK(row < time_s.size() && node >= 0 && node < params.num_nodes(),
+                  "row {} of {}, node {} of {}", row, time_s.size(), node, params.num_nodes());
   const double input = node == 0 ? drive.At(time_s[row], policy) : temp_c(row, node - 1);
   const double q = node == params.self_heating_node ? params.self_heating_c : 0.0;
   return (input + q - temp_c(row, node)) / params.tau_s[node];
@@ -437,7 +439,7 @@ ThermalChainResult SimulateThermalChain(const DriveSignal& drive, const ThermalC
     ja = jb;
   }
   // Outputs exactly at the last drive sample were recorded in the loop; nothing can remain.
-  assert(row == nout);
+  THERMOCAL_CHECK(row == nout, "{} of {} outputs recorded", row, nout);
   accumulate_stats();
   return result;
 }

@@ -13,7 +13,6 @@
 ///
 /// All functions are templated on the scalar so that they run for double and ceres::Jet.
 
-#include <cassert>
 #include <stdexcept>
 #include <vector>
 

@@ -123,7 +123,7 @@ std::int64_t FixedPointMax(FixedPointType t);
 
 /// Scale [U per LSB] for values up to `max_abs` [U]: the smallest power of two s with
 /// max_abs / s <= FixedPointMax(type). A power of two makes value = code * s exact in float and
-/// double. max_abs == 0 gives 1.
+/// double. max_abs == 0 gives 1. Throws LutError when max_abs is negative or not finite.
 double FixedPointScale(double max_abs, FixedPointType type);
 
 struct FixedPointArray {

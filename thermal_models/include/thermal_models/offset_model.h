@@ -37,12 +37,12 @@
 #include <Eigen/Core>
 
 #include <algorithm>
-#include <cassert>
 #include <cmath>
 #include <string>
 #include <vector>
 
 #include "thermal_models/basis.h"
+#include "thermal_models/check.h"
 
 namespace thermocal::models {
 
@@ -83,21 +83,23 @@ class ParameterLayout {
 
   int size() const { return size_; }
   int Poly(int k) const {
-    assert(k >= 0 && k <= terms_.poly_order);
+    THERMOCAL_CHECK(k >= 0 && k <= terms_.poly_order, "polynomial index {} of order {}", k,
+                    terms_.poly_order);
     return k;
   }
   int Dtdt(int j) const {
-    assert(terms_.has_dtdt() && j >= 0 && j <= terms_.dtdt_order);
+    THERMOCAL_CHECK(terms_.has_dtdt() && j >= 0 && j <= terms_.dtdt_order,
+                    "dT/dt index {} of order {}", j, terms_.dtdt_order);
     return dtdt_begin_ + j;
   }
   int RbfWeight(int i) const {
-    assert(i >= 0 && i < terms_.rbf_count);
+    THERMOCAL_CHECK(i >= 0 && i < terms_.rbf_count, "RBF index {} of {}", i, terms_.rbf_count);
     return rbf_begin_ + 3 * i;
   }
   int RbfCentre(int i) const { return RbfWeight(i) + 1; }
   int RbfWidth(int i) const { return RbfWeight(i) + 2; }
   int Drift() const {
-    assert(terms_.drift);
+    THERMOCAL_CHECK(terms_.drift, "drift index of a model without drift");
     return drift_index_;
   }
   /// Parameters the offset is linear in: everything except RBF centres and widths.
