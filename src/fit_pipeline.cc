@@ -3,15 +3,12 @@
 #include <fmt/core.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <exception>
-#include <future>
 #include <span>
-#include <thread>
 
 #include "chamber/input_error.h"
 #include "compensate.h"
+#include "thermal_models/parallel.h"
 #include "thermocal_version.h"
 
 namespace thermocal::cli {
@@ -203,18 +200,12 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     result.logs.push_back(std::move(rep));
   }
 
-  // The channels are fitted independently, by up to hardware_concurrency worker threads taking
-  // them in order. Progress and results stay those of the sequential run: the calling thread
-  // reports "fitting ..." and takes the results (or the first error) channel by channel in order;
-  // the progress callback is only ever called from it.
+  // The channels are fitted independently, by up to DefaultThreads() worker threads taking them in
+  // order (models::ParallelForOrdered). Progress and results stay those of the sequential run:
+  // the calling thread reports "fitting ..." and takes the results (or the first error) channel
+  // by channel in order; the progress callback is only ever called from it.
   const std::size_t nc = channels.size();
   std::vector<models::OffsetFitResult> fits(nc);
-  std::vector<std::exception_ptr> errors(nc);
-  std::vector<std::promise<void>> done(nc);
-  std::vector<std::future<void>> ready;
-  for (auto& d : done) ready.push_back(d.get_future());
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> stop{false};
   // The structure lag: one for the unit, searched over all channels together (before the
   // channels' own fits), or fixed.
   std::vector<models::StructureLagFit> lags(nc);
@@ -223,7 +214,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     std::vector<const models::FitData*> ptrs;
     for (const auto& d : data) ptrs.push_back(&d);
     lags = models::FitStructureLag(ptrs, records, options.fit, options.structure_lag,
-                                   std::max(1u, std::thread::hardware_concurrency()));
+                                   models::DefaultThreads());
   } else {
     for (auto& l : lags) {
       l.tau_s = *options.structure_tau_s;
@@ -231,49 +222,23 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
       l.reason = l.kept ? fmt::format("structure lag fixed at {} s", l.tau_s) : std::string();
     }
   }
-  auto fit_channel = [&](std::size_t c) {
+  auto fit_channel = [&](std::size_t c) {  // on a worker thread
     try {
       if (lags[c].kept)
         fits[c] = models::FitOffset(models::WithStructureLag(data[c], records, lags[c].tau_s),
                                     options.fit);
       else
         fits[c] = models::FitOffset(data[c], options.fit);
-    } catch (...) {
-      errors[c] = std::current_exception();
+    } catch (const models::FitError& e) {
+      throw models::FitError(e.kind(),
+                             fmt::format("{}: {}", chamber::ColumnName(channels[c]), e.what()));
     }
   };
-  const std::size_t workers =
-      std::min<std::size_t>(nc, std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::jthread> pool;  // joined before the state above goes away
-  // On every way out (an error included) the workers start no further channel.
-  struct StopOnExit {
-    std::atomic<bool>& stop;
-    ~StopOnExit() { stop = true; }
-  } stop_on_exit{stop};
-  if (workers > 1)
-    for (std::size_t w = 0; w < workers; ++w)
-      pool.emplace_back([&] {
-        for (std::size_t c; !stop && (c = next.fetch_add(1)) < nc;) {
-          fit_channel(c);
-          done[c].set_value();
-        }
-      });
-  for (std::size_t c = 0; c < nc; ++c) {
-    const std::string name(chamber::ColumnName(channels[c]));
-    say(fmt::format("fitting {} ({} observations)", name, data[c].size()));
-    if (workers > 1)
-      ready[c].wait();
-    else
-      fit_channel(c);
-    if (errors[c]) {
-      stop = true;
-      pool.clear();  // join: the others may still be fitting
-      try {
-        std::rethrow_exception(errors[c]);
-      } catch (const models::FitError& e) {
-        throw models::FitError(e.kind(), fmt::format("{}: {}", name, e.what()));
-      }
-    }
+  auto say_fitting = [&](std::size_t c) {
+    say(fmt::format("fitting {} ({} observations)", chamber::ColumnName(channels[c]),
+                    data[c].size()));
+  };
+  auto take = [&](std::size_t c) {  // on the calling thread, in channel order
     const models::OffsetFitResult& fit = fits[c];
     ChannelModel cm = MakeChannelModel(channels[c], source, fit, segment_table);
     cm.structure_tau_s = lags[c].kept ? lags[c].tau_s : 0.0;
@@ -283,7 +248,10 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     cm.weighting = std::string(models::ToString(options.fit.weighting));
     mf.channels.push_back(std::move(cm));
     result.summaries.push_back(fit.summary);
-  }
+    if (c + 1 < nc) say_fitting(c + 1);
+  };
+  if (nc > 0) say_fitting(0);
+  models::ParallelForOrdered(nc, models::DefaultThreads(), fit_channel, take);
   return result;
 }
 

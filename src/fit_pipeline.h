@@ -8,7 +8,8 @@
 /// segmentation), motion rejection over every gyro/accelerometer column present
 /// (models::RejectMotion), reduction to short-window averages that never cross a segment
 /// (models::ReduceRows). The observations of all logs are pooled per channel and fitted by
-/// models::FitOffset, the channels on up to std::thread::hardware_concurrency() threads; the
+/// models::FitOffset, the channels on up to models::DefaultThreads() threads (ParallelForOrdered,
+/// thermal_models/parallel.h); the
 /// result, the progress messages (all from the calling thread, in channel order) and the error
 /// thrown (the first failing channel's) are those of fitting them one after another.
 

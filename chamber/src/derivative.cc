@@ -4,13 +4,13 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
-#include <thread>
 #include <vector>
+
+#include "thermal_models/parallel.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -223,10 +223,10 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
   breaks.erase(std::unique(breaks.begin(), breaks.end()), breaks.end());
 
   const double h = 0.5 * options.window_s;
-  // Long stretches are cut at re-anchoring rows into pieces smoothed by up to
-  // hardware_concurrency threads: the same values as one sequential run (see SmoothStretch).
+  // Long stretches are cut at re-anchoring rows into pieces smoothed by up to DefaultThreads()
+  // threads (ParallelFor): the same values as one sequential run (see SmoothStretch).
   constexpr std::size_t kMinPiece = std::size_t{1} << 18;
-  const std::size_t workers = std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t workers = models::DefaultThreads();
   struct Piece {
     std::size_t begin, end, from, to;
   };
@@ -252,19 +252,8 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
   auto smooth = [&](const Piece& p) {
     SmoothStretch(time_s, value, p.begin, p.end, p.from, p.to, h, options.poly_order, out);
   };
-  if (workers < 2 || pieces.size() < 2) {
-    for (const Piece& p : pieces) smooth(p);
-    return out;
-  }
-  std::atomic<std::size_t> next{0};
-  auto work = [&] {
-    for (std::size_t i; (i = next.fetch_add(1)) < pieces.size();) smooth(pieces[i]);
-  };
-  {
-    std::vector<std::jthread> threads;
-    for (std::size_t w = 1; w < std::min(workers, pieces.size()); ++w) threads.emplace_back(work);
-    work();
-  }
+  models::ParallelFor(pieces.size(), static_cast<unsigned>(workers),
+                      [&](std::size_t i) { smooth(pieces[i]); });
   return out;
 }
 

@@ -5,17 +5,15 @@
 #include <Eigen/Dense>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstring>
-#include <exception>
 #include <limits>
 #include <map>
 #include <memory>
 #include <numeric>
-#include <thread>
 
 #include "thermal_models/offset_costs.h"
+#include "thermal_models/parallel.h"
 
 namespace thermocal::models {
 namespace {
@@ -928,33 +926,18 @@ MotionSummary RejectMotion(std::span<const double> time_s,
     s.flagged_per_channel[c] = flagged;
   };
 
-  // Channels are independent: up to hardware_concurrency workers take them in turn. Each channel
-  // writes only its own summary entries; the flags are OR-ed afterwards, so the result does not
+  // Channels are independent: up to DefaultThreads() workers take them in turn (ParallelFor: the
+  // first error by channel order reaches the caller). Each channel writes only its own summary
+  // entries and its worker's scratch; the flags are OR-ed afterwards, so the result does not
   // depend on the number of workers or on the schedule.
-  const std::size_t nw = std::max<std::size_t>(
-      1, std::min<std::size_t>(channels.size(), std::thread::hardware_concurrency()));
-  std::vector<Worker> workers(nw);
+  const unsigned threads = DefaultThreads();
+  std::vector<Worker> workers(ParallelWorkers(channels.size(), threads));
   for (Worker& w : workers) {
     w.dev.resize(n);
     w.flag.assign(n, 0);
   }
-  std::atomic<std::size_t> next{0};
-  std::vector<std::exception_ptr> errors(nw);
-  auto work = [&](std::size_t wi) {
-    try {
-      for (std::size_t c; (c = next.fetch_add(1)) < channels.size();) run_channel(c, workers[wi]);
-    } catch (...) {
-      errors[wi] = std::current_exception();
-      next = channels.size();
-    }
-  };
-  {
-    std::vector<std::jthread> threads;
-    for (std::size_t wi = 1; wi < nw; ++wi) threads.emplace_back(work, wi);
-    work(0);
-  }  // joined
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
+  ParallelFor(channels.size(), threads,
+              [&](std::size_t c, unsigned w) { run_channel(c, workers[w]); });
   for (std::size_t q = 0; q < n; ++q) {
     uint8_t f = 0;
     for (const Worker& w : workers) f |= w.flag[q];

@@ -3,12 +3,12 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-#include <thread>
 #include <utility>
+
+#include "thermal_models/parallel.h"
 
 namespace thermocal::models {
 namespace {
@@ -162,17 +162,7 @@ std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& 
       sc[c] = tau == 0.0 ? ScoreOf(d, fit, search)
                          : ScoreOf(WithStructureLag(d, records, tau), fit, search);
     };
-    const unsigned nt = std::max(1u, std::min<unsigned>(threads, static_cast<unsigned>(nc)));
-    if (nt == 1) {
-      for (std::size_t c = 0; c < nc; ++c) work(c);
-    } else {
-      std::atomic<std::size_t> next{0};
-      std::vector<std::jthread> pool;
-      for (unsigned t = 0; t < nt; ++t)
-        pool.emplace_back([&] {
-          for (std::size_t c; (c = next.fetch_add(1)) < nc;) work(c);
-        });
-    }
+    ParallelFor(nc, std::max(1u, threads), work);  // a worker's exception reaches the caller
     if (search)
       for (std::size_t c = 0; c < nc; ++c)
         out[c].trials.push_back({tau, sc[c].cv_rms, sc[c].terms});

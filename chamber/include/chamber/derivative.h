@@ -26,8 +26,8 @@
 /// window away), in time units of w/2 and with the anchor value subtracted, so that neither long
 /// absolute times (1e9 s epochs) nor 10^7 samples cause cancellation. Since the state after a
 /// re-anchoring depends on the data only, a long gap-free stretch (at least 2 x 2^18 samples) is
-/// cut at re-anchoring rows into pieces smoothed by up to std::thread::hardware_concurrency()
-/// threads, with bit for bit the values of one sequential pass.
+/// cut at re-anchoring rows into pieces smoothed by up to models::DefaultThreads() threads
+/// (thermal_models/parallel.h), with bit for bit the values of one sequential pass.
 ///
 /// Units: values in X, time in seconds -> derivative in X per second.
 

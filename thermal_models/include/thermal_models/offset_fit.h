@@ -141,8 +141,8 @@ struct MotionSummary {
 /// as a plain implementation) but cheaper: the window medians select within one bucket of a
 /// histogram over the window's [min, max] range, the all-rows median within one bin of a 16-bit
 /// radix histogram of the float deviations (no copy of them). The channels are independent and
-/// are processed by up to std::thread::hardware_concurrency() threads; the result does not depend
-/// on their number.
+/// are processed by up to DefaultThreads() threads (thermal_models/parallel.h: an exception from
+/// one channel reaches the caller); the result does not depend on their number.
 MotionSummary RejectMotion(std::span<const double> time_s,
                            const std::vector<std::span<const double>>& channels,
                            const std::vector<RowSpan>& spans, const MotionOptions& options,

@@ -75,7 +75,10 @@ struct StructureLagFit {
 /// channels' observations (same windows, as ReduceRows gives them); `records` the first
 /// observation of each continuous record (one per log; time restarts there), starting with 0.
 /// `fit` are the fit options (term options honoured; RBF candidates are left out of the search
-/// and considered in the final fit only). The channels are scored on up to `threads` threads.
+/// and considered in the final fit only). The channels are scored on up to `threads` threads
+/// (ParallelFor); an exception from any channel's scoring other than the FitError that makes a
+/// candidate unscorable (e.g. std::invalid_argument from FitData::Check for inconsistent data)
+/// reaches the caller as that exception, the lowest channel's first.
 std::vector<StructureLagFit> FitStructureLag(const std::vector<const FitData*>& channels,
                                              const std::vector<std::size_t>& records,
                                              const OffsetFitOptions& fit,
