@@ -14,6 +14,7 @@
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
 #include "log_options.h"
@@ -129,6 +130,10 @@ void PrintText(const chamber::ChamberLog& log) {
 }
 
 int RunCheck(const CheckArgs& args, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs;
+  for (const std::string& l : args.logs) inputs.push_back({"log", l});
+  AppendReadInputs(args.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {});  // standard output must not be a log
   const chamber::ReadOptions options = MakeReadOptions(args.read);
   nlohmann::json out;
   out["format"] = "thermocal.check";

@@ -5,12 +5,15 @@
 #include <fmt/core.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "chamber/writer.h"
 #include "commands.h"
 #include "compensate.h"
@@ -39,6 +42,11 @@ double Rms(const std::vector<double>& v) {
 }
 
 int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs = {{"model", a.model}, {"log", a.log}};
+  AppendReadInputs(a.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
+  // With the corrected log on standard output, the summary goes to stderr.
+  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;
   const Progress progress(global);
   progress.Step("reading model {}", a.model);
   const ModelFile model = ReadModelFile(a.model);
@@ -58,16 +66,16 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
   w.value_digits = 10;
   progress.Step("writing {}", a.out);
   chamber::WriteCanonicalCsvFile(a.out, r.corrected, w);
-  fmt::print("{}: {} rows, {} with the temperature clamped to the calibrated range\n", a.log,
-             log.rows(), r.rows_clamped);
+  fmt::print(summary, "{}: {} rows, {} with the temperature clamped to the calibrated range\n",
+             a.log, log.rows(), r.rows_clamped);
   for (chamber::Column c : r.compensated)
-    fmt::print("  {}: sigma {:.6g} -> {:.6g}\n", chamber::ColumnName(c), Rms(log[c]),
+    fmt::print(summary, "  {}: sigma {:.6g} -> {:.6g}\n", chamber::ColumnName(c), Rms(log[c]),
                Rms(r.corrected[c]));
   for (chamber::Column c : r.not_in_log)
-    fmt::print("  {}: fitted in the model but not in the log\n", chamber::ColumnName(c));
+    fmt::print(summary, "  {}: fitted in the model but not in the log\n", chamber::ColumnName(c));
   for (chamber::Column c : r.not_fitted)
-    fmt::print("  {}: not in the model, copied unchanged\n", chamber::ColumnName(c));
-  fmt::print("corrected log written to {}\n", a.out);
+    fmt::print(summary, "  {}: not in the model, copied unchanged\n", chamber::ColumnName(c));
+  fmt::print(summary, "corrected log written to {}\n", a.out);
   return kExitOk;
 }
 
@@ -79,7 +87,8 @@ void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable
       "compensate", "Apply model.json to a log: each fitted channel becomes raw - offset");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
   sub->add_option("LOG", args->log, "Chamber log to compensate")->required();
-  sub->add_option("--out,-o", args->out, "Output CSV (canonical columns + temp_clamped)")
+  sub->add_option("--out,-o", args->out,
+                  "Output CSV (canonical columns + temp_clamped); - for standard output")
       ->required();
   sub->add_flag(
       "--apply-drift", args->apply_drift,

@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -19,9 +20,10 @@
 #include <string>
 #include <vector>
 
-#include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
 #include "lut_output.h"
@@ -137,6 +139,8 @@ std::int32_t DeviceId(const std::optional<std::int64_t>& specific,
 }
 
 int RunExport(const ExportArgs& args, const GlobalOptions& global) {
+  chamber::RefuseOutputsOverInputs({{"model", args.model}}, {{"--out", args.out}});
+  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // the file on stdout
   const bool px4 = args.format == "px4";
   if (!px4 && args.format != "ardupilot")
     throw InputError("--format", "'" + args.format + "': expected px4 or ardupilot");
@@ -249,12 +253,13 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
   } else {
     for (const auto& [name, value] : params) text += name + "," + value + "\n";
   }
-  chamber::WriteFileAtomically(args.out, text);
+  chamber::WriteOutputFile(args.out, text);
 
-  fmt::print("{} -> {} ({}, instance {})\n", args.model, args.out, args.format, instance);
-  for (const auto& n : notes) fmt::print("  {}\n", n);
+  fmt::print(summary, "{} -> {} ({}, instance {})\n", args.model, args.out, args.format, instance);
+  for (const auto& n : notes) fmt::print(summary, "  {}\n", n);
   for (const auto& r : reports) {
-    fmt::print("  {}: worst-case difference from the model {:.3g} {} (warning above {:.3g})\n",
+    fmt::print(summary,
+               "  {}: worst-case difference from the model {:.3g} {} (warning above {:.3g})\n",
                Name(r.column), r.error, Unit(r.column), r.threshold);
     if (r.error > r.threshold)
       fmt::print(
@@ -281,7 +286,7 @@ void RegisterExport(CLI::App& app, const GlobalOptions& global, CommandTable& ta
       "export", "Flight-stack thermal compensation parameters (PX4 or ArduPilot cubic)");
   sub->add_option("model", args->model, "model.json (thermocal.model)")->required();
   sub->add_option("--format", args->format, "px4 or ardupilot")->required();
-  sub->add_option("--out", args->out, "Output parameter file")->required();
+  sub->add_option("--out", args->out, "Output parameter file; - for standard output")->required();
   sub->add_option("--instance", args->instance,
                   "Sensor instance: PX4 TC_G<n>/TC_A<n> 0..3 (default 0), ArduPilot INS_TCAL<n> "
                   "1..3 (default 1)");

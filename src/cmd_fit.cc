@@ -6,12 +6,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "command_line.h"
 #include "commands.h"
 #include "fit_pipeline.h"
@@ -104,27 +107,30 @@ std::vector<chamber::Column> ParseChannels(const std::vector<std::string>& names
   return out;
 }
 
-void PrintSummary(const FitPipelineResult& r) {
+void PrintSummary(const FitPipelineResult& r, FILE* out) {
   for (const FitLogReport& l : r.logs)
-    fmt::print("{}: {} rows, {} segments, {} rows rejected as motion\n", l.path, l.rows, l.segments,
-               l.rows_rejected_motion);
-  for (const std::string& w : r.window_notes) fmt::print("{}\n", w);
-  fmt::print("model temperature and dT/dt smoothed over {:.0f} s\n", r.model.derivative_window_s);
+    fmt::print(out, "{}: {} rows, {} segments, {} rows rejected as motion\n", l.path, l.rows,
+               l.segments, l.rows_rejected_motion);
+  for (const std::string& w : r.window_notes) fmt::print(out, "{}\n", w);
+  fmt::print(out, "model temperature and dT/dt smoothed over {:.0f} s\n",
+             r.model.derivative_window_s);
   for (std::size_t i = 0; i < r.model.channels.size(); ++i) {
     const ChannelModel& c = r.model.channels[i];
     const models::OffsetFitSummary& s = r.summaries[i];
     const std::string unit(chamber::ColumnUnit(c.channel));
-    fmt::print("\n{} [{}] vs {} temperature, range {:.2f} .. {:.2f} degC\n",
+    fmt::print(out, "\n{} [{}] vs {} temperature, range {:.2f} .. {:.2f} degC\n",
                chamber::ColumnName(c.channel), unit, ToString(c.temperature_source),
                c.model.scale().t_min_c, c.model.scale().t_max_c);
-    fmt::print("  model: {} ({} parameters), condition number {:.3g}\n", c.model.terms().Label(),
-               c.model.layout().size(), c.condition_number);
-    if (!c.structure_lag_note.empty()) fmt::print("  {}\n", c.structure_lag_note);
+    fmt::print(out, "  model: {} ({} parameters), condition number {:.3g}\n",
+               c.model.terms().Label(), c.model.layout().size(), c.condition_number);
+    if (!c.structure_lag_note.empty()) fmt::print(out, "  {}\n", c.structure_lag_note);
     fmt::print(
+        out,
         "  sigma before {:.6g}, after {:.6g}, white noise {:.6g}, systematic residual RMS {:.6g}\n",
         c.sigma_before, c.sigma_after, c.noise_sigma, c.residual_rms);
     if (s.used_ceres)
-      fmt::print("  Ceres: {} after {} iterations{}\n", s.ceres_termination, s.ceres_iterations,
+      fmt::print(out, "  Ceres: {} after {} iterations{}\n", s.ceres_termination,
+                 s.ceres_iterations,
                  c.loss != "none" ? fmt::format(", {:.2f} % observations beyond the {} loss scale",
                                                 100.0 * s.outlier_fraction, c.loss)
                                   : std::string());
@@ -135,22 +141,28 @@ void PrintSummary(const FitPipelineResult& r) {
         if (std::isfinite(k.cv_rms)) scored.push_back(&k);
       std::sort(scored.begin(), scored.end(),
                 [](const auto* a, const auto* b) { return a->cv_rms < b->cv_rms; });
-      fmt::print("  selection by cross-validation ({} candidates scored of {}):\n", scored.size(),
-                 c.candidates.size());
+      fmt::print(out, "  selection by cross-validation ({} candidates scored of {}):\n",
+                 scored.size(), c.candidates.size());
       for (std::size_t k = 0; k < scored.size() && k < 6; ++k)
-        fmt::print("    {} {:<24} cv_rms {:.6g}\n", scored[k]->chosen ? "*" : " ",
+        fmt::print(out, "    {} {:<24} cv_rms {:.6g}\n", scored[k]->chosen ? "*" : " ",
                    scored[k]->terms.Label(), scored[k]->cv_rms);
       for (const auto& k : c.candidates)
         if (k.chosen &&
             std::find(scored.begin(), scored.begin() + std::min<std::size_t>(6, scored.size()),
                       &k) == scored.begin() + std::min<std::size_t>(6, scored.size()))
-          fmt::print("    * {:<24} cv_rms {:.6g}\n", k.terms.Label(), k.cv_rms);
+          fmt::print(out, "    * {:<24} cv_rms {:.6g}\n", k.terms.Label(), k.cv_rms);
     }
-    for (const std::string& e : c.excluded) fmt::print("  note: {}\n", e);
+    for (const std::string& e : c.excluded) fmt::print(out, "  note: {}\n", e);
   }
 }
 
 int RunFit(const FitArgs& a, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs;
+  for (const std::string& l : a.logs) inputs.push_back({"log", l});
+  if (!a.lag.empty()) inputs.push_back({"lag model", a.lag});
+  AppendReadInputs(a.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
+  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;  // model.json on stdout
   const Progress progress(global);
   FitPipelineOptions o;
   if (!a.temperature.empty()) {
@@ -234,8 +246,8 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   const FitPipelineResult r =
       FitLogs(ptrs, o, CommandLine(a), [&](const std::string& s) { progress.Step("{}", s); });
   WriteModelFile(a.out, r.model);
-  PrintSummary(r);
-  fmt::print("\nmodel written to {}\n", a.out);
+  PrintSummary(r, summary);
+  fmt::print(summary, "\nmodel written to {}\n", a.out);
   return kExitOk;
 }
 
@@ -246,7 +258,8 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   CLI::App* sub =
       app.add_subcommand("fit", "Fit the thermal offset model of each channel (writes model.json)");
   sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
-  sub->add_option("--out,-o", args->out, "Output model file (model.json)")->required();
+  sub->add_option("--out,-o", args->out, "Output model file (model.json); - for standard output")
+      ->required();
   sub->add_option("--temperature", args->temperature,
                   "Temperature source: sensor|case|chamber|lag (default: sensor when present; lag "
                   "= the sensor temperature predicted from the case/chamber by --lag)");

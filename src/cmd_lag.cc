@@ -5,12 +5,15 @@
 // not observable, non-convergence, failed integration); nothing is written on error.
 #include <fmt/core.h>
 
+#include <cstdio>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "command_line.h"
 #include "commands.h"
 #include "lag_io.h"
@@ -44,6 +47,11 @@ std::string CommandLine(const LagArgs& a) {
 }
 
 int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {
+  std::vector<chamber::RolePath> inputs;
+  for (const std::string& l : args.logs) inputs.push_back({"log", l});
+  AppendReadInputs(args.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", args.out}});
+  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // lag.json on stdout
   const Progress progress(global);
   models::LagFitOptions options;
   options.num_nodes = args.nodes;
@@ -104,7 +112,7 @@ int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& 
   }
   const LagDocument doc = MakeLagDocument(fit, options, drive, logs, command_line);
   WriteLagFile(args.out, doc);
-  fmt::print("{}", LagSummaryText(doc));
+  fmt::print(summary, "{}", LagSummaryText(doc));
   progress.Step("wrote {}", args.out);
   return kExitOk;
 }
@@ -118,7 +126,9 @@ void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table
       "Fit the thermal lag from the case (or chamber) temperature to the sensor temperature: "
       "1 or 2 first-order nodes with self-heating, CVODES + Ceres; writes lag.json");
   sub->add_option("logs", args->logs, "Chamber logs (one unit; fitted together)")->required();
-  sub->add_option("--out", args->out, "Output lag model (thermocal.lag JSON)")->required();
+  sub->add_option("--out", args->out,
+                  "Output lag model (thermocal.lag JSON); - for standard output")
+      ->required();
   sub->add_option("--drive", args->drive,
                   "Drive temperature: case, chamber, or auto (case when every log has it)")
       ->capture_default_str();

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iterator>
 #include <memory>
@@ -15,9 +16,10 @@
 #include <string>
 #include <vector>
 
-#include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
 #include "lut_output.h"
@@ -86,6 +88,8 @@ std::vector<Column> SelectModelChannels(const ModelFile& mf, const std::vector<s
 }
 
 int RunLut(const LutArgs& args, const GlobalOptions& global) {
+  chamber::RefuseOutputsOverInputs({{"model", args.model}}, {{"--out", args.out}});
+  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // the table on stdout
   const auto format = LutFormatFromString(args.format);
   if (!format)
     throw InputError("--format", "'" + args.format + "': expected csv, json or c-header");
@@ -194,14 +198,15 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
       break;
     }
   }
-  chamber::WriteFileAtomically(args.out, text);
+  chamber::WriteOutputFile(args.out, text);
 
   const models::LutTable& t = doc.table;
-  fmt::print("{} -> {} ({}): {} nodes, {:.12g} .. {:.12g} degC, step {:.12g} degC ({})\n",
+  fmt::print(summary, "{} -> {} ({}): {} nodes, {:.12g} .. {:.12g} degC, step {:.12g} degC ({})\n",
              args.model, args.out, args.format, t.n, t.t0_c, t.to_c(), t.step_c,
              t.automatic_step ? "automatic" : "fixed");
   if (args.clamp)
-    fmt::print("  clamped rows: {}\n", std::count(t.clamped.begin(), t.clamped.end(), true));
+    fmt::print(summary, "  clamped rows: {}\n",
+               std::count(t.clamped.begin(), t.clamped.end(), true));
   for (std::size_t k = 0; k < t.channels.size(); ++k) {
     const auto& ch = t.channels[k];
     const std::string unit(chamber::ColumnUnit(channels[k]));
@@ -212,14 +217,14 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
       line += fmt::format(", storage error {:.3g} {}", storage_error[k], unit);
       if (scales[k] > 0.0) line += fmt::format(" (scale {:.6g} {} per LSB)", scales[k], unit);
     }
-    fmt::print("{}\n", line);
+    fmt::print(summary, "{}\n", line);
   }
   for (Column col : channels)
     if (const ChannelModel* c = mf.Find(col); c && c->structure_tau_s > 0)
-      fmt::print(
-          "  {}: steady-state table; the model's structure lag ({:.1f} s) is applied by "
-          "filtering the temperature before the lookup, T += dt/tau (T_sensor - T)\n",
-          chamber::ColumnName(col), c->structure_tau_s);
+      fmt::print(summary,
+                 "  {}: steady-state table; the model's structure lag ({:.1f} s) is applied by "
+                 "filtering the temperature before the lookup, T += dt/tau (T_sensor - T)\n",
+                 chamber::ColumnName(col), c->structure_tau_s);
   (void)global;
   return kExitOk;
 }
@@ -231,7 +236,7 @@ void RegisterLut(CLI::App& app, const GlobalOptions& global, CommandTable& table
   CLI::App* sub = app.add_subcommand(
       "lut", "Temperature lookup table of the steady-state offsets (CSV, JSON or C header)");
   sub->add_option("model", args->model, "model.json (thermocal.model)")->required();
-  sub->add_option("--out", args->out, "Output file")->required();
+  sub->add_option("--out", args->out, "Output file; - for standard output")->required();
   sub->add_option("--format", args->format, "csv, json or c-header")->capture_default_str();
   sub->add_option("--from-c", args->from_c,
                   "First grid temperature [degC] (default: calibrated range)");

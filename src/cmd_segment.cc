@@ -5,14 +5,16 @@
 #include <fmt/core.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <stdexcept>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
-#include "chamber/atomic_file.h"
 #include "chamber/log.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "chamber/segmentation.h"
 #include "commands.h"
 #include "log_options.h"
@@ -45,43 +47,49 @@ double Percent(double part, double whole) { return whole > 0 ? 100.0 * part / wh
 double Tidy(double v, int digits) { return std::abs(v) < 0.5 * std::pow(10.0, -digits) ? 0.0 : v; }
 
 void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log,
-                const chamber::SegmentationOptions& o) {
-  fmt::print("{}: {} segments on {} (dT/dt window {:g} s, soak below {:g} degC/min)\n",
+                const chamber::SegmentationOptions& o, FILE* out) {
+  fmt::print(out, "{}: {} segments on {} (dT/dt window {:g} s, soak below {:g} degC/min)\n",
              log.report.path, seg.segments.size(), chamber::ColumnName(seg.temperature),
              o.derivative_window_s, o.soak_rate_c_per_min);
-  fmt::print("{:>4}  {:<8} {:>12} {:>12} {:>12} {:>9} {:>9} {:>14} {:>9}\n", "#", "kind", "start_s",
-             "end_s", "duration_min", "start_c", "end_c", "rate_c_per_min", "samples");
+  fmt::print(out, "{:>4}  {:<8} {:>12} {:>12} {:>12} {:>9} {:>9} {:>14} {:>9}\n", "#", "kind",
+             "start_s", "end_s", "duration_min", "start_c", "end_c", "rate_c_per_min", "samples");
   for (std::size_t i = 0; i < seg.segments.size(); ++i) {
     const chamber::Segment& s = seg.segments[i];
-    fmt::print("{:>4}  {:<8} {:>12.1f} {:>12.1f} {:>12.1f} {:>9.2f} {:>9.2f} {:>14.3f} {:>9}\n", i,
+    fmt::print(out,
+               "{:>4}  {:<8} {:>12.1f} {:>12.1f} {:>12.1f} {:>9.2f} {:>9.2f} {:>14.3f} {:>9}\n", i,
                chamber::ToString(s.kind), s.start_s, s.end_s, s.duration_s() / 60.0, s.start_c,
                s.end_c, Tidy(s.mean_rate_c_per_min, 3), s.samples());
   }
   const double span = seg.temp_max_c - seg.temp_min_c;
-  fmt::print("summary:\n");
-  fmt::print("  time:           {:.1f} .. {:.1f} s ({:.2f} h), {} rows\n", seg.time_start_s,
+  fmt::print(out, "summary:\n");
+  fmt::print(out, "  time:           {:.1f} .. {:.1f} s ({:.2f} h), {} rows\n", seg.time_start_s,
              seg.time_end_s, (seg.time_end_s - seg.time_start_s) / 3600.0, log.rows());
-  fmt::print("  temperature:    {:.2f} .. {:.2f} degC (span {:.2f} degC)\n", seg.temp_min_c,
+  fmt::print(out, "  temperature:    {:.2f} .. {:.2f} degC (span {:.2f} degC)\n", seg.temp_min_c,
              seg.temp_max_c, span);
   using chamber::SegmentKind;
   fmt::print(
-      "  heating:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
+      out, "  heating:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
       seg.Count(SegmentKind::kHeating), seg.TotalDuration(SegmentKind::kHeating) / 60.0,
       seg.heating_coverage_c, Percent(seg.heating_coverage_c, span));
   fmt::print(
-      "  cooling:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
+      out, "  cooling:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
       seg.Count(SegmentKind::kCooling), seg.TotalDuration(SegmentKind::kCooling) / 60.0,
       seg.cooling_coverage_c, Percent(seg.cooling_coverage_c, span));
-  fmt::print("  soaks:          {}, {:.1f} min\n", seg.Count(SegmentKind::kSoak),
+  fmt::print(out, "  soaks:          {}, {:.1f} min\n", seg.Count(SegmentKind::kSoak),
              seg.TotalDuration(SegmentKind::kSoak) / 60.0);
-  fmt::print("  gaps:           {}\n", seg.gaps);
+  fmt::print(out, "  gaps:           {}\n", seg.gaps);
   for (const chamber::TimeGap& g : log.report.gaps)
-    fmt::print("    line {}: {:.1f} s -> {:.1f} s ({:.1f} s)\n", g.line, g.start_s, g.end_s,
+    fmt::print(out, "    line {}: {:.1f} s -> {:.1f} s ({:.1f} s)\n", g.line, g.start_s, g.end_s,
                g.end_s - g.start_s);
-  fmt::print("  skipped lines:  {}\n", seg.lines_skipped);
+  fmt::print(out, "  skipped lines:  {}\n", seg.lines_skipped);
 }
 
 int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs = {{"log", args.log}};
+  AppendReadInputs(args.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", args.out}});
+  // With the document on standard output (--out -), the table or --json copy goes to stderr.
+  FILE* summary = !args.out.empty() && chamber::IsStandardOutput(args.out) ? stderr : stdout;
   chamber::SegmentationOptions& o = args.options;
   if (!args.temperature.empty()) o.temperature = TemperatureFromString(args.temperature);
   o.refine_boundaries = !args.no_refine;
@@ -98,13 +106,13 @@ int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
   nlohmann::json doc = chamber::SegmentationToJson(seg, log, o);
   doc["thermocal_version"] = THERMOCAL_VERSION;
   if (!args.out.empty()) {
-    chamber::WriteFileAtomically(args.out, doc.dump(2) + "\n");
+    chamber::WriteOutputFile(args.out, doc.dump(2) + "\n");
     progress.Step("wrote {}", args.out);
   }
   if (args.json)
-    fmt::print("{}\n", doc.dump(2));
+    fmt::print(summary, "{}\n", doc.dump(2));
   else
-    PrintTable(seg, log, o);
+    PrintTable(seg, log, o, summary);
   return kExitOk;
 }
 
@@ -119,7 +127,9 @@ void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& t
   sub->add_option("LOG", args->log, "Chamber log file")->required();
   sub->add_flag("--json", args->json,
                 "Print the JSON document (format thermocal.segments) instead of the table");
-  sub->add_option("--out", args->out, "Also write the JSON document to this file (atomically)");
+  sub->add_option("--out", args->out,
+                  "Also write the JSON document to this file (atomically; - for standard output, "
+                  "the table then on stderr)");
   const std::string group = "Segmentation";
   sub->add_option("--temperature", args->temperature,
                   "Temperature to segment on: sensor, case or chamber (default: sensor, else "

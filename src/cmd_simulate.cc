@@ -7,7 +7,8 @@
 #include <memory>
 #include <string>
 
-#include "chamber/atomic_file.h"
+#include "chamber/output_file.h"
+#include "chamber/output_guard.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
@@ -26,6 +27,8 @@ struct SimulateArgs {
 };
 
 int RunSimulate(const SimulateArgs& args, const GlobalOptions& global) {
+  chamber::RefuseOutputsOverInputs({{"profile", args.profile}, {"sensor", args.sensor}},
+                                   {{"--out", args.out}, {"--truth", args.truth}});
   const Progress progress(global);
   const chamber::Profile profile = chamber::LoadProfile(args.profile);
   const chamber::SensorDescription sensor = chamber::LoadSensor(args.sensor);
@@ -44,11 +47,11 @@ int RunSimulate(const SimulateArgs& args, const GlobalOptions& global) {
   if (global.verbose) progress.Step("{}", sim.chain_summary.BriefReport());
 
   // Both files are prepared before either is committed, so an error leaves neither behind.
-  chamber::AtomicFile log_file(args.out);
+  chamber::OutputFile log_file(args.out);
   chamber::WriteCanonicalCsv(log_file.stream(), sim.log);
-  std::unique_ptr<chamber::AtomicFile> truth_file;
+  std::unique_ptr<chamber::OutputFile> truth_file;
   if (!args.truth.empty()) {
-    truth_file = std::make_unique<chamber::AtomicFile>(args.truth);
+    truth_file = std::make_unique<chamber::OutputFile>(args.truth);
     truth_file->stream() << sim.truth.dump(2) << '\n';
   }
   log_file.Commit();
@@ -72,8 +75,10 @@ void RegisterSimulate(CLI::App& app, const GlobalOptions& global, CommandTable& 
       ->required();
   sub->add_option("--rate-hz", args->rate_hz, "Output sample rate [Hz]")->capture_default_str();
   sub->add_option("--seed", args->seed, "Random seed (same seed, same log)")->capture_default_str();
-  sub->add_option("--out", args->out, "Output log (canonical CSV)")->required();
-  sub->add_option("--truth", args->truth, "Output truth JSON (thermocal.truth)");
+  sub->add_option("--out", args->out, "Output log (canonical CSV); - for standard output")
+      ->required();
+  sub->add_option("--truth", args->truth,
+                  "Output truth JSON (thermocal.truth); - for standard output");
   sub->add_option("--rel-tol", args->rel_tol, "CVODES relative tolerance of the thermal chain")
       ->capture_default_str();
   table.emplace_back(sub, [args, &global] { return RunSimulate(*args, global); });

@@ -17,6 +17,7 @@
 
 #include "chamber/input_error.h"
 #include "chamber/log.h"
+#include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
 #include "log_options.h"
@@ -51,6 +52,11 @@ std::string CommandLine(const ValidateArgs& a) {
 }
 
 int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs = {{"model", a.model}};
+  for (const std::string& l : a.logs) inputs.push_back({"log", l});
+  if (!a.spec.empty()) inputs.push_back({"spec", a.spec});
+  AppendReadInputs(a.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {}, {{"--report", a.report}});
   const Progress progress(global);
   ValidateOptions opt;
   opt.hysteresis.bin_width_c = a.bin_c;

@@ -10,10 +10,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "chamber/atomic_file.h"
 #include "chamber/derivative.h"
 #include "chamber/input_error.h"
 #include "chamber/json_parse.h"
+#include "chamber/output_file.h"
 #include "chamber/reader.h"
 #include "thermocal_version.h"
 
@@ -161,7 +161,7 @@ json ToJson(const LagDocument& d) {
 }
 
 void WriteLagFile(const std::string& path, const LagDocument& doc) {
-  chamber::AtomicFile out(path);
+  chamber::OutputFile out(path);
   out.stream() << ToJson(doc).dump(2) << '\n';
   out.Commit();
 }

@@ -64,7 +64,7 @@ LagDocument MakeLagDocument(const models::LagFitResult& fit, const models::LagFi
 nlohmann::json ToJson(const LagDocument& doc);
 /// `file` names the source in errors. Throws chamber::InputError (file + JSON path).
 LagDocument LagDocumentFromJson(const nlohmann::json& j, const std::string& file);
-/// Writes through chamber::AtomicFile.
+/// Writes through chamber::OutputFile.
 void WriteLagFile(const std::string& path, const LagDocument& doc);
 /// Throws chamber::InputError (unreadable, not JSON, foreign format or version, bad field).
 LagDocument ReadLagFile(const std::string& path);

@@ -100,6 +100,10 @@ chamber::ReadOptions MakeReadOptions(const LogReadArgs& args) {
   return o;
 }
 
+void AppendReadInputs(const LogReadArgs& args, std::vector<chamber::RolePath>* inputs) {
+  if (!args.column_map_path.empty()) inputs->push_back({"column map", args.column_map_path});
+}
+
 chamber::ChamberLog LoadLog(const std::string& path, const chamber::ReadOptions& options,
                             const GlobalOptions& global) {
   chamber::ChamberLog log = chamber::ReadLog(path, options);

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "chamber/log.h"
+#include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
 
@@ -53,6 +54,10 @@ void AddReadOptions(CLI::App* sub, LogReadArgs* args);
 /// layout options. Throws chamber::InputError (bad map file / spec) or std::invalid_argument
 /// (option out of range, message names the option).
 chamber::ReadOptions MakeReadOptions(const LogReadArgs& args);
+
+/// Appends the files the log-reading options read (the --column-map file) to `inputs`, for
+/// chamber::RefuseOutputsOverInputs.
+void AppendReadInputs(const LogReadArgs& args, std::vector<chamber::RolePath>* inputs);
 
 /// Reads one log and prints to stderr a one-line summary when lines were skipped or gaps found
 /// (and, with --verbose, the unknown columns and the first skipped lines). Throws InputError.

@@ -5,7 +5,7 @@
 /// `export` (--max-interp-error, --warn-error).
 ///
 /// docs/exports.md describes every format. The formatters return text; the command writes it with
-/// chamber::AtomicFile.
+/// chamber::OutputFile.
 
 #include <nlohmann/json.hpp>
 

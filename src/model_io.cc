@@ -9,9 +9,9 @@
 #include <limits>
 #include <sstream>
 
-#include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
 #include "chamber/json_parse.h"
+#include "chamber/output_file.h"
 
 namespace thermocal::cli {
 namespace {
@@ -406,7 +406,7 @@ ModelFile ModelFileFromJson(const json& j, const std::string& file) {
 }
 
 void WriteModelFile(const std::string& path, const ModelFile& m) {
-  chamber::WriteFileAtomically(path, ToJson(m).dump(2) + "\n");
+  chamber::WriteOutputFile(path, ToJson(m).dump(2) + "\n");
 }
 
 ModelFile ReadModelFile(const std::string& path) {

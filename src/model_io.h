@@ -127,7 +127,7 @@ nlohmann::json ToJson(const ModelFile& m);
 /// `file` is used in error messages. Throws chamber::InputError.
 ModelFile ModelFileFromJson(const nlohmann::json& j, const std::string& file);
 
-/// Writes through chamber::AtomicFile.
+/// Writes through chamber::OutputFile.
 void WriteModelFile(const std::string& path, const ModelFile& m);
 /// Throws chamber::InputError (unreadable, not JSON with line:column, foreign format, bad field).
 ModelFile ReadModelFile(const std::string& path);

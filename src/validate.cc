@@ -8,18 +8,20 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
+#include <memory>
 #include <sstream>
 #include <stdexcept>
 
-#include "chamber/atomic_file.h"
 #include "chamber/input_error.h"
 #include "chamber/json_parse.h"
+#include "chamber/output_file.h"
 #include "chamber/reader.h"
 #include "lag_io.h"
 #include "thermocal_version.h"
@@ -750,6 +752,7 @@ class TempDir {
       throw std::runtime_error(std::string("cannot create a temporary directory: ") +
                                std::strerror(errno));
     path_ = buf.data();
+    removal_ = std::make_unique<chamber::RemoveOnSignal>(path_.string(), true);
   }
   ~TempDir() {
     std::error_code ec;
@@ -761,6 +764,7 @@ class TempDir {
 
  private:
   fs::path path_;
+  std::unique_ptr<chamber::RemoveOnSignal> removal_;  // SIGINT while plotting: removed too
 };
 
 std::string PointType(std::size_t run) {
@@ -826,7 +830,9 @@ class PlotBatch {
     if (pid < 0)
       throw std::runtime_error(std::string("cannot start gnuplot: ") + std::strerror(errno));
     if (pid == 0) {
-      // Child: stdout and stderr to the log file, then exec.
+      // Child: stdout and stderr to the log file, SIGPIPE back to its default (thermocal's main
+      // ignores it; an ignored signal would stay ignored across exec), then exec.
+      ::signal(SIGPIPE, SIG_DFL);
       FILE* f = std::fopen(log_path.c_str(), "w");
       if (f) {
         ::dup2(fileno(f), STDOUT_FILENO);
@@ -1259,41 +1265,11 @@ void CheckReportDirectory(const std::string& dir) {
 void WriteReportDirectory(const std::string& dir, const std::string& json_text,
                           const std::string& html) {
   CheckReportDirectory(dir);
-  fs::path target(dir);
-  while (!target.empty() && target.filename().empty()) target = target.parent_path();  // "a/b/"
-  fs::path parent = target.parent_path();
-  if (parent.empty()) parent = ".";
-  const std::string stem = target.filename().string();
-  const fs::path tmp = parent / fmt::format(".{}.tmp.{}", stem, ::getpid());
-  const fs::path old = parent / fmt::format(".{}.old.{}", stem, ::getpid());
-  struct Cleanup {
-    fs::path p;
-    bool armed = true;
-    ~Cleanup() {
-      std::error_code ec;
-      if (armed) fs::remove_all(p, ec);
-    }
-  } cleanup{tmp};
-  std::error_code ec;
-  fs::remove_all(tmp, ec);
-  if (!fs::create_directory(tmp, ec))
-    throw InputError(tmp.string(), "cannot create the temporary report directory: " + ec.message());
-  chamber::WriteFileAtomically((tmp / "report.json").string(), json_text);
-  if (!html.empty()) chamber::WriteFileAtomically((tmp / "report.html").string(), html);
-  bool had_old = false;
-  if (fs::exists(target, ec)) {
-    fs::rename(target, old, ec);
-    if (ec) throw InputError(dir, "cannot move the previous report aside: " + ec.message());
-    had_old = true;
-  }
-  fs::rename(tmp, target, ec);
-  if (ec) {
-    std::error_code ec2;
-    if (had_old) fs::rename(old, target, ec2);
-    throw InputError(dir, "cannot rename the report into place: " + ec.message());
-  }
-  cleanup.armed = false;
-  if (had_old) fs::remove_all(old, ec);
+  chamber::OutputDirectory out(dir);  // a hidden temporary beside DIR, swapped in atomically
+  const fs::path tmp = out.temporary_path();
+  chamber::WriteOutputFile((tmp / "report.json").string(), json_text);
+  if (!html.empty()) chamber::WriteOutputFile((tmp / "report.html").string(), html);
+  out.Commit();
 }
 
 }  // namespace thermocal::cli

@@ -193,9 +193,11 @@ nlohmann::json ReportToJson(const ValidationResult& result, const ReportInputs& 
 /// when gnuplot cannot be run or fails (its messages included).
 std::string RenderReportHtml(const ValidationResult& result, const ReportInputs& inputs);
 
-/// Writes DIR/report.json (and DIR/report.html unless html is empty) atomically as a directory:
-/// files go to a temporary directory beside DIR, which is then renamed onto DIR. An existing DIR
-/// is replaced only if it is empty or holds a previous report (report.json); otherwise InputError.
+/// Writes DIR/report.json (and DIR/report.html unless html is empty) atomically as a directory
+/// (chamber::OutputDirectory): files go to a hidden temporary directory beside DIR, which then
+/// takes DIR's place in one atomic step; an interruption (SIGINT, SIGTERM, SIGKILL) leaves the
+/// previous DIR whole. An existing DIR is replaced only if it is empty or holds a previous report
+/// (report.json); otherwise InputError.
 void WriteReportDirectory(const std::string& dir, const std::string& json_text,
                           const std::string& html);
 /// Throws InputError when `dir` cannot become a report directory (exists as a file, or holds

@@ -7,7 +7,7 @@
 #include <ostream>
 #include <stdexcept>
 
-#include "chamber/atomic_file.h"
+#include "chamber/output_file.h"
 
 namespace thermocal::chamber {
 
@@ -134,7 +134,7 @@ void WriteCanonicalCsv(std::ostream& out, const ChamberLog& log, const CsvWriteO
 
 void WriteCanonicalCsvFile(const std::string& path, const ChamberLog& log,
                            const CsvWriteOptions& options) {
-  AtomicFile file(path);
+  OutputFile file(path);
   WriteCanonicalCsv(file.stream(), log, options);
   file.Commit();
 }

@@ -7,7 +7,7 @@
 /// followed by any extra columns, then one row per sample. Time is written in fixed point with 6
 /// decimals (µs resolution); every other value with `value_digits` significant digits (shortest
 /// round-trip form when that is shorter), formatted with std::to_chars.
-/// Files are written through AtomicFile: no partial output on error.
+/// Files are written through OutputFile: no partial output on error.
 
 #include <iosfwd>
 #include <string>
@@ -36,7 +36,7 @@ struct CsvWriteOptions {
 /// and column).
 void WriteCanonicalCsv(std::ostream& out, const ChamberLog& log,
                        const CsvWriteOptions& options = {});
-/// Writes atomically to `path` (AtomicFile); InputError if the file cannot be written.
+/// Writes atomically to `path` (OutputFile); InputError if the file cannot be written.
 void WriteCanonicalCsvFile(const std::string& path, const ChamberLog& log,
                            const CsvWriteOptions& options = {});
 
