@@ -14,10 +14,13 @@ bash "$root/scripts/build.sh" "$root/build"
 
 if [ "${THERMOCAL_SKIP_SANITIZERS:-0}" != "1" ]; then
   echo "[test] ASan+UBSan build"
-  # RelWithDebInfo keeps the sanitised suite fast enough; benchmarks are not needed there.
+  # RelWithDebInfo keeps the sanitised suite fast enough; benchmarks are not needed there. Its
+  # flags are given without CMake's default -DNDEBUG, so that every assertion (Eigen's, and the
+  # library headers') runs under the sanitizers too; THERMOCAL_CHECK is on in every build anyway.
   werror=OFF
   if [ "${CI:-}" = "true" ]; then werror=ON; fi
   cmake -S "$root" -B "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTHERMOCAL_SANITIZE=ON \
+        -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -g" \
         -DTHERMOCAL_BUILD_BENCHMARKS=OFF -DTHERMOCAL_WERROR="$werror" >/dev/null
   cmake --build "$root/build-asan" -j "$jobs"
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
