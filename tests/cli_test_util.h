@@ -1,0 +1,74 @@
+#pragma once
+/// \file cli_test_util.h
+/// \brief Test utilities for tests that run the thermocal binary: a temporary directory that
+/// removes itself, whole-file reads, and a runner that captures the exit code, stdout and stderr.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace thermocal::testing {
+
+/// The whole file as bytes ("" when it cannot be opened).
+inline std::string Slurp(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+/// A fresh directory under the system's temporary directory, removed with everything in it when
+/// the object goes away. `tag` goes into the name (one per test suite keeps them apart).
+class TempDir {
+ public:
+  explicit TempDir(const std::string& tag) {
+    static std::atomic<int> counter{0};
+    path_ =
+        std::filesystem::temp_directory_path() /
+        ("thermocal-" + tag + "-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+    std::filesystem::remove_all(path_);
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+
+  const std::filesystem::path& path() const { return path_; }
+  /// A path inside the directory, as a string.
+  std::string operator/(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
+/// What a run of the binary gave.
+struct RunResult {
+  int exit_code = -1;  ///< -1 when the process did not exit normally (signal)
+  std::string out, err;
+};
+
+/// Runs `THERMOCAL_BINARY <args>` through the shell, with stdout and stderr captured in files of
+/// `dir`. `args` is pasted verbatim (quote paths with spaces yourself).
+inline RunResult RunThermocal(const std::string& args, const TempDir& dir) {
+  const std::string out = dir / ".run.out", err = dir / ".run.err";
+  const std::string cmd =
+      std::string(THERMOCAL_BINARY) + " " + args + " > '" + out + "' 2> '" + err + "'";
+  const int status = std::system(cmd.c_str());
+  RunResult r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = Slurp(out);
+  r.err = Slurp(err);
+  return r;
+}
+
+}  // namespace thermocal::testing
