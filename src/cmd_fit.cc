@@ -241,6 +241,38 @@ std::string ImuOutput(const std::string& out, int k, std::size_t n) {
       out, n));
 }
 
+// Before any IMU is fitted: a directory --out (ending with '/') is created, and every model's
+// directory must exist, so that a wrong --out fails at once and not after the fits.
+void PrepareImuOutputs(const std::string& out, const std::vector<std::string>& outs) {
+  std::error_code ec;
+  if (!out.empty() && out.back() == '/') {
+    std::filesystem::create_directories(out, ec);
+    if (ec)
+      throw std::invalid_argument(
+          fmt::format("--out {}: cannot create the directory: {}", out, ec.message()));
+  }
+  for (const std::string& o : outs) {
+    const std::filesystem::path dir = std::filesystem::path(o).parent_path();
+    if (!dir.empty() && !std::filesystem::is_directory(dir, ec))
+      throw std::invalid_argument(
+          fmt::format("--out {}: the directory {} of {} does not exist", out, dir.string(), o));
+  }
+}
+
+// The model file of a fit of one IMU: `out`, with {imu} replaced by the IMU instance the logs
+// name (a flight-controller log's, picked by --imu / --device-id or its only one), so that one
+// --out pattern serves every IMU; a pattern for logs that name none is refused.
+std::string SingleImuOutput(const std::string& out, const ModelFile& model) {
+  const auto p = out.find("{imu}");
+  if (p == std::string::npos) return out;
+  if (!model.sensor || !model.sensor->imu_instance)
+    throw std::invalid_argument(
+        fmt::format("--out {}: {{imu}} stands for the IMU instance of a flight-controller log, "
+                    "and the logs name none",
+                    out));
+  return ImuOutput(out, *model.sensor->imu_instance, 1);
+}
+
 int RunFit(const FitArgs& a, const GlobalOptions& global) {
   std::vector<chamber::RolePath> inputs;
   for (const std::string& l : a.logs) inputs.push_back({"log", l});
@@ -306,12 +338,16 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   const chamber::ReadOptions read = MakeReadOptions(a.read);
   const std::vector<int> imus = EveryImu(a.logs, read);
   if (imus.empty()) {
-    WriteAndReport(ReadAndFit(a, o, read, progress, global), a.out, summary);
+    const FitPipelineResult result = ReadAndFit(a, o, read, progress, global);
+    const std::string out = SingleImuOutput(a.out, result.model);
+    chamber::RefuseOutputsOverInputs(inputs, {{"--out", out}});
+    WriteAndReport(result, out, summary);
     return kExitOk;
   }
   // A flight-controller log with several IMUs and none picked: one model per IMU.
   std::vector<std::string> outs;
   for (int k : imus) outs.push_back(ImuOutput(a.out, k, imus.size()));
+  PrepareImuOutputs(a.out, outs);
   std::vector<FitPipelineResult> results;  // every IMU fitted before any model is written
   for (std::size_t i = 0; i < imus.size(); ++i) {
     chamber::RefuseOutputsOverInputs(inputs, {{"--out", outs[i]}});

@@ -5,6 +5,8 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
+#include <stdexcept>
 #include <string>
 
 #include "chamber/flight_log_writer.h"
@@ -27,12 +29,25 @@ struct SimulateArgs {
   double rate_hz = 1.0;
   std::uint64_t seed = 1;
   double rel_tol = 1e-8;
+  std::optional<int> imu;                  // flight-log formats: the IMU instance
+  std::optional<std::uint32_t> device_id;  // flight-log formats: gyro and accel device id
 };
+
+chamber::FlightLogWriteOptions FlightLogOptions(const SimulateArgs& args) {
+  if (args.format == "csv" && (args.imu || args.device_id))
+    throw std::invalid_argument(fmt::format("{} applies to --format ulog and dataflash only",
+                                            args.imu ? "--imu" : "--device-id"));
+  chamber::FlightLogWriteOptions w;
+  if (args.imu) w.imu = *args.imu;
+  if (args.device_id) w.gyro_device_id = w.accel_device_id = *args.device_id;
+  return w;
+}
 
 int RunSimulate(const SimulateArgs& args, const GlobalOptions& global) {
   chamber::RefuseOutputsOverInputs({{"profile", args.profile}, {"sensor", args.sensor}},
                                    {{"--out", args.out}, {"--truth", args.truth}});
   const Progress progress(global);
+  const chamber::FlightLogWriteOptions flight_log = FlightLogOptions(args);
   const chamber::Profile profile = chamber::LoadProfile(args.profile);
   const chamber::SensorDescription sensor = chamber::LoadSensor(args.sensor);
   chamber::SimulationOptions options;
@@ -52,9 +67,9 @@ int RunSimulate(const SimulateArgs& args, const GlobalOptions& global) {
   // Both files are prepared before either is committed, so an error leaves neither behind.
   chamber::OutputFile log_file(args.out);
   if (args.format == "ulog")
-    log_file.stream() << chamber::WriteULog(sim.log);
+    log_file.stream() << chamber::WriteULog(sim.log, flight_log);
   else if (args.format == "dataflash")
-    log_file.stream() << chamber::WriteDataFlash(sim.log);
+    log_file.stream() << chamber::WriteDataFlash(sim.log, flight_log);
   else
     chamber::WriteCanonicalCsv(log_file.stream(), sim.log);
   std::unique_ptr<chamber::OutputFile> truth_file;
@@ -90,6 +105,13 @@ void RegisterSimulate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                   "at every 2nd) or dataflash (ArduPilot IMU messages); docs/log-format.md")
       ->capture_default_str()
       ->check(CLI::IsMember({"csv", "ulog", "dataflash"}));
+  sub->add_option(
+         "--imu", args->imu,
+         "ulog/dataflash: the IMU instance written (ULog multi_id, DataFlash I; default 0)")
+      ->check(CLI::Range(0, 255));
+  sub->add_option("--device-id", args->device_id,
+                  "ulog/dataflash: the gyro and accelerometer device id written (default 3080226 = "
+                  "0x2f0022)");
   sub->add_option("--truth", args->truth,
                   "Output truth JSON (thermocal.truth); - for standard output");
   sub->add_option("--rel-tol", args->rel_tol, "CVODES relative tolerance of the thermal chain")

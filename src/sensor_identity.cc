@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <limits>
+#include <string_view>
 
 #include <fmt/core.h>
 
@@ -65,14 +66,32 @@ bool ParamIs(const ChamberLog& log, const std::string& name, double value) {
   return end != v->c_str() && *end == '\0' && std::isfinite(x) && x == value;
 }
 
+// "NAME = 1" when the parameter was 1 at the start of the log, "NAME switched to 1 at t = T s"
+// when a change while logging (param_change.NAME: "VALUE at t = T s; ...") set it to 1; "" else.
+std::string EnabledDuringLog(const ChamberLog& log, const std::string& name) {
+  if (ParamIs(log, name, 1.0)) return name + " = 1";
+  const std::string* changes = Meta(log, "param_change." + name);
+  if (!changes) return "";
+  for (std::size_t at = 0; at < changes->size();) {
+    std::size_t end = changes->find("; ", at);
+    if (end == std::string::npos) end = changes->size();
+    const std::string change = changes->substr(at, end - at);
+    char* rest = nullptr;
+    const double x = std::strtod(change.c_str(), &rest);
+    if (rest != change.c_str() && x == 1.0 && std::string_view(rest).starts_with(" at "))
+      return name + " switched to 1" + rest;
+    at = end + 2;
+  }
+  return "";
+}
+
 std::vector<std::string> CompensationOn(const ChamberLog& log, const SensorIdentity& id) {
   std::vector<std::string> on;
-  for (const char* p : {"TC_G_ENABLE", "TC_A_ENABLE"})
-    if (ParamIs(log, p, 1.0)) on.push_back(fmt::format("{} = 1", p));
   // ArduPilot: IMU n (1-based) of the log; the first IMU when the log does not say.
   const int n = id.imu_instance.value_or(0) + 1;
-  const std::string name = fmt::format("INS_TCAL{}_ENABLE", n);
-  if (ParamIs(log, name, 1.0)) on.push_back(name + " = 1");
+  for (const std::string& p : {std::string("TC_G_ENABLE"), std::string("TC_A_ENABLE"),
+                               fmt::format("INS_TCAL{}_ENABLE", n)})
+    if (std::string what = EnabledDuringLog(log, p); !what.empty()) on.push_back(std::move(what));
   return on;
 }
 
@@ -113,11 +132,11 @@ SensorIdentity CombineIdentities(const std::vector<const ChamberLog*>& logs) {
     const SensorIdentity id = SensorIdentityFromLog(*logs[i]);
     const std::string& path = logs[i]->report.path;
     if (id.source_format != all.source_format)
-      throw InputError(path, fmt::format("it is a {} log and {} a {} log: the logs of one fit "
-                                         "must come from one sensor",
-                                         id.source_format.empty() ? "text" : id.source_format,
-                                         first,
-                                         all.source_format.empty() ? "text" : all.source_format));
+      throw InputError(path,
+                       fmt::format("it is a {} log and {} a {} log: the logs of one fit "
+                                   "must come from one sensor",
+                                   id.source_format.empty() ? "text" : id.source_format, first,
+                                   all.source_format.empty() ? "text" : all.source_format));
     Agree(all.imu_instance, id.imu_instance, "IMU instance", first, path);
     Agree(all.accel_instance, id.accel_instance, "accelerometer instance", first, path);
     Agree(all.gyro_device_id, id.gyro_device_id, "gyro device id", first, path);
@@ -159,8 +178,7 @@ SensorIdentity SensorIdentityFromJson(const chamber::JsonField& j) {
   SensorIdentity id;
   id.source_format = j.StringOr("source_format", "");
   if (const auto f = j.Find("imu_instance")) id.imu_instance = static_cast<int>(f->Int(0, 255));
-  if (const auto f = j.Find("accel_instance"))
-    id.accel_instance = static_cast<int>(f->Int(0, 255));
+  if (const auto f = j.Find("accel_instance")) id.accel_instance = static_cast<int>(f->Int(0, 255));
   if (const auto f = j.Find("gyro_device_id"))
     id.gyro_device_id = static_cast<std::uint32_t>(f->Int(1, 4294967295LL));
   if (const auto f = j.Find("accel_device_id"))

@@ -17,7 +17,8 @@
 ///
 /// Compensation already on while the log was recorded: PX4 TC_G_ENABLE / TC_A_ENABLE = 1,
 /// ArduPilot INS_TCAL<n>_ENABLE = 1 for the IMU read (2 is ArduPilot's "learn" mode, which does
-/// not compensate). The data are then compensated already, and offsets fitted to them would be
+/// not compensate), at the start of the log or switched on while logging (the readers'
+/// `param_change.NAME`). The data are then compensated already, and offsets fitted to them would be
 /// applied on top of the firmware's: the classic double compensation.
 
 #include <cstdint>

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "chamber/dataflash.h"
 #include "chamber/flight_log.h"
@@ -21,6 +22,7 @@
 namespace thermocal::chamber {
 namespace {
 
+using namespace std::string_literals;
 using thermocal::testing::Slurp;
 using thermocal::testing::TempDir;
 
@@ -142,14 +144,77 @@ TEST(DataFlashWritten, ReadBackExactly) {
   const ChamberLog log = ReadLog(path, ReadOptions{});
   ASSERT_EQ(log.rows(), 50u);
   EXPECT_EQ(log.report.flight_log->imu, 2);
-  EXPECT_EQ(log.report.flight_log->gyro_device_id, 0u);  // INS_GYR3_ID: not written for I = 2
+  EXPECT_EQ(log.report.flight_log->gyro_device_id, 12345u);  // INS_GYR3_ID for I = 2
   for (std::size_t r = 0; r < 50; ++r) {
     EXPECT_NEAR(log.time()[r], in.time()[r], 1e-9);
     for (int c = 0; c < kNumSensorChannels; ++c)
       EXPECT_EQ(log[SensorChannel(c)][r], static_cast<float>(in[SensorChannel(c)][r]));
     EXPECT_EQ(log[Column::kSensorTemp][r], static_cast<float>(in[Column::kSensorTemp][r]));
   }
-  EXPECT_EQ(log.metadata.at("param.INS_GYR_ID"), "12345");
+  EXPECT_EQ(log.metadata.at("param.INS_GYR3_ID"), "12345");
+  EXPECT_EQ(log.metadata.count("param.INS_GYR_ID"), 0u);
+}
+
+// Older ArduPilot logs name the IMUs' messages IMU, IMU2, IMU3 and have no instance field I.
+// Built here byte by byte (not by the project's writer): FMT messages, a PARM with the third
+// IMU's gyro id, then interleaved IMU / IMU3 samples.
+void PutFmt(std::string* b, std::uint8_t type, std::uint8_t length, const std::string& name,
+            const std::string& format, const std::string& labels) {
+  *b += "\xA3\x95\x80"s;
+  b->push_back(static_cast<char>(type));
+  b->push_back(static_cast<char>(length));
+  auto fixed = [b](const std::string& v, std::size_t n) {
+    *b += v + std::string(n - v.size(), '\0');
+  };
+  fixed(name, 4);
+  fixed(format, 16);
+  fixed(labels, 64);
+}
+template <typename T>
+void PutLe(std::string* b, T v) {
+  char raw[sizeof(T)];
+  std::memcpy(raw, &v, sizeof(T));
+  b->append(raw, sizeof(T));
+}
+
+TEST(DataFlashWritten, OldStyleImuMessageNamesAreInstances) {
+  std::string b;
+  PutFmt(&b, 128, 89, "FMT", "BBnNZ", "Type,Length,Name,Format,Columns");
+  PutFmt(&b, 64, 31, "PARM", "QNf", "TimeUS,Name,Value");
+  const std::string imu_format = "Qffffff", imu_labels = "TimeUS,GyrX,GyrY,GyrZ,AccX,AccY,AccZ";
+  const std::string with_t = imu_format + "f", labels_t = imu_labels + ",T";
+  PutFmt(&b, 163, 3 + 8 + 7 * 4, "IMU", with_t, labels_t);
+  PutFmt(&b, 165, 3 + 8 + 7 * 4, "IMU3", with_t, labels_t);
+  b += "\xA3\x95\x40"s;
+  PutLe<std::uint64_t>(&b, 0);
+  b += "INS_GYR3_ID"s + std::string(5, '\0');
+  PutLe<float>(&b, 4242.0f);
+  for (int k = 0; k < 20; ++k) {
+    for (const std::uint8_t type : {163, 165}) {
+      b += "\xA3\x95"s;
+      b.push_back(static_cast<char>(type));
+      PutLe<std::uint64_t>(&b, 1000000u + 10000u * k);  // 100 Hz, from t = 1 s
+      const float base = type == 163 ? 0.0f : 100.0f;
+      for (int c = 0; c < 6; ++c) PutLe<float>(&b, base + static_cast<float>(c + k));
+      PutLe<float>(&b, type == 163 ? 30.0f : 40.0f);  // T
+    }
+  }
+  TempDir dir("df-old");
+  const std::string path = dir / "old.bin";
+  std::ofstream(path, std::ios::binary) << b;
+  const std::vector<ImuInfo> imus = ListImus(path);
+  ASSERT_EQ(imus.size(), 2u);
+  EXPECT_EQ(imus[0].instance, 0);
+  EXPECT_EQ(imus[1].instance, 2);  // IMU3 = instance 2
+  ReadOptions o;
+  o.flight_log.imu = 2;
+  const ChamberLog log = ReadLog(path, o);
+  ASSERT_EQ(log.rows(), 20u);
+  EXPECT_NEAR(log.time()[3], 1.03, 1e-9);
+  EXPECT_EQ(log[Column::kGyroX][3], 103.0f);
+  EXPECT_EQ(log[Column::kAccelZ][3], 108.0f);
+  EXPECT_EQ(log[Column::kSensorTemp][3], 40.0f);
+  EXPECT_EQ(log.report.flight_log->gyro_device_id, 4242u);
 }
 
 TEST(DataFlashWritten, CutAndDamagedFiles) {

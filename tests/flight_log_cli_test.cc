@@ -9,12 +9,15 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "chamber/flight_log_writer.h"
 #include "chamber/simulator.h"
 #include "cli_test_util.h"
-#include "profile_test_util.h"
 #include "model_io.h"
+#include "profile_test_util.h"
 
 namespace thermocal::cli {
 namespace {
@@ -116,6 +119,78 @@ TEST_P(FlightLogRoundTrip, FitRecoversTheTruth) {
 
 INSTANTIATE_TEST_SUITE_P(Formats, FlightLogRoundTrip, ::testing::Values("ulog", "dataflash"));
 
+// A second chip with other offsets (same noise, so the same tolerances hold).
+chamber::SensorDescription OtherSensor() {
+  chamber::SensorDescription s = Sensor();
+  s.name = "test-imu-2";
+  s.channels[0]->offset_coefficients = {-1e-3, -5e-5, 2e-6, 1e-8};
+  s.channels[5]->offset_coefficients = {9.80665 - 0.03, -1e-3, 5e-6, 3e-8};
+  return s;
+}
+
+// A log of two IMUs (instances 0 and 2, two chips, two sets of offsets) fitted without --imu:
+// one model per IMU, each against its own truth, each naming its instance and device ids; --out
+// a {imu} pattern (ULog) or a directory (DataFlash); --imu 2 with a pattern writes only imu 2's.
+class FlightLogMultiImu : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(FlightLogMultiImu, FitsEveryImuIntoItsOwnModel) {
+  const std::string format = GetParam();
+  const bool ulog = format == std::string("ulog");
+  chamber::SimulationOptions o;
+  o.rate_hz = ulog ? 1.0 : 0.5;
+  o.seed = 3;  // the round trip's seed for the first IMU (see FitRecoversTheTruth)
+  const chamber::SimulationResult a = chamber::Simulate(MakeProfile(), Sensor(), o);
+  o.seed = 4;  // the survey there: seeds 1-6 pass the tolerances except ULog 1 and DataFlash 2
+  const chamber::SimulationResult b = chamber::Simulate(MakeProfile(), OtherSensor(), o);
+  const std::vector<chamber::FlightLogImu> imus = {{&a.log, 0x2F0022, 0x2F0022, 0},
+                                                   {&b.log, 0x380022, 0x380023, 2}};
+  TempDir dir("flightlog-multi");
+  const std::string log = dir / ("run." + format);
+  std::ofstream(log, std::ios::binary)
+      << (ulog ? chamber::WriteULog(imus, {}) : chamber::WriteDataFlash(imus, {}));
+  const std::string out = ulog ? dir / "model-{imu}.json" : dir / "models/";
+  const auto r = RunThermocal("fit " + log + " --out " + out, dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("2 IMUs fitted"), std::string::npos) << r.out;
+  const std::string m0 = ulog ? dir / "model-0.json" : dir / "models/model-imu0.json";
+  const std::string m2 = ulog ? dir / "model-2.json" : dir / "models/model-imu2.json";
+  const ModelFile first = ReadModelFile(m0), second = ReadModelFile(m2);
+  ASSERT_TRUE(first.sensor && second.sensor);
+  EXPECT_EQ(first.sensor->imu_instance, 0);
+  EXPECT_EQ(second.sensor->imu_instance, 2);
+  EXPECT_EQ(first.sensor->gyro_device_id, 0x2F0022u);
+  EXPECT_EQ(second.sensor->gyro_device_id, 0x380022u);
+  EXPECT_EQ(second.sensor->accel_device_id, 0x380023u);
+  const chamber::SensorDescription s1 = Sensor(), s2 = OtherSensor();
+  ExpectMatchesTruth(first, Column::kGyroX, *s1.channels[0]);
+  ExpectMatchesTruth(first, Column::kAccelZ, *s1.channels[5]);
+  ExpectMatchesTruth(second, Column::kGyroX, *s2.channels[0]);
+  ExpectMatchesTruth(second, Column::kAccelZ, *s2.channels[5]);
+
+  // One IMU picked, --out a pattern: {imu} is that IMU's instance; the same model as above.
+  const auto one = RunThermocal("fit " + log + " --imu 2 --out " + (dir / "one-{imu}.json"), dir);
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  const ModelFile picked = ReadModelFile(dir / "one-2.json");
+  EXPECT_DOUBLE_EQ(picked.Find(Column::kGyroX)->model.SteadyState(25.0),
+                   second.Find(Column::kGyroX)->model.SteadyState(25.0));
+  EXPECT_FALSE(std::filesystem::exists(dir / "one-{imu}.json"));
+
+  // The exports of imu 2's model carry its instance and ids.
+  const auto ex = RunThermocal(
+      "export " + m2 + " --format " + (ulog ? "px4" : "ardupilot") + " --out " + (dir / "fw.txt"),
+      dir);
+  ASSERT_EQ(ex.exit_code, 0) << ex.err;
+  const std::string fw = Slurp(dir / "fw.txt");
+  if (ulog) {
+    EXPECT_NE(fw.find("TC_G2_ID\t3670050"), std::string::npos) << fw;  // 0x380022
+    EXPECT_NE(fw.find("TC_A2_ID\t3670051"), std::string::npos) << fw;
+  } else {
+    EXPECT_NE(fw.find("INS_TCAL3_ENABLE"), std::string::npos) << fw;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, FlightLogMultiImu, ::testing::Values("ulog", "dataflash"));
+
 TEST(FlightLogCli, SimulateWritesFlightLogsThatCheckReads) {
   TempDir dir("flightlog-sim");
   const std::string src = THERMOCAL_SOURCE_DIR;
@@ -131,7 +206,29 @@ TEST(FlightLogCli, SimulateWritesFlightLogsThatCheckReads) {
               format == "ulog" ? "ULog" : "\xA3\x95\x80");
     const auto c = RunThermocal("check " + out, dir);
     EXPECT_EQ(c.exit_code, 0) << c.err;
+    // --imu and --device-id: the instance and ids the log then carries.
+    const std::string named = dir / ("named-" + format);
+    const auto n =
+        RunThermocal("simulate --profile " + src + "/data/profiles/standard.json" + " --sensor " +
+                         src + "/data/sensors/consumer-mems.json" + " --rate-hz 0.2 --format " +
+                         format + " --imu 2 --device-id 3670050 --out " + named,
+                     dir);
+    ASSERT_EQ(n.exit_code, 0) << n.err;
+    const auto j = RunThermocal("check " + named + " --json", dir);
+    ASSERT_EQ(j.exit_code, 0) << j.err;
+    const auto sensor = nlohmann::json::parse(j.out).at("logs").at(0).at("sensor");
+    EXPECT_EQ(sensor.at("imu_instance"), 2) << sensor.dump();
+    EXPECT_EQ(sensor.at("gyro_device_id"), 3670050) << sensor.dump();
+    EXPECT_EQ(sensor.at("accel_device_id"), 3670050) << sensor.dump();
   }
+  const auto csv = RunThermocal("simulate --profile " + src + "/data/profiles/standard.json" +
+                                    " --sensor " + src + "/data/sensors/consumer-mems.json" +
+                                    " --imu 1 --out " + (dir / "x.csv"),
+                                dir);
+  EXPECT_EQ(csv.exit_code, 2);
+  EXPECT_NE(csv.err.find("--imu applies to --format ulog and dataflash only"), std::string::npos)
+      << csv.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.csv"));
 }
 
 TEST(FlightLogCli, SelectionOnARealMultiImuLog) {
@@ -155,6 +252,11 @@ TEST(FlightLogCli, SelectionOnARealMultiImuLog) {
   EXPECT_EQ(plain.exit_code, 2);
   EXPECT_NE(plain.err.find("{imu}"), std::string::npos) << plain.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
+  // A pattern into a directory that does not exist is refused before anything is fitted.
+  const auto nodir = RunThermocal("fit " + real + " --out " + (dir / "no/m-{imu}.json"), dir);
+  EXPECT_EQ(nodir.exit_code, 2);
+  EXPECT_NE(nodir.err.find("does not exist"), std::string::npos) << nodir.err;
+  EXPECT_EQ(nodir.err.find("fitting imu"), std::string::npos) << nodir.err;
 }
 
 }  // namespace

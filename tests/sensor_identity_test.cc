@@ -17,8 +17,8 @@
 #include "chamber/json_fields.h"
 #include "chamber/simulator.h"
 #include "cli_test_util.h"
-#include "profile_test_util.h"
 #include "model_io.h"
+#include "profile_test_util.h"
 
 namespace thermocal::cli {
 namespace {
@@ -114,8 +114,7 @@ TEST(SensorIdentity, JsonRoundTrip) {
   id.accel_instance = 2;
   id.gyro_device_id = 4294967295u;  // the largest 32-bit id survives
   id.compensation_on = {"INS_TCAL3_ENABLE = 1"};
-  const chamber::JsonDocument doc =
-      chamber::JsonDocument::Parse(ToJson(id).dump(), "sensor.json");
+  const chamber::JsonDocument doc = chamber::JsonDocument::Parse(ToJson(id).dump(), "sensor.json");
   const SensorIdentity back = SensorIdentityFromJson(doc.Root());
   EXPECT_EQ(ToJson(back), ToJson(id));
   EXPECT_FALSE(back.accel_device_id.has_value());
@@ -168,7 +167,7 @@ TEST(SensorIdentityCli, Px4ExportTakesTheLogsIdsAndInstances) {
   TempDir dir("identity-px4");
   chamber::FlightLogWriteOptions w;
   w.imu = 2;
-  w.gyro_device_id = 2424842;    // 0x25000a
+  w.gyro_device_id = 2424842;   // 0x25000a
   w.accel_device_id = 3670050;  // 0x380022: another chip
   std::ofstream(dir / "run.ulg", std::ios::binary) << chamber::WriteULog(SimulatedRun().log, w);
   const auto fit = RunThermocal("fit " + (dir / "run.ulg") + " --out " + (dir / "m.json"), dir);
@@ -193,10 +192,10 @@ TEST(SensorIdentityCli, Px4ExportTakesTheLogsIdsAndInstances) {
   EXPECT_NE(ex.out.find("from the model's log"), std::string::npos) << ex.out;
 
   // The options still override.
-  const auto over = RunThermocal("export " + (dir / "m.json") +
-                                     " --format px4 --instance 0 --gyro-device-id 7 --out " +
-                                     (dir / "o.params"),
-                                 dir);
+  const auto over =
+      RunThermocal("export " + (dir / "m.json") +
+                       " --format px4 --instance 0 --gyro-device-id 7 --out " + (dir / "o.params"),
+                   dir);
   ASSERT_EQ(over.exit_code, 0) << over.err;
   p = Params(Slurp(dir / "o.params"));
   EXPECT_EQ(p["TC_G0_ID"], "7");
@@ -207,7 +206,8 @@ TEST(SensorIdentityCli, ArduPilotExportUsesTheImuInstance) {
   TempDir dir("identity-ap");
   chamber::FlightLogWriteOptions w;
   w.imu = 1;
-  std::ofstream(dir / "run.bin", std::ios::binary) << chamber::WriteDataFlash(SimulatedRun().log, w);
+  std::ofstream(dir / "run.bin", std::ios::binary)
+      << chamber::WriteDataFlash(SimulatedRun().log, w);
   ASSERT_EQ(RunThermocal("fit " + (dir / "run.bin") + " --out " + (dir / "m.json"), dir).exit_code,
             0);
   const auto ex = RunThermocal(
@@ -250,12 +250,51 @@ TEST(SensorIdentityCli, CompensatedLogsAreWarnedAboutEverywhere) {
         name == "run.ulg" ? std::vector<std::string>{"TC_G_ENABLE = 1", "TC_A_ENABLE = 1"}
                           : std::vector<std::string>{"INS_TCAL1_ENABLE = 1"};
     EXPECT_EQ(m.sensor->compensation_on, want);
-    const auto ex = RunThermocal("export " + (dir / "m.json") + " --format px4 --out " +
-                                     (dir / "t.params"),
-                                 dir);
+    const auto ex = RunThermocal(
+        "export " + (dir / "m.json") + " --format px4 --out " + (dir / "t.params"), dir);
     EXPECT_EQ(ex.exit_code, 0) << ex.err;
     EXPECT_NE(ex.err.find("already compensated"), std::string::npos) << ex.err;
   }
+}
+
+// Compensation switched on in the middle of the run (a ULog 'P' in the data section, a later
+// DataFlash PARM): the log starts with the parameters at 0, so only the change shows it. check
+// lists the change with its time and warns; the model keeps it in sensor.compensation_on.
+TEST(SensorIdentityCli, CompensationSwitchedOnMidLogIsWarnedAbout) {
+  TempDir dir("identity-midlog");
+  const chamber::SimulationResult sim = SimulatedRun();
+  chamber::FlightLogWriteOptions w;
+  w.compensation_switched_on_s = 1200.0;  // the run is 70 min long: 20 min in
+  w.imu = 1;
+  std::ofstream(dir / "run.ulg", std::ios::binary) << chamber::WriteULog(sim.log, w);
+  std::ofstream(dir / "run.bin", std::ios::binary) << chamber::WriteDataFlash(sim.log, w);
+  for (const std::string name : {"run.ulg", "run.bin"}) {
+    const bool ulog = name == "run.ulg";
+    const std::string param = ulog ? "TC_G_ENABLE" : "INS_TCAL2_ENABLE";
+    const auto text = RunThermocal("check " + (dir / name), dir);
+    ASSERT_EQ(text.exit_code, 0) << text.err;
+    // DataFlash's PARM carries its time; ULog's 'P' does not, and takes that of the data message
+    // before it (the 0.5 Hz sample at 1198 s).
+    const std::string at = ulog ? "1 at t = 1198.0 s" : "1 at t = 1200.0 s";
+    EXPECT_NE(text.out.find("param_change." + param + ": " + at), std::string::npos) << text.out;
+    EXPECT_NE(text.err.find(param + " switched to " + at), std::string::npos) << text.err;
+    EXPECT_NE(text.err.find("already compensated"), std::string::npos) << text.err;
+    const auto check = RunThermocal("check " + (dir / name) + " --json", dir);
+    ASSERT_EQ(check.exit_code, 0) << check.err;
+    const auto log = nlohmann::json::parse(check.out).at("logs").at(0);
+    EXPECT_EQ(log.at("metadata").at("param." + param), "0");  // off at the start
+    const std::vector<std::string> want =
+        ulog ? std::vector<std::string>{"TC_G_ENABLE switched to 1 at t = 1198.0 s",
+                                        "TC_A_ENABLE switched to 1 at t = 1198.0 s"}
+             : std::vector<std::string>{"INS_TCAL2_ENABLE switched to 1 at t = 1200.0 s"};
+    EXPECT_EQ(log.at("sensor").at("compensation_on").get<std::vector<std::string>>(), want);
+  }
+  // Without the switch nothing is reported.
+  std::ofstream(dir / "off.ulg", std::ios::binary) << chamber::WriteULog(sim.log);
+  const auto off = RunThermocal("check " + (dir / "off.ulg"), dir);
+  ASSERT_EQ(off.exit_code, 0) << off.err;
+  EXPECT_EQ(off.out.find("param_change."), std::string::npos) << off.out;
+  EXPECT_EQ(off.err.find("already compensated"), std::string::npos) << off.err;
 }
 
 TEST(SensorIdentityCli, ARealPx4LogWithTheCompensationOff) {
@@ -284,13 +323,13 @@ TEST(SensorIdentityCli, CsvMetadataCarriesTheIds) {
       << "time_s,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s\n";
   for (std::size_t r = 0; r < sim.log.rows(); ++r)
     csv << sim.log.time()[r] << ',' << sim.log[chamber::Column::kSensorTemp][r] << ','
-        << sim.log[chamber::Column::kGyroX][r] << ',' << sim.log[chamber::Column::kGyroY][r]
-        << ',' << sim.log[chamber::Column::kGyroZ][r] << '\n';
+        << sim.log[chamber::Column::kGyroX][r] << ',' << sim.log[chamber::Column::kGyroY][r] << ','
+        << sim.log[chamber::Column::kGyroZ][r] << '\n';
   std::ofstream(dir / "run.csv") << csv.str();
   ASSERT_EQ(RunThermocal("fit " + (dir / "run.csv") + " --out " + (dir / "m.json"), dir).exit_code,
             0);
-  const auto ex = RunThermocal(
-      "export " + (dir / "m.json") + " --format px4 --out " + (dir / "t.params"), dir);
+  const auto ex =
+      RunThermocal("export " + (dir / "m.json") + " --format px4 --out " + (dir / "t.params"), dir);
   ASSERT_EQ(ex.exit_code, 0) << ex.err;
   EXPECT_EQ(Params(Slurp(dir / "t.params"))["TC_G1_ID"], std::to_string(0x25000a));
 }

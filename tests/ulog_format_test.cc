@@ -55,8 +55,8 @@ std::string Subscribe(std::uint8_t multi_id, std::uint16_t msg_id, const std::st
 
 // A 'D' of "thing": timestamp, v (a nested vec3 of floats), arr (uint8_t[2]), 3 padding bytes
 // (left out when `pad` is false, as PX4's logger does).
-std::string Thing(std::uint16_t msg_id, std::uint64_t t, float x, float y, float z,
-                  std::uint8_t a0, std::uint8_t a1, bool pad) {
+std::string Thing(std::uint16_t msg_id, std::uint64_t t, float x, float y, float z, std::uint8_t a0,
+                  std::uint8_t a1, bool pad) {
   std::string b;
   Put<std::uint16_t>(&b, msg_id);
   Put<std::uint64_t>(&b, t);
@@ -160,6 +160,10 @@ TEST(ULogFormat, NestedFormatsPaddingResubscriptionStringsAndUnknownMessages) {
   EXPECT_EQ(f.strings[1].tag, std::optional<std::uint16_t>(3));
   EXPECT_EQ(f.parameters.at("TC_G_ENABLE").value, 0);  // the value at the start of the log
   EXPECT_EQ(f.parameter_changes, 1u);
+  ASSERT_EQ(f.changes.size(), 1u);  // with the time of the data message before it (t = 20)
+  EXPECT_EQ(f.changes[0].parameter.name, "TC_G_ENABLE");
+  EXPECT_EQ(f.changes[0].parameter.value, 1);
+  EXPECT_EQ(f.changes[0].timestamp_us, 20u);
   EXPECT_EQ(f.dropouts, 1u);
   EXPECT_EQ(f.dropout_ms, 250u);
   EXPECT_EQ(f.unknown_messages, 1u);

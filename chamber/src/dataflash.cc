@@ -83,9 +83,17 @@ void Describe(File* file, const Format& f, std::span<const std::uint8_t> p) {
   } else if (f.name == "PARM") {
     const auto name = f.Field("Name"), value = f.Field("Value");
     if (!name || !value) return;
-    const auto [it, inserted] =
-        file->parameters.try_emplace(Text(f, *name, p), Value(f, *value, p));
-    if (!inserted) ++file->parameter_changes;
+    std::string key = Text(f, *name, p);
+    const double v = Value(f, *value, p);
+    const auto [it, inserted] = file->parameters.try_emplace(key, v);
+    if (inserted) return;
+    ++file->parameter_changes;
+    std::uint64_t t_us = 0;  // a damaged TimeUS (negative, NaN, huge) is no time
+    if (const auto t = f.Field("TimeUS")) {
+      const double x = Value(f, *t, p);
+      if (x >= 0 && x < 1.8e19) t_us = static_cast<std::uint64_t>(x);
+    }
+    file->changes.push_back({std::move(key), v, t_us});
   }
 }
 

@@ -62,6 +62,22 @@ struct Source {
 
 std::string Number(double v) { return fmt::format("{:.9g}", v); }
 
+// A parameter changed while logging, as metadata `param_change.NAME` = "VALUE at t = T s; ..."
+// (T on the log's time axis, seconds of the flight controller's clock); the first few changes of
+// a name are listed and the rest counted, so a damaged log cannot grow the metadata unbounded.
+void AddParameterChange(std::map<std::string, std::string>* metadata, const std::string& name,
+                        double value, std::uint64_t timestamp_us) {
+  constexpr std::size_t kListed = 5;
+  std::string& entry = (*metadata)[ValidUtf8("param_change." + name)];
+  const std::size_t listed = entry.empty() ? 0 : 1 + std::count(entry.begin(), entry.end(), ';');
+  if (listed < kListed) {
+    entry += fmt::format("{}{} at t = {:.1f} s", entry.empty() ? "" : "; ", Number(value),
+                         static_cast<double>(timestamp_us) * 1e-6);
+  } else if (listed == kListed) {
+    entry += "; and more";
+  }
+}
+
 // ---- PX4 ULog --------------------------------------------------------------------------------
 
 struct ULogTopicFields {
@@ -182,6 +198,8 @@ Source ReadULogSource(std::string_view bytes, const std::string& path, const Cho
   src.imus = ULogImus(file, device_ids, &by_sub);
   for (const auto& [name, p] : file.parameters)
     src.metadata[ValidUtf8("param." + name)] = Number(p.value);
+  for (const ulog::ParameterChange& c : file.changes)
+    AddParameterChange(&src.metadata, c.parameter.name, c.parameter.value, c.timestamp_us);
   for (const auto& [key, value] : file.info)
     if (value.size() <= 200) src.metadata[ValidUtf8("ulog." + key)] = ValidUtf8(value);
   src.damage.truncated = file.truncated;
@@ -284,6 +302,8 @@ Source ReadDataFlashSource(std::string_view bytes, const std::string& path, cons
       });
   for (const auto& [name, value] : file.parameters)
     src.metadata[ValidUtf8("param." + name)] = Number(value);
+  for (const dataflash::File::ParameterChange& c : file.changes)
+    AddParameterChange(&src.metadata, c.name, c.value, c.timestamp_us);
   for (auto& [instance, d] : data) {
     const std::string n = instance == 0 ? "" : std::to_string(instance + 1);
     auto id = [&](const std::string& key) -> std::uint32_t {

@@ -3,8 +3,8 @@
 #include <fmt/core.h>
 
 #include <algorithm>
-#include <cmath>
 #include <bit>
+#include <cmath>
 #include <cstring>
 
 #include "binary_util.h"
@@ -179,7 +179,8 @@ class Parser {
   std::vector<int> by_id_;                 // msg_id -> index into file_.subscriptions, -1 = none
   std::vector<std::size_t> section_ends_;  // appended-data offsets, then the file size
   bool in_data_ = false;
-  std::vector<std::uint8_t> scratch_;  // a D message padded to its format's size
+  std::uint64_t last_timestamp_us_ = 0;  // of the last data message (its first field)
+  std::vector<std::uint8_t> scratch_;    // a D message padded to its format's size
 };
 
 File Parser::Run() {
@@ -258,6 +259,7 @@ void Parser::Message(char type, std::span<const std::uint8_t> body, std::size_t 
       if (in_data_) {
         ++file_.parameter_changes;
         file_.parameters.try_emplace(p.name, p);
+        file_.changes.push_back({p, last_timestamp_us_});
       } else {
         file_.parameters[p.name] = p;
       }
@@ -369,6 +371,9 @@ void Parser::Data(std::span<const std::uint8_t> body, const Where& at) {
   }
   ++sub.data_messages;
   ++file_.data_messages;
+  // Every ULog format starts with `uint64_t timestamp` (the format's documented rule); a
+  // foreign one that does not only mistimes the parameter changes that follow it.
+  if (fields.size() >= 8) last_timestamp_us_ = Load<std::uint64_t>(fields.data());
   if (visitor_) visitor_(sub, fields);
 }
 

@@ -61,6 +61,13 @@ struct File {
   std::map<char, double> multipliers;        ///< MULT: id -> factor
   std::map<std::string, double> parameters;  ///< PARM: the first value of each name
   std::size_t parameter_changes = 0;         ///< later PARM messages for a name already seen
+  /// Those later PARM messages in file order: name, value and TimeUS (0 when PARM has none).
+  struct ParameterChange {
+    std::string name;
+    double value = 0.0;
+    std::uint64_t timestamp_us = 0;
+  };
+  std::vector<ParameterChange> changes;
   std::size_t messages = 0;
   std::size_t skipped_bytes = 0, resyncs = 0;  ///< damage skipped
   bool truncated = false;

@@ -28,7 +28,11 @@
 ///
 /// Metadata kept for the exports: source_format, imu_instance, gyro_device_id,
 /// accel_device_id, imus_in_log, and every parameter of the log as `param.NAME` (ULog 'P' at the
-/// start of the log, DataFlash PARM, first value).
+/// start of the log, DataFlash PARM, first value); a parameter changed while logging (ULog 'P'
+/// in the data section, a later DataFlash PARM of the same name) also as `param_change.NAME` =
+/// "VALUE at t = T s; ..." (its first five changes, then "and more"), so that `check` shows it
+/// and the double-compensation warning (src/sensor_identity.h) sees compensation switched on
+/// mid-log.
 
 #include <cstdint>
 #include <optional>

@@ -102,6 +102,13 @@ struct Parameter {
   std::uint8_t default_types = 0;  ///< 'Q' only: bit 0 system default, bit 1 airframe default
 };
 
+/// A 'P' message in the data section: a parameter changed while logging. ULog's 'P' carries no
+/// time; `timestamp_us` is that of the data message read last before it (0 when none was).
+struct ParameterChange {
+  Parameter parameter;
+  std::uint64_t timestamp_us = 0;
+};
+
 /// An 'L' or 'C' string.
 struct LoggedString {
   std::uint8_t level = 0;  ///< '0'..'7' (syslog levels, as ASCII digits)
@@ -128,6 +135,7 @@ struct File {
   std::map<std::string, std::string> multi_info;  ///< key -> values, continued ones joined
   std::map<std::string, Parameter> parameters;    ///< the values at the start of the log
   std::size_t parameter_changes = 0;              ///< 'P' messages in the data section
+  std::vector<ParameterChange> changes;           ///< those messages, in file order
   std::vector<Parameter> default_parameters;      ///< 'Q' messages
   std::vector<Subscription> subscriptions;        ///< in file order
   std::vector<LoggedString> strings;              ///< 'L' and 'C', in file order
