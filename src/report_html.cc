@@ -341,7 +341,10 @@ std::string PageHead(const ValidationResult& result, const ReportInputs& inputs)
        "text-align:right;font-size:13px}th{background:#f3f3f3}td.l,th.l{text-align:left}\n"
        ".pass{background:#d9f2d9;font-weight:bold}.fail{background:#f8d0d0;font-weight:bold}"
        ".nospec{background:#eeeeee}\n"
-       "figure{margin:1em 0}figure svg{max-width:100%;height:auto;border:1px solid #eee}"
+       // Figures off screen are laid out and painted only when scrolled to (the browser's
+       // content-visibility), so a report of many plots opens as fast as its first screen.
+       "figure{margin:1em 0;content-visibility:auto;contain-intrinsic-size:auto 1000px auto "
+       "560px}figure svg{max-width:100%;height:auto;border:1px solid #eee}"
        "figcaption{font-size:12px;color:#555}\n"
        "code{font-size:12px}\n</style>\n</head>\n<body>\n";
   h += "<h1>thermocal calibration report</h1>\n";
