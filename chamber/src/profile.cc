@@ -1,7 +1,10 @@
 #include "chamber/profile.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <random>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -37,6 +40,65 @@ Attitude ParseAttitude(const JsonField& f) {
     return Attitude::FromUp(e);
   }
   return Attitude::FromRotationDeg(e);
+}
+
+// N up directions spread evenly over the sphere (a Fibonacci lattice: equal-area bands in z,
+// longitudes stepped by the golden angle), turned as a whole by a rotation drawn from `seed`
+// (0: not turned). Portable: the rotation comes from mt19937_64's raw outputs, whose sequence
+// the standard fixes, not from a distribution (those differ between standard libraries).
+std::vector<Attitude> SpreadPositions(int n, std::uint64_t seed) {
+  Eigen::Matrix3d turn = Eigen::Matrix3d::Identity();
+  if (seed != 0) {
+    std::mt19937_64 rng(seed);
+    auto uniform = [&rng] { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+    // A uniformly distributed rotation (Shoemake's unit quaternion from three uniforms).
+    const double u1 = uniform(), u2 = 2 * std::numbers::pi * uniform(),
+                 u3 = 2 * std::numbers::pi * uniform();
+    const Eigen::Quaterniond q(std::sqrt(u1) * std::cos(u3), std::sqrt(1 - u1) * std::sin(u2),
+                               std::sqrt(1 - u1) * std::cos(u2), std::sqrt(u1) * std::sin(u3));
+    turn = q.normalized().toRotationMatrix();
+  }
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  std::vector<Attitude> out;
+  for (int k = 0; k < n; ++k) {
+    const double z = 1.0 - (2.0 * k + 1.0) / n, r = std::sqrt(std::max(0.0, 1.0 - z * z));
+    const Eigen::Vector3d up(r * std::cos(golden * k), r * std::sin(golden * k), z);
+    out.push_back(Attitude::FromUp(turn * up));
+  }
+  return out;
+}
+
+// {"positions": [ATTITUDE, ...] | N, "dwell_min": d, "turn_s": s[, "seed": k]}: for each
+// position a turn of s seconds to it, then d minutes there (the setpoint holds).
+void AppendPositions(const JsonField& f, double setpoint_c, std::vector<ProfileStep>* steps) {
+  f.OnlyKeys({"positions", "dwell_min", "turn_s", "seed", "comment"});
+  const JsonField list = f["positions"];
+  std::vector<Attitude> attitudes;
+  if (list.IsArray()) {
+    if (list.Size() == 0) list.Fail("must hold at least one attitude");
+    for (std::size_t i = 0; i < list.Size(); ++i) attitudes.push_back(ParseAttitude(list.At(i)));
+    if (f.Has("seed")) f["seed"].Fail("applies to a number of positions, not to a list");
+  } else {
+    const int n = static_cast<int>(list.Int(1, 1000));
+    const std::uint64_t seed = f.Has("seed") ? static_cast<std::uint64_t>(f["seed"].Int(0)) : 0;
+    attitudes = SpreadPositions(n, seed);
+  }
+  const double dwell_min = f["dwell_min"].NumberIn(0.0, kMaxStepMinutes);
+  if (!(dwell_min > 0.0)) f["dwell_min"].Fail("a position must last > 0 minutes");
+  const double turn_s = f["turn_s"].NumberIn(1e-3, 86400.0);
+  for (const Attitude& a : attitudes) {
+    ProfileStep turn;
+    turn.kind = ProfileStep::Kind::kTurn;
+    turn.attitude = a;
+    turn.duration_s = turn_s;
+    turn.to_c = setpoint_c;
+    steps->push_back(turn);
+    ProfileStep dwell;
+    dwell.kind = ProfileStep::Kind::kSoak;
+    dwell.duration_s = dwell_min * 60.0;
+    dwell.to_c = setpoint_c;
+    steps->push_back(dwell);
+  }
 }
 
 // The attitude as {"rotation_deg": [...]} (ParseAttitude reads it back to the same rotation up
@@ -135,8 +197,7 @@ void Profile::Knots(std::vector<double>* time_s, std::vector<double>* temp_c) co
 
 Profile ParseProfile(const JsonField& top) {
   CheckFormat(top, kProfileFormat, kProfileVersion);
-  top.OnlyKeys({"format", "version", "name", "description", "start_c", "start_attitude",
-              "steps"});
+  top.OnlyKeys({"format", "version", "name", "description", "start_c", "start_attitude", "steps"});
   Profile p;
   p.source = top.source().name;
   p.name = top.StringOr("name", FileStem(p.source));
@@ -146,18 +207,25 @@ Profile ParseProfile(const JsonField& top) {
   const JsonField steps = top["steps"];
   if (!steps.IsArray() || steps.Size() == 0)
     steps.Fail(
-        "must be a non-empty array of {\"soak\": min}, {\"ramp\": to_c, \"rate_c_per_min\": r} "
-        "or {\"turn\": {...}, \"turn_s\": s} objects");
+        "must be a non-empty array of {\"soak\": min}, {\"ramp\": to_c, \"rate_c_per_min\": r}, "
+        "{\"turn\": {...}, \"turn_s\": s} or {\"positions\": [...] or N, \"dwell_min\": d, "
+        "\"turn_s\": s} objects");
   double from = p.start_c;
   for (std::size_t i = 0; i < steps.Size(); ++i) {
     const JsonField f = steps.At(i);
     f.ExpectObject();
     ProfileStep s;
-    const bool soak = f.Has("soak"), ramp = f.Has("ramp"), turn = f.Has("turn");
-    if (int{soak} + int{ramp} + int{turn} != 1)
+    const bool soak = f.Has("soak"), ramp = f.Has("ramp"), turn = f.Has("turn"),
+               positions = f.Has("positions");
+    if (int{soak} + int{ramp} + int{turn} + int{positions} != 1)
       f.Fail(
-          "needs exactly one of \"soak\" (minutes), \"ramp\" (target degC) or \"turn\" "
-          "(attitude)");
+          "needs exactly one of \"soak\" (minutes), \"ramp\" (target degC), \"turn\" "
+          "(attitude) or \"positions\" (attitudes or a number of them)");
+    if (positions) {
+      AppendPositions(f, from, &p.steps);
+      if (const auto c = f.Find("comment")) (void)c->String();
+      continue;
+    }
     if (turn) {
       f.OnlyKeys({"turn", "turn_s", "comment"});
       s.kind = ProfileStep::Kind::kTurn;

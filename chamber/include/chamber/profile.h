@@ -20,6 +20,10 @@
 /// accelerometer reads +g along it; the smallest rotation from the reference pose that gets
 /// there), or `{"rotation_deg": [rx, ry, rz]}`, the rotation vector (axis times angle, degrees)
 /// of the unit from the reference pose, in the reference frame (x, y horizontal, z up).
+/// `{"positions": [ATTITUDE, ...] | N, "dwell_min": d, "turn_s": s[, "seed": k]}` is a
+/// multi-position soak, expanded when read into a turn of s seconds and a soak of d minutes per
+/// position; N asks for N directions spread over the sphere (Fibonacci lattice), turned as a whole
+/// by a random rotation from `seed` (docs/simulator.md).
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
