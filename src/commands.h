@@ -38,5 +38,6 @@ void RegisterLut(CLI::App& app, const GlobalOptions& global, CommandTable& table
 void RegisterExport(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 
 }  // namespace thermocal::cli

@@ -49,6 +49,7 @@ int main(int argc, char** argv) {
   RegisterExport(app, global, table);
   RegisterValidate(app, global, table);
   RegisterLag(app, global, table);
+  RegisterBatch(app, global, table);
 
   try {
     app.parse(argc, argv);

@@ -7,6 +7,7 @@
 
 #include <cerrno>
 #include <cstring>
+#include <memory>
 #include <stdexcept>
 
 #include <fmt/core.h>
@@ -71,11 +72,8 @@ FileText ReadFileText(const std::string& path, std::string_view what, std::size_
   return out;
 }
 
-std::string Sha256Hex(std::string_view bytes) {
-  unsigned char md[EVP_MAX_MD_SIZE];
-  unsigned int len = 0;
-  if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1)
-    throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+namespace {
+std::string Hex(const unsigned char* md, unsigned int len) {
   static constexpr char kHex[] = "0123456789abcdef";
   std::string s;
   s.reserve(2 * len);
@@ -84,6 +82,39 @@ std::string Sha256Hex(std::string_view bytes) {
     s.push_back(kHex[md[i] & 0xF]);
   }
   return s;
+}
+
+}  // namespace
+
+std::string Sha256Hex(std::string_view bytes) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_Digest(bytes.data(), bytes.size(), md, &len, EVP_sha256(), nullptr) != 1)
+    throw std::runtime_error("OpenSSL EVP_Digest(SHA-256) failed");
+  return Hex(md, len);
+}
+
+std::string FileSha256Hex(const std::string& path) {
+  Fd f;
+  f.fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (f.fd < 0) throw InputError(path, fmt::format("cannot open: {}", std::strerror(errno)));
+  std::unique_ptr<EVP_MD_CTX, decltype(&EVP_MD_CTX_free)> ctx(EVP_MD_CTX_new(), &EVP_MD_CTX_free);
+  if (!ctx || EVP_DigestInit_ex(ctx.get(), EVP_sha256(), nullptr) != 1)
+    throw std::runtime_error("OpenSSL EVP_DigestInit(SHA-256) failed");
+  std::string buf(std::size_t{1} << 20, '\0');
+  while (true) {
+    const ssize_t n = ::read(f.fd, buf.data(), buf.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw InputError(path, fmt::format("read error: {}", std::strerror(errno)));
+    if (n == 0) break;
+    if (EVP_DigestUpdate(ctx.get(), buf.data(), static_cast<std::size_t>(n)) != 1)
+      throw std::runtime_error("OpenSSL EVP_DigestUpdate(SHA-256) failed");
+  }
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  if (EVP_DigestFinal_ex(ctx.get(), md, &len) != 1)
+    throw std::runtime_error("OpenSSL EVP_DigestFinal(SHA-256) failed");
+  return Hex(md, len);
 }
 
 }  // namespace thermocal::chamber

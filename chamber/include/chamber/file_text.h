@@ -34,6 +34,10 @@ FileText ReadFileText(const std::string& path, std::string_view what,
 /// Lowercase hex SHA-256 of `bytes` (OpenSSL libcrypto).
 std::string Sha256Hex(std::string_view bytes);
 
+/// Lowercase hex SHA-256 of the whole file at `path`, read in 1 MiB pieces (any size). Throws
+/// InputError naming the file when it cannot be opened or read.
+std::string FileSha256Hex(const std::string& path);
+
 /// The file name of `path` without its directory and its last extension ("data/a.json" -> "a").
 std::string FileStem(std::string_view path);
 

@@ -1,0 +1,97 @@
+// DIR/fleet.json of `thermocal batch` (batch.h, docs/batch.md): one row per unit with its verdict,
+// the reasons and the key metrics of its report.
+#include <fmt/core.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "batch.h"
+#include "chamber/text_encoding.h"
+#include "thermocal_version.h"
+
+namespace thermocal::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+// The unit's report.json (validate), if it has one.
+std::optional<nlohmann::json> ReadReport(const fs::path& file) {
+  std::ifstream in(file);
+  if (!in) return std::nullopt;
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("channels")) return std::nullopt;
+  return j;
+}
+
+std::string Number(const nlohmann::json& v) {
+  return v.is_number() ? fmt::format("{:.4g}", v.get<double>()) : v.dump();
+}
+
+// Per channel: verdict and the report's key metrics; every failed check as a reason.
+void AddReport(const nlohmann::json& report, nlohmann::json* unit) {
+  nlohmann::json channels = nlohmann::json::object();
+  for (const auto& [name, c] : report.at("channels").items()) {
+    nlohmann::json row = nlohmann::json::object();
+    for (const char* key : {"verdict", "unit", "hysteresis_max", "hysteresis_rms", "residual_rms",
+                            "residual_peak", "noise_sigma", "trust"})
+      if (c.contains(key)) row[key] = c[key];
+    channels[name] = row;
+    if (!c.contains("checks") || !c["checks"].is_array()) continue;
+    for (const auto& check : c["checks"]) {
+      if (check.value("passed", true) || check.value("skipped", false)) continue;
+      const nlohmann::json& lim = check.value("limit", nlohmann::json::object());
+      std::string limit;
+      if (lim.contains("max")) limit += " > max " + Number(lim["max"]);
+      if (lim.contains("min")) limit += " < min " + Number(lim["min"]);
+      (*unit)["reasons"].push_back(fmt::format("{}: {} = {}{}", name, check.value("metric", "?"),
+                                               Number(check.value("value", nlohmann::json())),
+                                               limit));
+    }
+  }
+  (*unit)["channels"] = channels;
+}
+
+}  // namespace
+
+nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const BatchResult& r) {
+  const fs::path out = o.out_dir;
+  nlohmann::json units = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.units.size(); ++i) {
+    const UnitOutcome& u = r.units[i];
+    nlohmann::json row = {{"unit", u.unit},
+                          {"verdict", u.verdict},
+                          {"skipped", u.skipped},
+                          {"seconds", u.seconds},
+                          {"reasons", nlohmann::json::array()}};
+    if (i < manifest.units.size()) row["logs"] = manifest.units[i].logs;
+    if (!u.failed_step.empty()) row["failed_step"] = u.failed_step;
+    if (!u.message.empty())
+      row["reasons"].push_back(
+          chamber::ValidUtf8(u.failed_step.empty() ? u.message : u.failed_step + ": " + u.message));
+    if (u.verdict != "not-run" && fs::is_directory(out / u.unit)) {
+      row["directory"] = u.unit;
+      if (fs::exists(out / u.unit / "report" / "report.html"))
+        row["report"] = u.unit + "/report/report.html";
+      if (const auto rep = ReadReport(out / u.unit / "report" / "report.json"))
+        AddReport(*rep, &row);
+    }
+    units.push_back(row);
+  }
+  const std::size_t n = r.units.size(), pass = r.Count("pass");
+  return {{"format", "thermocal.fleet"},
+          {"version", 1},
+          {"thermocal_version", THERMOCAL_VERSION},
+          {"manifest", manifest.path},
+          {"spec", o.spec},
+          {"interrupted", r.interrupted},
+          {"counts",
+           {{"units", n},
+            {"pass", pass},
+            {"fail", r.Count("fail")},
+            {"error", r.Count("error")},
+            {"not_run", r.Count("not-run")}}},
+          {"yield", n ? static_cast<double>(pass) / static_cast<double>(n) : 0.0},
+          {"units", units}};
+}
+
+}  // namespace thermocal::cli
