@@ -172,20 +172,20 @@ void Install(const fs::path& out, const std::string& unit, const fs::path& parti
   fs::remove_all(old, ec);
 }
 
-// Leftovers of a killed batch: .partial-<unit> removed, .old-<unit> without its unit put back.
-void Recover(const fs::path& out) {
+// Leftovers of a killed batch, for this run's units only (other shards may be running):
+// .partial-<unit> removed, .old-<unit> without its unit put back.
+void Recover(const fs::path& out, const Manifest& manifest, const BatchOptions& o) {
   std::error_code ec;
-  for (const fs::directory_entry& e : fs::directory_iterator(out)) {
-    const std::string name = e.path().filename().string();
-    if (name.starts_with(".partial-")) {
-      fs::remove_all(e.path(), ec);
-    } else if (name.starts_with(".old-")) {
-      const fs::path unit = out / name.substr(5);
-      if (fs::exists(unit))
-        fs::remove_all(e.path(), ec);
-      else
-        fs::rename(e.path(), unit, ec);
-    }
+  for (std::size_t i = 0; i < manifest.units.size(); ++i) {
+    if (!o.InShard(i)) continue;
+    const std::string& unit = manifest.units[i].name;
+    fs::remove_all(out / (".partial-" + unit), ec);
+    const fs::path old = out / (".old-" + unit);
+    if (!fs::exists(old)) continue;
+    if (fs::exists(out / unit))
+      fs::remove_all(old, ec);
+    else
+      fs::rename(old, out / unit, ec);
   }
 }
 
@@ -215,6 +215,18 @@ nlohmann::json UnitJson(const UnitOutcome& o, const std::vector<Step>& steps,
   return j;
 }
 
+// The outcome a unit.json records.
+UnitOutcome OutcomeFromUnitJson(const std::string& unit, const nlohmann::json& j) {
+  UnitOutcome r;
+  r.unit = unit;
+  r.verdict = j.value("verdict", "error");
+  r.failed_step = j.value("failed_step", "");
+  r.message = j.value("message", "");
+  r.seconds = j.value("seconds", 0.0);
+  r.stamp = j.value("stamp", "");
+  return r;
+}
+
 // One unit: skipped when its stamp is unchanged, else every step into DIR/.partial-<unit>/.
 // nullopt when `stop` ended it (its partial directory is then gone).
 std::optional<UnitOutcome> RunUnit(const ManifestUnit& u, const BatchOptions& o,
@@ -237,7 +249,7 @@ std::optional<UnitOutcome> RunUnit(const ManifestUnit& u, const BatchOptions& o,
     if (const auto prev = ReadUnitJson(out / u.name); prev && !o.force) {
       const std::string v = prev->value("verdict", "");
       if (prev->value("stamp", "") == r.stamp && (v == "pass" || v == "fail")) {
-        r.verdict = v;
+        r = OutcomeFromUnitJson(u.name, *prev);
         r.skipped = true;
         return r;
       }
@@ -284,12 +296,17 @@ std::optional<UnitOutcome> RunUnit(const ManifestUnit& u, const BatchOptions& o,
 // would overwrite each other's units.
 class DirLock {
  public:
-  explicit DirLock(const fs::path& dir) {
-    const std::string p = (dir / ".batch.lock").string();
+  DirLock(const fs::path& dir, const BatchOptions& o) {
+    const std::string p =
+        (dir / (o.shard_count == 1
+                    ? std::string(".batch.lock")
+                    : fmt::format(".batch-shard-{}-of-{}.lock", o.shard_index + 1, o.shard_count)))
+            .string();
     fd_ = ::open(p.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
     if (fd_ < 0) throw InputError(p, fmt::format("cannot open: {}", std::strerror(errno)));
     if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
-      throw InputError(dir.string(), "another thermocal batch is running in this directory");
+      throw InputError(dir.string(),
+                       "another thermocal batch (of this shard) is running in this directory");
   }
   ~DirLock() { ::close(fd_); }
   DirLock(const DirLock&) = delete;
@@ -305,6 +322,9 @@ bool BatchOptions::IsValid(std::string* why) const {
   if (out_dir.empty()) return *why = "--out: no output directory", false;
   if (jobs < 1) return *why = fmt::format("--jobs {}: at least 1", jobs), false;
   if (thermocal.empty()) return *why = "no thermocal binary to run the steps", false;
+  if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
+    return *why = fmt::format("--shard {}/{}: K must be in 1..N", shard_index + 1, shard_count),
+           false;
   return true;
 }
 
@@ -325,8 +345,8 @@ BatchResult RunBatch(const Manifest& manifest, const BatchOptions& o, const Batc
   if (ec || !fs::is_directory(o.out_dir))
     throw InputError(o.out_dir, fmt::format("cannot create the output directory: {}",
                                             ec ? ec.message() : "not a directory"));
-  const DirLock lock(o.out_dir);
-  Recover(o.out_dir);
+  const DirLock lock(o.out_dir, o);
+  Recover(o.out_dir, manifest, o);
 
   BatchResult result;
   std::vector<std::optional<UnitOutcome>> outcomes(manifest.units.size());
@@ -334,17 +354,20 @@ BatchResult RunBatch(const Manifest& manifest, const BatchOptions& o, const Batc
   std::mutex mu;
   std::size_t done = 0, failed = 0;
   std::exception_ptr fatal;
+  std::size_t shard_units = 0;
+  for (std::size_t i = 0; i < manifest.units.size(); ++i) shard_units += o.InShard(i);
   auto worker = [&] {
     while (true) {
       const std::size_t i = next.fetch_add(1);
       if (i >= manifest.units.size() || (stop && stop->load())) return;
+      if (!o.InShard(i)) continue;
       try {
         std::optional<UnitOutcome> r = RunUnit(manifest.units[i], o, stop);
         const std::lock_guard<std::mutex> g(mu);
         if (!r) continue;
         ++done;
         failed += r->verdict != "pass";
-        if (progress) progress(*r, done, failed, manifest.units.size() - done);
+        if (progress) progress(*r, done, failed, shard_units - done);
         outcomes[i] = std::move(*r);
       } catch (...) {  // the batch itself failed (disk full, fork): stop everything
         const std::lock_guard<std::mutex> g(mu);
@@ -354,11 +377,12 @@ BatchResult RunBatch(const Manifest& manifest, const BatchOptions& o, const Batc
     }
   };
   std::vector<std::thread> threads;
-  const int n = std::min<int>(o.jobs, static_cast<int>(manifest.units.size()));
+  const int n = std::min<int>(o.jobs, static_cast<int>(std::max<std::size_t>(shard_units, 1)));
   for (int k = 0; k < n; ++k) threads.emplace_back(worker);
   for (std::thread& t : threads) t.join();
   if (fatal) std::rethrow_exception(fatal);
   for (std::size_t i = 0; i < outcomes.size(); ++i) {
+    if (!o.InShard(i)) continue;
     if (outcomes[i]) {
       result.units.push_back(std::move(*outcomes[i]));
     } else {
@@ -368,6 +392,22 @@ BatchResult RunBatch(const Manifest& manifest, const BatchOptions& o, const Batc
       u.verdict = "not-run";
       u.message = "the batch was interrupted before this unit finished";
       result.units.push_back(std::move(u));
+    }
+  }
+  return result;
+}
+
+BatchResult MergeBatch(const Manifest& manifest, const BatchOptions& o) {
+  BatchResult result;
+  for (const ManifestUnit& u : manifest.units) {
+    if (const auto j = ReadUnitJson(fs::path(o.out_dir) / u.name)) {
+      result.units.push_back(OutcomeFromUnitJson(u.name, *j));
+    } else {
+      UnitOutcome r;
+      r.unit = u.name;
+      r.verdict = "not-run";
+      r.message = "no unit.json in " + (fs::path(o.out_dir) / u.name).string();
+      result.units.push_back(std::move(r));
     }
   }
   return result;

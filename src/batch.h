@@ -39,7 +39,14 @@ struct BatchOptions {
   std::string spec;       ///< default spec for units without their own ("" = none)
   std::string thermocal;  ///< the binary the steps run (normally the running one)
   bool force = false;     ///< redo every unit, stamps or not
+  /// This run's share of the manifest: the units i (0-based, manifest order) with
+  /// i % shard_count == shard_index. Shards may share out_dir (each takes its own lock and
+  /// touches only its units); MergeBatch then builds the fleet summary of all.
+  int shard_index = 0, shard_count = 1;
   bool IsValid(std::string* why) const;
+  bool InShard(std::size_t unit_index) const {
+    return static_cast<int>(unit_index % static_cast<std::size_t>(shard_count)) == shard_index;
+  }
 };
 
 struct UnitOutcome {
@@ -48,12 +55,12 @@ struct UnitOutcome {
   std::string failed_step;  ///< for "error": the step ("fit", ...)
   std::string message;      ///< for "error": the step's error message (its last stderr line)
   bool skipped = false;     ///< unchanged since the last batch: not rerun
-  double seconds = 0.0;     ///< wall time of this run (0 when skipped)
+  double seconds = 0.0;     ///< wall time of the unit's last run (the recorded one when skipped)
   std::string stamp;        ///< SHA-256 of tool version, command lines and inputs
 };
 
 struct BatchResult {
-  std::vector<UnitOutcome> units;  ///< in manifest order
+  std::vector<UnitOutcome> units;  ///< in manifest order (this shard's units only)
   bool interrupted = false;        ///< stopped by SIGINT/SIGTERM before every unit ran
   std::size_t Count(const std::string& verdict) const;
 };
@@ -69,7 +76,13 @@ using BatchProgress = std::function<void(const UnitOutcome&, std::size_t done, s
 BatchResult RunBatch(const Manifest& manifest, const BatchOptions& options,
                      const BatchProgress& progress, const std::atomic<bool>* stop);
 
-/// DIR/fleet.json: format "thermocal.fleet", version 1 (docs/batch.md).
+/// The batch as the units' unit.json files in options.out_dir record it, nothing run: the
+/// fleet summary of shards that ran separately, identical to that of one run over all units.
+/// Units without a unit.json are "not-run".
+BatchResult MergeBatch(const Manifest& manifest, const BatchOptions& options);
+
+/// DIR/fleet.json: format "thermocal.fleet", version 1 (docs/batch.md). Only what the units'
+/// last runs recorded, so one run and merged shards give the same file.
 nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& options,
                          const BatchResult& result);
 

@@ -7,9 +7,13 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <charconv>
 #include <climits>
 #include <memory>
+#include <stdexcept>
 #include <thread>
+#include <tuple>
+#include <utility>
 
 #include "batch.h"
 #include "batch_manifest.h"
@@ -23,8 +27,23 @@ namespace {
 struct BatchArgs {
   std::string manifest, out, spec;
   int jobs = 0;  // 0: the machine's cores
-  bool force = false;
+  bool force = false, merge = false;
+  std::string shard;  // "K/N"
 };
+
+// --shard K/N (1 <= K <= N) as 0-based index and count.
+std::pair<int, int> ParseShard(const std::string& text) {
+  const auto slash = text.find('/');
+  int k = 0, n = 0;
+  if (slash != std::string::npos) {
+    const auto [p1, e1] = std::from_chars(text.data(), text.data() + slash, k);
+    const auto [p2, e2] = std::from_chars(text.data() + slash + 1, text.data() + text.size(), n);
+    if (e1 == std::errc() && e2 == std::errc() && p1 == text.data() + slash &&
+        p2 == text.data() + text.size() && n >= 1 && k >= 1 && k <= n)
+      return {k - 1, n};
+  }
+  throw std::invalid_argument("--shard " + text + ": expected K/N with 1 <= K <= N (e.g. 2/3)");
+}
 
 std::atomic<bool> g_stop{false};
 extern "C" void OnStopSignal(int) { g_stop = true; }
@@ -37,6 +56,25 @@ std::string SelfPath() {
   return std::string(buf, static_cast<std::size_t>(n));
 }
 
+void PrintCounts(const BatchResult& r, const std::string& fleet) {
+  fmt::print("{} units: {} pass, {} fail, {} error{}; fleet summary {}\n", r.units.size(),
+             r.Count("pass"), r.Count("fail"), r.Count("error"),
+             r.Count("not-run") ? fmt::format(", {} not run", r.Count("not-run")) : "", fleet);
+  for (const UnitOutcome& u : r.units)
+    if (u.verdict == "error" || u.verdict == "not-run")
+      fmt::print("  {}: {}{}\n", u.unit, u.failed_step.empty() ? "" : u.failed_step + ": ",
+                 u.message);
+}
+
+// --merge: fleet.json from the units' unit.json files (shards run into one directory).
+int Merge(const Manifest& manifest, const BatchOptions& o, const BatchArgs& a) {
+  const BatchResult r = MergeBatch(manifest, o);
+  const std::string fleet = a.out + "/fleet.json";
+  chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
+  PrintCounts(r, fleet);
+  return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
+}
+
 int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
   const Progress progress(global);
   const Manifest manifest = ReadManifest(a.manifest);
@@ -46,8 +84,11 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
   o.force = a.force;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   o.thermocal = SelfPath();
+  if (!a.shard.empty()) std::tie(o.shard_index, o.shard_count) = ParseShard(a.shard);
+  if (a.merge && !a.shard.empty()) throw std::invalid_argument("--merge takes no --shard");
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
+  if (a.merge) return Merge(manifest, o, a);
   progress.Step("batch: {} units from {}, {} at a time, into {}", manifest.units.size(), a.manifest,
                 o.jobs, a.out);
   struct sigaction sa {};
@@ -64,13 +105,12 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
                       remaining);
       },
       &g_stop);
-  chamber::WriteOutputFile(a.out + "/fleet.json", FleetJson(manifest, o, r).dump(2) + "\n");
-  fmt::print("{} units: {} pass, {} fail, {} error{}; fleet summary {}/fleet.json\n",
-             r.units.size(), r.Count("pass"), r.Count("fail"), r.Count("error"),
-             r.interrupted ? fmt::format(", {} not run (interrupted)", r.Count("not-run")) : "",
-             a.out);
-  for (const UnitOutcome& u : r.units)
-    if (u.verdict == "error") fmt::print("  {}: {}: {}\n", u.unit, u.failed_step, u.message);
+  const std::string fleet = o.shard_count == 1 ? a.out + "/fleet.json"
+                                               : fmt::format("{}/fleet-shard-{}-of-{}.json", a.out,
+                                                             o.shard_index + 1, o.shard_count);
+  chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
+  if (o.shard_count > 1) fmt::print("shard {}/{}: ", o.shard_index + 1, o.shard_count);
+  PrintCounts(r, fleet);
   if (r.interrupted) return kExitError;
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }
@@ -93,6 +133,13 @@ void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       ->check(CLI::Range(1, 1024));
   sub->add_option("--spec", args->spec, "Spec for validate (units may name their own)");
   sub->add_flag("--force", args->force, "Redo every unit, also those unchanged since the last run");
+  sub->add_option("--shard", args->shard,
+                  "K/N: run only the units i (manifest order, 0-based) with i % N == K - 1; "
+                  "shards may share --out (e.g. a Slurm job array); writes "
+                  "fleet-shard-K-of-N.json");
+  sub->add_flag("--merge", args->merge,
+                "Run nothing: write DIR/fleet.json from the units' unit.json files (after the "
+                "shards)");
   table.emplace_back(sub, [args, &global] { return RunBatchCommand(*args, global); });
 }
 

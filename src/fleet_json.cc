@@ -60,10 +60,10 @@ nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const 
     const UnitOutcome& u = r.units[i];
     nlohmann::json row = {{"unit", u.unit},
                           {"verdict", u.verdict},
-                          {"skipped", u.skipped},
                           {"seconds", u.seconds},
                           {"reasons", nlohmann::json::array()}};
-    if (i < manifest.units.size()) row["logs"] = manifest.units[i].logs;
+    for (const ManifestUnit& m : manifest.units)
+      if (m.name == u.unit) row["logs"] = m.logs;
     if (!u.failed_step.empty()) row["failed_step"] = u.failed_step;
     if (!u.message.empty())
       row["reasons"].push_back(

@@ -48,6 +48,24 @@ std::string WithoutTimes(const std::string& text) {
   return out;
 }
 
+nlohmann::json WithoutSeconds(nlohmann::json fleet) {
+  for (auto& u : fleet.at("units")) u.erase("seconds");
+  return fleet;
+}
+
+// The units a batch's progress says it skipped as unchanged, in order.
+std::vector<std::string> Skipped(const std::string& err) {
+  std::vector<std::string> out;
+  std::istringstream in(err);
+  for (std::string line; std::getline(in, line);) {
+    const auto at = line.find("] unit ");
+    if (at == std::string::npos || line.find("(unchanged, skipped)") == std::string::npos) continue;
+    const std::string rest = line.substr(at + 7);
+    out.push_back(rest.substr(0, rest.find(':')));
+  }
+  return out;
+}
+
 std::string Refusal(const std::string& text) {
   try {
     ParseManifest(text, "dir/m.csv");
@@ -185,13 +203,10 @@ TEST_F(BatchCli, EveryUnitRunsThePipelineAndFailuresStayWithTheirUnit) {
   // A rerun skips what is unchanged and redoes the units that ended in an error.
   const auto again = Batch();
   EXPECT_EQ(again.exit_code, 1);
-  EXPECT_NE(again.err.find("unit u1: "), std::string::npos);
-  EXPECT_NE(again.err.find("(unchanged, skipped)"), std::string::npos) << again.err;
-  const nlohmann::json g = Fleet();
-  EXPECT_TRUE(g.at("units").at(0).at("skipped"));
-  EXPECT_TRUE(g.at("units").at(1).at("skipped"));
-  EXPECT_FALSE(g.at("units").at(2).at("skipped"));
-  EXPECT_EQ(g.at("units").at(0).at("verdict"), f.at("units").at(0).at("verdict"));
+  EXPECT_EQ(Skipped(again.err), (std::vector<std::string>{"u1", "u2"})) << again.err;
+  // fleet.json holds what the units' last runs recorded: the same, but for the run times of the
+  // units redone.
+  EXPECT_EQ(WithoutSeconds(Fleet()), WithoutSeconds(f));
 
   // A changed log: only its unit is redone. And a killed batch's leftovers: a half-built unit
   // is removed, a unit moved aside but not yet replaced is put back (and, unchanged, skipped).
@@ -200,20 +215,49 @@ TEST_F(BatchCli, EveryUnitRunsThePipelineAndFailuresStayWithTheirUnit) {
   fs::rename(dir_ / "out/u1", dir_ / "out/.old-u1");
   const auto third = Batch();
   EXPECT_EQ(third.exit_code, 1) << third.err;
-  const nlohmann::json h = Fleet();
-  EXPECT_TRUE(h.at("units").at(0).at("skipped")) << h.at("units").at(0).dump();
-  EXPECT_FALSE(h.at("units").at(1).at("skipped"));
+  EXPECT_EQ(Skipped(third.err), (std::vector<std::string>{"u1"})) << third.err;
   EXPECT_FALSE(fs::exists(dir_ / "out/.partial-u1"));
   EXPECT_FALSE(fs::exists(dir_ / "out/.old-u1"));
   EXPECT_TRUE(fs::exists(dir_ / "out/u1/model.json"));
   // --force redoes everything.
   const auto forced = Batch(" --force");
-  EXPECT_FALSE(Fleet().at("units").at(0).at("skipped"));
-  EXPECT_EQ(forced.err.find("(unchanged, skipped)"), std::string::npos) << forced.err;
+  EXPECT_TRUE(Skipped(forced.err).empty()) << forced.err;
 }
 
-// SIGINT while a unit runs: its steps are stopped, its half-built directory removed, no other
-// unit starts, fleet.json lists the units not run, exit 2; the next batch runs them.
+// Two shards into one directory (as a job array on a shared disk does), then --merge: the same
+// fleet.json as one run over all units (apart from the units' run times), and each shard ran only
+// its share.
+TEST_F(BatchCli, ShardsMergedEqualOneRun) {
+  const auto one = Batch();
+  ASSERT_EQ(one.exit_code, 1) << one.err;
+  const nlohmann::json single = Fleet();
+  const std::string sharded = dir_ / "sharded";
+  for (const char* k : {"1/2", "2/2"}) {
+    const auto r =
+        RunThermocal("batch " + (dir_ / "fleet.csv") + " --out " + sharded + " --shard " + k +
+                         " --spec " + THERMOCAL_SOURCE_DIR + "/data/specs/consumer-mems.json",
+                     dir_);
+    EXPECT_EQ(r.exit_code, 1) << r.err;  // each shard holds one broken unit
+  }
+  // Shard 1/2 ran units 0 and 2 (u1, bad), shard 2/2 units 1 and 3 (u2, gone).
+  const auto s1 = nlohmann::json::parse(Slurp(sharded + "/fleet-shard-1-of-2.json"));
+  ASSERT_EQ(s1.at("units").size(), 2u);
+  EXPECT_EQ(s1.at("units").at(0).at("unit"), "u1");
+  EXPECT_EQ(s1.at("units").at(1).at("unit"), "bad");
+  EXPECT_FALSE(fs::exists(sharded + "/fleet.json"));
+  const auto m =
+      RunThermocal("batch " + (dir_ / "fleet.csv") + " --out " + sharded + " --merge --spec " +
+                       THERMOCAL_SOURCE_DIR + "/data/specs/consumer-mems.json",
+                   dir_);
+  EXPECT_EQ(m.exit_code, 1) << m.err;
+  EXPECT_EQ(WithoutSeconds(nlohmann::json::parse(Slurp(sharded + "/fleet.json"))),
+            WithoutSeconds(single));
+  EXPECT_NE(
+      RunThermocal("batch " + (dir_ / "fleet.csv") + " --out " + sharded + " --shard 3/2", dir_)
+          .err.find("--shard 3/2: expected K/N with 1 <= K <= N"),
+      std::string::npos);
+}
+
 TEST_F(BatchCli, AnInterruptedBatchLeavesNoHalfBuiltUnit) {
   std::ofstream(dir_ / "two.csv") << "unit,log\nu1,u1.csv\nu2,u2.csv\n";
   const std::string manifest = dir_ / "two.csv", out = dir_ / "out";
