@@ -479,4 +479,28 @@ nlohmann::json PositionsToJson(const PositionAnalysis& a, const PositionOptions&
           {"orientations", orientations}};
 }
 
+std::vector<models::TriadObservation> TriadObservations(const PositionAnalysis& a,
+                                                        double max_temp_span_c,
+                                                        std::size_t* skipped) {
+  std::vector<models::TriadObservation> out;
+  std::size_t left_out = 0;
+  for (const Position& p : a.positions) {
+    const Eigen::Vector3d mean(p.accel_mean[0], p.accel_mean[1], p.accel_mean[2]);
+    const Eigen::Vector3d noise(p.accel_noise[0], p.accel_noise[1], p.accel_noise[2]);
+    models::TriadObservation o;
+    o.accel_m_s2 = mean;
+    o.temp_c = p.temp_mean_c;
+    o.id = p.id;
+    o.sigma_m_s2 = mean.norm() > 0.0 ? models::TriadSigma(noise, mean, p.rows) : 0.0;
+    const bool settled = p.temp_max_c - p.temp_min_c <= max_temp_span_c;
+    if (!settled || !std::isfinite(o.temp_c) || !(o.sigma_m_s2 > 0.0) || !mean.allFinite()) {
+      ++left_out;
+      continue;
+    }
+    out.push_back(o);
+  }
+  if (skipped) *skipped = left_out;
+  return out;
+}
+
 }  // namespace thermocal::chamber

@@ -47,6 +47,50 @@ double ChannelSpec::RateCoefficient(double temp_c) const {
   return Polynomial(rate_coefficients, temp_c - reference_c);
 }
 
+double ChannelSpec::ScaleError(double temp_c) const {
+  return Polynomial(scale_error_coefficients, temp_c - reference_c);
+}
+
+Eigen::Vector3d AccelAxesSpec::Angles(double temp_c) const {
+  const double d = temp_c - reference_c;
+  return {Polynomial(xy_rad, d), Polynomial(xz_rad, d), Polynomial(yz_rad, d)};
+}
+
+bool SensorDescription::HasAccelTriadErrors() const {
+  if (!accel_axes.empty()) return true;
+  for (int ch = 3; ch < kNumSensorChannels; ++ch)
+    if (channels[ch] && !channels[ch]->scale_error_coefficients.empty()) return true;
+  return false;
+}
+
+Eigen::Matrix3d SensorDescription::AccelAxesMatrix(double temp_c) const {
+  const Eigen::Vector3d th = accel_axes.Angles(temp_c);
+  const double sxy = std::sin(th[0]), sxz = std::sin(th[1]);
+  if (!(1.0 - sxy * sxy - sxz * sxz > 0.0) || !th.allFinite())
+    throw InputError(source, fmt::format("accelerometer_axes: the non-orthogonality at {:.4g} degC "
+                                         "(xy {:.4g}, xz {:.4g} rad) leaves no x axis",
+                                         temp_c, th[0], th[1]));
+  Eigen::Matrix3d u;
+  u << std::sqrt(1.0 - sxy * sxy - sxz * sxz), sxy, sxz,  //
+      0.0, std::cos(th[2]), std::sin(th[2]),              //
+      0.0, 0.0, 1.0;
+  for (int i = 0; i < 3; ++i)
+    if (channels[3 + i]) u.row(i) *= 1.0 + channels[3 + i]->ScaleError(temp_c);
+  return u;
+}
+
+Eigen::Matrix3d SensorDescription::AccelTriadK(double temp_c) const {
+  return AccelAxesMatrix(temp_c).inverse();
+}
+
+Eigen::Vector3d SensorDescription::AccelTriadOffset(double temp_c) const {
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i)
+    if (channels[3 + i]) b[i] = channels[3 + i]->SteadyStateOffset(temp_c);
+  b[2] -= kStandardGravity;
+  return b;
+}
+
 double ChannelSpec::NoiseFree(double temp_c, double rate_c_per_s, double t_s) const {
   return TemperatureOffset(temp_c) + RateCoefficient(temp_c) * rate_c_per_s + turn_on_offset +
          drift_per_hour * t_s / 3600.0;
@@ -75,7 +119,7 @@ ThermometerSpec ParseThermometer(const JsonField& f) {
 
 ChannelSpec ParseChannel(const JsonField& f) {
   f.OnlyKeys({"reference_c", "offset_coefficients", "rate_coefficients", "bumps", "turn_on_offset",
-              "noise_sigma", "spikes", "drift_per_hour", "comment"});
+              "noise_sigma", "spikes", "drift_per_hour", "scale_error_coefficients", "comment"});
   ChannelSpec c;
   if (const auto v = f.Find("reference_c")) c.reference_c = v->NumberIn(-100.0, 200.0);
   if (const auto v = f.Find("offset_coefficients")) c.offset_coefficients = v->Numbers();
@@ -102,14 +146,50 @@ ChannelSpec ParseChannel(const JsonField& f) {
     c.spike_amplitude_sigma = (*s)["amplitude_sigma"].NumberIn(0.0, 1e6);
   }
   c.drift_per_hour = f.NumberOr("drift_per_hour", 0.0);
+  if (const auto v = f.Find("scale_error_coefficients")) c.scale_error_coefficients = v->Numbers();
   return c;
+}
+
+// "accelerometer_axes": {"reference_c", "non_orthogonality_rad": {"xy", "xz", "yz"}}
+AccelAxesSpec ParseAccelAxes(const JsonField& f) {
+  f.OnlyKeys({"reference_c", "non_orthogonality_rad", "comment"});
+  AccelAxesSpec a;
+  if (const auto v = f.Find("reference_c")) a.reference_c = v->NumberIn(-100.0, 200.0);
+  const JsonField n = f["non_orthogonality_rad"];
+  n.OnlyKeys({"xy", "xz", "yz", "comment"});
+  if (const auto v = n.Find("xy")) a.xy_rad = v->Numbers();
+  if (const auto v = n.Find("xz")) a.xz_rad = v->Numbers();
+  if (const auto v = n.Find("yz")) a.yz_rad = v->Numbers();
+  return a;
+}
+
+// Triad errors need the three accelerometers (raw = M g Up + b mixes them), gyros have none, and
+// the axes must stay axes (|sin θ_xy|² + |sin θ_xz|² < 1 over the simulated range is checked
+// where the range is known: Simulate).
+void CheckTriadErrors(const JsonField& top, const SensorDescription& s) {
+  const JsonField channels = top["channels"];
+  for (const std::string& key : channels.Keys()) {
+    const std::optional<Column> col = ColumnFromName(key);
+    const int ch = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
+    if (ch < 3 && !s.channels[ch]->scale_error_coefficients.empty())
+      channels[key]["scale_error_coefficients"].Fail(
+          "scale-factor errors are simulated for accelerometer channels only");
+  }
+  if (!s.HasAccelTriadErrors()) return;
+  for (int ch = 3; ch < kNumSensorChannels; ++ch)
+    if (!s.channels[ch])
+      channels.Fail(fmt::format(
+          "accelerometer scale-factor errors or non-orthogonality need all three accelerometer "
+          "channels; {} is missing",
+          ColumnName(SensorChannel(ch))));
 }
 
 }  // namespace
 
 SensorDescription ParseSensor(const JsonField& top) {
   CheckFormat(top, kSensorFormat, kSensorVersion);
-  top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels"});
+  top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels",
+                "accelerometer_axes"});
   SensorDescription s;
   s.source = top.source().name;
   s.name = top.StringOr("name", ValidUtf8(FileStem(s.source)));
@@ -147,6 +227,8 @@ SensorDescription ParseSensor(const JsonField& top) {
     const int index = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
     s.channels[index] = ParseChannel(channels[key]);
   }
+  if (const auto v = top.Find("accelerometer_axes")) s.accel_axes = ParseAccelAxes(*v);
+  CheckTriadErrors(top, s);
   return s;
 }
 
@@ -226,15 +308,24 @@ json ChannelJson(const ChannelSpec& c) {
   json bumps = json::array();
   for (const GaussianBump& b : c.bumps)
     bumps.push_back({{"amplitude", b.amplitude}, {"centre_c", b.centre_c}, {"sigma_c", b.sigma_c}});
-  return {{"reference_c", c.reference_c},
-          {"offset_coefficients", c.offset_coefficients},
-          {"rate_coefficients", c.rate_coefficients},
-          {"bumps", bumps},
-          {"turn_on_offset", c.turn_on_offset},
-          {"noise_sigma", c.noise_sigma},
-          {"spikes",
-           {{"probability", c.spike_probability}, {"amplitude_sigma", c.spike_amplitude_sigma}}},
-          {"drift_per_hour", c.drift_per_hour}};
+  json j = {{"reference_c", c.reference_c},
+            {"offset_coefficients", c.offset_coefficients},
+            {"rate_coefficients", c.rate_coefficients},
+            {"bumps", bumps},
+            {"turn_on_offset", c.turn_on_offset},
+            {"noise_sigma", c.noise_sigma},
+            {"spikes",
+             {{"probability", c.spike_probability}, {"amplitude_sigma", c.spike_amplitude_sigma}}},
+            {"drift_per_hour", c.drift_per_hour}};
+  // Only when present: descriptions and truths without triad errors stay as they were.
+  if (!c.scale_error_coefficients.empty())
+    j["scale_error_coefficients"] = c.scale_error_coefficients;
+  return j;
+}
+
+json AccelAxesJson(const AccelAxesSpec& a) {
+  return {{"reference_c", a.reference_c},
+          {"non_orthogonality_rad", {{"xy", a.xy_rad}, {"xz", a.xz_rad}, {"yz", a.yz_rad}}}};
 }
 
 json UpJson(const Attitude& a) {
@@ -272,20 +363,22 @@ nlohmann::json ToJson(const SensorDescription& s) {
   for (int ch = 0; ch < kNumSensorChannels; ++ch)
     if (s.channels[ch])
       channels[std::string(ColumnName(SensorChannel(ch)))] = ChannelJson(*s.channels[ch]);
-  return {{"format", kSensorFormat},
-          {"version", kSensorVersion},
-          {"name", ValidUtf8(s.name)},
-          {"thermal",
-           {{"chamber_air_tau_s", s.thermal.chamber_air_tau_s},
-            {"case_tau_s", s.thermal.case_tau_s},
-            {"die_tau_s", s.thermal.die_tau_s},
-            {"structure_tau_s", s.thermal.structure_tau_s},
-            {"self_heating_c", s.thermal.self_heating_c}}},
-          {"thermometers",
-           {{"sensor", ThermometerJson(s.sensor_thermometer)},
-            {"case", ThermometerJson(s.case_thermometer)},
-            {"chamber", ThermometerJson(s.chamber_thermometer)}}},
-          {"channels", channels}};
+  json j = {{"format", kSensorFormat},
+            {"version", kSensorVersion},
+            {"name", ValidUtf8(s.name)},
+            {"thermal",
+             {{"chamber_air_tau_s", s.thermal.chamber_air_tau_s},
+              {"case_tau_s", s.thermal.case_tau_s},
+              {"die_tau_s", s.thermal.die_tau_s},
+              {"structure_tau_s", s.thermal.structure_tau_s},
+              {"self_heating_c", s.thermal.self_heating_c}}},
+            {"thermometers",
+             {{"sensor", ThermometerJson(s.sensor_thermometer)},
+              {"case", ThermometerJson(s.case_thermometer)},
+              {"chamber", ThermometerJson(s.chamber_thermometer)}}},
+            {"channels", channels}};
+  if (!s.accel_axes.empty()) j["accelerometer_axes"] = AccelAxesJson(s.accel_axes);
+  return j;
 }
 
 namespace {
@@ -425,16 +518,25 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
                       SimulationResult* res) {
   const std::size_t n = t.size();
   const bool turns = profile.HasAttitudeChanges();
+  const bool triad = sensor.HasAccelTriadErrors();
   std::vector<Eigen::Vector3d> up, body_rate;
-  if (turns) {
+  std::vector<Eigen::Matrix3d> axes;  // M(T_s) per sample, with triad errors
+  if (turns || triad) {
     up.resize(n);
     body_rate.resize(n);
     for (std::size_t k = 0; k < n; ++k) up[k] = profile.AttitudeAt(t[k], &body_rate[k]).Up();
   }
+  if (triad) {
+    axes.resize(n);
+    for (std::size_t k = 0; k < n; ++k) axes[k] = sensor.AccelAxesMatrix(res->structure_c[k]);
+  }
+  // Without triad errors the old expression, so that such outputs stay bit-identical.
   auto attitude_term = [&](int ch, std::size_t k) {
+    if (ch < 3) return turns ? body_rate[k][ch] : 0.0;
+    const double on_z = ch == 5 ? 1.0 : 0.0;
+    if (triad) return kStandardGravity * (axes[k].row(ch - 3).dot(up[k]) - on_z);
     if (!turns) return 0.0;
-    if (ch < 3) return body_rate[k][ch];
-    return kStandardGravity * (up[k][ch - 3] - (ch == 5 ? 1.0 : 0.0));
+    return kStandardGravity * (up[k][ch - 3] - on_z);
   };
   for (int ch = 0; ch < kNumSensorChannels; ++ch) {
     if (!sensor.channels[ch]) continue;
@@ -447,7 +549,7 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
     col.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
       truth[k] = spec.NoiseFree(res->structure_c[k], res->structure_rate_c_per_s[k], t[k]);
-      if (turns) truth[k] += attitude_term(ch, k);
+      if (turns || triad) truth[k] += attitude_term(ch, k);
       double y = truth[k] + spec.noise_sigma * noise.Normal();
       const double u = spikes.Uniform(), sign = spikes.Uniform();
       if (u < spec.spike_probability) {
@@ -486,6 +588,32 @@ std::vector<double> TruthGrid(double lo, double hi, double step) {
   return grid;
 }
 
+/// The triad truth on the grid: scale errors, angles, and the calibration K = M^-1 (row-major)
+/// and b (gravity removed) that undo them.
+json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& grid) {
+  std::array<std::vector<double>, 3> se, th;
+  std::vector<std::array<double, 9>> k_rows;
+  std::vector<std::array<double, 3>> offsets;
+  for (const double g : grid) {
+    const Eigen::Vector3d a = sensor.accel_axes.Angles(g);
+    for (int i = 0; i < 3; ++i) {
+      se[i].push_back(sensor.channels[3 + i]->ScaleError(g));
+      th[i].push_back(a[i]);
+    }
+    const Eigen::Matrix3d k = sensor.AccelTriadK(g);
+    k_rows.push_back(
+        {k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1), k(1, 2), k(2, 0), k(2, 1), k(2, 2)});
+    const Eigen::Vector3d b = sensor.AccelTriadOffset(g);
+    offsets.push_back({b[0], b[1], b[2]});
+  }
+  return {{"model", "raw = M (g up) + b, M = diag(1 + scale_error) U; calibration K = M^-1"},
+          {"axes", AccelAxesJson(sensor.accel_axes)},
+          {"scale_error", {{"x", se[0]}, {"y", se[1]}, {"z", se[2]}}},
+          {"non_orthogonality_rad", {{"xy", th[0]}, {"xz", th[1]}, {"yz", th[2]}}},
+          {"k_row_major", k_rows},
+          {"offset_m_s2", offsets}};
+}
+
 /// The truth JSON: the description's thermal and channel parameters, the steady-state offset and
 /// rate coefficient of every channel on a grid over the simulated structure temperatures.
 json TruthJson(const Profile& profile, const SensorDescription& sensor,
@@ -518,28 +646,30 @@ json TruthJson(const Profile& profile, const SensorDescription& sensor,
                                                             {"steady_state_offset", offset},
                                                             {"rate_coefficient_per_c_per_s", rate}};
   }
-  return {{"format", "thermocal.truth"},
-          {"version", 1},
-          {"sensor", ValidUtf8(sensor.name)},
-          {"sensor_file", ValidUtf8(sensor.source)},
-          {"profile", ValidUtf8(profile.name)},
-          {"profile_file", ValidUtf8(profile.source)},
-          {"seed", options.seed},
-          {"rate_hz", options.rate_hz},
-          {"samples", res.log.time().size()},
-          {"duration_s", profile.duration_s()},
-          {"thermal", thermal},
-          {"thermometers",
-           {{"sensor", ThermometerJson(sensor.sensor_thermometer)},
-            {"case", ThermometerJson(sensor.case_thermometer)},
-            {"chamber", ThermometerJson(sensor.chamber_thermometer)}}},
-          {"offset_temperature", "structure"},
-          {"structure_temp_range_c", {*tmin_it, *tmax_it}},
-          {"grid_step_c", step},
-          {"grid_c", grid},
-          {"channels", channels},
-          {"attitude", AttitudeJson(profile)},
-          {"integrator", res.chain_summary.BriefReport()}};
+  json out = {{"format", "thermocal.truth"},
+              {"version", 1},
+              {"sensor", ValidUtf8(sensor.name)},
+              {"sensor_file", ValidUtf8(sensor.source)},
+              {"profile", ValidUtf8(profile.name)},
+              {"profile_file", ValidUtf8(profile.source)},
+              {"seed", options.seed},
+              {"rate_hz", options.rate_hz},
+              {"samples", res.log.time().size()},
+              {"duration_s", profile.duration_s()},
+              {"thermal", thermal},
+              {"thermometers",
+               {{"sensor", ThermometerJson(sensor.sensor_thermometer)},
+                {"case", ThermometerJson(sensor.case_thermometer)},
+                {"chamber", ThermometerJson(sensor.chamber_thermometer)}}},
+              {"offset_temperature", "structure"},
+              {"structure_temp_range_c", {*tmin_it, *tmax_it}},
+              {"grid_step_c", step},
+              {"grid_c", grid},
+              {"channels", channels},
+              {"attitude", AttitudeJson(profile)},
+              {"integrator", res.chain_summary.BriefReport()}};
+  if (sensor.HasAccelTriadErrors()) out["accelerometer_triad"] = TriadTruthJson(sensor, grid);
+  return out;
 }
 
 }  // namespace

@@ -10,7 +10,6 @@
 #include <numeric>
 #include <stdexcept>
 
-#include "thermal_models/model_selection.h"
 #include "triad_solve.h"
 
 namespace thermocal::models {
@@ -42,8 +41,8 @@ bool TriadFitOptions::IsValid(std::string* why) const {
   if (min_soaks < 2) return fail(fmt::format("min_soaks = {} must be >= 2", min_soaks));
   if (!(max_condition_number >= 1.0))
     return fail(fmt::format("max_condition_number = {} must be >= 1", max_condition_number));
-  if (!(one_se_factor > 0.0))
-    return fail(fmt::format("one_se_factor = {} must be > 0", one_se_factor));
+  if (!(order_chi2_sigmas > 0.0))
+    return fail(fmt::format("order_chi2_sigmas = {} must be > 0", order_chi2_sigmas));
   if (!(loss_scale > 0.0)) return fail(fmt::format("loss_scale = {} must be > 0", loss_scale));
   if (max_iterations < 1)
     return fail(fmt::format("max_iterations = {} must be >= 1", max_iterations));
@@ -175,90 +174,63 @@ void RefuseUnobservable(std::span<const TriadObservation> obs, const std::vector
                     spanning, spanning == 1 ? "" : "s", SoakList(soaks), o.min_soaks));
 }
 
-/// Folds: one per spanning soak, the training indices (all other observations) and held-out.
-struct Fold {
-  std::vector<std::size_t> train, test;
-};
-
-std::vector<Fold> SoakFolds(std::size_t n, const std::vector<TriadSoak>& soaks) {
-  std::vector<Fold> folds;
-  for (const TriadSoak& s : soaks) {
-    if (!s.spans) continue;
-    Fold f;
-    f.test = s.observations;
-    std::vector<char> held(n, 0);
-    for (const std::size_t i : s.observations) held[i] = 1;
-    for (std::size_t i = 0; i < n; ++i)
-      if (!held[i]) f.train.push_back(i);
-    folds.push_back(std::move(f));
+/// Weighted least-squares Chebyshev fit of order n to (x, y, sigma): its chi².
+double PolynomialChi2(const std::vector<double>& x, const std::vector<double>& y,
+                      const std::vector<double>& sigma, int n) {
+  const auto m = static_cast<Eigen::Index>(x.size());
+  Eigen::MatrixXd a(m, n + 1);
+  Eigen::VectorXd b(m);
+  std::vector<double> t(static_cast<std::size_t>(n + 1));
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    ChebyshevValues(x[k], n + 1, t.data());
+    for (int j = 0; j <= n; ++j) a(i, j) = t[static_cast<std::size_t>(j)] / sigma[k];
+    b[i] = y[k] / sigma[k];
   }
-  return folds;
+  const Eigen::VectorXd c = a.colPivHouseholderQr().solve(b);
+  return (a * c - b).squaredNorm();
 }
 
-/// Scores `layout` on the folds, each fold's fit started from starts[f] (re-laid out); the fitted
-/// fold models go to *fitted.
-TriadCandidate ScoreLayout(std::span<const TriadObservation> obs, const std::vector<Fold>& folds,
-                           const TriadLayout& layout, const std::vector<TriadModel>& starts,
-                           const TriadFitOptions& o, std::vector<TriadModel>* fitted) {
-  TriadCandidate c;
-  c.layout = layout;
-  double sum = 0.0;
-  std::size_t held = 0;
-  fitted->clear();
-  for (std::size_t f = 0; f < folds.size(); ++f) {
-    const TriadModel m = SolveTriad(obs, folds[f].train, starts[f].WithLayout(layout), o).model;
-    c.fold_sse.push_back(RobustChi2(obs, folds[f].test, m, o));
-    sum += c.fold_sse.back();
-    held += folds[f].test.size();
-    fitted->push_back(m);
-  }
-  c.cv_score = std::sqrt(sum / static_cast<double>(std::max<std::size_t>(held, 1)));
-  return c;
-}
-
-/// Greedy forward selection of the orders (triad_fit.h, "Orders").
-TriadLayout SelectLayout(std::span<const TriadObservation> obs, const std::vector<TriadSoak>& soaks,
-                         const TemperatureScale& scale, const TriadFitOptions& o,
-                         TriadFitSummary* summary) {
-  const std::vector<Fold> folds = SoakFolds(obs.size(), soaks);
-  const int cap = std::min(o.max_order, static_cast<int>(folds.size()) - 2);
-  TriadLayout current = TriadLayout::Uniform(0);
-  std::vector<TriadModel> models(folds.size(), TriadModel::Identity(scale, current)), trial;
-  TriadCandidate best_now = ScoreLayout(obs, folds, current, models, o, &trial);
-  models = trial;
-  summary->candidates.push_back(best_now);
-  std::size_t chosen = 0;
-  while (true) {
-    std::optional<TriadCandidate> best;
-    std::vector<TriadModel> best_models;
-    for (int p = 0; p < kNumTriadParameters; ++p) {
-      if (current.order[static_cast<std::size_t>(p)] >= cap) continue;
-      TriadLayout l = current;
-      ++l.order[static_cast<std::size_t>(p)];
-      TriadCandidate c = ScoreLayout(obs, folds, l, models, o, &trial);
-      summary->candidates.push_back(c);
-      if (!best || c.cv_score < best->cv_score) {
-        best = c;
-        best_models = trial;
+/// The order of every parameter from the per-soak estimates (triad_fit.h, "Orders").
+TriadLayout SelectLayout(const std::vector<TriadSoak>& soaks, const TemperatureScale& scale,
+                         const TriadFitOptions& o, TriadFitSummary* summary) {
+  std::vector<const TriadSoak*> used;
+  for (const TriadSoak& s : soaks)
+    if (s.estimated) used.push_back(&s);
+  const int cap = std::min(o.max_order, static_cast<int>(used.size()) - 2);
+  TriadLayout layout;
+  for (int p = 0; p < kNumTriadParameters; ++p) {
+    std::vector<double> x, y, sigma;
+    for (const TriadSoak* s : used) {
+      x.push_back(scale.ToX(s->temp_c));
+      y.push_back(s->estimate[static_cast<std::size_t>(p)]);
+      sigma.push_back(s->sigma[static_cast<std::size_t>(p)]);
+    }
+    TriadOrderChoice choice;
+    choice.parameter = static_cast<TriadParameter>(p);
+    choice.order = cap;
+    for (int n = 0; n <= cap; ++n) {
+      const double dof = static_cast<double>(used.size()) - n - 1;
+      choice.chi2.push_back(PolynomialChi2(x, y, sigma, n));
+      choice.dof.push_back(dof);
+      if (choice.chi2.back() <= dof + o.order_chi2_sigmas * std::sqrt(2.0 * dof)) {
+        choice.order = n;
+        break;
       }
     }
-    double mean = 0.0, se = 0.0;
-    if (!best || !(best->cv_score < best_now.cv_score) ||
-        !PairedFoldLogRatio(best->fold_sse, best_now.fold_sse, &mean, &se) ||
-        !(mean < -o.one_se_factor * se))
-      break;
-    current = best->layout;
-    best_now = *best;
-    models = best_models;
-    for (std::size_t i = 0; i < summary->candidates.size(); ++i)
-      if (summary->candidates[i].layout.order == current.order) chosen = i;
+    if (choice.chi2.back() >
+        choice.dof.back() + o.order_chi2_sigmas * std::sqrt(2.0 * choice.dof.back()))
+      summary->notes.push_back(fmt::format(
+          "{}: no order up to {} describes the per-soak estimates within their noise (chi2 {:.3g} "
+          "for {} dof); order {} used",
+          ToString(choice.parameter), cap, choice.chi2.back(), choice.dof.back(), cap));
+    layout.order[static_cast<std::size_t>(p)] = choice.order;
+    summary->orders.push_back(std::move(choice));
   }
-  summary->candidates[chosen].chosen = true;
   summary->notes.push_back(fmt::format(
-      "orders chosen by leave-one-soak-out cross-validation over {} spanning soaks (orders up to "
-      "{}): {}",
-      folds.size(), cap, current.ToString()));
-  return current;
+      "orders chosen from the per-soak estimates of {} spanning soaks (orders up to {}): {}",
+      used.size(), cap, layout.ToString()));
+  return layout;
 }
 
 /// The per-soak estimate: nine constants from the soak's positions alone.
@@ -279,14 +251,35 @@ void EstimateSoak(std::span<const TriadObservation> obs, const TriadFitOptions& 
   }
   const double n = static_cast<double>(s->observations.size());
   s->residual_rms_m_s2 = std::sqrt(sq / n);
-  const double chi2 = RobustChi2(obs, s->observations, m, o);
-  const double factor = n > kNumTriadParameters ? chi2 / (n - kNumTriadParameters) : 1.0;
+  s->chi2 = RobustChi2(obs, s->observations, m, o);
+  s->dof = n - kNumTriadParameters;
   for (int p = 0; p < kNumTriadParameters; ++p) {
     s->estimate[static_cast<std::size_t>(p)] = m.coefficients[static_cast<std::size_t>(p)];
-    s->sigma[static_cast<std::size_t>(p)] = has_cov ? std::sqrt(std::max(0.0, cov(p, p) * factor))
-                                                    : std::numeric_limits<double>::quiet_NaN();
+    s->sigma[static_cast<std::size_t>(p)] = has_cov ? std::sqrt(std::max(0.0, cov(p, p))) : 0.0;
   }
-  s->estimated = true;
+  s->estimated = has_cov;
+}
+
+/// Per-soak estimates of every spanning soak; their sigmas scaled by the pooled variance factor
+/// (sum of chi² over sum of dof: one soak's 12 - 9 = 3 dof alone would make it noisy).
+void EstimateSoaks(std::span<const TriadObservation> obs, const TriadFitOptions& o,
+                   TriadFitSummary* summary) {
+  double chi2 = 0.0, dof = 0.0;
+  for (TriadSoak& soak : summary->soaks) {
+    if (!soak.spans) continue;
+    EstimateSoak(obs, o, &soak);
+    if (!soak.estimated) {
+      summary->notes.push_back(fmt::format(
+          "soak at {:.1f} degC: no per-soak estimate (Ceres finds its covariance rank-deficient)",
+          soak.temp_c));
+      continue;
+    }
+    chi2 += soak.chi2;
+    dof += soak.dof;
+  }
+  summary->soak_variance_factor = dof > 0.0 ? chi2 / dof : 1.0;
+  for (TriadSoak& soak : summary->soaks)
+    for (double& v : soak.sigma) v *= std::sqrt(summary->soak_variance_factor);
 }
 
 }  // namespace
@@ -312,6 +305,7 @@ TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOpt
       [](const TriadObservation& a, const TriadObservation& b) { return a.temp_c < b.temp_c; });
   const TemperatureScale scale{lo->temp_c, hi->temp_c};
 
+  EstimateSoaks(obs, options, &s);
   TriadLayout layout;
   if (options.layout) {
     layout = *options.layout;
@@ -322,7 +316,7 @@ TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOpt
         "two spanning soaks: nothing to hold out, every order 1 (the line two temperatures "
         "determine)");
   } else {
-    layout = SelectLayout(obs, s.soaks, scale, options, &s);
+    layout = SelectLayout(s.soaks, scale, options, &s);
   }
   for (int p = 0; p < kNumTriadParameters; ++p)
     if (layout.order[static_cast<std::size_t>(p)] > s.spanning_soaks - 1)
@@ -375,8 +369,6 @@ TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOpt
   s.variance_factor = s.dof > 0 ? RobustChi2(obs, all, res.model, options) / s.dof : 1.0;
   res.covariance *= s.variance_factor;
 
-  for (TriadSoak& soak : s.soaks)
-    if (soak.spans) EstimateSoak(obs, options, &soak);
   s.status = TriadFitSummary::Status::kOk;
   s.message = "ok";
   return res;

@@ -55,6 +55,7 @@
 #include <vector>
 
 #include "chamber/log.h"
+#include "thermal_models/triad_fit.h"
 
 namespace thermocal::chamber {
 
@@ -131,6 +132,15 @@ PositionAnalysis FindPositions(const ChamberLog& log, const PositionOptions& opt
 /// fit that pools them. Orientation::positions holds (log index, position id).
 std::vector<Orientation> GroupOrientations(const std::vector<const PositionAnalysis*>& logs,
                                            double angle_threshold_deg);
+
+/// The triad fit's observations (thermal_models/triad_fit.h) from positions: the mean
+/// accelerometer vector, the mean temperature, sigma = TriadSigma(accel_noise, direction, rows),
+/// id = the position id. Positions whose temperature moves by more than max_temp_span_c (max − min:
+/// a dwell during a ramp or a settling soak, whose mean mixes temperatures) or whose noise is not
+/// finite are left out and counted in *skipped (when not null).
+std::vector<models::TriadObservation> TriadObservations(const PositionAnalysis& a,
+                                                        double max_temp_span_c,
+                                                        std::size_t* skipped = nullptr);
 
 /// Angle between two directions [deg] (0 when either is zero).
 double AngleDeg(const Vector3& a, const Vector3& b);

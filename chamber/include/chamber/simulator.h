@@ -26,6 +26,18 @@
 /// offsets stay), the gyros y + omega (the body rate of a turn, about the sensor's own origin).
 /// The Earth's rate and any g-sensitivity of the gyros are not simulated.
 ///
+/// Accelerometer triad errors (optional, default none; docs/simulator.md): a relative scale-factor
+/// error δM_i(T_s) per accelerometer channel (`scale_error_coefficients`, monomials in
+/// T_s − T_ref like the offsets) and three non-orthogonality angles θ_xy, θ_xz, θ_yz(T_s) of the
+/// sensitive axes (`accelerometer_axes`). The sensitive axes in the orthonormal sensor frame are
+/// u_z = e_z, u_y = (0, cos θ_yz, sin θ_yz), u_x = (√(1 − sin²θ_xy − sin²θ_xz), sin θ_xy,
+/// sin θ_xz): z is the frame's z, y leans towards z by θ_yz, x towards y and z by θ_xy, θ_xz (the
+/// angle between two axes is 90° − θ to first order). In attitude R accelerometer i reads
+/// y_i − g δ_i3 + (1 + δM_i) g u_i·Rᵀe_z: raw = M(T)(g Up) + b(T), M = diag(1 + δM) U (U's rows
+/// the u_i), b the offsets without gravity. The triad calibration's K(T) = M(T)⁻¹ is
+/// upper-triangular (thermal_models/triad_model.h's convention), and the truth holds it. Without
+/// triad errors the outputs are bit-identical to those of a description that predates them.
+///
 /// ## Sensor description JSON ("format": "thermocal.sensor", "version": 1)
 /// See docs/simulator.md and data/sensors/consumer-mems.json.
 ///
@@ -33,6 +45,7 @@
 /// channel's noise does not depend on which other channels exist); normals by Box–Muller on 53-bit
 /// uniforms, so runs are reproducible across standard libraries.
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include <array>
@@ -90,6 +103,8 @@ struct ChannelSpec {
   double spike_probability = 0.0;      ///< per sample, in [0, 1]
   double spike_amplitude_sigma = 0.0;  ///< spike size in units of σ
   double drift_per_hour = 0.0;         ///< d·3600, linear drift in time [units per hour]
+  /// Accelerometers only: relative scale-factor error δM, monomials in (T_s - T_ref) [-]
+  std::vector<double> scale_error_coefficients;
 
   /// Temperature part: polynomial + bumps (no turn-on, no drift).
   double TemperatureOffset(double temp_c) const;
@@ -101,6 +116,18 @@ struct ChannelSpec {
   double SteadyStateOffset(double temp_c) const {
     return TemperatureOffset(temp_c) + turn_on_offset;
   }
+  /// δM at temperature T [-] (0 without scale_error_coefficients).
+  double ScaleError(double temp_c) const;
+};
+
+/// Non-orthogonality of the accelerometers' sensitive axes against temperature (see the file
+/// comment for the geometry): monomials in (T_s - reference_c) [rad].
+struct AccelAxesSpec {
+  double reference_c = 25.0;
+  std::vector<double> xy_rad, xz_rad, yz_rad;
+  bool empty() const { return xy_rad.empty() && xz_rad.empty() && yz_rad.empty(); }
+  /// θ_xy, θ_xz, θ_yz at T [rad].
+  Eigen::Vector3d Angles(double temp_c) const;
 };
 
 struct SensorDescription {
@@ -111,6 +138,17 @@ struct SensorDescription {
   ThermometerSpec case_thermometer;     ///< -> case_temp_c
   ThermometerSpec chamber_thermometer;  ///< -> chamber_temp_c
   std::array<std::optional<ChannelSpec>, kNumSensorChannels> channels;  ///< gyro x,y,z, accel x,y,z
+  AccelAxesSpec accel_axes;  ///< non-orthogonality (empty: orthogonal axes)
+
+  /// True when any accelerometer has a scale-factor error or the axes are not orthogonal (the
+  /// parser then requires all three accelerometer channels).
+  bool HasAccelTriadErrors() const;
+  /// M(T) = diag(1 + δM(T)) U(T): raw = M (g Up) + b (the file comment) at structure temperature T.
+  Eigen::Matrix3d AccelAxesMatrix(double temp_c) const;
+  /// The true triad calibration at T: K = M⁻¹ (upper-triangular) ...
+  Eigen::Matrix3d AccelTriadK(double temp_c) const;
+  /// ... and b(T): the accelerometers' steady-state offsets without gravity [m/s^2].
+  Eigen::Vector3d AccelTriadOffset(double temp_c) const;
 };
 
 /// Parses sensor JSON text; InputError naming `source` and the offending field.

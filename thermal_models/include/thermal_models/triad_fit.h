@@ -36,16 +36,19 @@
 ///   at a soak temperature.
 /// Positions of soaks that do not span are still fitted (they constrain what they see).
 ///
-/// ## Orders (documented rule: the offset models' cross-validation, per parameter)
-/// Fixed when TriadFitOptions::layout is given. Otherwise greedy forward selection by
-/// leave-one-soak-out cross-validation over the spanning soaks: start with every order 0; each
-/// round tries raising one parameter's order by one (each of the nine, up to
-/// min(max_order, spanning soaks − 2), so every training set still determines it), scores each
-/// candidate by the held-out robust χ² per fold, and accepts the best when the paired per-fold
-/// log ratio against the current layout (model_selection.h PairedFoldLogRatio, as the offset
-/// models) is below −one_se_factor standard errors; it stops when no candidate is. With exactly
-/// two spanning soaks there is nothing to hold out: every order is 1 (the straight line two
-/// temperatures determine), and the summary says so.
+/// ## Orders (a documented rule, per parameter, from the per-soak estimates)
+/// Fixed when TriadFitOptions::layout is given. Otherwise each parameter's order is the smallest
+/// n <= min(max_order, spanning soaks − 2) at which a weighted Chebyshev fit of order n to that
+/// parameter's per-soak estimates (one per spanning soak, weighted by their σ) is consistent with
+/// their noise: χ²_n <= dof + order_chi2_sigmas·sqrt(2 dof), dof = soaks − n − 1 (a χ² of dof
+/// degrees of freedom has mean dof and sd sqrt(2 dof)); when no order is, the highest, with a note.
+/// The offset models' cross-validation (offset_fit.h, model_selection.h) does not fit here: it
+/// scores one channel's FitData, while the nine triad parameters are coupled in every residual,
+/// and a joint leave-one-soak-out search over nine orders (tried first) costs hundreds of joint
+/// fits and stalled far from the noise floor, because raising one order at a time gains little
+/// while the others still misfit. The per-soak estimates decouple the parameters: each is
+/// determined at each soak by that soak alone. With exactly two spanning soaks every order is 1
+/// (the straight line two temperatures determine), and the summary says so.
 ///
 /// ## Uncertainty
 /// The covariance of the coefficients is Ceres' (Covariance, dense SVD) of the whitened problem,
@@ -91,7 +94,7 @@ struct TriadFitOptions {
   double max_soak_condition = 1e3;             ///< of a soak's spanning matrix
   int min_soaks = 2;                           ///< spanning soak temperatures needed (>= 2)
   double max_condition_number = 1e8;           ///< of the joint whitened Jacobian
-  double one_se_factor = 2.0;                  ///< selection: paired-test threshold (> 0)
+  double order_chi2_sigmas = 3.0;              ///< order rule: chi² threshold in its sd (> 0)
   RobustLoss loss = RobustLoss::kHuber;
   double loss_scale = 3.0;   ///< robust loss scale, in σ of an observation (> 0)
   int max_iterations = 100;  ///< Ceres iterations per solve
@@ -109,14 +112,15 @@ struct TriadSoak {
   bool estimated = false;
   std::array<double, kNumTriadParameters> estimate{}, sigma{};
   double residual_rms_m_s2 = 0;  ///< of |f| - g of its own fit
+  double chi2 = 0, dof = 0;      ///< of its own fit (robust chi²; positions − 9)
 };
 
-/// One scored layout of the selection.
-struct TriadCandidate {
-  TriadLayout layout;
-  double cv_score = 0;           ///< sqrt(held-out robust chi² / held-out positions)
-  std::vector<double> fold_sse;  ///< held-out robust chi² per fold (spanning soak)
-  bool chosen = false;
+/// How one parameter's order was chosen: chi² and dof of the per-soak estimates' fit per order
+/// tried (0, 1, ...).
+struct TriadOrderChoice {
+  TriadParameter parameter = TriadParameter::kScaleX;
+  std::vector<double> chi2, dof;
+  int order = 0;  ///< chosen
 };
 
 struct TriadFitSummary {
@@ -127,14 +131,15 @@ struct TriadFitSummary {
   std::size_t observations = 0;
   int spanning_soaks = 0;
   std::vector<TriadSoak> soaks;
-  std::vector<TriadCandidate> candidates;  ///< scored layouts (empty when fixed)
-  double condition_number = 0;             ///< column-equilibrated whitened Jacobian
-  double chi2 = 0;                         ///< sum of squared whitened residuals
-  double dof = 0;                          ///< observations − coefficients
-  double variance_factor = 0;              ///< chi2 / dof
-  double residual_rms_m_s2 = 0;            ///< RMS of |f| − g over the observations
-  std::vector<double> residuals_m_s2;      ///< |f| − g per observation (input order)
-  double outlier_fraction = 0;             ///< beyond loss_scale σ
+  std::vector<TriadOrderChoice> orders;  ///< per parameter (empty when fixed or two soaks)
+  double soak_variance_factor = 0;       ///< pooled chi²/dof of the per-soak fits
+  double condition_number = 0;           ///< column-equilibrated whitened Jacobian
+  double chi2 = 0;                       ///< sum of squared whitened residuals
+  double dof = 0;                        ///< observations − coefficients
+  double variance_factor = 0;            ///< chi2 / dof
+  double residual_rms_m_s2 = 0;          ///< RMS of |f| − g over the observations
+  std::vector<double> residuals_m_s2;    ///< |f| − g per observation (input order)
+  double outlier_fraction = 0;           ///< beyond loss_scale σ
   int ceres_iterations = 0;
   std::string ceres_termination;
 
