@@ -11,22 +11,18 @@
 #include "chamber/input_error.h"
 #include "chamber/json_fields.h"
 #include "chamber/text_encoding.h"
+#include "simulator_triad.h"
 
 namespace thermocal::chamber {
 
+using internal::AccelAxesJson;
+using internal::CheckTriadErrors;
+using internal::ParseAccelAxes;
+using internal::Polynomial;
+using internal::TriadTruthJson;
+
 // ---------------------------------------------------------------------------------------------
-// Models of the description
-
-namespace {
-
-/// Horner evaluation of sum_j c_j x^j.
-double Polynomial(const std::vector<double>& c, double x) {
-  double v = 0.0;
-  for (auto it = c.rbegin(); it != c.rend(); ++it) v = v * x + *it;
-  return v;
-}
-
-}  // namespace
+// Models of the description (the accelerometer triad's: src/simulator_triad.cc)
 
 double ThermometerSpec::Apply(double true_c, double standard_normal) const {
   double v = true_c + noise_c * standard_normal;
@@ -45,50 +41,6 @@ double ChannelSpec::TemperatureOffset(double temp_c) const {
 
 double ChannelSpec::RateCoefficient(double temp_c) const {
   return Polynomial(rate_coefficients, temp_c - reference_c);
-}
-
-double ChannelSpec::ScaleError(double temp_c) const {
-  return Polynomial(scale_error_coefficients, temp_c - reference_c);
-}
-
-Eigen::Vector3d AccelAxesSpec::Angles(double temp_c) const {
-  const double d = temp_c - reference_c;
-  return {Polynomial(xy_rad, d), Polynomial(xz_rad, d), Polynomial(yz_rad, d)};
-}
-
-bool SensorDescription::HasAccelTriadErrors() const {
-  if (!accel_axes.empty()) return true;
-  for (int ch = 3; ch < kNumSensorChannels; ++ch)
-    if (channels[ch] && !channels[ch]->scale_error_coefficients.empty()) return true;
-  return false;
-}
-
-Eigen::Matrix3d SensorDescription::AccelAxesMatrix(double temp_c) const {
-  const Eigen::Vector3d th = accel_axes.Angles(temp_c);
-  const double sxy = std::sin(th[0]), sxz = std::sin(th[1]);
-  if (!(1.0 - sxy * sxy - sxz * sxz > 0.0) || !th.allFinite())
-    throw InputError(source, fmt::format("accelerometer_axes: the non-orthogonality at {:.4g} degC "
-                                         "(xy {:.4g}, xz {:.4g} rad) leaves no x axis",
-                                         temp_c, th[0], th[1]));
-  Eigen::Matrix3d u;
-  u << std::sqrt(1.0 - sxy * sxy - sxz * sxz), sxy, sxz,  //
-      0.0, std::cos(th[2]), std::sin(th[2]),              //
-      0.0, 0.0, 1.0;
-  for (int i = 0; i < 3; ++i)
-    if (channels[3 + i]) u.row(i) *= 1.0 + channels[3 + i]->ScaleError(temp_c);
-  return u;
-}
-
-Eigen::Matrix3d SensorDescription::AccelTriadK(double temp_c) const {
-  return AccelAxesMatrix(temp_c).inverse();
-}
-
-Eigen::Vector3d SensorDescription::AccelTriadOffset(double temp_c) const {
-  Eigen::Vector3d b = Eigen::Vector3d::Zero();
-  for (int i = 0; i < 3; ++i)
-    if (channels[3 + i]) b[i] = channels[3 + i]->SteadyStateOffset(temp_c);
-  b[2] -= kStandardGravity;
-  return b;
 }
 
 double ChannelSpec::NoiseFree(double temp_c, double rate_c_per_s, double t_s) const {
@@ -148,40 +100,6 @@ ChannelSpec ParseChannel(const JsonField& f) {
   c.drift_per_hour = f.NumberOr("drift_per_hour", 0.0);
   if (const auto v = f.Find("scale_error_coefficients")) c.scale_error_coefficients = v->Numbers();
   return c;
-}
-
-// "accelerometer_axes": {"reference_c", "non_orthogonality_rad": {"xy", "xz", "yz"}}
-AccelAxesSpec ParseAccelAxes(const JsonField& f) {
-  f.OnlyKeys({"reference_c", "non_orthogonality_rad", "comment"});
-  AccelAxesSpec a;
-  if (const auto v = f.Find("reference_c")) a.reference_c = v->NumberIn(-100.0, 200.0);
-  const JsonField n = f["non_orthogonality_rad"];
-  n.OnlyKeys({"xy", "xz", "yz", "comment"});
-  if (const auto v = n.Find("xy")) a.xy_rad = v->Numbers();
-  if (const auto v = n.Find("xz")) a.xz_rad = v->Numbers();
-  if (const auto v = n.Find("yz")) a.yz_rad = v->Numbers();
-  return a;
-}
-
-// Triad errors need the three accelerometers (raw = M g Up + b mixes them), gyros have none, and
-// the axes must stay axes (|sin θ_xy|² + |sin θ_xz|² < 1 over the simulated range is checked
-// where the range is known: Simulate).
-void CheckTriadErrors(const JsonField& top, const SensorDescription& s) {
-  const JsonField channels = top["channels"];
-  for (const std::string& key : channels.Keys()) {
-    const std::optional<Column> col = ColumnFromName(key);
-    const int ch = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
-    if (ch < 3 && !s.channels[ch]->scale_error_coefficients.empty())
-      channels[key]["scale_error_coefficients"].Fail(
-          "scale-factor errors are simulated for accelerometer channels only");
-  }
-  if (!s.HasAccelTriadErrors()) return;
-  for (int ch = 3; ch < kNumSensorChannels; ++ch)
-    if (!s.channels[ch])
-      channels.Fail(fmt::format(
-          "accelerometer scale-factor errors or non-orthogonality need all three accelerometer "
-          "channels; {} is missing",
-          ColumnName(SensorChannel(ch))));
 }
 
 }  // namespace
@@ -321,11 +239,6 @@ json ChannelJson(const ChannelSpec& c) {
   if (!c.scale_error_coefficients.empty())
     j["scale_error_coefficients"] = c.scale_error_coefficients;
   return j;
-}
-
-json AccelAxesJson(const AccelAxesSpec& a) {
-  return {{"reference_c", a.reference_c},
-          {"non_orthogonality_rad", {{"xy", a.xy_rad}, {"xz", a.xz_rad}, {"yz", a.yz_rad}}}};
 }
 
 json UpJson(const Attitude& a) {
@@ -586,32 +499,6 @@ std::vector<double> TruthGrid(double lo, double hi, double step) {
     grid.push_back(g);
   }
   return grid;
-}
-
-/// The triad truth on the grid: scale errors, angles, and the calibration K = M^-1 (row-major)
-/// and b (gravity removed) that undo them.
-json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& grid) {
-  std::array<std::vector<double>, 3> se, th;
-  std::vector<std::array<double, 9>> k_rows;
-  std::vector<std::array<double, 3>> offsets;
-  for (const double g : grid) {
-    const Eigen::Vector3d a = sensor.accel_axes.Angles(g);
-    for (int i = 0; i < 3; ++i) {
-      se[i].push_back(sensor.channels[3 + i]->ScaleError(g));
-      th[i].push_back(a[i]);
-    }
-    const Eigen::Matrix3d k = sensor.AccelTriadK(g);
-    k_rows.push_back(
-        {k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1), k(1, 2), k(2, 0), k(2, 1), k(2, 2)});
-    const Eigen::Vector3d b = sensor.AccelTriadOffset(g);
-    offsets.push_back({b[0], b[1], b[2]});
-  }
-  return {{"model", "raw = M (g up) + b, M = diag(1 + scale_error) U; calibration K = M^-1"},
-          {"axes", AccelAxesJson(sensor.accel_axes)},
-          {"scale_error", {{"x", se[0]}, {"y", se[1]}, {"z", se[2]}}},
-          {"non_orthogonality_rad", {{"xy", th[0]}, {"xz", th[1]}, {"yz", th[2]}}},
-          {"k_row_major", k_rows},
-          {"offset_m_s2", offsets}};
 }
 
 /// The truth JSON: the description's thermal and channel parameters, the steady-state offset and

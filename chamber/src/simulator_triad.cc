@@ -1,0 +1,133 @@
+// The simulator's accelerometer triad errors (chamber/simulator.h, docs/simulator.md): scale
+// errors and non-orthogonality against temperature, M(T) = diag(1 + dM) U, the true calibration
+// K = M^-1 and offsets b, their parsing, JSON and truth block.
+#include "simulator_triad.h"
+
+#include <fmt/core.h>
+
+#include <Eigen/Dense>
+
+#include <array>
+#include <cmath>
+
+#include "chamber/input_error.h"
+#include "chamber/json_fields.h"
+
+namespace thermocal::chamber {
+
+using internal::Polynomial;
+using nlohmann::json;
+
+double ChannelSpec::ScaleError(double temp_c) const {
+  return Polynomial(scale_error_coefficients, temp_c - reference_c);
+}
+
+Eigen::Vector3d AccelAxesSpec::Angles(double temp_c) const {
+  const double d = temp_c - reference_c;
+  return {Polynomial(xy_rad, d), Polynomial(xz_rad, d), Polynomial(yz_rad, d)};
+}
+
+bool SensorDescription::HasAccelTriadErrors() const {
+  if (!accel_axes.empty()) return true;
+  for (int ch = 3; ch < kNumSensorChannels; ++ch)
+    if (channels[ch] && !channels[ch]->scale_error_coefficients.empty()) return true;
+  return false;
+}
+
+Eigen::Matrix3d SensorDescription::AccelAxesMatrix(double temp_c) const {
+  const Eigen::Vector3d th = accel_axes.Angles(temp_c);
+  const double sxy = std::sin(th[0]), sxz = std::sin(th[1]);
+  if (!(1.0 - sxy * sxy - sxz * sxz > 0.0) || !th.allFinite())
+    throw InputError(source, fmt::format("accelerometer_axes: the non-orthogonality at {:.4g} degC "
+                                         "(xy {:.4g}, xz {:.4g} rad) leaves no x axis",
+                                         temp_c, th[0], th[1]));
+  Eigen::Matrix3d u;
+  u << std::sqrt(1.0 - sxy * sxy - sxz * sxz), sxy, sxz,  //
+      0.0, std::cos(th[2]), std::sin(th[2]),              //
+      0.0, 0.0, 1.0;
+  for (int i = 0; i < 3; ++i)
+    if (channels[3 + i]) u.row(i) *= 1.0 + channels[3 + i]->ScaleError(temp_c);
+  return u;
+}
+
+Eigen::Matrix3d SensorDescription::AccelTriadK(double temp_c) const {
+  return AccelAxesMatrix(temp_c).inverse();
+}
+
+Eigen::Vector3d SensorDescription::AccelTriadOffset(double temp_c) const {
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i)
+    if (channels[3 + i]) b[i] = channels[3 + i]->SteadyStateOffset(temp_c);
+  b[2] -= kStandardGravity;
+  return b;
+}
+
+namespace internal {
+
+// "accelerometer_axes": {"reference_c", "non_orthogonality_rad": {"xy", "xz", "yz"}}
+AccelAxesSpec ParseAccelAxes(const JsonField& f) {
+  f.OnlyKeys({"reference_c", "non_orthogonality_rad", "comment"});
+  AccelAxesSpec a;
+  if (const auto v = f.Find("reference_c")) a.reference_c = v->NumberIn(-100.0, 200.0);
+  const JsonField n = f["non_orthogonality_rad"];
+  n.OnlyKeys({"xy", "xz", "yz", "comment"});
+  if (const auto v = n.Find("xy")) a.xy_rad = v->Numbers();
+  if (const auto v = n.Find("xz")) a.xz_rad = v->Numbers();
+  if (const auto v = n.Find("yz")) a.yz_rad = v->Numbers();
+  return a;
+}
+
+// Triad errors need the three accelerometers (raw = M g Up + b mixes them), gyros have none, and
+// the axes must stay axes (|sin θ_xy|² + |sin θ_xz|² < 1 over the simulated range is checked
+// where the range is known: Simulate).
+void CheckTriadErrors(const JsonField& top, const SensorDescription& s) {
+  const JsonField channels = top["channels"];
+  for (const std::string& key : channels.Keys()) {
+    const std::optional<Column> col = ColumnFromName(key);
+    const int ch = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
+    if (ch < 3 && !s.channels[ch]->scale_error_coefficients.empty())
+      channels[key]["scale_error_coefficients"].Fail(
+          "scale-factor errors are simulated for accelerometer channels only");
+  }
+  if (!s.HasAccelTriadErrors()) return;
+  for (int ch = 3; ch < kNumSensorChannels; ++ch)
+    if (!s.channels[ch])
+      channels.Fail(fmt::format(
+          "accelerometer scale-factor errors or non-orthogonality need all three accelerometer "
+          "channels; {} is missing",
+          ColumnName(SensorChannel(ch))));
+}
+
+json AccelAxesJson(const AccelAxesSpec& a) {
+  return {{"reference_c", a.reference_c},
+          {"non_orthogonality_rad", {{"xy", a.xy_rad}, {"xz", a.xz_rad}, {"yz", a.yz_rad}}}};
+}
+
+/// The triad truth on the grid: scale errors, angles, and the calibration K = M^-1 (row-major)
+/// and b (gravity removed) that undo them.
+json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& grid) {
+  std::array<std::vector<double>, 3> se, th;
+  std::vector<std::array<double, 9>> k_rows;
+  std::vector<std::array<double, 3>> offsets;
+  for (const double g : grid) {
+    const Eigen::Vector3d a = sensor.accel_axes.Angles(g);
+    for (int i = 0; i < 3; ++i) {
+      se[i].push_back(sensor.channels[3 + i]->ScaleError(g));
+      th[i].push_back(a[i]);
+    }
+    const Eigen::Matrix3d k = sensor.AccelTriadK(g);
+    k_rows.push_back(
+        {k(0, 0), k(0, 1), k(0, 2), k(1, 0), k(1, 1), k(1, 2), k(2, 0), k(2, 1), k(2, 2)});
+    const Eigen::Vector3d b = sensor.AccelTriadOffset(g);
+    offsets.push_back({b[0], b[1], b[2]});
+  }
+  return {{"model", "raw = M (g up) + b, M = diag(1 + scale_error) U; calibration K = M^-1"},
+          {"axes", AccelAxesJson(sensor.accel_axes)},
+          {"scale_error", {{"x", se[0]}, {"y", se[1]}, {"z", se[2]}}},
+          {"non_orthogonality_rad", {{"xy", th[0]}, {"xz", th[1]}, {"yz", th[2]}}},
+          {"k_row_major", k_rows},
+          {"offset_m_s2", offsets}};
+}
+
+}  // namespace internal
+}  // namespace thermocal::chamber
