@@ -284,6 +284,82 @@ void EstimateSoaks(std::span<const TriadObservation> obs, const TriadFitOptions&
 
 }  // namespace
 
+namespace {
+
+/// The orders: fixed, two soaks, or the rule (triad_fit.h, "Orders"); refused when an order needs
+/// more spanning soaks than the run has.
+TriadLayout ChooseLayout(const TemperatureScale& scale, const TriadFitOptions& options,
+                         TriadFitSummary* s) {
+  TriadLayout layout;
+  if (options.layout) {
+    layout = *options.layout;
+    s->notes.push_back("orders fixed: " + layout.ToString());
+  } else if (s->spanning_soaks == 2) {
+    layout = TriadLayout::Uniform(1);
+    s->notes.push_back(
+        "two spanning soaks: every order 1 (the line two temperatures determine; no order can be "
+        "tested)");
+  } else {
+    layout = SelectLayout(s->soaks, scale, options, s);
+  }
+  for (int p = 0; p < kNumTriadParameters; ++p)
+    if (layout.order[static_cast<std::size_t>(p)] > s->spanning_soaks - 1)
+      throw FitError(
+          FitErrorKind::kNotObservable,
+          fmt::format("order {} of {} needs {} spanning soak temperatures, the run has {}",
+                      layout.order[static_cast<std::size_t>(p)],
+                      ToString(static_cast<TriadParameter>(p)),
+                      layout.order[static_cast<std::size_t>(p)] + 1, s->spanning_soaks));
+  return layout;
+}
+
+/// The checks after the joint solve: covariance (rank), condition, positive scale factors.
+void CheckSolution(std::span<const TriadObservation> obs, std::span<const std::size_t> all,
+                   const TriadFitOptions& options, TriadFitResult* res) {
+  TriadFitSummary& s = res->summary;
+  std::string why;
+  if (!internal::TriadCovariance(obs, all, res->model, options, &res->covariance,
+                                 &s.condition_number, &why))
+    throw FitError(FitErrorKind::kNotObservable, why + " (" + res->model.layout.ToString() + ")");
+  if (!(s.condition_number <= options.max_condition_number))
+    throw FitError(FitErrorKind::kIllConditioned,
+                   fmt::format("the triad fit's condition number {:.3g} exceeds {:.3g} ({})",
+                               s.condition_number, options.max_condition_number,
+                               res->model.layout.ToString()));
+  for (const TriadSoak& soak : s.soaks)
+    for (int i = 0; i < 3; ++i)
+      if (!(res->model.K(soak.temp_c)(i, i) > 0.0))
+        throw FitError(FitErrorKind::kSolverFailed,
+                       fmt::format("the fitted scale factor of axis {} is not positive at {:.1f} "
+                                   "degC",
+                                   "xyz"[i], soak.temp_c));
+}
+
+/// Residuals, chi², the variance factor and the scaled covariance.
+void Summarise(std::span<const TriadObservation> obs, std::span<const std::size_t> all,
+               const TriadFitOptions& options, TriadFitResult* res) {
+  TriadFitSummary& s = res->summary;
+  double sq = 0.0;
+  std::size_t outliers = 0;
+  for (const std::size_t i : all) {
+    const double r = res->model.NormResidual(res->model.coefficients.data(), obs[i].temp_c,
+                                             obs[i].accel_m_s2, options.gravity_m_s2);
+    s.residuals_m_s2.push_back(r);
+    sq += r * r;
+    s.chi2 += (r / obs[i].sigma_m_s2) * (r / obs[i].sigma_m_s2);
+    if (options.loss != RobustLoss::kNone && std::abs(r / obs[i].sigma_m_s2) > options.loss_scale)
+      ++outliers;
+  }
+  const double n = static_cast<double>(obs.size());
+  s.residual_rms_m_s2 = std::sqrt(sq / n);
+  s.outlier_fraction = static_cast<double>(outliers) / n;
+  s.dof = n - static_cast<double>(res->model.layout.Size());
+  s.variance_factor = s.dof > 0 ? RobustChi2(obs, all, res->model, options) / s.dof : 1.0;
+  res->covariance *= s.variance_factor;
+}
+
+}  // namespace
+
 TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOptions& options) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("triad fit options: " + why);
@@ -304,28 +380,8 @@ TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOpt
       obs.begin(), obs.end(),
       [](const TriadObservation& a, const TriadObservation& b) { return a.temp_c < b.temp_c; });
   const TemperatureScale scale{lo->temp_c, hi->temp_c};
-
   EstimateSoaks(obs, options, &s);
-  TriadLayout layout;
-  if (options.layout) {
-    layout = *options.layout;
-    s.notes.push_back("orders fixed: " + layout.ToString());
-  } else if (s.spanning_soaks == 2) {
-    layout = TriadLayout::Uniform(1);
-    s.notes.push_back(
-        "two spanning soaks: nothing to hold out, every order 1 (the line two temperatures "
-        "determine)");
-  } else {
-    layout = SelectLayout(s.soaks, scale, options, &s);
-  }
-  for (int p = 0; p < kNumTriadParameters; ++p)
-    if (layout.order[static_cast<std::size_t>(p)] > s.spanning_soaks - 1)
-      throw FitError(
-          FitErrorKind::kNotObservable,
-          fmt::format("order {} of {} needs {} spanning soak temperatures, the run has {}",
-                      layout.order[static_cast<std::size_t>(p)],
-                      ToString(static_cast<TriadParameter>(p)),
-                      layout.order[static_cast<std::size_t>(p)] + 1, s.spanning_soaks));
+  const TriadLayout layout = ChooseLayout(scale, options, &s);
 
   std::vector<std::size_t> all(obs.size());
   std::iota(all.begin(), all.end(), std::size_t{0});
@@ -334,41 +390,8 @@ TriadFitResult FitTriad(std::span<const TriadObservation> obs, const TriadFitOpt
   res.model = solve.model;
   s.ceres_iterations = solve.iterations;
   s.ceres_termination = solve.termination;
-  if (!internal::TriadCovariance(obs, all, res.model, options, &res.covariance, &s.condition_number,
-                                 &why))
-    throw FitError(FitErrorKind::kNotObservable, why + " (" + layout.ToString() + ")");
-  if (!(s.condition_number <= options.max_condition_number))
-    throw FitError(
-        FitErrorKind::kIllConditioned,
-        fmt::format("the triad fit's condition number {:.3g} exceeds {:.3g} ({})",
-                    s.condition_number, options.max_condition_number, layout.ToString()));
-  for (const TriadSoak& soak : s.soaks)
-    for (int i = 0; i < 3; ++i)
-      if (!(res.model.K(soak.temp_c)(i, i) > 0.0))
-        throw FitError(FitErrorKind::kSolverFailed,
-                       fmt::format("the fitted scale factor of axis {} is not positive at {:.1f} "
-                                   "degC",
-                                   "xyz"[i], soak.temp_c));
-
-  // Residuals, variance factor, scaled covariance.
-  double sq = 0.0;
-  std::size_t outliers = 0;
-  for (const std::size_t i : all) {
-    const double r = res.model.NormResidual(res.model.coefficients.data(), obs[i].temp_c,
-                                            obs[i].accel_m_s2, options.gravity_m_s2);
-    s.residuals_m_s2.push_back(r);
-    sq += r * r;
-    s.chi2 += (r / obs[i].sigma_m_s2) * (r / obs[i].sigma_m_s2);
-    if (options.loss != RobustLoss::kNone && std::abs(r / obs[i].sigma_m_s2) > options.loss_scale)
-      ++outliers;
-  }
-  const double n = static_cast<double>(obs.size());
-  s.residual_rms_m_s2 = std::sqrt(sq / n);
-  s.outlier_fraction = static_cast<double>(outliers) / n;
-  s.dof = n - static_cast<double>(layout.Size());
-  s.variance_factor = s.dof > 0 ? RobustChi2(obs, all, res.model, options) / s.dof : 1.0;
-  res.covariance *= s.variance_factor;
-
+  CheckSolution(obs, all, options, &res);
+  Summarise(obs, all, options, &res);
   s.status = TriadFitSummary::Status::kOk;
   s.message = "ok";
   return res;

@@ -136,7 +136,7 @@ struct TriadFitSummary {
   double condition_number = 0;           ///< column-equilibrated whitened Jacobian
   double chi2 = 0;                       ///< sum of squared whitened residuals
   double dof = 0;                        ///< observations − coefficients
-  double variance_factor = 0;            ///< chi2 / dof
+  double variance_factor = 0;            ///< robust chi² (the loss's rho) / dof
   double residual_rms_m_s2 = 0;          ///< RMS of |f| − g over the observations
   std::vector<double> residuals_m_s2;    ///< |f| − g per observation (input order)
   double outlier_fraction = 0;           ///< beyond loss_scale σ
