@@ -305,6 +305,32 @@ TEST(TriadFit, RefusesOneTemperatureOnly) {
   }
 }
 
+// Enough temperatures, but the positions span the sphere at one of them only (the unit was
+// turned through 12 orientations at 25 degC and only flipped z up / z down at the others).
+TEST(TriadFit, RefusesPositionsThatSpanAtOneTemperatureOnly) {
+  const TriadModel truth = KnownModel();
+  std::vector<TriadObservation> obs = ExactObservations(truth, {25.0}, 2e-4, 4);
+  for (double t : {-20.0, 70.0})
+    for (int k = 0; k < 12; ++k) {
+      TriadObservation o;
+      const Eigen::Vector3d u(0, 0, k % 2 == 0 ? 1.0 : -1.0);
+      o.accel_m_s2 = truth.K(t).inverse() * (kStandardGravityM_S2 * u) + truth.Offset(t);
+      o.temp_c = t;
+      o.sigma_m_s2 = 2e-4;
+      obs.push_back(o);
+    }
+  try {
+    FitTriad(obs, {});
+    FAIL() << "a triad against temperature from one spanning soak";
+  } catch (const FitError& e) {
+    const std::string m = e.what();
+    EXPECT_EQ(e.kind(), FitErrorKind::kNotObservable);
+    EXPECT_NE(m.find("only 1 soak temperature"), std::string::npos) << m;
+    EXPECT_NE(m.find("-20.0 degC: its 12 gravity directions do not span"), std::string::npos) << m;
+    EXPECT_NE(m.find("25.0 degC: spans"), std::string::npos) << m;
+  }
+}
+
 TEST(TriadFit, RefusesTooFewPositionsAndUndeterminedOrders) {
   std::vector<TriadObservation> obs = ExactObservations(KnownModel(), {0.0, 40.0}, 2e-4, 3);
   const std::vector<TriadObservation> few(obs.begin(), obs.begin() + 5);
