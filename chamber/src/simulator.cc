@@ -11,22 +11,18 @@
 #include "chamber/input_error.h"
 #include "chamber/json_fields.h"
 #include "chamber/text_encoding.h"
+#include "simulator_triad.h"
 
 namespace thermocal::chamber {
 
+using internal::AccelAxesJson;
+using internal::CheckTriadErrors;
+using internal::ParseAccelAxes;
+using internal::Polynomial;
+using internal::TriadTruthJson;
+
 // ---------------------------------------------------------------------------------------------
-// Models of the description
-
-namespace {
-
-/// Horner evaluation of sum_j c_j x^j.
-double Polynomial(const std::vector<double>& c, double x) {
-  double v = 0.0;
-  for (auto it = c.rbegin(); it != c.rend(); ++it) v = v * x + *it;
-  return v;
-}
-
-}  // namespace
+// Models of the description (the accelerometer triad's: src/simulator_triad.cc)
 
 double ThermometerSpec::Apply(double true_c, double standard_normal) const {
   double v = true_c + noise_c * standard_normal;
@@ -75,7 +71,7 @@ ThermometerSpec ParseThermometer(const JsonField& f) {
 
 ChannelSpec ParseChannel(const JsonField& f) {
   f.OnlyKeys({"reference_c", "offset_coefficients", "rate_coefficients", "bumps", "turn_on_offset",
-              "noise_sigma", "spikes", "drift_per_hour", "comment"});
+              "noise_sigma", "spikes", "drift_per_hour", "scale_error_coefficients", "comment"});
   ChannelSpec c;
   if (const auto v = f.Find("reference_c")) c.reference_c = v->NumberIn(-100.0, 200.0);
   if (const auto v = f.Find("offset_coefficients")) c.offset_coefficients = v->Numbers();
@@ -102,6 +98,7 @@ ChannelSpec ParseChannel(const JsonField& f) {
     c.spike_amplitude_sigma = (*s)["amplitude_sigma"].NumberIn(0.0, 1e6);
   }
   c.drift_per_hour = f.NumberOr("drift_per_hour", 0.0);
+  if (const auto v = f.Find("scale_error_coefficients")) c.scale_error_coefficients = v->Numbers();
   return c;
 }
 
@@ -109,7 +106,8 @@ ChannelSpec ParseChannel(const JsonField& f) {
 
 SensorDescription ParseSensor(const JsonField& top) {
   CheckFormat(top, kSensorFormat, kSensorVersion);
-  top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels"});
+  top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels",
+                "accelerometer_axes"});
   SensorDescription s;
   s.source = top.source().name;
   s.name = top.StringOr("name", ValidUtf8(FileStem(s.source)));
@@ -147,6 +145,8 @@ SensorDescription ParseSensor(const JsonField& top) {
     const int index = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
     s.channels[index] = ParseChannel(channels[key]);
   }
+  if (const auto v = top.Find("accelerometer_axes")) s.accel_axes = ParseAccelAxes(*v);
+  CheckTriadErrors(top, s);
   return s;
 }
 
@@ -226,15 +226,19 @@ json ChannelJson(const ChannelSpec& c) {
   json bumps = json::array();
   for (const GaussianBump& b : c.bumps)
     bumps.push_back({{"amplitude", b.amplitude}, {"centre_c", b.centre_c}, {"sigma_c", b.sigma_c}});
-  return {{"reference_c", c.reference_c},
-          {"offset_coefficients", c.offset_coefficients},
-          {"rate_coefficients", c.rate_coefficients},
-          {"bumps", bumps},
-          {"turn_on_offset", c.turn_on_offset},
-          {"noise_sigma", c.noise_sigma},
-          {"spikes",
-           {{"probability", c.spike_probability}, {"amplitude_sigma", c.spike_amplitude_sigma}}},
-          {"drift_per_hour", c.drift_per_hour}};
+  json j = {{"reference_c", c.reference_c},
+            {"offset_coefficients", c.offset_coefficients},
+            {"rate_coefficients", c.rate_coefficients},
+            {"bumps", bumps},
+            {"turn_on_offset", c.turn_on_offset},
+            {"noise_sigma", c.noise_sigma},
+            {"spikes",
+             {{"probability", c.spike_probability}, {"amplitude_sigma", c.spike_amplitude_sigma}}},
+            {"drift_per_hour", c.drift_per_hour}};
+  // Only when present: descriptions and truths without triad errors stay as they were.
+  if (!c.scale_error_coefficients.empty())
+    j["scale_error_coefficients"] = c.scale_error_coefficients;
+  return j;
 }
 
 json UpJson(const Attitude& a) {
@@ -272,20 +276,22 @@ nlohmann::json ToJson(const SensorDescription& s) {
   for (int ch = 0; ch < kNumSensorChannels; ++ch)
     if (s.channels[ch])
       channels[std::string(ColumnName(SensorChannel(ch)))] = ChannelJson(*s.channels[ch]);
-  return {{"format", kSensorFormat},
-          {"version", kSensorVersion},
-          {"name", ValidUtf8(s.name)},
-          {"thermal",
-           {{"chamber_air_tau_s", s.thermal.chamber_air_tau_s},
-            {"case_tau_s", s.thermal.case_tau_s},
-            {"die_tau_s", s.thermal.die_tau_s},
-            {"structure_tau_s", s.thermal.structure_tau_s},
-            {"self_heating_c", s.thermal.self_heating_c}}},
-          {"thermometers",
-           {{"sensor", ThermometerJson(s.sensor_thermometer)},
-            {"case", ThermometerJson(s.case_thermometer)},
-            {"chamber", ThermometerJson(s.chamber_thermometer)}}},
-          {"channels", channels}};
+  json j = {{"format", kSensorFormat},
+            {"version", kSensorVersion},
+            {"name", ValidUtf8(s.name)},
+            {"thermal",
+             {{"chamber_air_tau_s", s.thermal.chamber_air_tau_s},
+              {"case_tau_s", s.thermal.case_tau_s},
+              {"die_tau_s", s.thermal.die_tau_s},
+              {"structure_tau_s", s.thermal.structure_tau_s},
+              {"self_heating_c", s.thermal.self_heating_c}}},
+            {"thermometers",
+             {{"sensor", ThermometerJson(s.sensor_thermometer)},
+              {"case", ThermometerJson(s.case_thermometer)},
+              {"chamber", ThermometerJson(s.chamber_thermometer)}}},
+            {"channels", channels}};
+  if (!s.accel_axes.empty()) j["accelerometer_axes"] = AccelAxesJson(s.accel_axes);
+  return j;
 }
 
 namespace {
@@ -425,16 +431,25 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
                       SimulationResult* res) {
   const std::size_t n = t.size();
   const bool turns = profile.HasAttitudeChanges();
+  const bool triad = sensor.HasAccelTriadErrors();
   std::vector<Eigen::Vector3d> up, body_rate;
-  if (turns) {
+  std::vector<Eigen::Matrix3d> axes;  // M(T_s) per sample, with triad errors
+  if (turns || triad) {
     up.resize(n);
     body_rate.resize(n);
     for (std::size_t k = 0; k < n; ++k) up[k] = profile.AttitudeAt(t[k], &body_rate[k]).Up();
   }
+  if (triad) {
+    axes.resize(n);
+    for (std::size_t k = 0; k < n; ++k) axes[k] = sensor.AccelAxesMatrix(res->structure_c[k]);
+  }
+  // Without triad errors the old expression, so that such outputs stay bit-identical.
   auto attitude_term = [&](int ch, std::size_t k) {
+    if (ch < 3) return turns ? body_rate[k][ch] : 0.0;
+    const double on_z = ch == 5 ? 1.0 : 0.0;
+    if (triad) return kStandardGravity * (axes[k].row(ch - 3).dot(up[k]) - on_z);
     if (!turns) return 0.0;
-    if (ch < 3) return body_rate[k][ch];
-    return kStandardGravity * (up[k][ch - 3] - (ch == 5 ? 1.0 : 0.0));
+    return kStandardGravity * (up[k][ch - 3] - on_z);
   };
   for (int ch = 0; ch < kNumSensorChannels; ++ch) {
     if (!sensor.channels[ch]) continue;
@@ -447,7 +462,7 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
     col.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
       truth[k] = spec.NoiseFree(res->structure_c[k], res->structure_rate_c_per_s[k], t[k]);
-      if (turns) truth[k] += attitude_term(ch, k);
+      if (turns || triad) truth[k] += attitude_term(ch, k);
       double y = truth[k] + spec.noise_sigma * noise.Normal();
       const double u = spikes.Uniform(), sign = spikes.Uniform();
       if (u < spec.spike_probability) {
@@ -518,28 +533,30 @@ json TruthJson(const Profile& profile, const SensorDescription& sensor,
                                                             {"steady_state_offset", offset},
                                                             {"rate_coefficient_per_c_per_s", rate}};
   }
-  return {{"format", "thermocal.truth"},
-          {"version", 1},
-          {"sensor", ValidUtf8(sensor.name)},
-          {"sensor_file", ValidUtf8(sensor.source)},
-          {"profile", ValidUtf8(profile.name)},
-          {"profile_file", ValidUtf8(profile.source)},
-          {"seed", options.seed},
-          {"rate_hz", options.rate_hz},
-          {"samples", res.log.time().size()},
-          {"duration_s", profile.duration_s()},
-          {"thermal", thermal},
-          {"thermometers",
-           {{"sensor", ThermometerJson(sensor.sensor_thermometer)},
-            {"case", ThermometerJson(sensor.case_thermometer)},
-            {"chamber", ThermometerJson(sensor.chamber_thermometer)}}},
-          {"offset_temperature", "structure"},
-          {"structure_temp_range_c", {*tmin_it, *tmax_it}},
-          {"grid_step_c", step},
-          {"grid_c", grid},
-          {"channels", channels},
-          {"attitude", AttitudeJson(profile)},
-          {"integrator", res.chain_summary.BriefReport()}};
+  json out = {{"format", "thermocal.truth"},
+              {"version", 1},
+              {"sensor", ValidUtf8(sensor.name)},
+              {"sensor_file", ValidUtf8(sensor.source)},
+              {"profile", ValidUtf8(profile.name)},
+              {"profile_file", ValidUtf8(profile.source)},
+              {"seed", options.seed},
+              {"rate_hz", options.rate_hz},
+              {"samples", res.log.time().size()},
+              {"duration_s", profile.duration_s()},
+              {"thermal", thermal},
+              {"thermometers",
+               {{"sensor", ThermometerJson(sensor.sensor_thermometer)},
+                {"case", ThermometerJson(sensor.case_thermometer)},
+                {"chamber", ThermometerJson(sensor.chamber_thermometer)}}},
+              {"offset_temperature", "structure"},
+              {"structure_temp_range_c", {*tmin_it, *tmax_it}},
+              {"grid_step_c", step},
+              {"grid_c", grid},
+              {"channels", channels},
+              {"attitude", AttitudeJson(profile)},
+              {"integrator", res.chain_summary.BriefReport()}};
+  if (sensor.HasAccelTriadErrors()) out["accelerometer_triad"] = TriadTruthJson(sensor, grid);
+  return out;
 }
 
 }  // namespace
