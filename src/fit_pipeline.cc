@@ -168,22 +168,30 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   return true;
 }
 
-FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
-                          const FitPipelineOptions& options, const std::string& command_line,
-                          const std::function<void(const std::string&)>& progress) {
-  std::string why;
-  if (!options.IsValid(&why)) throw std::invalid_argument(why);
-  if (logs.empty()) throw std::invalid_argument("FitLogs: no log");
-  auto say = [&](const std::string& s) {
-    if (progress) progress(s);
-  };
+namespace {
+
+// FitLogs' stages, in the order it runs them. Each takes what it needs and returns what the next
+// ones use; `Say` is the progress callback (nothing when absent).
+
+using Say = std::function<void(const std::string&)>;
+
+// The temperature source: given, else the first thermometer column common to all logs; for kLag
+// the lag model and every log's prediction must be given.
+TemperatureSource ResolveSource(const std::vector<const chamber::ChamberLog*>& logs,
+                                const FitPipelineOptions& options) {
   const TemperatureSource source = options.temperature ? *options.temperature : DefaultSource(logs);
   if (source == TemperatureSource::kLag &&
       (options.lag_temperature_c.size() != logs.size() || !options.lag))
     throw std::invalid_argument(
         "FitLogs: temperature source lag needs a lag model and the "
         "lag-predicted temperature of every log");
-  // Channels: given, else every sensor channel present in all logs.
+  return source;
+}
+
+// The channels to fit: given, else every sensor channel present in all logs; every log must have
+// each of them.
+std::vector<chamber::Column> ResolveChannels(const std::vector<const chamber::ChamberLog*>& logs,
+                                             const FitPipelineOptions& options) {
   std::vector<chamber::Column> channels = options.channels;
   if (channels.empty()) {
     for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
@@ -201,36 +209,45 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
       if (!l->Has(c))
         throw chamber::InputError(l->report.path,
                                   fmt::format("the log has no {} column", chamber::ColumnName(c)));
+  return channels;
+}
 
-  FitPipelineResult result;
-  ModelFile& mf = result.model;
-  // Static positions: a change of orientation is refused (or cut to the dominant one) before the
-  // heavy work.
-  {
-    chamber::PositionOptions po = options.positions;
-    if (const auto col = TemperatureColumn(source)) po.temperature = *col;
-    for (const auto* l : logs) {
-      say(fmt::format("log {}: finding static positions", l->report.path));
-      chamber::PositionOptions lo = po;
-      if (lo.temperature && !l->Has(*lo.temperature)) lo.temperature.reset();
-      result.positions.push_back(chamber::FindPositions(*l, lo));
-    }
+// Static positions of every log, with the source's column as their temperature where the log has
+// it: a change of orientation is refused (or cut to the dominant one) before the heavy work.
+std::vector<chamber::PositionAnalysis> FindAllPositions(
+    const std::vector<const chamber::ChamberLog*>& logs, const FitPipelineOptions& options,
+    TemperatureSource source, const Say& say) {
+  chamber::PositionOptions po = options.positions;
+  if (const auto col = TemperatureColumn(source)) po.temperature = *col;
+  std::vector<chamber::PositionAnalysis> positions;
+  for (const auto* l : logs) {
+    say(fmt::format("log {}: finding static positions", l->report.path));
+    chamber::PositionOptions lo = po;
+    if (lo.temperature && !l->Has(*lo.temperature)) lo.temperature.reset();
+    positions.push_back(chamber::FindPositions(*l, lo));
   }
-  const OrientationChoice orientation = ChooseOrientation(logs, result.positions, options);
-  mf.orientation = orientation.record;
-  if (SensorIdentity id = CombineIdentities(logs); !id.Empty()) mf.sensor = std::move(id);
-  mf.provenance.tool_version = THERMOCAL_VERSION;
-  mf.provenance.command_line = command_line;
-  mf.provenance.created_utc = UtcNow();
-  mf.derivative_poly_order = options.segmentation.derivative_poly_order;
-  mf.lag = options.lag;
+  return positions;
+}
 
-  std::vector<models::FitData> data(channels.size());
-  std::vector<std::size_t> records;  // first observation of each log (the same in every channel)
-  std::vector<SegmentMetrics> segment_table;
-  int next_segment = 0, next_block = 0;
-  // The temperature source of each log (model_inputs.h): a column, or the lag prediction standing
-  // for the sensor temperature, smoothed, differentiated and segmented like one (as validate does).
+// The model file's header: orientation, sensor identity, provenance, the dT/dt polynomial order
+// and the lag model (the channels and inputs follow).
+void StartModelFile(const std::vector<const chamber::ChamberLog*>& logs,
+                    const FitPipelineOptions& options, const OrientationRecord& orientation,
+                    const std::string& command_line, ModelFile* mf) {
+  mf->orientation = orientation;
+  if (SensorIdentity id = CombineIdentities(logs); !id.Empty()) mf->sensor = std::move(id);
+  mf->provenance.tool_version = THERMOCAL_VERSION;
+  mf->provenance.command_line = command_line;
+  mf->provenance.created_utc = UtcNow();
+  mf->derivative_poly_order = options.segmentation.derivative_poly_order;
+  mf->lag = options.lag;
+}
+
+// The temperature source of each log (model_inputs.h): a column, or the lag prediction standing
+// for the sensor temperature, smoothed, differentiated and segmented like one (as validate does).
+std::vector<TemperatureSignal> TemperatureSignals(
+    const std::vector<const chamber::ChamberLog*>& logs, const FitPipelineOptions& options,
+    TemperatureSource source) {
   std::vector<TemperatureSignal> signals;
   for (std::size_t li = 0; li < logs.size(); ++li) {
     if (source == TemperatureSource::kLag &&
@@ -240,119 +257,175 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
         *logs[li], source,
         source == TemperatureSource::kLag ? &options.lag_temperature_c[li] : nullptr));
   }
-  auto segment = [&](std::size_t li) {
-    say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", logs[li]->report.path,
-                    logs[li]->rows()));
-    chamber::SegmentationOptions so = options.segmentation;
-    so.temperature = signals[li].column();
-    return chamber::SegmentLog(signals[li].log(), so);
-  };
-  // The smoothing window of the model's T and dT/dt: the segmentation's, or (auto) the shortest
-  // every log's thermometer allows (chamber::ChooseDerivativeWindow on its typical ramp rate).
-  std::vector<std::optional<chamber::Segmentation>> pre(logs.size());
-  double model_window_s = options.segmentation.derivative_window_s;
-  if (options.auto_model_window) {
-    model_window_s = 0;
-    for (std::size_t li = 0; li < logs.size(); ++li) {
-      pre[li] = segment(li);
-      const chamber::WindowChoice w = chamber::ChooseDerivativeWindow(
-          signals[li].time(), signals[li].values(), chamber::TypicalRampRate(*pre[li]));
-      model_window_s = std::max(model_window_s, w.window_s);
-      result.window_notes.push_back(fmt::format("{}: dT/dt window {:.0f} s: {}",
-                                                logs[li]->report.path, w.window_s, w.reason));
-    }
-  }
-  mf.derivative_window_s = model_window_s;
-  for (std::size_t li = 0; li < logs.size(); ++li) {
-    const chamber::ChamberLog& log = *logs[li];
-    chamber::Segmentation seg = pre[li] ? std::move(*pre[li]) : segment(li);
-    pre[li].reset();
-    // SegmentLog smoothed the signal with derivative_window_s / derivative_poly_order and
-    // BreakRows of its log: when the model's window is the same, exactly what
-    // SmoothModelInputs(signal, mf.derivative_window_s, mf.derivative_poly_order) computes
-    // (compensate's path), so it is taken over instead of computed a second time.
-    const bool same_window = model_window_s == options.segmentation.derivative_window_s;
-    if (!same_window) seg.smoothed = chamber::SmoothedSignal{};  // freed before the new smoothing
-    const ModelInputs in = same_window
-                               ? ModelInputsFromSmoothed(source, std::move(seg.smoothed))
-                               : SmoothModelInputs(signals[li], model_window_s,
-                                                   options.segmentation.derivative_poly_order);
-    std::vector<models::RowSpan> spans;
-    std::vector<std::size_t> span_segment;
-    for (std::size_t s = 0; s < seg.segments.size(); ++s) {
-      const chamber::Segment& sg = seg.segments[s];
-      spans.push_back({sg.begin_row, sg.end_row, BranchOf(sg.kind)});
-      span_segment.push_back(s);
-    }
-    if (orientation.ranges[li]) CutToRanges(*orientation.ranges[li], &spans, &span_segment);
-    std::size_t rows_in_spans = 0;
-    for (std::size_t i = 0; i < spans.size(); ++i) {
-      const chamber::Segment& sg = seg.segments[span_segment[i]];
-      segment_table.push_back(
-          {li, span_segment[i], std::string(chamber::ToString(sg.kind)), 0, 0.0});
-      rows_in_spans += spans[i].end_row - spans[i].begin_row;
-    }
-    // Motion: every gyro/accelerometer column present.
-    std::vector<std::span<const double>> all_channels;
-    for (int i = 0; i < chamber::kNumSensorChannels; ++i)
-      if (log.Has(chamber::SensorChannel(i)))
-        all_channels.emplace_back(log[chamber::SensorChannel(i)]);
-    std::vector<uint8_t> keep;
-    FitLogReport rep;
-    rep.path = log.report.path;
-    rep.rows = log.rows();
-    rep.segments = seg.segments.size();
-    rep.motion = models::RejectMotion(log.time(), all_channels, spans, options.motion, &keep);
-    rep.rows_rejected_motion = rep.motion.rows_rejected;
-    std::vector<std::span<const double>> fit_channels;
-    for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
-    std::vector<models::FitData> part;
-    models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans, keep,
-                       options.reduction, &next_segment, &next_block, &part);
-    if (!channels.empty()) records.push_back(data[0].size());
-    for (std::size_t c = 0; c < channels.size(); ++c) data[c].Append(part[c]);
-    InputProvenance ip;
-    ip.path = log.report.path;
-    ip.sha256 = log.report.sha256;
-    ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : log.rows();
-    ip.lines_skipped = log.report.lines_skipped;
-    ip.rows_rejected_motion = rep.rows_rejected_motion;
-    ip.rows_used = rows_in_spans - rep.rows_rejected_motion;
-    ip.rows_other_orientation = log.rows() - rows_in_spans;
-    mf.provenance.inputs.push_back(ip);
-    say(fmt::format("log {}: {} segments, {} rows rejected as motion, {} observations per channel",
-                    log.report.path, rep.segments, rep.rows_rejected_motion,
-                    part.empty() ? 0 : part[0].size()));
-    result.logs.push_back(std::move(rep));
-  }
+  return signals;
+}
 
-  // The channels are fitted independently, by up to DefaultThreads() worker threads taking them in
-  // order (models::ParallelForOrdered). Progress and results stay those of the sequential run:
-  // the calling thread reports "fitting ..." and takes the results (or the first error) channel
-  // by channel in order; the progress callback is only ever called from it.
-  const std::size_t nc = channels.size();
-  std::vector<models::OffsetFitResult> fits(nc);
-  // The structure lag: one for the unit, searched over all channels together (before the
-  // channels' own fits), or fixed.
+// Segments the temperature signal of a log with the segmentation options (on its column).
+chamber::Segmentation SegmentSignal(const chamber::ChamberLog& log, const TemperatureSignal& signal,
+                                    const FitPipelineOptions& options, const Say& say) {
+  say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
+                  log.rows()));
+  chamber::SegmentationOptions so = options.segmentation;
+  so.temperature = signal.column();
+  return chamber::SegmentLog(signal.log(), so);
+}
+
+// The smoothing window of the model's T and dT/dt, and the segmentations computed on the way.
+struct ModelWindow {
+  double window_s = 0;  ///< [s]
+  /// Per log, with auto_model_window: its segmentation (taken by the reduction), else nullopt.
+  std::vector<std::optional<chamber::Segmentation>> segmentations;
+};
+
+// The segmentation's window, or (auto) the shortest every log's thermometer allows
+// (chamber::ChooseDerivativeWindow on its typical ramp rate), with a note per log.
+ModelWindow ChooseModelWindow(const std::vector<const chamber::ChamberLog*>& logs,
+                              const std::vector<TemperatureSignal>& signals,
+                              const FitPipelineOptions& options, const Say& say,
+                              std::vector<std::string>* window_notes) {
+  ModelWindow w;
+  w.segmentations.resize(logs.size());
+  w.window_s = options.segmentation.derivative_window_s;
+  if (!options.auto_model_window) return w;
+  w.window_s = 0;
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    w.segmentations[li] = SegmentSignal(*logs[li], signals[li], options, say);
+    const chamber::WindowChoice choice = chamber::ChooseDerivativeWindow(
+        signals[li].time(), signals[li].values(), chamber::TypicalRampRate(*w.segmentations[li]));
+    w.window_s = std::max(w.window_s, choice.window_s);
+    window_notes->push_back(fmt::format("{}: dT/dt window {:.0f} s: {}", logs[li]->report.path,
+                                        choice.window_s, choice.reason));
+  }
+  return w;
+}
+
+// The reduced observations of all logs, pooled per channel.
+struct PooledObservations {
+  std::vector<models::FitData> data;  ///< per channel
+  std::vector<std::size_t> records;   ///< first observation of each log (the same in every channel)
+  std::vector<SegmentMetrics> segment_table;
+  int next_segment = 0, next_block = 0;
+};
+
+// The model inputs of one log: the segmentation's smoothing taken over when the model's window is
+// the segmentation's, else smoothed again with the model's window.
+ModelInputs LogInputs(const TemperatureSignal& signal, TemperatureSource source,
+                      chamber::Segmentation* seg, double model_window_s,
+                      const FitPipelineOptions& options) {
+  // SegmentLog smoothed the signal with derivative_window_s / derivative_poly_order and
+  // BreakRows of its log: when the model's window is the same, exactly what
+  // SmoothModelInputs(signal, mf.derivative_window_s, mf.derivative_poly_order) computes
+  // (compensate's path), so it is taken over instead of computed a second time.
+  const bool same_window = model_window_s == options.segmentation.derivative_window_s;
+  if (!same_window) seg->smoothed = chamber::SmoothedSignal{};  // freed before the new smoothing
+  return same_window ? ModelInputsFromSmoothed(source, std::move(seg->smoothed))
+                     : SmoothModelInputs(signal, model_window_s,
+                                         options.segmentation.derivative_poly_order);
+}
+
+// The row spans of a log's segments (cut to the chosen orientation's rows when given), and per
+// span the index of its segment.
+struct LogSpans {
+  std::vector<models::RowSpan> spans;
+  std::vector<std::size_t> segment;
+  std::size_t rows = 0;  ///< rows inside the spans
+};
+
+LogSpans SpansOf(const chamber::Segmentation& seg, const std::optional<RowRanges>& ranges) {
+  LogSpans s;
+  for (std::size_t i = 0; i < seg.segments.size(); ++i) {
+    const chamber::Segment& sg = seg.segments[i];
+    s.spans.push_back({sg.begin_row, sg.end_row, BranchOf(sg.kind)});
+    s.segment.push_back(i);
+  }
+  if (ranges) CutToRanges(*ranges, &s.spans, &s.segment);
+  for (const models::RowSpan& sp : s.spans) s.rows += sp.end_row - sp.begin_row;
+  return s;
+}
+
+// What one log adds to the fit: its segments in the segment table, motion rejection over every
+// gyro/accelerometer column present, its reduced observations appended to each channel's, and
+// its provenance record. Returns its report.
+FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
+                       const std::vector<chamber::Column>& channels, const ModelInputs& in,
+                       const chamber::Segmentation& seg, const LogSpans& spans,
+                       const FitPipelineOptions& options, const Say& say,
+                       PooledObservations* pooled, ModelFile* mf) {
+  for (std::size_t i = 0; i < spans.spans.size(); ++i) {
+    const chamber::Segment& sg = seg.segments[spans.segment[i]];
+    pooled->segment_table.push_back(
+        {li, spans.segment[i], std::string(chamber::ToString(sg.kind)), 0, 0.0});
+  }
+  std::vector<std::span<const double>> all_channels;
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+    if (log.Has(chamber::SensorChannel(i)))
+      all_channels.emplace_back(log[chamber::SensorChannel(i)]);
+  std::vector<uint8_t> keep;
+  FitLogReport rep;
+  rep.path = log.report.path;
+  rep.rows = log.rows();
+  rep.segments = seg.segments.size();
+  rep.motion = models::RejectMotion(log.time(), all_channels, spans.spans, options.motion, &keep);
+  rep.rows_rejected_motion = rep.motion.rows_rejected;
+  std::vector<std::span<const double>> fit_channels;
+  for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
+  std::vector<models::FitData> part;
+  models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans.spans, keep,
+                     options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+  if (!channels.empty()) pooled->records.push_back(pooled->data[0].size());
+  for (std::size_t c = 0; c < channels.size(); ++c) pooled->data[c].Append(part[c]);
+  InputProvenance ip;
+  ip.path = log.report.path;
+  ip.sha256 = log.report.sha256;
+  ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : log.rows();
+  ip.lines_skipped = log.report.lines_skipped;
+  ip.rows_rejected_motion = rep.rows_rejected_motion;
+  ip.rows_used = spans.rows - rep.rows_rejected_motion;
+  ip.rows_other_orientation = log.rows() - spans.rows;
+  mf->provenance.inputs.push_back(ip);
+  say(fmt::format("log {}: {} segments, {} rows rejected as motion, {} observations per channel",
+                  log.report.path, rep.segments, rep.rows_rejected_motion,
+                  part.empty() ? 0 : part[0].size()));
+  return rep;
+}
+
+// The structure lag: one for the unit, searched over all channels together (before the channels'
+// own fits), or fixed.
+std::vector<models::StructureLagFit> StructureLags(const PooledObservations& pooled,
+                                                   const FitPipelineOptions& options,
+                                                   const Say& say) {
+  const std::size_t nc = pooled.data.size();
   std::vector<models::StructureLagFit> lags(nc);
   if (!options.structure_tau_s) {
     say(fmt::format("searching the structure lag ({} channels)", nc));
     std::vector<const models::FitData*> ptrs;
-    for (const auto& d : data) ptrs.push_back(&d);
-    lags = models::FitStructureLag(ptrs, records, options.fit, options.structure_lag,
+    for (const auto& d : pooled.data) ptrs.push_back(&d);
+    return models::FitStructureLag(ptrs, pooled.records, options.fit, options.structure_lag,
                                    models::DefaultThreads());
-  } else {
-    for (auto& l : lags) {
-      l.tau_s = *options.structure_tau_s;
-      l.kept = l.tau_s > 0;
-      l.reason = l.kept ? fmt::format("structure lag fixed at {} s", l.tau_s) : std::string();
-    }
   }
+  for (auto& l : lags) {
+    l.tau_s = *options.structure_tau_s;
+    l.kept = l.tau_s > 0;
+    l.reason = l.kept ? fmt::format("structure lag fixed at {} s", l.tau_s) : std::string();
+  }
+  return lags;
+}
+
+// The channels are fitted independently, by up to DefaultThreads() worker threads taking them in
+// order (models::ParallelForOrdered). Progress and results stay those of the sequential run: the
+// calling thread reports "fitting ..." and takes the results (or the first error) channel by
+// channel in order; the progress callback is only ever called from it.
+void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource source,
+                 const PooledObservations& pooled, const std::vector<models::StructureLagFit>& lags,
+                 const FitPipelineOptions& options, const Say& say, FitPipelineResult* result) {
+  const std::size_t nc = channels.size();
+  const std::vector<models::FitData>& data = pooled.data;
+  std::vector<models::OffsetFitResult> fits(nc);
   auto fit_channel = [&](std::size_t c) {  // on a worker thread
     try {
       if (lags[c].kept)
-        fits[c] = models::FitOffset(models::WithStructureLag(data[c], records, lags[c].tau_s),
-                                    options.fit);
+        fits[c] = models::FitOffset(
+            models::WithStructureLag(data[c], pooled.records, lags[c].tau_s), options.fit);
       else
         fits[c] = models::FitOffset(data[c], options.fit);
     } catch (const models::FitError& e) {
@@ -366,18 +439,58 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   };
   auto take = [&](std::size_t c) {  // on the calling thread, in channel order
     const models::OffsetFitResult& fit = fits[c];
-    ChannelModel cm = MakeChannelModel(channels[c], source, fit, segment_table, options.trust);
+    ChannelModel cm =
+        MakeChannelModel(channels[c], source, fit, pooled.segment_table, options.trust);
     cm.structure_tau_s = lags[c].kept ? lags[c].tau_s : 0.0;
     cm.structure_lag_note = lags[c].reason;
     cm.structure_lag_trials = lags[c].trials;
     cm.loss = std::string(models::ToString(options.fit.loss));
     cm.weighting = std::string(models::ToString(options.fit.weighting));
-    mf.channels.push_back(std::move(cm));
-    result.summaries.push_back(fit.summary);
+    result->model.channels.push_back(std::move(cm));
+    result->summaries.push_back(fit.summary);
     if (c + 1 < nc) say_fitting(c + 1);
   };
   if (nc > 0) say_fitting(0);
   models::ParallelForOrdered(nc, models::DefaultThreads(), fit_channel, take);
+}
+
+}  // namespace
+
+FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
+                          const FitPipelineOptions& options, const std::string& command_line,
+                          const std::function<void(const std::string&)>& progress) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument(why);
+  if (logs.empty()) throw std::invalid_argument("FitLogs: no log");
+  const Say say = [&](const std::string& s) {
+    if (progress) progress(s);
+  };
+  const TemperatureSource source = ResolveSource(logs, options);
+  const std::vector<chamber::Column> channels = ResolveChannels(logs, options);
+
+  FitPipelineResult result;
+  ModelFile& mf = result.model;
+  result.positions = FindAllPositions(logs, options, source, say);
+  const OrientationChoice orientation = ChooseOrientation(logs, result.positions, options);
+  StartModelFile(logs, options, orientation.record, command_line, &mf);
+
+  const std::vector<TemperatureSignal> signals = TemperatureSignals(logs, options, source);
+  ModelWindow window = ChooseModelWindow(logs, signals, options, say, &result.window_notes);
+  mf.derivative_window_s = window.window_s;
+  PooledObservations pooled;
+  pooled.data.resize(channels.size());
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    const chamber::ChamberLog& log = *logs[li];
+    std::optional<chamber::Segmentation>& pre = window.segmentations[li];
+    chamber::Segmentation seg =
+        pre ? std::move(*pre) : SegmentSignal(log, signals[li], options, say);
+    pre.reset();
+    const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);
+    const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
+    result.logs.push_back(ReduceLog(log, li, channels, in, seg, spans, options, say, &pooled, &mf));
+  }
+  const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);
+  FitChannels(channels, source, pooled, lags, options, say, &result);
   return result;
 }
 
