@@ -241,46 +241,65 @@ std::string ImuOutput(const std::string& out, int k, std::size_t n) {
       out, n));
 }
 
-int RunFit(const FitArgs& a, const GlobalOptions& global) {
+// Every file fit reads, for RefuseOutputsOverInputs.
+std::vector<chamber::RolePath> FitInputs(const FitArgs& a) {
   std::vector<chamber::RolePath> inputs;
   for (const std::string& l : a.logs) inputs.push_back({"log", l});
   if (!a.lag.empty()) inputs.push_back({"lag model", a.lag});
   AppendReadInputs(a.read, &inputs);
-  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
-  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;  // model.json on stdout
-  const Progress progress(global);
-  FitPipelineOptions o;
-  if (a.temperature) {
-    o.temperature = *a.temperature;
-  } else if (!a.lag.empty()) {
-    o.temperature = TemperatureSource::kLag;  // --lag alone means: fit on the lag prediction
-  }
-  const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
+  return inputs;
+}
+
+// The temperature source from --temperature and --lag (--lag alone means the lag prediction).
+std::optional<TemperatureSource> SourceOf(const FitArgs& a) {
+  std::optional<TemperatureSource> source = a.temperature;
+  if (!source && !a.lag.empty())
+    source = TemperatureSource::kLag;  // --lag alone means: fit on the lag prediction
+  const bool on_lag = source && *source == TemperatureSource::kLag;
   if (on_lag && a.lag.empty())
     throw std::invalid_argument("--temperature lag needs --lag lag.json (from thermocal lag)");
   if (!on_lag && !a.lag.empty())
     throw std::invalid_argument("--lag is only used with --temperature lag");
-  o.fit.terms.poly_order = ParseCount(a.order, "--order", -1, 0, models::kMaxPolyOrder);
-  if (o.fit.terms.poly_order && *o.fit.terms.poly_order < 0)
+  return source;
+}
+
+// The terms fixed on the command line (--order, --dtdt-order, --rbf, --drift); auto leaves them
+// to the model selection.
+models::TermChoice TermsOf(const FitArgs& a) {
+  models::TermChoice terms;
+  terms.poly_order = ParseCount(a.order, "--order", -1, 0, models::kMaxPolyOrder);
+  if (terms.poly_order && *terms.poly_order < 0)
     throw std::invalid_argument("--order off: the polynomial cannot be switched off (use 0)");
-  o.fit.terms.dtdt_order = ParseCount(a.dtdt_order, "--dtdt-order", -1, 0, models::kMaxDtdtOrder);
-  o.fit.terms.rbf_count = ParseCount(a.rbf, "--rbf", 0, 0, models::kMaxRbfCount);
+  terms.dtdt_order = ParseCount(a.dtdt_order, "--dtdt-order", -1, 0, models::kMaxDtdtOrder);
+  terms.rbf_count = ParseCount(a.rbf, "--rbf", 0, 0, models::kMaxRbfCount);
   if (a.drift == "on")
-    o.fit.terms.drift = true;
+    terms.drift = true;
   else if (a.drift == "off")
-    o.fit.terms.drift = false;
+    terms.drift = false;
   else if (a.drift != "auto")
     throw std::invalid_argument("--drift " + a.drift + ": expected on, off or auto");
-  if (a.structure_lag_s == "off") {
-    o.structure_tau_s = 0.0;
-  } else if (a.structure_lag_s != "auto") {
-    const double tau = ParseNumber(a.structure_lag_s, "--structure-lag-s",
-                                   "auto, off or a time constant in seconds");
-    if (!(tau > 0) || !std::isfinite(tau))
-      throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
-                                  ": the time constant must be > 0 (or off)");
-    o.structure_tau_s = tau;
-  }
+  return terms;
+}
+
+// --structure-lag-s: nullopt = auto, 0 = off, else the fixed time constant [s].
+std::optional<double> StructureLagOf(const FitArgs& a) {
+  if (a.structure_lag_s == "auto") return std::nullopt;
+  if (a.structure_lag_s == "off") return 0.0;
+  const double tau = ParseNumber(a.structure_lag_s, "--structure-lag-s",
+                                 "auto, off or a time constant in seconds");
+  if (!(tau > 0) || !std::isfinite(tau))
+    throw std::invalid_argument("--structure-lag-s " + a.structure_lag_s +
+                                ": the time constant must be > 0 (or off)");
+  return tau;
+}
+
+// The pipeline's options from the command line, checked (std::invalid_argument naming the
+// option).
+FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
+  FitPipelineOptions o;
+  o.temperature = SourceOf(a);
+  o.fit.terms = TermsOf(a);
+  o.structure_tau_s = StructureLagOf(a);
   o.fit.loss = a.loss;
   o.fit.weighting = a.weighting;
   o.fit.max_poly_order = a.max_order;
@@ -302,17 +321,17 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   o.positions = a.positions;
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
+  return o;
+}
 
-  const chamber::ReadOptions read = MakeReadOptions(a.read);
-  const std::vector<int> imus = EveryImu(a.logs, read);
-  if (imus.empty()) {
-    WriteAndReport(ReadAndFit(a, o, read, progress, global), a.out, summary);
-    return kExitOk;
-  }
-  // A flight-controller log with several IMUs and none picked: one model per IMU.
+// A flight-controller log with several IMUs and none picked: one model per IMU, every IMU fitted
+// before any model is written.
+void FitEveryImu(const FitArgs& a, const FitPipelineOptions& o, const chamber::ReadOptions& read,
+                 const std::vector<int>& imus, const std::vector<chamber::RolePath>& inputs,
+                 const Progress& progress, const GlobalOptions& global, FILE* summary) {
   std::vector<std::string> outs;
   for (int k : imus) outs.push_back(ImuOutput(a.out, k, imus.size()));
-  std::vector<FitPipelineResult> results;  // every IMU fitted before any model is written
+  std::vector<FitPipelineResult> results;
   for (std::size_t i = 0; i < imus.size(); ++i) {
     chamber::RefuseOutputsOverInputs(inputs, {{"--out", outs[i]}});
     progress.Step("fitting imu {} (model {})", imus[i], outs[i]);
@@ -328,6 +347,20 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   for (std::size_t i = 0; i < imus.size(); ++i)
     fmt::print(summary, " imu {} -> {};", imus[i], outs[i]);
   fmt::print(summary, "\n");
+}
+
+int RunFit(const FitArgs& a, const GlobalOptions& global) {
+  const std::vector<chamber::RolePath> inputs = FitInputs(a);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
+  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;  // model.json on stdout
+  const Progress progress(global);
+  const FitPipelineOptions o = PipelineOptionsOf(a);
+  const chamber::ReadOptions read = MakeReadOptions(a.read);
+  const std::vector<int> imus = EveryImu(a.logs, read);
+  if (imus.empty())
+    WriteAndReport(ReadAndFit(a, o, read, progress, global), a.out, summary);
+  else
+    FitEveryImu(a, o, read, imus, inputs, progress, global, summary);
   return kExitOk;
 }
 
