@@ -125,7 +125,8 @@ OrientationRecord OrientationFrom(const JsonField& n) {
   o.positions_used = n["positions_used"].Count();
   const JsonField g = n["gravity_direction"];
   if (!g.IsArray() || g.Size() != 3) g.Fail("expected [x, y, z]");
-  for (std::size_t i = 0; i < 3; ++i) o.gravity_direction[i] = g.At(i).NumberOrNull();  // null: no triad
+  for (std::size_t i = 0; i < 3; ++i)
+    o.gravity_direction[i] = g.At(i).NumberOrNull();  // null: no triad
   o.label = n["label"].String();
   o.rows_left_out = n["rows_left_out"].Count();
   o.note = n["note"].String();
@@ -148,6 +149,125 @@ models::OffsetTerms TermsFrom(const JsonField& n) {
   return t;
 }
 
+// The parameter values of `model`'s layout, each under its expected name; RBF widths > 0.
+std::vector<double> ParametersFrom(const JsonField& params, const models::OffsetModel& model,
+                                   const models::OffsetTerms& terms) {
+  const JsonField names = params["names"], values = params["values"];
+  const std::size_t np = static_cast<std::size_t>(model.layout().size());
+  if (names.Size() != np || values.Size() != np)
+    params.Fail(fmt::format("expected {} parameters for terms {}, found {} names and {} values", np,
+                            terms.Label(), names.Size(), values.Size()));
+  std::vector<double> p(np);
+  for (std::size_t i = 0; i < np; ++i) {
+    const std::string expect = model.layout().Name(static_cast<int>(i));
+    if (names.At(i).String() != expect)
+      names.At(i).Fail(fmt::format("expected parameter name \"{}\"", expect));
+    p[i] = values.At(i).Number();
+  }
+  for (int i = 0; i < terms.rbf_count; ++i)
+    if (!(p[model.layout().RbfWidth(i)] > 0))
+      values.At(static_cast<std::size_t>(model.layout().RbfWidth(i))).Fail("RBF width must be > 0");
+  return p;
+}
+
+// An np x np matrix (the parameters' covariance).
+Eigen::MatrixXd CovarianceFrom(const JsonField& cov, std::size_t np) {
+  if (cov.Size() != np) cov.Fail(fmt::format("expected a {}x{} matrix", np, np));
+  Eigen::MatrixXd m(np, np);
+  for (std::size_t r = 0; r < np; ++r) {
+    const JsonField row = cov.At(r);
+    if (row.Size() != np) row.Fail(fmt::format("expected {} values", np));
+    for (std::size_t k = 0; k < np; ++k) m(r, k) = row.At(k).Number();
+  }
+  return m;
+}
+
+// The offset model: calibrated range and reference temperature (into c->reference_temp_c), time
+// origin, terms, basis, parameters and their covariance (null: none).
+models::OffsetModel OffsetModelFrom(const JsonField& n, ChannelModel* c) {
+  const JsonField range = n["calibrated_range_c"];
+  if (range.Size() != 2) range.Fail("expected [min, max]");
+  models::TemperatureScale scale{range.At(0).Number(), range.At(1).Number()};
+  if (!scale.IsValid()) range.Fail("calibrated range is empty (min >= max)");
+  c->reference_temp_c = n["reference_temp_c"].Number();
+  const double t0 = n["time_origin_s"].Number();
+  const models::OffsetTerms terms = TermsFrom(n["terms"]);
+  if (n["basis"].String() != "chebyshev") n["basis"].Fail("unknown basis (expected \"chebyshev\")");
+  models::OffsetModel model(terms, scale, t0);
+  model.set_parameters(ParametersFrom(n["parameters"], model, terms));
+  const JsonField cov = n["covariance"];
+  if (!cov.IsNull())
+    model.set_covariance(CovarianceFrom(cov, static_cast<std::size_t>(model.layout().size())));
+  return model;
+}
+
+// "metrics": the fit's figures and its per-segment residuals.
+void MetricsFrom(const JsonField& met, ChannelModel* c) {
+  c->sigma_before = met["sigma_before"].NumberOrNull();
+  c->sigma_after = met["sigma_after"].NumberOrNull();
+  c->residual_rms = met["residual_rms"].NumberOrNull();
+  c->noise_sigma = met["noise_sigma"].NumberOrNull();
+  c->condition_number = met["condition_number"].NumberOrNull();
+  c->observations = met["observations"].Count();
+  c->samples = met["samples"].Count();
+  const JsonField segs = met["segments"];
+  for (std::size_t i = 0; i < segs.Size(); ++i) {
+    const JsonField s = segs.At(i);
+    c->segments.push_back({s["log"].Count(), s["index"].Count(), s["kind"].String(),
+                           s["samples"].Count(), s["residual_rms"].NumberOrNull()});
+  }
+}
+
+// "fit" (loss, weighting, the solver's termination) and "selection" (candidates, exclusions).
+void FitAndSelectionFrom(const JsonField& n, ChannelModel* c) {
+  const JsonField fit = n["fit"];
+  c->loss = fit["loss"].String();
+  c->weighting = fit["weighting"].String();
+  c->ceres_termination = fit["ceres_termination"].String();
+  c->ceres_iterations = static_cast<int>(fit["ceres_iterations"].Int(0, INT32_MAX));
+  const JsonField sel = n["selection"];
+  const JsonField cands = sel["candidates"];
+  for (std::size_t i = 0; i < cands.Size(); ++i) {
+    const JsonField s = cands.At(i);
+    c->candidates.push_back({TermsFrom(s["terms"]), s["cv_rms"].NumberOrNull(), s["chosen"].Bool(),
+                             s["note"].String()});
+  }
+  c->excluded = sel["excluded"].Strings();
+}
+
+// Optional "trust": files written before the trust existed are assessed from their metrics,
+// exactly as fit assesses a new model (thermal_models/trust.h).
+void TrustFrom(const JsonField& n, ChannelModel* c) {
+  if (const auto tj = n.Find("trust")) {
+    const std::string t = tj->String();
+    const auto trust = models::TrustFromString(t);
+    if (!trust) tj->Fail("unknown trust \"" + chamber::ValidUtf8(t) + "\" (expected good or poor)");
+    c->trust = *trust;
+    if (const auto r = n.Find("trust_reasons")) c->trust_reasons = r->Strings();
+  } else {
+    const models::TrustAssessment a =
+        models::AssessTrust(c->sigma_before, c->sigma_after, c->residual_rms, c->noise_sigma);
+    c->trust = a.trust;
+    c->trust_reasons = a.reasons;
+  }
+}
+
+// Optional "structure_lag": files without it have no lag.
+void StructureLagFrom(const JsonField& n, ChannelModel* c) {
+  const auto sl = n.Find("structure_lag");
+  if (!sl) return;
+  c->structure_tau_s = (*sl)["tau_s"].Number();
+  if (!(c->structure_tau_s >= 0)) (*sl)["tau_s"].Fail("must be >= 0 (0 = no structure lag)");
+  c->structure_lag_note = sl->StringOr("note", "");
+  if (const auto tr = sl->Find("trials")) {
+    for (std::size_t i = 0; i < tr->Size(); ++i) {
+      const JsonField t = tr->At(i);
+      c->structure_lag_trials.push_back(
+          {t["tau_s"].NumberOrNull(), t["cv_rms"].NumberOrNull(), t["terms"].String()});
+    }
+  }
+}
+
 ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
   ChannelModel c;
   c.channel = col;
@@ -156,98 +276,12 @@ ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
                                                        {"case", TemperatureSource::kCase},
                                                        {"chamber", TemperatureSource::kChamber},
                                                        {"lag", TemperatureSource::kLag}});
-  const JsonField range = n["calibrated_range_c"];
-  if (range.Size() != 2) range.Fail("expected [min, max]");
-  models::TemperatureScale scale{range.At(0).Number(), range.At(1).Number()};
-  if (!scale.IsValid()) range.Fail("calibrated range is empty (min >= max)");
-  c.reference_temp_c = n["reference_temp_c"].Number();
-  const double t0 = n["time_origin_s"].Number();
-  const models::OffsetTerms terms = TermsFrom(n["terms"]);
-  if (n["basis"].String() != "chebyshev") n["basis"].Fail("unknown basis (expected \"chebyshev\")");
-  c.model = models::OffsetModel(terms, scale, t0);
-  const JsonField params = n["parameters"];
-  const JsonField names = params["names"], values = params["values"];
-  const std::size_t np = static_cast<std::size_t>(c.model.layout().size());
-  if (names.Size() != np || values.Size() != np)
-    params.Fail(fmt::format("expected {} parameters for terms {}, found {} names and {} values", np,
-                            terms.Label(), names.Size(), values.Size()));
-  std::vector<double> p(np);
-  for (std::size_t i = 0; i < np; ++i) {
-    const std::string expect = c.model.layout().Name(static_cast<int>(i));
-    if (names.At(i).String() != expect)
-      names.At(i).Fail(fmt::format("expected parameter name \"{}\"", expect));
-    p[i] = values.At(i).Number();
-  }
-  for (int i = 0; i < terms.rbf_count; ++i)
-    if (!(p[c.model.layout().RbfWidth(i)] > 0))
-      values.At(static_cast<std::size_t>(c.model.layout().RbfWidth(i)))
-          .Fail("RBF width must be > 0");
-  c.model.set_parameters(p);
-  const JsonField cov = n["covariance"];
-  if (!cov.IsNull()) {
-    if (cov.Size() != np) cov.Fail(fmt::format("expected a {}x{} matrix", np, np));
-    Eigen::MatrixXd m(np, np);
-    for (std::size_t r = 0; r < np; ++r) {
-      const JsonField row = cov.At(r);
-      if (row.Size() != np) row.Fail(fmt::format("expected {} values", np));
-      for (std::size_t k = 0; k < np; ++k) m(r, k) = row.At(k).Number();
-    }
-    c.model.set_covariance(m);
-  }
-  const JsonField met = n["metrics"];
-  c.sigma_before = met["sigma_before"].NumberOrNull();
-  c.sigma_after = met["sigma_after"].NumberOrNull();
-  c.residual_rms = met["residual_rms"].NumberOrNull();
-  c.noise_sigma = met["noise_sigma"].NumberOrNull();
-  c.condition_number = met["condition_number"].NumberOrNull();
-  c.observations = met["observations"].Count();
-  c.samples = met["samples"].Count();
-  const JsonField segs = met["segments"];
-  for (std::size_t i = 0; i < segs.Size(); ++i) {
-    const JsonField s = segs.At(i);
-    c.segments.push_back({s["log"].Count(), s["index"].Count(), s["kind"].String(),
-                          s["samples"].Count(), s["residual_rms"].NumberOrNull()});
-  }
-  const JsonField fit = n["fit"];
-  c.loss = fit["loss"].String();
-  c.weighting = fit["weighting"].String();
-  c.ceres_termination = fit["ceres_termination"].String();
-  c.ceres_iterations = static_cast<int>(fit["ceres_iterations"].Int(0, INT32_MAX));
-  const JsonField sel = n["selection"];
-  const JsonField cands = sel["candidates"];
-  for (std::size_t i = 0; i < cands.Size(); ++i) {
-    const JsonField s = cands.At(i);
-    c.candidates.push_back({TermsFrom(s["terms"]), s["cv_rms"].NumberOrNull(), s["chosen"].Bool(),
-                            s["note"].String()});
-  }
-  c.excluded = sel["excluded"].Strings();
-  // Optional: files written before the trust existed are assessed from their metrics, exactly as
-  // fit assesses a new model (thermal_models/trust.h).
-  if (const auto tj = n.Find("trust")) {
-    const std::string t = tj->String();
-    const auto trust = models::TrustFromString(t);
-    if (!trust) tj->Fail("unknown trust \"" + chamber::ValidUtf8(t) + "\" (expected good or poor)");
-    c.trust = *trust;
-    if (const auto r = n.Find("trust_reasons")) c.trust_reasons = r->Strings();
-  } else {
-    const models::TrustAssessment a =
-        models::AssessTrust(c.sigma_before, c.sigma_after, c.residual_rms, c.noise_sigma);
-    c.trust = a.trust;
-    c.trust_reasons = a.reasons;
-  }
+  c.model = OffsetModelFrom(n, &c);
+  MetricsFrom(n["metrics"], &c);
+  FitAndSelectionFrom(n, &c);
+  TrustFrom(n, &c);
   if (const auto w = n.Find("warnings")) c.warnings = w->Strings();
-  if (const auto sl = n.Find("structure_lag")) {  // optional: files without it have no lag
-    c.structure_tau_s = (*sl)["tau_s"].Number();
-    if (!(c.structure_tau_s >= 0)) (*sl)["tau_s"].Fail("must be >= 0 (0 = no structure lag)");
-    c.structure_lag_note = sl->StringOr("note", "");
-    if (const auto tr = sl->Find("trials")) {
-      for (std::size_t i = 0; i < tr->Size(); ++i) {
-        const JsonField t = tr->At(i);
-        c.structure_lag_trials.push_back(
-            {t["tau_s"].NumberOrNull(), t["cv_rms"].NumberOrNull(), t["terms"].String()});
-      }
-    }
-  }
+  StructureLagFrom(n, &c);
   return c;
 }
 
@@ -270,7 +304,8 @@ ModelFile ModelFileFromJson(const JsonField& root) {
                                        ? in["rows_other_orientation"].Count()
                                        : 0});
   }
-  if (const auto o = root.Find("orientation"); o && !o->IsNull()) m.orientation = OrientationFrom(*o);
+  if (const auto o = root.Find("orientation"); o && !o->IsNull())
+    m.orientation = OrientationFrom(*o);
   if (const auto s = root.Find("sensor"); s && !s->IsNull()) m.sensor = SensorIdentityFromJson(*s);
   const JsonField der = root["derivative"];
   m.derivative_window_s = der["window_s"].Number();
@@ -392,17 +427,17 @@ json ToJson(const ModelFile& m) {
   for (const ChannelModel& c : m.channels)
     channels[std::string(chamber::ColumnName(c.channel))] = ChannelJson(c);
   json j = {{"format", std::string(kModelFormat)},
-          {"version", kModelVersion},
-          {"provenance",
-           {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
-            {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
-            {"created_utc", m.provenance.created_utc},
-            {"inputs", inputs}}},
-          {"derivative",
-           {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
-          {"lag", lag},
-          {"orientation", OrientationJson(m.orientation)},
-          {"channels", channels}};
+            {"version", kModelVersion},
+            {"provenance",
+             {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
+              {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
+              {"created_utc", m.provenance.created_utc},
+              {"inputs", inputs}}},
+            {"derivative",
+             {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
+            {"lag", lag},
+            {"orientation", OrientationJson(m.orientation)},
+            {"channels", channels}};
   if (m.sensor && !m.sensor->Empty()) j["sensor"] = ToJson(*m.sensor);
   return j;
 }
