@@ -167,94 +167,120 @@ void WriteLagFile(const std::string& path, const LagDocument& doc) {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
+namespace {
+
+using chamber::JsonField;
+
+// "model": nodes, time constants, self-heating, initial state and gap policy.
+void LagModelFrom(const JsonField& model, LagDocument* d) {
+  const std::int64_t nodes = model["nodes"].Int(1, 2);
+  const JsonField tau = model["tau_s"];
+  d->model.tau_s = tau.Numbers();
+  if (static_cast<std::int64_t>(d->model.tau_s.size()) != nodes)
+    tau.Fail(fmt::format("expected {} values (nodes), got {}", nodes, d->model.tau_s.size()));
+  for (std::size_t i = 0; i < d->model.tau_s.size(); ++i)
+    if (!(d->model.tau_s[i] > 0.0))
+      tau.At(i).Fail(fmt::format("time constant {} must be > 0", d->model.tau_s[i]));
+  d->model.self_heating_c = model["self_heating_c"].Number();
+  d->initial_state = model["initial_state"].Enum<models::LagInitialState>(
+      {{"steady-state", models::LagInitialState::kSteadyState},
+       {"fitted", models::LagInitialState::kFitted}});
+  d->model.gap_policy = model["gap_policy"].Enum<models::GapPolicy>(
+      {{"interpolate", models::GapPolicy::kInterpolate}, {"hold", models::GapPolicy::kHold}});
+}
+
+// "decimation" and the optional "integrator" tolerances.
+void DecimationAndIntegratorFrom(const JsonField& top, LagDocument* d) {
+  const JsonField block = top["decimation"]["block_s"];
+  d->model.decimate_s = block.Number();
+  if (!models::DecimationBlockOk(d->model.decimate_s))
+    block.Fail(fmt::format("must be 0 (no decimation) or in [{}, {}] s, got {}",
+                           models::kMinDecimateS, models::kMaxDecimateS, d->model.decimate_s));
+  if (const auto integ = top.Find("integrator")) {
+    d->rel_tol = integ->NumberOr("rel_tol", d->rel_tol);
+    d->abs_tol_c = integ->NumberOr("abs_tol_c", d->abs_tol_c);
+    if (!(d->rel_tol > 0.0 && d->rel_tol < 1.0))
+      (*integ)["rel_tol"].Fail(fmt::format("must be in (0, 1), got {}", d->rel_tol));
+    if (!(d->abs_tol_c > 0.0))
+      (*integ)["abs_tol_c"].Fail(fmt::format("must be > 0, got {}", d->abs_tol_c));
+  }
+}
+
+// "parameters" (names, values, standard errors of one size) and their square "covariance".
+void ParametersAndCovarianceFrom(const JsonField& top, LagDocument* d) {
+  const JsonField params = top["parameters"];
+  d->names = params["names"].Strings();
+  d->values = params["values"].Numbers();
+  d->std_errors = params["std_errors"].Numbers();
+  if (d->values.size() != d->names.size() || d->std_errors.size() != d->names.size())
+    params.Fail(fmt::format("{} names, {} values, {} std_errors: sizes differ", d->names.size(),
+                            d->values.size(), d->std_errors.size()));
+  const JsonField cov = top["covariance"];
+  if (cov.Size() != d->names.size())
+    cov.Fail(fmt::format("expected a {0}x{0} array of numbers", d->names.size()));
+  for (std::size_t r = 0; r < cov.Size(); ++r) {
+    const JsonField row = cov.At(r);
+    if (row.Size() != d->names.size())
+      row.Fail(fmt::format("expected a row of {} numbers", d->names.size()));
+    d->covariance.push_back(row.Numbers());
+  }
+}
+
+// One log of "metrics.logs".
+LagLogRecord LagLogRecordFrom(const JsonField& l) {
+  LagLogRecord rec;
+  rec.path = l["path"].String();
+  rec.sha256 = l.StringOr("sha256", "");
+  rec.rows = l["rows"].Count();
+  rec.blocks = l["blocks"].Count();
+  rec.duration_s = l.NumberOr("duration_s", 0.0);
+  rec.drive_span_c = l.NumberOr("drive_span_c", 0.0);
+  rec.block_rms_c = l.NumberOr("block_rms_c", 0.0);
+  rec.row_rms_c = l.NumberOr("row_rms_c", 0.0);
+  if (const auto init = l.Find("initial_c")) rec.initial_c = init->Numbers();
+  return rec;
+}
+
+// The optional "metrics" (with the per-log records).
+void MetricsFrom(const JsonField& top, LagDocument* d) {
+  const auto metrics = top.Find("metrics");
+  if (!metrics) return;
+  d->residual_sigma_c = metrics->NumberOr("residual_sigma_c", 0.0);
+  d->prediction_rms_c = metrics->NumberOr("prediction_rms_c", 0.0);
+  d->condition_number = metrics->NumberOr("condition_number", 0.0);
+  if (const auto logs = metrics->Find("logs"))
+    for (std::size_t i = 0; i < logs->Size(); ++i) d->logs.push_back(LagLogRecordFrom(logs->At(i)));
+}
+
+// The optional "solver" object and "provenance" (each log's read report, by position).
+void SolverAndProvenanceFrom(const JsonField& top, LagDocument* d) {
+  if (const auto solver = top.Find("solver")) {
+    solver->ExpectObject();
+    d->solver = solver->json();
+  }
+  if (const auto prov = top.Find("provenance")) {
+    d->tool_version = prov->StringOr("tool_version", "");
+    d->command_line = prov->StringOr("command_line", "");
+    d->created_utc = prov->StringOr("created_utc", "");
+    if (const auto inputs = prov->Find("inputs"))
+      for (std::size_t i = 0; i < inputs->Size() && i < d->logs.size(); ++i)
+        d->logs[i].read_report = inputs->At(i).json();
+  }
+}
+
+}  // namespace
+
 LagDocument LagDocumentFromJson(const chamber::JsonField& top) {
-  using chamber::JsonField;
   chamber::CheckFormat(top, kLagFormat, kLagVersion);
   LagDocument d;
   d.drive = top["drive"].Enum<chamber::Column>(
       {{"case", chamber::Column::kCaseTemp}, {"chamber", chamber::Column::kChamberTemp}});
-
   const JsonField model = top["model"];
-  const std::int64_t nodes = model["nodes"].Int(1, 2);
-  const JsonField tau = model["tau_s"];
-  d.model.tau_s = tau.Numbers();
-  if (static_cast<std::int64_t>(d.model.tau_s.size()) != nodes)
-    tau.Fail(fmt::format("expected {} values (nodes), got {}", nodes, d.model.tau_s.size()));
-  for (std::size_t i = 0; i < d.model.tau_s.size(); ++i)
-    if (!(d.model.tau_s[i] > 0.0))
-      tau.At(i).Fail(fmt::format("time constant {} must be > 0", d.model.tau_s[i]));
-  d.model.self_heating_c = model["self_heating_c"].Number();
-  d.initial_state = model["initial_state"].Enum<models::LagInitialState>(
-      {{"steady-state", models::LagInitialState::kSteadyState},
-       {"fitted", models::LagInitialState::kFitted}});
-  d.model.gap_policy = model["gap_policy"].Enum<models::GapPolicy>(
-      {{"interpolate", models::GapPolicy::kInterpolate}, {"hold", models::GapPolicy::kHold}});
-
-  const JsonField block = top["decimation"]["block_s"];
-  d.model.decimate_s = block.Number();
-  if (!models::DecimationBlockOk(d.model.decimate_s))
-    block.Fail(fmt::format("must be 0 (no decimation) or in [{}, {}] s, got {}",
-                           models::kMinDecimateS, models::kMaxDecimateS, d.model.decimate_s));
-
-  if (const auto integ = top.Find("integrator")) {
-    d.rel_tol = integ->NumberOr("rel_tol", d.rel_tol);
-    d.abs_tol_c = integ->NumberOr("abs_tol_c", d.abs_tol_c);
-    if (!(d.rel_tol > 0.0 && d.rel_tol < 1.0))
-      (*integ)["rel_tol"].Fail(fmt::format("must be in (0, 1), got {}", d.rel_tol));
-    if (!(d.abs_tol_c > 0.0))
-      (*integ)["abs_tol_c"].Fail(fmt::format("must be > 0, got {}", d.abs_tol_c));
-  }
-
-  const JsonField params = top["parameters"];
-  d.names = params["names"].Strings();
-  d.values = params["values"].Numbers();
-  d.std_errors = params["std_errors"].Numbers();
-  if (d.values.size() != d.names.size() || d.std_errors.size() != d.names.size())
-    params.Fail(fmt::format("{} names, {} values, {} std_errors: sizes differ", d.names.size(),
-                            d.values.size(), d.std_errors.size()));
-  const JsonField cov = top["covariance"];
-  if (cov.Size() != d.names.size())
-    cov.Fail(fmt::format("expected a {0}x{0} array of numbers", d.names.size()));
-  for (std::size_t r = 0; r < cov.Size(); ++r) {
-    const JsonField row = cov.At(r);
-    if (row.Size() != d.names.size())
-      row.Fail(fmt::format("expected a row of {} numbers", d.names.size()));
-    d.covariance.push_back(row.Numbers());
-  }
-
-  if (const auto metrics = top.Find("metrics")) {
-    d.residual_sigma_c = metrics->NumberOr("residual_sigma_c", 0.0);
-    d.prediction_rms_c = metrics->NumberOr("prediction_rms_c", 0.0);
-    d.condition_number = metrics->NumberOr("condition_number", 0.0);
-    if (const auto logs = metrics->Find("logs")) {
-      for (std::size_t i = 0; i < logs->Size(); ++i) {
-        const JsonField l = logs->At(i);
-        LagLogRecord rec;
-        rec.path = l["path"].String();
-        rec.sha256 = l.StringOr("sha256", "");
-        rec.rows = l["rows"].Count();
-        rec.blocks = l["blocks"].Count();
-        rec.duration_s = l.NumberOr("duration_s", 0.0);
-        rec.drive_span_c = l.NumberOr("drive_span_c", 0.0);
-        rec.block_rms_c = l.NumberOr("block_rms_c", 0.0);
-        rec.row_rms_c = l.NumberOr("row_rms_c", 0.0);
-        if (const auto init = l.Find("initial_c")) rec.initial_c = init->Numbers();
-        d.logs.push_back(std::move(rec));
-      }
-    }
-  }
-  if (const auto solver = top.Find("solver")) {
-    solver->ExpectObject();
-    d.solver = solver->json();
-  }
-  if (const auto prov = top.Find("provenance")) {
-    d.tool_version = prov->StringOr("tool_version", "");
-    d.command_line = prov->StringOr("command_line", "");
-    d.created_utc = prov->StringOr("created_utc", "");
-    if (const auto inputs = prov->Find("inputs"))
-      for (std::size_t i = 0; i < inputs->Size() && i < d.logs.size(); ++i)
-        d.logs[i].read_report = inputs->At(i).json();
-  }
+  LagModelFrom(model, &d);
+  DecimationAndIntegratorFrom(top, &d);
+  ParametersAndCovarianceFrom(top, &d);
+  MetricsFrom(top, &d);
+  SolverAndProvenanceFrom(top, &d);
   std::string why;
   if (!d.model.IsValid(&why)) model.Fail(why);
   return d;
