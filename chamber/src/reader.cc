@@ -15,43 +15,42 @@
 
 #include "chamber/input_error.h"
 #include "chamber/text_encoding.h"
+#include "column_binding.h"
 #include "fast_row.h"
 #include "line_reader.h"
 #include "log_text.h"
 
 // The reader is one class (LogParser) in steps: open and sniff, the lines up to the header, the
 // layout, the column targets, the data lines, the report. The byte/line layer is line_reader.*,
-// the fast path fast_row.h, splitting and parsing fields log_text.*, the options' checks and the
-// report read_report.cc.
+// the fast path fast_row.h, splitting and parsing fields log_text.*, which field feeds which
+// column column_binding.*, the options' checks and the report read_report.cc.
 
 namespace thermocal::chamber {
 namespace {
 
+using detail::AddWarning;
 using detail::AdviseHugePages;
+using detail::BindColumns;
+using detail::ColumnBinding;
 using detail::Detect;
 using detail::FastRow;
 using detail::FieldLabel;
 using detail::IsAscii;
 using detail::IsBlank;
 using detail::IsComment;
+using detail::kMaxKept;
 using detail::Metadata;
-using detail::NeededSensors;
-using detail::NeededTemperatures;
 using detail::ParseField;
 using detail::Span;
 using detail::Split;
 using detail::Target;
 using detail::TextLines;
 
-constexpr std::size_t kMaxKept = 100;     // skipped lines, warnings, unknown names kept
 constexpr std::size_t kProbeLines = 100;  // lines looked at for the layout and the reserve
 constexpr std::size_t kProbeBytes = std::size_t{4} << 20;  // ... within this much text
 constexpr std::size_t kSniffBytes = 1024;                  // bytes looked at for binary files
 constexpr double kMaxAbsTimeS = 1e12;                      // ~31 700 years: any calendar time fits
-constexpr std::size_t kNamesListed = 20;
-constexpr std::size_t kMaxReservedRows =
-    std::size_t{1}
-    << 25;  // 33 M rows: a day at 380 Hz                   // header names listed in a message
+constexpr std::size_t kMaxReservedRows = std::size_t{1} << 25;  // 33 M rows: a day at 380 Hz
 
 /// One read of one log (see ReadLog). Each step is a method; they share the state below.
 class LogParser {
@@ -78,8 +77,6 @@ class LogParser {
   void Warn(std::size_t line, std::size_t column, std::string message);
   /// Text the reader keeps (header names, metadata), decoded to UTF-8 (TextEncoding).
   std::string Decode(std::string_view text, std::size_t line, std::size_t column);
-  /// A map's source name as the header names are matched: decoded like them.
-  std::string DecodeName(const std::string& name) const;
   void NoteComment(std::string_view line, std::size_t line_no, bool overlong);
   std::size_t Column1(std::string_view line, std::size_t field);
 
@@ -270,12 +267,6 @@ std::string LogParser::Decode(std::string_view text, std::size_t line, std::size
   return IsAscii(text) ? std::string(text) : DecodeText(text, encoding_);
 }
 
-std::string LogParser::DecodeName(const std::string& name) const {
-  if (IsValidUtf8(name)) return name;  // given in UTF-8 (a terminal, a JSON map): as it is
-  return DecodeText(name, encoding_ == TextEncoding::kLatin1 ? TextEncoding::kLatin1
-                                                             : TextEncoding::kWindows1252);
-}
-
 void LogParser::NoteComment(std::string_view line, std::size_t line_no, bool overlong) {
   ++rep_.comment_lines;
   const auto kv = Metadata(line);
@@ -291,8 +282,7 @@ void LogParser::NoteComment(std::string_view line, std::size_t line_no, bool ove
 }
 
 void LogParser::Warn(std::size_t line, std::size_t column, std::string message) {
-  ++rep_.warning_count;
-  if (rep_.warnings.size() < kMaxKept) rep_.warnings.push_back({line, column, std::move(message)});
+  AddWarning(&rep_, line, column, std::move(message));
 }
 
 void LogParser::Bad(std::size_t line, std::size_t column, std::string reason, bool cut_off) {
@@ -307,106 +297,17 @@ std::size_t LogParser::Column1(std::string_view line, std::size_t field) {
   return field < spans_.size() ? spans_[field].begin + 1 : 1;
 }
 
-/// Which field feeds which canonical column: the map's columns, then the header's canonical
-/// names; unknown and empty header fields are reported.
+/// Which field feeds which canonical column (column_binding.h).
 void LogParser::MapColumns() {
-  std::vector<char> field_used(n_fields_, 0);
-  const std::size_t at = first_line_no_;
-  if (map_) {
-    for (int ci = 0; ci < kNumColumns; ++ci) {
-      if (!map_->columns[ci]) continue;
-      const ColumnSource& src = *map_->columns[ci];
-      const Column c = static_cast<Column>(ci);
-      std::size_t field = 0;
-      if (src.index) {
-        // Built piecewise: " " + std::string trips a GCC 12 -Wrestrict false positive.
-        std::string map_name;
-        if (!map_->source.empty()) map_name.append(" ").append(ValidUtf8(map_->source));
-        if (*src.index >= n_fields_)
-          Fail(at, 1,
-               fmt::format("column map{}: {} is {} but the file has {} fields{}", map_name,
-                           ColumnName(c), src.Describe(), n_fields_,
-                           has_header_ ? "" : " (most common count in the first lines)"));
-        field = *src.index;
-      } else {
-        if (!has_header_)
-          Fail(at, 1,
-               fmt::format("column map: {} is given by header name {} but the file has no header "
-                           "(use an index)",
-                           ColumnName(c), QuoteField(src.name, 60)));
-        const std::string wanted = DecodeName(src.name);
-        const auto it = std::find(names_.begin(), names_.end(), wanted);
-        if (it == names_.end()) {
-          std::string list;
-          for (std::size_t i = 0; i < names_.size() && i < kNamesListed; ++i)
-            list += (i ? ", " : "") + QuoteField(names_[i]);
-          if (names_.size() > kNamesListed)
-            list += fmt::format(" and {} more", names_.size() - kNamesListed);
-          Fail(at, 1,
-               fmt::format("column map: {} is {} but the header has no such column (it has {})",
-                           ColumnName(c), src.Describe(), list));
-        }
-        field = static_cast<std::size_t>(it - names_.begin());
-      }
-      by_column_[ci] = Target{field, c, src.scale, src.offset, src.unit};
-      field_used[field] = 1;
-    }
-  }
-  if (has_header_) {
-    for (std::size_t i = 0; i < names_.size(); ++i) {
-      if (field_used[i]) continue;
-      const auto c = ColumnFromName(names_[i]);
-      if (c && !by_column_[static_cast<int>(*c)]) {
-        const Affine a = UnitConversion(CanonicalUnit(*c));
-        by_column_[static_cast<int>(*c)] = Target{i, *c, a.scale, a.offset};
-        field_used[i] = 1;
-      } else if (names_[i].empty()) {
-        ++rep_.empty_header_fields;
-        Warn(at, name_cols_[i],
-             fmt::format("header field {} has no name: its column is not read", i + 1));
-      } else {
-        ++rep_.unknown_column_count;
-        if (rep_.unknown_columns.size() < kMaxKept)
-          rep_.unknown_columns.push_back(std::string(names_[i]));
-      }
-    }
-  } else if (!map_) {
-    Fail(at, 1,
-         "the file has no header and no column map names its columns (give a --column-map or "
-         "--map)");
-  }
-  auto& time = by_column_[static_cast<int>(Column::kTime)];
-  if (opt_.time_unit && time) {
-    const Affine a = UnitConversion(*opt_.time_unit);
-    time->scale = a.scale;
-    time->offset = a.offset;
-    time->unit = *opt_.time_unit;
-  }
-  if (std::none_of(kTemperatureColumns.begin(), kTemperatureColumns.end(),
-                   [&](Column c) { return by_column_[static_cast<int>(c)].has_value(); }))
-    Fail(at, 1, "no temperature column (need " + NeededTemperatures() + ")");
-  bool any_sensor = false;
-  for (int i = 0; i < kNumSensorChannels; ++i)
-    any_sensor |= by_column_[static_cast<int>(SensorChannel(i))].has_value();
-  if (!any_sensor) Fail(at, 1, "no sensor column (need at least one of " + NeededSensors() + ")");
-  has_time_ = time.has_value();
-  if (has_time_ && rate_hz_)
-    Fail(at, time->field < name_cols_.size() ? name_cols_[time->field] : 1,
-         fmt::format("the file has a time column and a sample rate ({} Hz) was also given; use one",
-                     *rate_hz_));
-  if (!has_time_ && !rate_hz_)
-    Fail(at, 1,
-         fmt::format("no time column ({}) and no sample rate (--rate-hz)",
-                     ColumnName(Column::kTime)));
-  rep_.time_synthesised = !has_time_;
-  clock_time_ = has_time_ && IsClockTime(time->unit);
-  time_of_day_ = has_time_ && time->unit == Unit::kTimeOfDay;
-  for (const auto& t : by_column_)
-    if (t) targets_.push_back(*t);
-  std::sort(targets_.begin(), targets_.end(),
-            [](const Target& a, const Target& b) { return a.field < b.field; });
-  for (const Target& t : targets_)
-    if (IsTemperature(t.column)) temperature_targets_.push_back(t);
+  ColumnBinding b =
+      BindColumns(detail::FieldLayout{first_line_no_, n_fields_, has_header_, names_, name_cols_},
+                  detail::BindingOptions{path_, map_, opt_.time_unit, rate_hz_, encoding_}, &rep_);
+  by_column_ = b.by_column;
+  targets_ = std::move(b.targets);
+  temperature_targets_ = std::move(b.temperature_targets);
+  has_time_ = b.has_time;
+  clock_time_ = b.clock_time;
+  time_of_day_ = b.time_of_day;
 }
 
 /// Reserves the columns from the average length of the next lines (a slight over-estimate is
