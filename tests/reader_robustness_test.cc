@@ -25,47 +25,15 @@
 #include "chamber/input_error.h"
 #include "chamber/reader.h"
 #include "chamber/text_encoding.h"
+#include "reader_test_util.h"
 
 namespace thermocal::chamber {
 namespace {
 
 namespace fs = std::filesystem;
 
-class Robust : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("thermocal_robust_" + std::to_string(::getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  std::string Write(const std::string& name, const std::string& content) {
-    const std::string p = (dir_ / name).string();
-    std::ofstream f(p, std::ios::binary);
-    f << content;
-    return p;
-  }
-  /// The InputError of reading `path` (fails the test when the read succeeds).
-  static InputError ErrorOf(const std::string& path, const ReadOptions& o = {}) {
-    try {
-      ReadLog(path, o);
-    } catch (const InputError& e) {
-      return e;
-    }
-    ADD_FAILURE() << "no error reading " << path;
-    return InputError("", "none");
-  }
-  static void ExpectHas(const InputError& e, const std::string& what) {
-    EXPECT_NE(std::string(e.what()).find(what), std::string::npos)
-        << "expected '" << what << "' in: " << e.what();
-  }
-  fs::path dir_;
-};
+// The shared reader fixture (reader_test_util.h): a directory per test, Write, ErrorOf, ExpectHas.
+class Robust : public testing::ReaderFixture {};
 
 /// Peak resident memory of this process so far, bytes.
 std::size_t PeakRss() {
@@ -199,8 +167,7 @@ TEST_F(Robust, BinaryFilesAreNamedNotParsed) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       // PX4 ULog and DataFlash logs go to the flight-log reader (flight_log.h), which says what
       // is wrong with these.
-      {std::string("ULog\x01\x12\x35\x01", 8) + std::string(200, '\x07'),
-       "no IMU data in the log"},
+      {std::string("ULog\x01\x12\x35\x01", 8) + std::string(200, '\x07'), "no IMU data in the log"},
       {std::string("\xA3\x95\x80\x80\x59", 5) + std::string(100, 'A'),
        "offset 0: FMT of 'AAAA' has unknown format character"},
       {std::string("\xA3\x95\x81", 3) + std::string(100, 'A'),
