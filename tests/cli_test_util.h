@@ -1,7 +1,9 @@
 #pragma once
 /// \file cli_test_util.h
 /// \brief Test utilities for tests that run the thermocal binary: a temporary directory that
-/// removes itself, whole-file reads, and a runner that captures the exit code, stdout and stderr.
+/// removes itself, whole-file reads, a runner that captures the exit code, stdout and stderr, and
+/// CliFixture, a test fixture of the three. THERMOCAL_KEEP_TEST_DIR set in the environment keeps
+/// the directories (for a look at what a failing test wrote).
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -37,6 +39,7 @@ class TempDir {
     std::filesystem::create_directories(path_);
   }
   ~TempDir() {
+    if (std::getenv("THERMOCAL_KEEP_TEST_DIR")) return;
     std::error_code ec;
     std::filesystem::remove_all(path_, ec);
   }
@@ -70,5 +73,31 @@ inline RunResult RunThermocal(const std::string& args, const TempDir& dir) {
   r.err = Slurp(err);
   return r;
 }
+
+/// A fixture for tests that run the binary on files of their own: a fresh directory per test,
+/// P(name) for a path in it, Run for the exit code with stdout and stderr.
+class CliFixture : public ::testing::Test {
+ protected:
+  /// `tag` goes into the directory's name; `quiet` puts --quiet before every command.
+  explicit CliFixture(const std::string& tag, bool quiet = false) : dir_(tag), quiet_(quiet) {}
+
+  /// A path in the test's directory.
+  std::string P(const std::string& name) const { return dir_ / name; }
+  const TempDir& dir() const { return dir_; }
+
+  /// Runs `thermocal [--quiet] <args>`; the exit code (-1 on a signal), stdout in *out and
+  /// stderr in *err when given.
+  int Run(const std::string& args, std::string* out, std::string* err) const {
+    const RunResult r = RunThermocal((quiet_ ? "--quiet " : "") + args, dir_);
+    if (out) *out = r.out;
+    if (err) *err = r.err;
+    return r.exit_code;
+  }
+  int Run(const std::string& args) const { return Run(args, nullptr, nullptr); }
+
+ private:
+  TempDir dir_;
+  bool quiet_;
+};
 
 }  // namespace thermocal::testing

@@ -5,8 +5,6 @@
 // and every file it writes is valid UTF-8 (strings from outside are decoded or escaped as \xHH,
 // never a library exception after the work).
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -20,6 +18,7 @@
 #include "chamber/simulator.h"
 #include "chamber/text_encoding.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 
 namespace thermocal {
 namespace {
@@ -29,35 +28,10 @@ using nlohmann::json;
 
 const std::string kSource = THERMOCAL_SOURCE_DIR;
 
-std::string Slurp(const std::string& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::Slurp;
 
-struct EncodingCli : ::testing::Test {
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() /
-          ("thermocal_encoding_cli_" + std::to_string(::getpid()) + "_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  void TearDown() override {
-    if (!std::getenv("THERMOCAL_KEEP_TEST_DIR")) fs::remove_all(dir);
-  }
-  std::string P(const std::string& name) const { return (dir / name).string(); }
-  /// Runs thermocal; stdout in *out, stderr in *err.
-  int Run(const std::string& args, std::string* out = nullptr, std::string* err = nullptr) const {
-    const std::string cmd = std::string(THERMOCAL_BINARY) + " --quiet " + args + " >'" +
-                            P("stdout.txt") + "' 2>'" + P("stderr.txt") + "'";
-    const int rc = std::system(cmd.c_str());
-    if (out) *out = Slurp(P("stdout.txt"));
-    if (err) *err = Slurp(P("stderr.txt"));
-    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  }
+struct EncodingCli : testing::CliFixture {
+  EncodingCli() : CliFixture("encoding-cli", /*quiet=*/true) {}
   static std::string Q(const std::string& s) { return "'" + s + "'"; }
 };
 
@@ -116,9 +90,9 @@ TEST_F(EncodingCli, AWindowsLogGoesThroughEveryCommand) {
   ASSERT_TRUE(chamber::IsValidUtf8(out));
   EXPECT_TRUE(json::accept(out));
 
-  ASSERT_EQ(Run("fit " + map + " " + Q(log) + " --channels gyro --out " + Q(P("model.json")),
-                &out, &err),
-            0)
+  ASSERT_EQ(
+      Run("fit " + map + " " + Q(log) + " --channels gyro --out " + Q(P("model.json")), &out, &err),
+      0)
       << err;
   const std::string model_text = Slurp(P("model.json"));
   ASSERT_TRUE(chamber::IsValidUtf8(model_text));

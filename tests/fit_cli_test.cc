@@ -4,8 +4,6 @@
 // bad model files (exit 2, no output). Also the model.json round trip.
 #include <gtest/gtest.h>
 
-#include <sys/wait.h>
-
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -16,11 +14,12 @@
 #include "chamber/input_error.h"
 #include "chamber/reader.h"
 #include "chamber/simulator.h"
-#include "profile_test_util.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "compensate.h"
 #include "model_inputs.h"
 #include "model_io.h"
+#include "profile_test_util.h"
 #include "sim_hysteresis.h"
 
 namespace thermocal::cli {
@@ -66,31 +65,8 @@ chamber::SimulationResult Simulate(const chamber::Profile& p, std::uint64_t seed
   return chamber::Simulate(p, Sensor(), o);
 }
 
-struct Cli : ::testing::Test {
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() /
-          ("thermocal_fit_cli_" + std::to_string(::getpid()) + "_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir);
-  }
-  void TearDown() override {
-    if (!std::getenv("THERMOCAL_KEEP_TEST_DIR")) fs::remove_all(dir);
-  }
-  std::string P(const std::string& name) const { return (dir / name).string(); }
-  int Run(const std::string& args, std::string* err = nullptr) const {
-    const std::string e = P("stderr.txt");
-    const std::string cmd =
-        std::string(THERMOCAL_BINARY) + " " + args + " >" + P("stdout.txt") + " 2>" + e;
-    const int rc = std::system(cmd.c_str());
-    if (err) {
-      std::ifstream in(e);
-      std::stringstream ss;
-      ss << in.rdbuf();
-      *err = ss.str();
-    }
-    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  }
+struct Cli : thermocal::testing::CliFixture {
+  Cli() : CliFixture("fit-cli") {}
 };
 
 const chamber::Profile& ProfileA() {
@@ -110,7 +86,7 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
   const auto a = Simulate(ProfileA(), 1);
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
   std::string err;
-  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("model.json"), &err), 0) << err;
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("model.json"), nullptr, &err), 0) << err;
   const ModelFile m = ReadModelFile(P("model.json"));
   ASSERT_EQ(m.channels.size(), 2u);
   const ChannelModel* g = m.Find(Column::kGyroX);
@@ -144,9 +120,9 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
   // A second run, other ramp rates and range: compensate through the CLI.
   const auto b = Simulate(ProfileB(), 2);
   chamber::WriteCanonicalCsvFile(P("b.csv"), b.log);
-  ASSERT_EQ(
-      Run("compensate " + P("model.json") + " " + P("b.csv") + " --out " + P("b_corr.csv"), &err),
-      0)
+  ASSERT_EQ(Run("compensate " + P("model.json") + " " + P("b.csv") + " --out " + P("b_corr.csv"),
+                nullptr, &err),
+            0)
       << err;
   const chamber::ChamberLog corr = chamber::ReadLog(P("b_corr.csv"), chamber::ReadOptions{});
   ASSERT_EQ(corr.rows(), b.log.rows());
@@ -160,12 +136,12 @@ TEST_F(Cli, FitAndCompensateRoundTrip) {
   // The flight stacks' cubic in T on the same data.
   ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("cubic.json") +
                     " --order 3 --dtdt-order off --rbf off --drift off",
-                &err),
+                nullptr, &err),
             0)
       << err;
-  ASSERT_EQ(
-      Run("compensate " + P("cubic.json") + " " + P("b.csv") + " --out " + P("b_cubic.csv"), &err),
-      0)
+  ASSERT_EQ(Run("compensate " + P("cubic.json") + " " + P("b.csv") + " --out " + P("b_cubic.csv"),
+                nullptr, &err),
+            0)
       << err;
   const chamber::ChamberLog cub = chamber::ReadLog(P("b_cubic.csv"), chamber::ReadOptions{});
   const HysteresisStat hc = test_support::SimHysteresis(cub[Column::kGyroX], b, kGyroSigma);
@@ -197,8 +173,9 @@ TEST_F(Cli, LongStructureLagIsFittedStoredAndCompensated) {
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
   chamber::WriteCanonicalCsvFile(P("b.csv"), b.log);
   std::string err;
-  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("lag.json"), &err), 0) << err;
-  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("nolag.json") + " --structure-lag-s off", &err),
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("lag.json"), nullptr, &err), 0) << err;
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("nolag.json") + " --structure-lag-s off",
+                nullptr, &err),
             0)
       << err;
   const ModelFile m = ReadModelFile(P("lag.json"));
@@ -210,7 +187,7 @@ TEST_F(Cli, LongStructureLagIsFittedStoredAndCompensated) {
   for (const char* model : {"lag", "nolag"})
     ASSERT_EQ(Run(std::string("compensate ") + P(std::string(model) + ".json") + " " + P("b.csv") +
                       " --out " + P(std::string(model) + "_b.csv"),
-                  &err),
+                  nullptr, &err),
               0)
         << err;
   const auto with = chamber::ReadLog(P("lag_b.csv"), chamber::ReadOptions{});
@@ -228,7 +205,8 @@ TEST_F(Cli, CompensateClampsOutsideTheCalibratedRangeAndMarksTheRows) {
   const auto a = Simulate(MakeProfile(25, {{10, 0}, {50, 2.0}, {10, 0}, {0, 2.0}, {10, 0}}), 3);
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
   std::string err;
-  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --channels gyro_x", &err), 0)
+  ASSERT_EQ(
+      Run("fit " + P("a.csv") + " --out " + P("m.json") + " --channels gyro_x", nullptr, &err), 0)
       << err;
   const ModelFile m = ReadModelFile(P("m.json"));
   ASSERT_EQ(m.channels.size(), 1u);
@@ -249,7 +227,9 @@ TEST_F(Cli, CompensateClampsOutsideTheCalibratedRangeAndMarksTheRows) {
   }
   // The CSV carries the marks in the extra column.
   chamber::WriteCanonicalCsvFile(P("b.csv"), b.log);
-  ASSERT_EQ(Run("compensate " + P("m.json") + " " + P("b.csv") + " --out " + P("c.csv"), &err), 0)
+  ASSERT_EQ(
+      Run("compensate " + P("m.json") + " " + P("b.csv") + " --out " + P("c.csv"), nullptr, &err),
+      0)
       << err;
   std::ifstream in2(P("c.csv"));
   std::string line;
@@ -278,8 +258,9 @@ TEST_F(Cli, BadModelFilesExitTwoAndWriteNothing) {
   for (const auto& [text, msg] : bad) {
     std::ofstream(P("bad.json")) << text;
     std::string err;
-    EXPECT_EQ(
-        Run("compensate " + P("bad.json") + " " + P("a.csv") + " --out " + P("out.csv"), &err), 2);
+    EXPECT_EQ(Run("compensate " + P("bad.json") + " " + P("a.csv") + " --out " + P("out.csv"),
+                  nullptr, &err),
+              2);
     EXPECT_NE(err.find(msg), std::string::npos) << err;
     EXPECT_NE(err.find("bad.json"), std::string::npos) << err;
     EXPECT_FALSE(fs::exists(P("out.csv")));
@@ -288,22 +269,23 @@ TEST_F(Cli, BadModelFilesExitTwoAndWriteNothing) {
   std::string err;
   ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") +
                     " --channels gyro_x --order 2 --dtdt-order off --rbf off --drift off",
-                &err),
+                nullptr, &err),
             0)
       << err;
   std::ifstream in(P("m.json"));
   nlohmann::json j = nlohmann::json::parse(in);
   j["channels"]["gyro_x_rad_s"]["terms"]["poly_order"] = "three";
   std::ofstream(P("typed.json")) << j.dump();
-  EXPECT_EQ(
-      Run("compensate " + P("typed.json") + " " + P("a.csv") + " --out " + P("out.csv"), &err), 2);
+  EXPECT_EQ(Run("compensate " + P("typed.json") + " " + P("a.csv") + " --out " + P("out.csv"),
+                nullptr, &err),
+            2);
   EXPECT_NE(err.find("/channels/gyro_x_rad_s/terms/poly_order: expected an integer"),
             std::string::npos)
       << err;
   EXPECT_FALSE(fs::exists(P("out.csv")));
-  EXPECT_EQ(
-      Run("compensate " + P("missing.json") + " " + P("a.csv") + " --out " + P("out.csv"), &err),
-      2);
+  EXPECT_EQ(Run("compensate " + P("missing.json") + " " + P("a.csv") + " --out " + P("out.csv"),
+                nullptr, &err),
+            2);
   EXPECT_FALSE(fs::exists(P("out.csv")));
 }
 
@@ -315,7 +297,8 @@ TEST_F(Cli, FitRefusalsExitTwoWithTheReason) {
   const auto a = Simulate(MakeProfile(-20, {{70, 1.0}}), 6);
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
   std::string err;
-  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --dtdt-order 1", &err), 0);
+  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --dtdt-order 1", nullptr, &err),
+            0);
   EXPECT_NE(err.find("thermocal: warning: accel_z_m_s2: the highest dT/dt coefficient d1 = "),
             std::string::npos)
       << err;
@@ -325,9 +308,9 @@ TEST_F(Cli, FitRefusalsExitTwoWithTheReason) {
   ASSERT_TRUE(fs::exists(P("m.json")));
   EXPECT_GE(ReadModelFile(P("m.json")).Find(Column::kAccelZ)->warnings.size(), 2u);
   fs::remove(P("m.json"));
-  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --order 11", &err), 2);
+  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --order 11", nullptr, &err), 2);
   EXPECT_FALSE(fs::exists(P("m.json")));
-  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --loss bogus", &err), 2);
+  EXPECT_EQ(Run("fit " + P("a.csv") + " --out " + P("m.json") + " --loss bogus", nullptr, &err), 2);
   EXPECT_NE(err.find("--loss: 'bogus': expected none, huber or cauchy"), std::string::npos) << err;
 }
 

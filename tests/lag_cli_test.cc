@@ -4,8 +4,6 @@
 // leaves at most twice the hysteresis that the die-thermometer calibration leaves (or the noise
 // level of the statistic, whichever is larger); refusals with exit code 2 and nothing written.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -22,6 +20,7 @@
 #include "chamber/reader.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "sim_hysteresis.h"
 
 namespace thermocal {
@@ -44,33 +43,10 @@ chamber::SimulationResult Simulate(const std::string& profile, std::uint64_t see
   return chamber::Simulate(p, s, o);
 }
 
-std::string Slurp(const fs::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::Slurp;
 
-struct LagCli : ::testing::Test {
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() /
-          ("thermocal_lag_cli_" + std::to_string(::getpid()) + "_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  void TearDown() override {
-    if (!std::getenv("THERMOCAL_KEEP_TEST_DIR")) fs::remove_all(dir);
-  }
-  std::string P(const std::string& name) const { return (dir / name).string(); }
-  int Run(const std::string& args, std::string* err = nullptr) const {
-    const std::string cmd = std::string(THERMOCAL_BINARY) + " --quiet " + args + " >" +
-                            P("stdout.txt") + " 2>" + P("stderr.txt");
-    const int rc = std::system(cmd.c_str());
-    if (err) *err = Slurp(P("stderr.txt"));
-    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  }
+struct LagCli : testing::CliFixture {
+  LagCli() : CliFixture("lag-cli", /*quiet=*/true) {}
 };
 
 using test_support::HysteresisStat;
@@ -81,7 +57,8 @@ TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
   std::string err;
 
   // 1. The lag from the case to the die: tau = the die's time constant, q = the self-heating.
-  ASSERT_EQ(Run("lag " + P("a.csv") + " --drive case --nodes 1 --out " + P("lag.json"), &err), 0)
+  ASSERT_EQ(
+      Run("lag " + P("a.csv") + " --drive case --nodes 1 --out " + P("lag.json"), nullptr, &err), 0)
       << err;
   const json lag = json::parse(Slurp(P("lag.json")));
   EXPECT_EQ(lag.at("format"), "thermocal.lag");
@@ -93,10 +70,10 @@ TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
   EXPECT_NEAR(lag.at("model").at("self_heating_c").get<double>(), q, 0.05);
 
   // 2. Offsets fitted on the die thermometer, and on the lag-predicted temperature.
-  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("die.json"), &err), 0) << err;
+  ASSERT_EQ(Run("fit " + P("a.csv") + " --out " + P("die.json"), nullptr, &err), 0) << err;
   ASSERT_EQ(Run("fit --temperature lag --lag " + P("lag.json") + " " + P("a.csv") + " --out " +
                     P("case.json"),
-                &err),
+                nullptr, &err),
             0)
       << err;
   const json cm = json::parse(Slurp(P("case.json")));
@@ -110,11 +87,12 @@ TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
   b_case[Column::kSensorTemp].clear();
   ASSERT_FALSE(b_case.Has(Column::kSensorTemp));
   chamber::WriteCanonicalCsvFile(P("b_case.csv"), b_case);
-  ASSERT_EQ(
-      Run("compensate " + P("die.json") + " " + P("b.csv") + " --out " + P("b_die.csv"), &err), 0)
+  ASSERT_EQ(Run("compensate " + P("die.json") + " " + P("b.csv") + " --out " + P("b_die.csv"),
+                nullptr, &err),
+            0)
       << err;
   ASSERT_EQ(Run("compensate " + P("case.json") + " " + P("b_case.csv") + " --out " + P("b_lag.csv"),
-                &err),
+                nullptr, &err),
             0)
       << err;
   const chamber::ChamberLog die = chamber::ReadLog(P("b_die.csv"), chamber::ReadOptions{});
@@ -136,7 +114,7 @@ TEST_F(LagCli, CalibratesFromTheCaseTemperatureAlone) {
   // 4. validate takes the same path: the case-only log gets a full report.
   ASSERT_EQ(Run("validate " + P("case.json") + " " + P("b_case.csv") + " --no-html --report " +
                     P("report"),
-                &err),
+                nullptr, &err),
             0)
       << err;
   const json rep = json::parse(Slurp(P("report/report.json")));
@@ -148,7 +126,7 @@ TEST_F(LagCli, RefusalsExitTwoAndWriteNothing) {
   chamber::WriteCanonicalCsvFile(P("a.csv"), a.log);
   std::string err;
   // --temperature lag without a lag model.
-  EXPECT_EQ(Run("fit --temperature lag " + P("a.csv") + " --out " + P("m.json"), &err), 2);
+  EXPECT_EQ(Run("fit --temperature lag " + P("a.csv") + " --out " + P("m.json"), nullptr, &err), 2);
   EXPECT_NE(err.find("--lag"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(P("m.json")));
 
@@ -156,24 +134,29 @@ TEST_F(LagCli, RefusalsExitTwoAndWriteNothing) {
   chamber::ChamberLog flat = a.log;
   for (double& v : flat[Column::kCaseTemp]) v = 25.0;
   chamber::WriteCanonicalCsvFile(P("flat.csv"), flat);
-  EXPECT_EQ(Run("lag " + P("flat.csv") + " --drive case --out " + P("lag.json"), &err), 2);
+  EXPECT_EQ(Run("lag " + P("flat.csv") + " --drive case --out " + P("lag.json"), nullptr, &err), 2);
   EXPECT_FALSE(fs::exists(P("lag.json"))) << err;
   EXPECT_FALSE(err.empty());
 
   // A model on the lag temperature applied to a log without the drive column.
-  ASSERT_EQ(Run("lag " + P("a.csv") + " --drive case --out " + P("lag.json"), &err), 0) << err;
-  ASSERT_EQ(Run("fit --lag " + P("lag.json") + " " + P("a.csv") + " --out " + P("m.json"), &err), 0)
+  ASSERT_EQ(Run("lag " + P("a.csv") + " --drive case --out " + P("lag.json"), nullptr, &err), 0)
+      << err;
+  ASSERT_EQ(
+      Run("fit --lag " + P("lag.json") + " " + P("a.csv") + " --out " + P("m.json"), nullptr, &err),
+      0)
       << err;
   chamber::ChamberLog no_case = a.log;
   no_case[Column::kCaseTemp].clear();
   chamber::WriteCanonicalCsvFile(P("no_case.csv"), no_case);
-  EXPECT_EQ(
-      Run("compensate " + P("m.json") + " " + P("no_case.csv") + " --out " + P("c.csv"), &err), 2);
+  EXPECT_EQ(Run("compensate " + P("m.json") + " " + P("no_case.csv") + " --out " + P("c.csv"),
+                nullptr, &err),
+            2);
   EXPECT_NE(err.find("case_temp_c"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(P("c.csv")));
   // A lag.json that is not one.
   { std::ofstream(P("bad.json")) << R"({"format": "thermocal.model", "version": 1})"; }
-  EXPECT_EQ(Run("fit --lag " + P("bad.json") + " " + P("a.csv") + " --out " + P("m2.json"), &err),
+  EXPECT_EQ(Run("fit --lag " + P("bad.json") + " " + P("a.csv") + " --out " + P("m2.json"), nullptr,
+                &err),
             2);
   EXPECT_NE(err.find("bad.json"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(P("m2.json")));

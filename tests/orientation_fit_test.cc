@@ -5,9 +5,6 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -19,6 +16,7 @@
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "fit_pipeline.h"
 #include "model_io.h"
 
@@ -160,32 +158,10 @@ TEST(OrientationFit, AZUpRunIsUnaffected) {
     EXPECT_EQ(f.model.channels[c].model.parameters(), d.model.channels[c].model.parameters());
 }
 
-struct Cli : ::testing::Test {
-  fs::path dir;
-  void SetUp() override {
-    dir = fs::temp_directory_path() /
-          ("thermocal_orientation_" + std::to_string(::getpid()) + "_" +
-           ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir);
-  }
-  void TearDown() override {
-    if (!std::getenv("THERMOCAL_KEEP_TEST_DIR")) fs::remove_all(dir);
-  }
-  std::string P(const std::string& name) const { return (dir / name).string(); }
-  static std::string Slurp(const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-  int Run(const std::string& args, std::string* out, std::string* err) const {
-    const std::string cmd =
-        std::string(THERMOCAL_BINARY) + " " + args + " >" + P("out.txt") + " 2>" + P("err.txt");
-    const int rc = std::system(cmd.c_str());
-    *out = Slurp(P("out.txt"));
-    *err = Slurp(P("err.txt"));
-    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
-  }
+using thermocal::testing::Slurp;
+
+struct Cli : thermocal::testing::CliFixture {
+  Cli() : CliFixture("orientation") {}
 };
 
 TEST_F(Cli, FitRefusesOrFitsTheDominantOrientationAndSaysSo) {
