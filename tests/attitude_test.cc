@@ -11,27 +11,14 @@
 #include "chamber/input_error.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
+#include "input_error_test_util.h"
+#include "profile_test_util.h"
 
 namespace thermocal::chamber {
 namespace {
 
-/// Expects `f` to throw InputError whose message contains every needle.
-template <typename F>
-void ExpectInputError(F&& f, std::initializer_list<std::string> needles) {
-  try {
-    f();
-    ADD_FAILURE() << "expected InputError";
-  } catch (const InputError& e) {
-    for (const std::string& n : needles)
-      EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
-          << "message '" << e.what() << "' lacks '" << n << "'";
-  }
-}
-
-std::string ProfileText(const std::string& steps, const std::string& extra = "") {
-  return R"({"format": "thermocal.profile", "version": 1, "start_c": 20.0, )" + extra +
-         R"("steps": [)" + steps + "]}";
-}
+using testing::ExpectInputError;
+using testing::ProfileText;
 
 /// Noise-free channels: gyro_x with a temperature polynomial, accel_z with gravity on +z.
 SensorDescription QuietSensor() {

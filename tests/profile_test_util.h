@@ -1,6 +1,8 @@
 #pragma once
-// A chamber profile from a list of steps, for the tests that simulate runs through the CLI.
+// A chamber profile from a list of steps, for the tests that simulate runs through the CLI, and
+// the text of a profile document around given steps, for the tests of its parsing.
 #include <cmath>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -31,6 +33,13 @@ inline chamber::Profile ProfileFromSteps(double start_c,
     p.steps.push_back(s);
   }
   return p;
+}
+
+/// A profile document (format, version, start_c 20) with `steps` (JSON objects, comma-separated)
+/// and `extra` members (each followed by a comma) before them.
+inline std::string ProfileText(const std::string& steps, const std::string& extra = "") {
+  return R"({"format": "thermocal.profile", "version": 1, "start_c": 20.0, )" + extra +
+         R"("steps": [)" + steps + "]}";
 }
 
 }  // namespace thermocal::testing

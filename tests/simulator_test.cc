@@ -18,6 +18,8 @@
 #include "chamber/profile.h"
 #include "chamber/reader.h"
 #include "chamber/writer.h"
+#include "input_error_test_util.h"
+#include "profile_test_util.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -26,23 +28,8 @@ namespace fs = std::filesystem;
 
 const std::string kSourceDir = THERMOCAL_SOURCE_DIR;
 
-/// Expects `f` to throw InputError whose message contains every needle.
-template <typename F>
-void ExpectInputError(F&& f, std::initializer_list<std::string> needles) {
-  try {
-    f();
-    ADD_FAILURE() << "expected InputError";
-  } catch (const InputError& e) {
-    for (const std::string& n : needles)
-      EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
-          << "message '" << e.what() << "' lacks '" << n << "'";
-  }
-}
-
-std::string ProfileText(const std::string& steps, const std::string& extra = "") {
-  return R"({"format": "thermocal.profile", "version": 1, "start_c": 20.0, )" + extra +
-         R"("steps": [)" + steps + "]}";
-}
+using testing::ExpectInputError;
+using testing::ProfileText;
 
 // --------------------------------------------------------------------------------------------
 // Profiles
