@@ -26,21 +26,8 @@ using nlohmann::json;
 constexpr double kSigma = 2e-4;  // the simulated channels' white noise per sample (Sensor())
 constexpr double kTau0 = 1.0;    // 1 Hz
 
-class ValidateAllan : public ::testing::Test {
+class ValidateAllan : public ValidateSuite<1> {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() /
-                        ("thermocal-validate-allan-" + std::to_string(::getpid())));
-    fs::remove_all(*dir_);
-    fs::create_directories(*dir_);
-    WriteValidateTestData(*dir_, 1);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-  }
-  static fs::path P(const std::string& name) { return *dir_ / name; }
-
   /// Simulates `profile` (1 Hz, the sensor of validate_test_data.h) into dir/name.
   static void SimulateRun(const std::string& profile, const std::string& name, unsigned seed) {
     chamber::SimulationOptions o;
@@ -52,18 +39,10 @@ class ValidateAllan : public ::testing::Test {
 
   /// Runs `thermocal validate model.json LOG --report DIR`; returns the exit code.
   static int RunValidate(const fs::path& log, const fs::path& report, std::string* out) {
-    const fs::path captured = *dir_ / "cmd.out";
-    const std::string cmd = std::string(THERMOCAL_BINARY) + " -q validate " +
-                            P("model.json").string() + " " + log.string() + " --report " +
-                            report.string() + " > " + captured.string() + " 2>&1";
-    const int st = std::system(cmd.c_str());
-    *out = Slurp(captured);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return ValidateSuite::RunValidate(
+        P("model.json").string() + " " + log.string() + " --report " + report.string(), out);
   }
-
-  static fs::path* dir_;
 };
-fs::path* ValidateAllan::dir_ = nullptr;
 
 TEST_F(ValidateAllan, WhiteNoiseOnTheSoaksGivesItsRandomWalkAndTheMinusHalfSlope) {
   std::string out;

@@ -25,41 +25,15 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-class ValidateCli : public ::testing::Test {
+class ValidateCli : public ValidateSuite<2> {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() /
-                        ("thermocal-validate-cli-" + std::to_string(::getpid())));
-    fs::remove_all(*dir_);
-    fs::create_directories(*dir_);
-    WriteValidateTestData(*dir_, 2);
-  }
-  static void TearDownTestSuite() {
-    fs::remove_all(*dir_);
-    delete dir_;
-  }
-
-  static fs::path P(const std::string& name) { return *dir_ / name; }
-
-  /// Runs `thermocal validate <args>`; returns the exit code; output in `out`.
-  static int RunValidate(const std::string& args, std::string* out = nullptr) {
-    const fs::path log = *dir_ / "cmd.out";
-    const std::string cmd =
-        std::string(THERMOCAL_BINARY) + " -q validate " + args + " > " + log.string() + " 2>&1";
-    const int st = std::system(cmd.c_str());
-    if (out) *out = Slurp(log);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  }
   static std::string Base() {
     return P("model.json").string() + " " + P("run0.csv").string() + " --report ";
   }
   static void WriteSpec(const std::string& name, const std::string& text) {
     std::ofstream(P(name)) << text;
   }
-
-  static fs::path* dir_;
 };
-fs::path* ValidateCli::dir_ = nullptr;
 
 TEST_F(ValidateCli, NoSpecExitsZeroWithAFullReport) {
   std::string out;

@@ -1,12 +1,17 @@
 #pragma once
-// Test data for `thermocal validate` (tests/validate_cli_test.cc, tests/report_render_test.cc):
+// Test data for `thermocal validate` (tests/validate_cli_test.cc, tests/validate_allan_test.cc,
+// tests/report_render_test.cc), and ValidateSuite, the suite fixture of the two CLI tests:
 // simulated chamber runs (chamber/simulator.h, written with chamber/writer.h) and the simulator's
 // truth written as model.json in code (WriteModelFile). The truth per channel is the offset
 // c0 + c1 (T - 25) + c2 (T - 25)^2 plus a constant dT/dt coefficient d, which the Chebyshev model
 // on [-15, 65] degC (x = (T - 25) / 40, h = 40) holds exactly: a0 = c0 + c2 h^2 / 2, a1 = c1 h,
 // a2 = c2 h^2 / 2, d0 = d. Run k has the turn-on offset k * 1e-3.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 #include <Eigen/Core>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -107,5 +112,38 @@ inline void WriteValidateTestData(const std::filesystem::path& dir, int runs) {
   }
   cli::WriteModelFile((dir / "model.json").string(), TrueModel());
 }
+
+/// The suite fixture of the validate CLI tests: one directory for the whole suite (removed after
+/// it) holding WriteValidateTestData's `Runs` runs and model.json, P(name) for a path in it, and
+/// RunValidate.
+template <int Runs>
+class ValidateSuite : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(fs::temp_directory_path() / ("thermocal-validate-" + std::to_string(Runs) +
+                                                     "-" + std::to_string(::getpid())));
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    WriteValidateTestData(*dir_, Runs);
+  }
+  static void TearDownTestSuite() {
+    fs::remove_all(*dir_);
+    delete dir_;
+  }
+
+  static fs::path P(const std::string& name) { return *dir_ / name; }
+
+  /// Runs `thermocal -q validate <args>`; returns the exit code; stdout and stderr in `out`.
+  static int RunValidate(const std::string& args, std::string* out = nullptr) {
+    const fs::path log = *dir_ / "cmd.out";
+    const std::string cmd =
+        std::string(THERMOCAL_BINARY) + " -q validate " + args + " > " + log.string() + " 2>&1";
+    const int st = std::system(cmd.c_str());
+    if (out) *out = Slurp(log);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  }
+
+  inline static fs::path* dir_ = nullptr;
+};
 
 }  // namespace thermocal
