@@ -23,10 +23,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class ReaderTest : public testing::ReaderFixture {};
-
-constexpr double kTight = testing::kReaderTight;
-const std::string& kHeader = testing::kReaderHeader;
+using namespace thermocal::testing;  // ReaderTest, kTight, kHeader (reader_test_util.h)
 
 // ---------------------------------------------------------------------------------------------
 // The real BMI270 serial captures
@@ -124,10 +121,6 @@ TEST(ReaderRealData, Bmi270SharedOriginals) {
 
 // ---------------------------------------------------------------------------------------------
 // The command line: thermocal check
-
-using testing::RunResult;
-using testing::RunThermocal;
-using testing::TempDir;
 
 std::vector<std::string> Listing(const fs::path& d) {
   std::vector<std::string> v;

@@ -33,7 +33,7 @@ namespace {
 namespace fs = std::filesystem;
 
 // The shared reader fixture (reader_test_util.h): a directory per test, Write, ErrorOf, ExpectHas.
-class Robust : public testing::ReaderFixture {};
+class Robust : public testing::ReaderTest {};
 
 /// Peak resident memory of this process so far, bytes.
 std::size_t PeakRss() {

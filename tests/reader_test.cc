@@ -21,10 +21,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class ReaderTest : public testing::ReaderFixture {};
-
-constexpr double kTight = testing::kReaderTight;
-const std::string& kHeader = testing::kReaderHeader;
+using namespace thermocal::testing;  // ReaderTest, kTight, kHeader (reader_test_util.h)
 
 // ---------------------------------------------------------------------------------------------
 // Canonical CSV

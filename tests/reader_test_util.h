@@ -1,8 +1,8 @@
 #pragma once
 /// \file reader_test_util.h
-/// \brief The fixture of the reader's tests (reader_test, reader_units_test, reader_bmi270_test,
-/// reader_robustness_test): a temporary directory per test, files written into it, and the
-/// checks of an InputError's file:line:column and message.
+/// \brief ReaderTest, the fixture of the reader's tests (reader_test, reader_units_test,
+/// reader_bmi270_test, reader_robustness_test): a temporary directory per test, files written into
+/// it, and the checks of an InputError's file:line:column and message.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -17,12 +17,12 @@ namespace thermocal::testing {
 
 /// Values are parsed by std::from_chars (correctly rounded) and converted with one multiply-add,
 /// so conversions agree with the same expression in the test to within a couple of ulps.
-inline constexpr double kReaderTight = 1e-12;
+inline constexpr double kTight = 1e-12;
 
 /// The canonical header of the small logs of the tests.
-inline const std::string kReaderHeader = "time_s,sensor_temp_c,gyro_x_rad_s\n";
+inline const std::string kHeader = "time_s,sensor_temp_c,gyro_x_rad_s\n";
 
-class ReaderFixture : public ::testing::Test {
+class ReaderTest : public ::testing::Test {
  protected:
   /// Writes `content` (bytes as given) to `name` in the test's directory; returns its path.
   std::string Write(const std::string& name, const std::string& content) {

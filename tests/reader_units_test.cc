@@ -20,10 +20,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-class ReaderTest : public testing::ReaderFixture {};
-
-constexpr double kTight = testing::kReaderTight;
-const std::string& kHeader = testing::kReaderHeader;
+using namespace thermocal::testing;  // ReaderTest, kTight, kHeader (reader_test_util.h)
 
 // ---------------------------------------------------------------------------------------------
 // Column maps and units
