@@ -117,9 +117,10 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
     if (s.used_ceres)
       fmt::print(out, "  Ceres: {} after {} iterations{}\n", s.ceres_termination,
                  s.ceres_iterations,
-                 c.loss != "none" ? fmt::format(", {:.2f} % observations beyond the {} loss scale",
-                                                100.0 * s.outlier_fraction, c.loss)
-                                  : std::string());
+                 c.loss != models::RobustLoss::kNone
+                     ? fmt::format(", {:.2f} % observations beyond the {} loss scale",
+                                   100.0 * s.outlier_fraction, models::ToString(c.loss))
+                     : std::string());
     if (!c.candidates.empty()) {
       // The chosen one and the best few by score.
       std::vector<const SelectionRecord*> scored;

@@ -23,6 +23,7 @@
 #include "log_options.h"
 #include "positions_output.h"
 #include "progress.h"
+#include "thermal_models/hysteresis.h"
 #include "thermocal_version.h"
 
 namespace thermocal::cli {
@@ -63,7 +64,7 @@ void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log
     const chamber::Segment& s = seg.segments[i];
     fmt::print(out,
                "{:>4}  {:<8} {:>12.1f} {:>12.1f} {:>12.1f} {:>9.2f} {:>9.2f} {:>14.3f} {:>9}\n", i,
-               chamber::ToString(s.kind), s.start_s, s.end_s, s.duration_s() / 60.0, s.start_c,
+               models::BranchName(s.kind), s.start_s, s.end_s, s.duration_s() / 60.0, s.start_c,
                s.end_c, Tidy(s.mean_rate_c_per_min, 3), s.samples());
   }
   const double span = seg.temp_max_c - seg.temp_min_c;
@@ -72,17 +73,17 @@ void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log
              seg.time_end_s, (seg.time_end_s - seg.time_start_s) / 3600.0, log.rows());
   fmt::print(out, "  temperature:    {:.2f} .. {:.2f} degC (span {:.2f} degC)\n", seg.temp_min_c,
              seg.temp_max_c, span);
-  using chamber::SegmentKind;
+  using models::Branch;
   fmt::print(
       out, "  heating:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
-      seg.Count(SegmentKind::kHeating), seg.TotalDuration(SegmentKind::kHeating) / 60.0,
+      seg.Count(Branch::kHeating), seg.TotalDuration(Branch::kHeating) / 60.0,
       seg.heating_coverage_c, Percent(seg.heating_coverage_c, span));
   fmt::print(
       out, "  cooling:        {} ramps, {:.1f} min, covering {:.2f} degC ({:.0f} % of the span)\n",
-      seg.Count(SegmentKind::kCooling), seg.TotalDuration(SegmentKind::kCooling) / 60.0,
+      seg.Count(Branch::kCooling), seg.TotalDuration(Branch::kCooling) / 60.0,
       seg.cooling_coverage_c, Percent(seg.cooling_coverage_c, span));
-  fmt::print(out, "  soaks:          {}, {:.1f} min\n", seg.Count(SegmentKind::kSoak),
-             seg.TotalDuration(SegmentKind::kSoak) / 60.0);
+  fmt::print(out, "  soaks:          {}, {:.1f} min\n", seg.Count(Branch::kSoak),
+             seg.TotalDuration(Branch::kSoak) / 60.0);
   fmt::print(out, "  gaps:           {}\n", seg.gaps);
   for (const chamber::TimeGap& g : log.report.gaps)
     fmt::print(out, "    line {}: {:.1f} s -> {:.1f} s ({:.1f} s)\n", g.line, g.start_s, g.end_s,

@@ -17,18 +17,6 @@
 namespace thermocal::cli {
 namespace {
 
-models::Branch BranchOf(chamber::SegmentKind k) {
-  switch (k) {
-    case chamber::SegmentKind::kHeating:
-      return models::Branch::kHeating;
-    case chamber::SegmentKind::kCooling:
-      return models::Branch::kCooling;
-    case chamber::SegmentKind::kSoak:
-      break;
-  }
-  return models::Branch::kSoak;
-}
-
 TemperatureSource DefaultSource(const std::vector<const chamber::ChamberLog*>& logs) {
   for (chamber::Column c : chamber::kTemperatureColumns) {
     bool all = true;
@@ -335,7 +323,7 @@ LogSpans SpansOf(const chamber::Segmentation& seg, const std::optional<RowRanges
   LogSpans s;
   for (std::size_t i = 0; i < seg.segments.size(); ++i) {
     const chamber::Segment& sg = seg.segments[i];
-    s.spans.push_back({sg.begin_row, sg.end_row, BranchOf(sg.kind)});
+    s.spans.push_back({sg.begin_row, sg.end_row, sg.kind});
     s.segment.push_back(i);
   }
   if (ranges) CutToRanges(*ranges, &s.spans, &s.segment);
@@ -353,8 +341,7 @@ FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
                        PooledObservations* pooled, ModelFile* mf) {
   for (std::size_t i = 0; i < spans.spans.size(); ++i) {
     const chamber::Segment& sg = seg.segments[spans.segment[i]];
-    pooled->segment_table.push_back(
-        {li, spans.segment[i], std::string(chamber::ToString(sg.kind)), 0, 0.0});
+    pooled->segment_table.push_back({li, spans.segment[i], sg.kind, 0, 0.0});
   }
   std::vector<std::span<const double>> all_channels;
   for (int i = 0; i < chamber::kNumSensorChannels; ++i)
@@ -444,8 +431,8 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
     cm.structure_tau_s = lags[c].kept ? lags[c].tau_s : 0.0;
     cm.structure_lag_note = lags[c].reason;
     cm.structure_lag_trials = lags[c].trials;
-    cm.loss = std::string(models::ToString(options.fit.loss));
-    cm.weighting = std::string(models::ToString(options.fit.weighting));
+    cm.loss = options.fit.loss;
+    cm.weighting = options.fit.weighting;
     result->model.channels.push_back(std::move(cm));
     result->summaries.push_back(fit.summary);
     if (c + 1 < nc) say_fitting(c + 1);

@@ -10,7 +10,9 @@
 #include "chamber/input_error.h"
 #include "chamber/json_fields.h"
 #include "chamber/output_file.h"
+#include "chamber/segmentation.h"
 #include "chamber/text_encoding.h"
+#include "thermal_models/hysteresis.h"
 
 namespace thermocal::cli {
 namespace {
@@ -49,7 +51,7 @@ json ChannelJson(const ChannelModel& c) {
   for (const SegmentMetrics& s : c.segments)
     segs.push_back({{"log", s.log},
                     {"index", s.index},
-                    {"kind", s.kind},
+                    {"kind", models::BranchName(s.kind)},
                     {"samples", s.samples},
                     {"residual_rms", Num(s.residual_rms)}});
   json cands = json::array();
@@ -83,8 +85,8 @@ json ChannelJson(const ChannelModel& c) {
             {"samples", c.samples},
             {"segments", segs}}},
           {"fit",
-           {{"loss", c.loss},
-            {"weighting", c.weighting},
+           {{"loss", models::ToString(c.loss)},
+            {"weighting", models::ToString(c.weighting)},
             {"ceres_termination", c.ceres_termination},
             {"ceres_iterations", c.ceres_iterations}}},
           {"selection", {{"candidates", cands}, {"excluded", c.excluded}}},
@@ -201,6 +203,16 @@ models::OffsetModel OffsetModelFrom(const JsonField& n, ChannelModel* c) {
   return model;
 }
 
+// A segment's kind ("heating", "cooling", "soak").
+models::Branch SegmentKindFrom(const JsonField& f) {
+  const std::string kind = f.String();
+  const auto k = chamber::SegmentKindFromString(kind);
+  if (!k)
+    f.Fail("unknown segment kind \"" + chamber::ValidUtf8(kind) +
+           "\" (expected heating, cooling or soak)");
+  return *k;
+}
+
 // "metrics": the fit's figures and its per-segment residuals.
 void MetricsFrom(const JsonField& met, ChannelModel* c) {
   c->sigma_before = met["sigma_before"].NumberOrNull();
@@ -213,7 +225,7 @@ void MetricsFrom(const JsonField& met, ChannelModel* c) {
   const JsonField segs = met["segments"];
   for (std::size_t i = 0; i < segs.Size(); ++i) {
     const JsonField s = segs.At(i);
-    c->segments.push_back({s["log"].Count(), s["index"].Count(), s["kind"].String(),
+    c->segments.push_back({s["log"].Count(), s["index"].Count(), SegmentKindFrom(s["kind"]),
                            s["samples"].Count(), s["residual_rms"].NumberOrNull()});
   }
 }
@@ -221,8 +233,18 @@ void MetricsFrom(const JsonField& met, ChannelModel* c) {
 // "fit" (loss, weighting, the solver's termination) and "selection" (candidates, exclusions).
 void FitAndSelectionFrom(const JsonField& n, ChannelModel* c) {
   const JsonField fit = n["fit"];
-  c->loss = fit["loss"].String();
-  c->weighting = fit["weighting"].String();
+  const std::string loss = fit["loss"].String();
+  const auto l = models::RobustLossFromString(loss);
+  if (!l)
+    fit["loss"].Fail("unknown loss \"" + chamber::ValidUtf8(loss) +
+                     "\" (expected none, huber or cauchy)");
+  c->loss = *l;
+  const std::string weighting = fit["weighting"].String();
+  const auto w = models::WeightingFromString(weighting);
+  if (!w)
+    fit["weighting"].Fail("unknown weighting \"" + chamber::ValidUtf8(weighting) +
+                          "\" (expected temperature or time)");
+  c->weighting = *w;
   c->ceres_termination = fit["ceres_termination"].String();
   c->ceres_iterations = static_cast<int>(fit["ceres_iterations"].Int(0, INT32_MAX));
   const JsonField sel = n["selection"];

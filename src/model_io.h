@@ -67,9 +67,9 @@ std::optional<chamber::Column> TemperatureColumn(TemperatureSource s);
 TemperatureSource SourceOfColumn(chamber::Column c);  ///< c must be a temperature column
 
 struct SegmentMetrics {
-  std::size_t log = 0;    ///< index into provenance.inputs
-  std::size_t index = 0;  ///< segment index within that log
-  std::string kind;       ///< "heating", "cooling", "soak"
+  std::size_t log = 0;                          ///< index into provenance.inputs
+  std::size_t index = 0;                        ///< segment index within that log
+  models::Branch kind = models::Branch::kSoak;  ///< "heating", "cooling", "soak" in the file
   std::size_t samples = 0;
   double residual_rms = 0;  ///< [unit]
 };
@@ -93,7 +93,8 @@ struct ChannelModel {
   std::size_t observations = 0, samples = 0;
   std::vector<SegmentMetrics> segments;
   // fit
-  std::string loss = "none", weighting = "temperature";
+  models::RobustLoss loss = models::RobustLoss::kNone;
+  models::Weighting weighting = models::Weighting::kTemperature;
   std::string ceres_termination;
   int ceres_iterations = 0;
   // selection
@@ -165,7 +166,7 @@ struct ModelFile {
   /// The sensor as the logs name it (instances, device ids; sensor_identity.h); absent when the
   /// logs say nothing about it.
   std::optional<SensorIdentity> sensor;
-  std::vector<ChannelModel> channels;            ///< in canonical channel order
+  std::vector<ChannelModel> channels;  ///< in canonical channel order
 
   /// nullptr when the channel was not fitted.
   const ChannelModel* Find(chamber::Column c) const;

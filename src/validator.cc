@@ -35,12 +35,6 @@ struct SourceData {
   std::size_t heating = 0, cooling = 0, soak = 0;  ///< rows
 };
 
-models::Branch BranchOf(chamber::SegmentKind kind) {
-  return kind == chamber::SegmentKind::kHeating   ? models::Branch::kHeating
-         : kind == chamber::SegmentKind::kCooling ? models::Branch::kCooling
-                                                  : models::Branch::kSoak;
-}
-
 SourceData SegmentSource(LogModelInputs& model_inputs, TemperatureSource source,
                          const chamber::ChamberLog& log,
                          const chamber::SegmentationOptions& segmentation) {
@@ -53,8 +47,8 @@ SourceData SegmentSource(LogModelInputs& model_inputs, TemperatureSource source,
   d.segments = seg.segments.size();
   d.branch.assign(log.rows(), models::Branch::kSoak);
   for (const chamber::Segment& s : seg.segments) {
-    const models::Branch b = BranchOf(s.kind);
-    if (s.kind == chamber::SegmentKind::kSoak)
+    const models::Branch b = s.kind;
+    if (b == models::Branch::kSoak)
       d.soaks.emplace_back(s.begin_row, std::min(s.end_row, log.rows()));
     for (std::size_t r = s.begin_row; r < s.end_row && r < log.rows(); ++r) d.branch[r] = b;
     (b == models::Branch::kHeating   ? d.heating

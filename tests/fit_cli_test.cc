@@ -330,7 +330,7 @@ TEST(ModelIo, JsonRoundTripKeepsEverything) {
   c.model.set_parameters(p);
   c.model.set_covariance(Eigen::MatrixXd::Identity(p.size(), p.size()) * 1e-6);
   c.reference_temp_c = 25;
-  c.segments = {{0, 1, "heating", 50, 1e-4}};
+  c.segments = {{0, 1, models::Branch::kHeating, 50, 1e-4}};
   c.candidates = {{models::OffsetTerms{3, 1, 1, true}, 2e-4, true, ""},
                   {models::OffsetTerms{2, -1, 0, false}, std::nan(""), false, "ill-conditioned"}};
   c.excluded = {"drift term left out: ..."};
@@ -349,7 +349,7 @@ TEST(ModelIo, JsonRoundTripKeepsEverything) {
   EXPECT_EQ(b.model.time_origin_s(), 123.0);
   EXPECT_TRUE(std::isnan(b.candidates[1].cv_rms));
   EXPECT_EQ(b.candidates[1].note, "ill-conditioned");
-  EXPECT_EQ(b.segments[0].kind, "heating");
+  EXPECT_EQ(b.segments[0].kind, models::Branch::kHeating);
   EXPECT_EQ(b.structure_tau_s, 287.5);
   EXPECT_EQ(b.structure_lag_note, c.structure_lag_note);
   ASSERT_EQ(b.structure_lag_trials.size(), 2u);

@@ -70,10 +70,7 @@ SimRun Simulate(std::uint64_t seed, double turn_on = 0.0) {
   const chamber::Segmentation seg = chamber::SegmentLog(run.sim.log, {});
   run.branch.assign(run.sim.log.rows(), Branch::kSoak);
   for (const auto& s : seg.segments)
-    for (std::size_t r = s.begin_row; r < s.end_row; ++r)
-      run.branch[r] = s.kind == chamber::SegmentKind::kHeating   ? Branch::kHeating
-                      : s.kind == chamber::SegmentKind::kCooling ? Branch::kCooling
-                                                                 : Branch::kSoak;
+    for (std::size_t r = s.begin_row; r < s.end_row; ++r) run.branch[r] = s.kind;
   return run;
 }
 

@@ -70,6 +70,7 @@ std::string ModelText() {
   c.model = models::OffsetModel(t, {-40.0, 85.0}, 0.0);
   c.model.set_parameters({1e-3, 2e-4, 3e-5});
   c.candidates.push_back({t, 1e-4, true, ""});
+  c.segments.push_back({0, 0, models::Branch::kHeating, 100, 1e-4});
   m.channels.push_back(c);
   return chamber::DumpJson(ToJson(m), 2);
 }
@@ -121,6 +122,22 @@ TEST_F(JsonDocuments, ModelFile) {
   bad = Replace(good, "\"temperature_source\": \"sensor\"", "\"temperature_source\": \"die\"");
   Expect(read(bad), LineOf(bad, "\"die\""), 29,
          "expected one of \"sensor\", \"case\", \"chamber\", \"lag\", got \"die\"");
+  // The fit's loss and weighting and a segment's kind: names of their enums, as fit writes them.
+  const auto column_of = [](const std::string& text, const std::string& needle) {
+    const auto at = text.find(needle);
+    return at - text.rfind('\n', at);
+  };
+  bad = Replace(good, "\"loss\": \"none\"", "\"loss\": \"l2\"");
+  Expect(read(bad), LineOf(bad, "\"l2\""), column_of(bad, "\"l2\""),
+         "/channels/gyro_x_rad_s/fit/loss: unknown loss \"l2\" (expected none, huber or cauchy)");
+  bad = Replace(good, "\"weighting\": \"temperature\"", "\"weighting\": \"equal\"");
+  Expect(read(bad), LineOf(bad, "\"equal\""), column_of(bad, "\"equal\""),
+         "/channels/gyro_x_rad_s/fit/weighting: unknown weighting \"equal\" (expected "
+         "temperature or time)");
+  bad = Replace(good, "\"kind\": \"heating\"", "\"kind\": \"ramp\"");
+  Expect(read(bad), LineOf(bad, "\"ramp\""), column_of(bad, "\"ramp\""),
+         "/channels/gyro_x_rad_s/metrics/segments/0/kind: unknown segment kind \"ramp\" (expected "
+         "heating, cooling or soak)");
   // A 20 MiB file is not read (a wrong argument, not a model).
   const std::string big = Write("big.json", "");
   fs::resize_file(big, 20 << 20);

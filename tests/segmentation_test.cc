@@ -15,6 +15,7 @@
 #include "chamber/input_error.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
+#include "thermal_models/hysteresis.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -101,7 +102,7 @@ ChamberLog BuildRun(const RunSpec& spec) {
 }
 
 struct Expected {
-  SegmentKind kind;
+  models::Branch kind;
   double start_s, end_s;  // where the thermometer's temperature starts/stops changing
   double rate_c_per_min;  // 0 for soaks
 };
@@ -113,8 +114,9 @@ std::vector<Expected> ExpectedSegments(const std::vector<Knot>& k, double tau_s)
   std::vector<Expected> e;
   for (std::size_t i = 1; i < k.size(); ++i) {
     const double dT = k[i].temp_c - k[i - 1].temp_c, dt = k[i].t_s - k[i - 1].t_s;
-    const SegmentKind kind =
-        dT > 0 ? SegmentKind::kHeating : (dT < 0 ? SegmentKind::kCooling : SegmentKind::kSoak);
+    const models::Branch kind = dT > 0
+                                    ? models::Branch::kHeating
+                                    : (dT < 0 ? models::Branch::kCooling : models::Branch::kSoak);
     e.push_back({kind, k[i - 1].t_s + (i == 1 ? 0 : tau_s),
                  k[i].t_s + (i + 1 == k.size() ? 0 : tau_s), 60 * dT / dt});
   }
@@ -174,7 +176,7 @@ void ExpectMatches(const Segmentation& seg, const std::vector<Expected>& want,
       EXPECT_NEAR(s.start_s, w.start_s, tol) << "segment " << i << " start";
       worst_boundary = std::max(worst_boundary, std::abs(s.start_s - w.start_s));
     }
-    if (w.kind != SegmentKind::kSoak) {
+    if (w.kind != models::Branch::kSoak) {
       // The ramp's duration carries two boundary errors; its temperature change is the
       // plateau-to-plateau change (the broken line's value at the knots) to within a fraction of
       // a degree. Relative rate error <= 2 tol / duration + 1 degC / change.
@@ -208,9 +210,9 @@ TEST(SegmentLog, NoiseFreeSharpCornersAreExact) {
   // Heating covers 25..85 and -40..0, cooling -40..85 (plateau values from the knot fits).
   EXPECT_NEAR(seg.heating_coverage_c, 100, 0.1);
   EXPECT_NEAR(seg.cooling_coverage_c, 125, 0.1);
-  EXPECT_EQ(seg.Count(SegmentKind::kSoak), 4u);
-  EXPECT_EQ(seg.Count(SegmentKind::kHeating), 2u);
-  EXPECT_EQ(seg.Count(SegmentKind::kCooling), 1u);
+  EXPECT_EQ(seg.Count(models::Branch::kSoak), 4u);
+  EXPECT_EQ(seg.Count(models::Branch::kHeating), 2u);
+  EXPECT_EQ(seg.Count(models::Branch::kCooling), 1u);
 }
 
 TEST(SegmentLog, LaggedNoisyThermometer) {
@@ -339,11 +341,11 @@ TEST(SegmentLog, SingleQuantisationStepInASoakIsNotARamp) {
   }
   const Segmentation seg = SegmentLog(log, SegmentationOptions{});
   ASSERT_EQ(seg.segments.size(), 1u);
-  EXPECT_EQ(seg.segments[0].kind, SegmentKind::kSoak);
+  EXPECT_EQ(seg.segments[0].kind, models::Branch::kSoak);
   SegmentationOptions strict;
   strict.min_ramp_c = 0.5;  // now a 1 degC change is a ramp
   const Segmentation seg2 = SegmentLog(log, strict);
-  EXPECT_EQ(seg2.Count(SegmentKind::kHeating), 1u);
+  EXPECT_EQ(seg2.Count(models::Branch::kHeating), 1u);
 }
 
 TEST(SegmentLog, ChoosesTheTemperatureColumn) {
@@ -357,7 +359,7 @@ TEST(SegmentLog, ChoosesTheTemperatureColumn) {
   const Segmentation flat = SegmentLog(log, o);
   EXPECT_EQ(flat.temperature, Column::kChamberTemp);
   ASSERT_EQ(flat.segments.size(), 1u);
-  EXPECT_EQ(flat.segments[0].kind, SegmentKind::kSoak);
+  EXPECT_EQ(flat.segments[0].kind, models::Branch::kSoak);
   o.temperature = Column::kCaseTemp;
   EXPECT_THROW(SegmentLog(log, o), InputError);
 }
@@ -385,8 +387,8 @@ TEST(SegmentLog, RejectsBadInputAndOptions) {
   o = {};
   o.temperature = Column::kGyroX;
   EXPECT_FALSE(o.IsValid(&why));
-  EXPECT_EQ(ToString(SegmentKind::kCooling), "cooling");
-  EXPECT_EQ(SegmentKindFromString("heating"), SegmentKind::kHeating);
+  EXPECT_EQ(models::BranchName(models::Branch::kCooling), "cooling");
+  EXPECT_EQ(SegmentKindFromString("heating"), models::Branch::kHeating);
   EXPECT_FALSE(SegmentKindFromString("ramp").has_value());
 }
 
@@ -430,7 +432,7 @@ TEST(SegmentLog, SimulatedBundledProfiles) {
         if (i > 0) {
           EXPECT_NEAR(seg.segments[i].start_s, want[i].start_s, tol) << "segment " << i;
         }
-        if (want[i].kind != SegmentKind::kSoak) {
+        if (want[i].kind != models::Branch::kSoak) {
           const double duration = want[i].end_s - want[i].start_s;
           EXPECT_NEAR(seg.segments[i].mean_rate_c_per_min / want[i].rate_c_per_min, 1.0,
                       2 * tol / duration + 0.2 / (std::abs(want[i].rate_c_per_min) * duration / 60))
@@ -457,7 +459,7 @@ TEST(SegmentLog, JsonDocument) {
   ASSERT_EQ(j.at("segments").size(), seg.segments.size());
   for (std::size_t i = 0; i < seg.segments.size(); ++i) {
     const auto& js = j["segments"][i];
-    EXPECT_EQ(js.at("kind"), ToString(seg.segments[i].kind));
+    EXPECT_EQ(js.at("kind"), models::BranchName(seg.segments[i].kind));
     EXPECT_EQ(js.at("begin_row").get<std::size_t>(), seg.segments[i].begin_row);
     EXPECT_EQ(js.at("samples").get<std::size_t>(), seg.segments[i].samples());
     EXPECT_DOUBLE_EQ(js.at("mean_rate_c_per_min").get<double>(),

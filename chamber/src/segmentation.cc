@@ -14,6 +14,7 @@
 #include <utility>
 
 #include "chamber/input_error.h"
+#include "thermal_models/hysteresis.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -23,21 +24,12 @@ constexpr std::size_t kNone = std::numeric_limits<std::size_t>::max();
 constexpr std::size_t kMinHingeSide = 3;
 
 struct Piece {
-  SegmentKind kind = SegmentKind::kSoak;
+  models::Branch kind = models::Branch::kSoak;
   std::size_t b = 0, e = 0;  // rows [b, e)
 };
 
-int Level(SegmentKind k) {
-  switch (k) {
-    case SegmentKind::kHeating:
-      return 1;
-    case SegmentKind::kCooling:
-      return -1;
-    case SegmentKind::kSoak:
-      break;
-  }
-  return 0;
-}
+// -1 cooling, 0 soak, +1 heating.
+int Level(models::Branch k) { return static_cast<int>(k); }
 
 // A continuous broken line y = mean + a + b*u + c*max(0, u - uk), u = (t - tc) / ts.
 struct Hinge {
@@ -76,9 +68,9 @@ class StretchSegmenter {
     std::vector<Piece> p;
     for (std::size_t i = sb_; i < se_; ++i) {
       const double r = s_.derivative[i];
-      const SegmentKind k = r > thr    ? SegmentKind::kHeating
-                            : r < -thr ? SegmentKind::kCooling
-                                       : SegmentKind::kSoak;
+      const models::Branch k = r > thr    ? models::Branch::kHeating
+                               : r < -thr ? models::Branch::kCooling
+                                          : models::Branch::kSoak;
       if (p.empty() || p.back().kind != k)
         p.push_back({k, i, i + 1});
       else
@@ -149,11 +141,11 @@ class StretchSegmenter {
 
   void SmallRampsToSoak(std::vector<Piece>& p) const {
     for (Piece& x : p) {
-      if (x.kind == SegmentKind::kSoak) continue;
+      if (x.kind == models::Branch::kSoak) continue;
       const auto [lo, hi] =
           std::minmax_element(s_.value.begin() + static_cast<std::ptrdiff_t>(x.b),
                               s_.value.begin() + static_cast<std::ptrdiff_t>(x.e));
-      if (*hi - *lo < o_.min_ramp_c) x.kind = SegmentKind::kSoak;
+      if (*hi - *lo < o_.min_ramp_c) x.kind = models::Branch::kSoak;
     }
     Coalesce(p);
   }
@@ -163,7 +155,7 @@ class StretchSegmenter {
     for (std::size_t i = 0; i < p.size(); ++i) {
       Piece x = p[i];
       const bool has_l = i > 0, has_r = i + 1 < p.size();
-      if (x.kind != SegmentKind::kSoak || (!has_l && !has_r)) {
+      if (x.kind != models::Branch::kSoak || (!has_l && !has_r)) {
         out.push_back(x);
         continue;
       }
@@ -173,7 +165,7 @@ class StretchSegmenter {
           out.push_back(x);
           continue;
         }
-        const SegmentKind kl = p[i - 1].kind, kr = p[i + 1].kind;
+        const models::Branch kl = p[i - 1].kind, kr = p[i + 1].kind;
         if (kl == kr) {
           x.kind = kl;
           out.push_back(x);
@@ -182,8 +174,8 @@ class StretchSegmenter {
         // Heating then cooling (or the reverse) through a short flat top: split at the extremum.
         const auto first = s_.value.begin() + static_cast<std::ptrdiff_t>(x.b);
         const auto last = s_.value.begin() + static_cast<std::ptrdiff_t>(x.e);
-        const auto ext = kl == SegmentKind::kHeating ? std::max_element(first, last)
-                                                     : std::min_element(first, last);
+        const auto ext = kl == models::Branch::kHeating ? std::max_element(first, last)
+                                                        : std::min_element(first, last);
         const std::size_t k = x.b + static_cast<std::size_t>(ext - first);
         if (k > x.b) out.push_back({kl, x.b, k});
         out.push_back({kr, k, x.e});
@@ -314,21 +306,10 @@ double UnionLength(std::vector<std::pair<double, double>> iv) {
 
 }  // namespace
 
-std::string_view ToString(SegmentKind k) {
-  switch (k) {
-    case SegmentKind::kSoak:
-      return "soak";
-    case SegmentKind::kHeating:
-      return "heating";
-    case SegmentKind::kCooling:
-      return "cooling";
-  }
-  return "soak";
-}
-
-std::optional<SegmentKind> SegmentKindFromString(std::string_view s) {
-  for (SegmentKind k : {SegmentKind::kSoak, SegmentKind::kHeating, SegmentKind::kCooling})
-    if (ToString(k) == s) return k;
+std::optional<models::Branch> SegmentKindFromString(std::string_view s) {
+  for (models::Branch k :
+       {models::Branch::kSoak, models::Branch::kHeating, models::Branch::kCooling})
+    if (models::BranchName(k) == s) return k;
   return std::nullopt;
 }
 
@@ -357,12 +338,12 @@ bool SegmentationOptions::IsValid(std::string* why) const {
   return true;
 }
 
-std::size_t Segmentation::Count(SegmentKind k) const {
+std::size_t Segmentation::Count(models::Branch k) const {
   return static_cast<std::size_t>(std::count_if(segments.begin(), segments.end(),
                                                 [k](const Segment& s) { return s.kind == k; }));
 }
 
-double Segmentation::TotalDuration(SegmentKind k) const {
+double Segmentation::TotalDuration(models::Branch k) const {
   double total = 0;
   for (const Segment& s : segments)
     if (s.kind == k) total += s.duration_s();
@@ -431,8 +412,8 @@ Segmentation SegmentLog(const ChamberLog& log, const SegmentationOptions& option
   std::vector<std::pair<double, double>> heat, cool;
   for (const Segment& s : seg.segments) {
     const std::pair<double, double> iv{std::min(s.start_c, s.end_c), std::max(s.start_c, s.end_c)};
-    if (s.kind == SegmentKind::kHeating) heat.push_back(iv);
-    if (s.kind == SegmentKind::kCooling) cool.push_back(iv);
+    if (s.kind == models::Branch::kHeating) heat.push_back(iv);
+    if (s.kind == models::Branch::kCooling) cool.push_back(iv);
   }
   seg.heating_coverage_c = UnionLength(heat);
   seg.cooling_coverage_c = UnionLength(cool);
@@ -447,7 +428,7 @@ double TypicalRampRate(const Segmentation& seg) {
   std::vector<std::pair<double, double>> rates;  // (|rate| degC/s, duration s)
   double total = 0;
   for (const Segment& sg : seg.segments)
-    if (sg.kind != SegmentKind::kSoak && sg.duration_s() > 0) {
+    if (sg.kind != models::Branch::kSoak && sg.duration_s() > 0) {
       rates.emplace_back(std::abs(sg.mean_rate_c_per_min) / 60.0, sg.duration_s());
       total += sg.duration_s();
     }
@@ -471,7 +452,7 @@ nlohmann::json SegmentationToJson(const Segmentation& seg, const ChamberLog& log
   for (std::size_t i = 0; i < seg.segments.size(); ++i) {
     const Segment& s = seg.segments[i];
     segments.push_back({{"index", i},
-                        {"kind", ToString(s.kind)},
+                        {"kind", models::BranchName(s.kind)},
                         {"begin_row", s.begin_row},
                         {"end_row", s.end_row},
                         {"samples", s.samples()},
@@ -510,12 +491,12 @@ nlohmann::json SegmentationToJson(const Segmentation& seg, const ChamberLog& log
                     {"span_c", seg.temp_max_c - seg.temp_min_c},
                     {"heating_coverage_c", seg.heating_coverage_c},
                     {"cooling_coverage_c", seg.cooling_coverage_c},
-                    {"soaks", seg.Count(SegmentKind::kSoak)},
-                    {"heating_ramps", seg.Count(SegmentKind::kHeating)},
-                    {"cooling_ramps", seg.Count(SegmentKind::kCooling)},
-                    {"soak_s", seg.TotalDuration(SegmentKind::kSoak)},
-                    {"heating_s", seg.TotalDuration(SegmentKind::kHeating)},
-                    {"cooling_s", seg.TotalDuration(SegmentKind::kCooling)},
+                    {"soaks", seg.Count(models::Branch::kSoak)},
+                    {"heating_ramps", seg.Count(models::Branch::kHeating)},
+                    {"cooling_ramps", seg.Count(models::Branch::kCooling)},
+                    {"soak_s", seg.TotalDuration(models::Branch::kSoak)},
+                    {"heating_s", seg.TotalDuration(models::Branch::kHeating)},
+                    {"cooling_s", seg.TotalDuration(models::Branch::kCooling)},
                     {"gaps", seg.gaps},
                     {"lines_skipped", seg.lines_skipped}};
   return doc;

@@ -369,10 +369,7 @@ void BM_FitStages(benchmark::State& state) {
         cli::ModelInputsFromSmoothed(cli::SourceOfColumn(temp), std::move(seg.smoothed));
     std::vector<models::RowSpan> spans;
     for (const chamber::Segment& sg : seg.segments)
-      spans.push_back({sg.begin_row, sg.end_row,
-                       sg.kind == chamber::SegmentKind::kHeating   ? models::Branch::kHeating
-                       : sg.kind == chamber::SegmentKind::kCooling ? models::Branch::kCooling
-                                                                   : models::Branch::kSoak});
+      spans.push_back({sg.begin_row, sg.end_row, sg.kind});
     const auto t2 = Clock::now();
     std::vector<std::span<const double>> channels;
     for (int i = 0; i < chamber::kNumSensorChannels; ++i)

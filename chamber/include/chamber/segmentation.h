@@ -37,16 +37,17 @@
 
 #include "chamber/derivative.h"
 #include "chamber/log.h"
+#include "thermal_models/fit_data.h"
 
 namespace thermocal::chamber {
 
-enum class SegmentKind { kSoak, kHeating, kCooling };
-std::string_view ToString(SegmentKind k);  ///< "soak", "heating", "cooling"
-/// Inverse of ToString; std::nullopt for anything else.
-std::optional<SegmentKind> SegmentKindFromString(std::string_view s);
+/// A segment's kind is the branch the fit and the hysteresis metrics see (models::Branch:
+/// kSoak, kHeating, kCooling), named by models::BranchName (thermal_models/hysteresis.h): "soak",
+/// "heating", "cooling". The inverse of BranchName; std::nullopt for anything else.
+std::optional<models::Branch> SegmentKindFromString(std::string_view s);
 
 struct Segment {
-  SegmentKind kind = SegmentKind::kSoak;
+  models::Branch kind = models::Branch::kSoak;
   std::size_t begin_row = 0;      ///< first row
   std::size_t end_row = 0;        ///< one past the last row
   double start_s = 0, end_s = 0;  ///< times of the first and last rows
@@ -84,8 +85,8 @@ struct Segmentation {
   std::size_t gaps = 0;                     ///< recorded time gaps (segment breaks)
   std::size_t lines_skipped = 0;            ///< from the log's ReadReport
 
-  std::size_t Count(SegmentKind k) const;
-  double TotalDuration(SegmentKind k) const;  ///< sum of duration_s() of segments of kind k
+  std::size_t Count(models::Branch k) const;
+  double TotalDuration(models::Branch k) const;  ///< sum of duration_s() of segments of kind k
 };
 
 /// Throws InputError (no temperature column, the requested one absent, fewer than 2 rows) or
