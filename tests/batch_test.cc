@@ -11,6 +11,7 @@
 #include <unistd.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -53,7 +54,8 @@ nlohmann::json WithoutSeconds(nlohmann::json fleet) {
   return fleet;
 }
 
-// The units a batch's progress says it skipped as unchanged, in order.
+// The units a batch's progress says it skipped as unchanged, sorted (units run in parallel, so
+// their progress lines come in any order).
 std::vector<std::string> Skipped(const std::string& err) {
   std::vector<std::string> out;
   std::istringstream in(err);
@@ -63,6 +65,7 @@ std::vector<std::string> Skipped(const std::string& err) {
     const std::string rest = line.substr(at + 7);
     out.push_back(rest.substr(0, rest.find(':')));
   }
+  std::sort(out.begin(), out.end());
   return out;
 }
 
