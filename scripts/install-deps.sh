@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package thermocal needs to build, test and report.
 # clang and libclang-rt-14-dev (the libFuzzer and sanitizer runtimes of clang 14) build the
-# fuzz targets of tests/fuzz (scripts/fuzz.sh).
+# fuzz targets of tests/fuzz (scripts/fuzz.sh); slurm-wlm and munge the one-node Slurm cluster of
+# tests/slurm_test.cc (scripts/slurm/local-cluster.sh), parallel the GNU parallel recipe it checks.
 # Idempotent: when all packages are already present it does nothing (no network).
 set -euo pipefail
 
@@ -13,6 +14,7 @@ PACKAGES=(
   libssl-dev
   clang libclang-rt-14-dev
   gnuplot-nox
+  slurm-wlm munge parallel
   chromium
 )
 

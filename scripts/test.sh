@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's second command: installs what is missing, builds in Release (GCC), runs the whole
 # test suite through ctest, then builds it once more with clang++ under AddressSanitizer +
-# UndefinedBehaviorSanitizer with libFuzzer's instrumentation, runs the suite there, and runs each
+# UndefinedBehaviorSanitizer with libFuzzer's instrumentation, runs the suite there (all but the
+# long whole-pipeline tests of tests/sanitizer-skip.txt, which the Release pass runs), and runs each
 # libFuzzer target of that build for THERMOCAL_FUZZ_SECONDS (default 20) seconds: any finding
 # fails the script.
 # Set THERMOCAL_SKIP_SANITIZERS=1 or THERMOCAL_SKIP_FUZZ=1 to skip those passes locally.
@@ -33,9 +34,12 @@ if [ "$skip_san" != "1" ] || [ "$skip_fuzz" != "1" ]; then
   cmake --build "$root/build-asan" -j "$jobs"
 fi
 if [ "$skip_san" != "1" ]; then
-  echo "[test] the suite under ASan+UBSan"
+  # The whole-pipeline tests listed in tests/sanitizer-skip.txt run in the Release pass only.
+  skip_re="$(grep -v -e '^#' -e '^$' "$root/tests/sanitizer-skip.txt" | paste -sd '|')"
+  echo "[test] the suite under ASan+UBSan (without tests/sanitizer-skip.txt)"
   (cd "$root/build-asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 \
-     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 ctest --output-on-failure -j "$jobs")
+     UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+     ctest --output-on-failure -j "$jobs" -E "$skip_re")
 fi
 if [ "$skip_fuzz" != "1" ]; then
   echo "[test] fuzzing (${THERMOCAL_FUZZ_SECONDS:-20} s per target)"
