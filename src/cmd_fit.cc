@@ -176,7 +176,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
     progress.Step("reading lag model {}", a.lag);
     std::string lag_sha256;
     const LagDocument lag = ReadLagFile(a.lag, &lag_sha256);
-    o.lag = LagReference{a.lag, lag_sha256, ToJson(lag)};
+    o.lag = LagReference{a.lag, lag_sha256, lag};
     for (std::size_t i = 0; i < logs.size(); ++i) {
       progress.Step("predicting the sensor temperature of {} from its {} temperature", a.logs[i],
                     LagDriveName(lag.drive));

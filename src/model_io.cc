@@ -338,7 +338,7 @@ ModelFile ModelFileFromJson(const JsonField& root) {
     LagReference l;
     l.path = lag["path"].String();
     l.sha256 = lag["sha256"].String();
-    l.model = lag["model"].json();
+    l.model = LagDocumentFromJson(lag["model"]);
     m.lag = std::move(l);
   }
   const JsonField channels = root["channels"];
@@ -444,7 +444,7 @@ json ToJson(const ModelFile& m) {
   if (m.lag)
     lag = {{"path", chamber::ValidUtf8(m.lag->path)},
            {"sha256", m.lag->sha256},
-           {"model", m.lag->model}};
+           {"model", ToJson(m.lag->model)}};
   json channels = json::object();
   for (const ChannelModel& c : m.channels)
     channels[std::string(chamber::ColumnName(c.channel))] = ChannelJson(c);

@@ -47,6 +47,7 @@
 
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
+#include "lag_document.h"
 #include "sensor_identity.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/offset_model.h"
@@ -151,10 +152,12 @@ struct Provenance {
   std::vector<InputProvenance> inputs;
 };
 
-/// The lag model a "lag" temperature source refers to (issue 4): kept verbatim.
+/// The lag model a "lag" temperature source refers to (issue 4): the lag.json it came from and
+/// the whole lag document, embedded (compensate and validate predict from it), read and checked
+/// with model.json itself.
 struct LagReference {
   std::string path, sha256;  ///< the lag.json it came from ("" when embedded only)
-  nlohmann::json model;      ///< the embedded lag model document
+  LagDocument model;         ///< the embedded lag model document
 };
 
 struct ModelFile {

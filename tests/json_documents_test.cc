@@ -180,6 +180,34 @@ TEST_F(JsonDocuments, LagFile) {
       << why;
 }
 
+// model.json's embedded lag block is a lag document, read and checked with the model file (it
+// was kept as raw JSON and parsed only when compensate or validate predicted from it).
+TEST_F(JsonDocuments, ModelFileEmbeddedLag) {
+  LagDocument d;
+  d.model.tau_s = {250.0};
+  d.model.self_heating_c = 0.25;
+  d.names = {"tau_0_s", "self_heating_c"};
+  d.values = {250.0, 0.25};
+  d.std_errors = {2.0, 0.01};
+  d.covariance = {{4.0, 0.0}, {0.0, 1e-4}};
+  ModelFile m = ReadModelFile(Write("plain.json", ModelText()));
+  m.lag = LagReference{"lag.json", std::string(64, 'a'), d};
+  m.channels.at(0).temperature_source = TemperatureSource::kLag;
+  const std::string good = chamber::DumpJson(ToJson(m), 2);
+  const ModelFile back = ReadModelFile(Write("good.json", good));
+  ASSERT_TRUE(back.lag.has_value());
+  EXPECT_EQ(back.lag->path, "lag.json");
+  EXPECT_EQ(back.lag->model.model.tau_s, std::vector<double>{250.0});
+  EXPECT_EQ(back.lag->model.model.self_heating_c, 0.25);
+  EXPECT_EQ(chamber::DumpJson(ToJson(back), 2), good);  // written back byte for byte
+  const auto read = [&](const std::string& text) {
+    return [this, text] { ReadModelFile(Write("model.json", text)); };
+  };
+  const std::string bad = Replace(good, "250.0\n", "-250.0\n");
+  Expect(read(bad), LineOf(bad, "-250.0"), 11,
+         "/lag/model/model/tau_s/0: time constant -250 must be > 0");
+}
+
 TEST_F(JsonDocuments, SpecColumnMapProfileSensor) {
   // A spec with version 4294967297 once gave "overall verdict: pass".
   Expect(
