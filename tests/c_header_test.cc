@@ -19,6 +19,7 @@
 
 #include <unistd.h>
 
+#include "cli_test_util.h"
 #include "model_io.h"
 
 namespace thermocal {
@@ -40,10 +41,7 @@ struct TempDir {
   ~TempDir() { fs::remove_all(path); }
 };
 
-int Shell(const std::string& cmd) {
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+int Shell(const std::string& cmd) { return testing::ShellExitCode(cmd); }
 
 std::string Slurp(const fs::path& p) {
   std::ifstream in(p);

@@ -1,9 +1,10 @@
 #pragma once
 /// \file cli_test_util.h
 /// \brief Test utilities for tests that run the thermocal binary: a temporary directory that
-/// removes itself, whole-file reads, a runner that captures the exit code, stdout and stderr, and
-/// CliFixture, a test fixture of the three. THERMOCAL_KEEP_TEST_DIR set in the environment keeps
-/// the directories (for a look at what a failing test wrote).
+/// removes itself, whole-file reads, the exit code of a shell command, a runner that captures the
+/// exit code, stdout and stderr, and CliFixture, a test fixture of the three.
+/// THERMOCAL_KEEP_TEST_DIR set in the environment keeps the directories (for a look at what a
+/// failing test wrote).
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -54,6 +55,13 @@ class TempDir {
   std::filesystem::path path_;
 };
 
+/// The exit code of a shell command run by std::system (-1 when it did not exit normally: a
+/// signal).
+inline int ShellExitCode(const std::string& command) {
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 /// What a run of the binary gave.
 struct RunResult {
   int exit_code = -1;  ///< -1 when the process did not exit normally (signal)
@@ -66,9 +74,8 @@ inline RunResult RunThermocal(const std::string& args, const TempDir& dir) {
   const std::string out = dir / ".run.out", err = dir / ".run.err";
   const std::string cmd =
       std::string(THERMOCAL_BINARY) + " " + args + " > '" + out + "' 2> '" + err + "'";
-  const int status = std::system(cmd.c_str());
   RunResult r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.exit_code = ShellExitCode(cmd);
   r.out = Slurp(out);
   r.err = Slurp(err);
   return r;

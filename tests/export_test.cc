@@ -25,6 +25,7 @@
 #include <string_view>
 #include <vector>
 
+#include "cli_test_util.h"
 #include "model_io.h"
 
 namespace thermocal {
@@ -59,8 +60,7 @@ std::string Slurp(const fs::path& p) {
 int RunThermocal(const std::string& args, const fs::path& dir) {
   const std::string cmd = std::string(THERMOCAL_BINARY) + " export " + args + " > " +
                           (dir / "stdout.txt").string() + " 2> " + (dir / "stderr.txt").string();
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return testing::ShellExitCode(cmd);
 }
 
 // Monomials about the midpoint, m0 + m1 u + m2 u^2 + m3 u^3 with u = T - 30, as Chebyshev

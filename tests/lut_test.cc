@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_test_util.h"
 #include "model_io.h"
 
 namespace thermocal::models {
@@ -273,8 +274,7 @@ struct TempDir {
 int RunThermocal(const std::string& args, const fs::path& dir) {
   const std::string cmd = std::string(THERMOCAL_BINARY) + " " + args + " > " +
                           (dir / "stdout.txt").string() + " 2> " + (dir / "stderr.txt").string();
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return testing::ShellExitCode(cmd);
 }
 
 std::string Slurp(const fs::path& p) {

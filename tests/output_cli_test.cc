@@ -28,6 +28,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_test_util.h"
 #include "validate_test_data.h"
 
 extern char** environ;
@@ -66,10 +67,10 @@ class OutputCli : public ::testing::Test {
     std::ofstream(P("cmd.out")).close();
     const std::string cmd = std::string(THERMOCAL_BINARY) + " > " + Q("cmd.out") + " 2> " +
                             Q("cmd.err") + " -q " + args;
-    const int st = std::system(cmd.c_str());
+    const int code = testing::ShellExitCode(cmd);
     if (out) *out = Slurp(P("cmd.out"));
     if (err) *err = Slurp(P("cmd.err"));
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return code;
   }
   /// Names in the test directory that are thermocal temporaries.
   static std::vector<std::string> Temporaries() {

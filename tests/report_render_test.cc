@@ -13,14 +13,13 @@
 #include <iterator>
 #include <string>
 
+#include "cli_test_util.h"
 #include "validate_test_data.h"
 
 namespace thermocal {
 namespace {
 
 namespace fs = std::filesystem;
-
-int Exit(int status) { return WIFEXITED(status) ? WEXITSTATUS(status) : -1; }
 
 TEST(ReportRender, OpensInHeadlessChromiumWithItsPlots) {
   const fs::path dir =
@@ -33,7 +32,7 @@ TEST(ReportRender, OpensInHeadlessChromiumWithItsPlots) {
                                (dir / "model.json").string() + " " + (dir / "run0.csv").string() +
                                " --report " + rep.string() + " > " +
                                (dir / "validate.out").string() + " 2>&1";
-  ASSERT_EQ(Exit(std::system(validate.c_str())), 0);
+  ASSERT_EQ(testing::ShellExitCode(validate), 0);
   const char* keep = std::getenv("THERMOCAL_KEEP_SCREENSHOT");
   const std::string shot = keep && *keep ? std::string(keep) : (dir / "shot.png").string();
   // 2 channels x (offset/temperature, hysteresis per bin, residual/time, Allan deviation, model
@@ -41,7 +40,7 @@ TEST(ReportRender, OpensInHeadlessChromiumWithItsPlots) {
   const std::string check = std::string(THERMOCAL_SOURCE_DIR) + "/scripts/check-report.sh " +
                             rep.string() + " 10 " + shot + " > " + (dir / "check.out").string() +
                             " 2>&1";
-  const int rc = Exit(std::system(check.c_str()));
+  const int rc = testing::ShellExitCode(check);
   std::string out;
   {
     std::ifstream in(dir / "check.out");

@@ -18,6 +18,7 @@
 #include "chamber/profile.h"
 #include "chamber/reader.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "input_error_test_util.h"
 #include "profile_test_util.h"
 
@@ -437,8 +438,7 @@ TEST(Writer, FormatsAndRefusesBadData) {
 
 int RunThermocal(const std::string& args) {
   const std::string cmd = std::string(THERMOCAL_BINARY) + " " + args + " 2>/dev/null";
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return testing::ShellExitCode(cmd);
 }
 
 TEST(SimulateCommand, WritesLogAndTruthAndFailsCleanly) {

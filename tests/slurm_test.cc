@@ -37,10 +37,7 @@ bool Installed(const char* exe) {
                  .c_str()) == 0;
 }
 
-int Shell(const std::string& cmd) {
-  const int status = std::system(cmd.c_str());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+int Shell(const std::string& cmd) { return testing::ShellExitCode(cmd); }
 
 // A unit's file without the lines that hold the time of the run or a hash of a file that holds it
 // (model.json's created_utc, the model's SHA-256 in the LUT and parameter files).

@@ -22,6 +22,7 @@
 
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "compensate.h"
 #include "fit_pipeline.h"
 #include "model_io.h"
@@ -145,8 +146,7 @@ TEST(SmallSpan, ExplicitOrderIsFittedAndWarns) {
   chamber::WriteCanonicalCsvFile(log, a.log);
   const std::string cmd = std::string(THERMOCAL_BINARY) + " fit " + log + " --out " + model +
                           " --order 2 --channels gyro_x >" + out + " 2>" + err;
-  const int rc = std::system(cmd.c_str());
-  ASSERT_TRUE(WIFEXITED(rc));
+  const int rc = testing::ShellExitCode(cmd);
   auto slurp = [](const std::string& p) {
     std::ifstream in(p);
     std::stringstream ss;
@@ -154,7 +154,7 @@ TEST(SmallSpan, ExplicitOrderIsFittedAndWarns) {
     return ss.str();
   };
   const std::string e = slurp(err), o = slurp(out);
-  ASSERT_EQ(WEXITSTATUS(rc), 0) << e;
+  ASSERT_EQ(rc, 0) << e;
   EXPECT_NE(e.find("thermocal: warning: gyro_x_rad_s: the temperature span 9."), std::string::npos)
       << e;
   EXPECT_NE(e.find("is small for polynomial order 2"), std::string::npos) << e;

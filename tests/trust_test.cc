@@ -24,6 +24,7 @@
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "fit_pipeline.h"
 #include "model_io.h"
 
@@ -173,9 +174,9 @@ std::string Slurp(const fs::path& p) {
 int Thermocal(const std::string& args, const fs::path& dir, std::string* err) {
   const std::string cmd = std::string(THERMOCAL_BINARY) + " " + args + " >" +
                           (dir / "out.txt").string() + " 2>" + (dir / "err.txt").string();
-  const int rc = std::system(cmd.c_str());
+  const int rc = testing::ShellExitCode(cmd);
   *err = Slurp(dir / "err.txt") + Slurp(dir / "out.txt");
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  return rc;
 }
 
 // fit warns on stderr; validate shows the trust in its verdict, report.json and report.html; a

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_test_util.h"
 #include "validate_test_data.h"
 
 namespace thermocal {
@@ -149,8 +150,7 @@ TEST_F(ValidateCli, BadInputExitsTwoAndLeavesNoReport) {
   std::string out;
   const std::string cmd = "THERMOCAL_GNUPLOT=/bin/false " + std::string(THERMOCAL_BINARY) +
                           " -q validate " + Base() + rep.string() + " > /dev/null 2>&1";
-  const int st = std::system(cmd.c_str());
-  EXPECT_EQ(WIFEXITED(st) ? WEXITSTATUS(st) : -1, 2);
+  EXPECT_EQ(testing::ShellExitCode(cmd), 2);
   EXPECT_FALSE(fs::exists(rep));
 }
 

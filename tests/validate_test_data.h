@@ -21,6 +21,7 @@
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
+#include "cli_test_util.h"
 #include "model_io.h"
 
 namespace thermocal {
@@ -32,10 +33,7 @@ inline constexpr double kRate = 1.0 / 60.0;  // 1 degC/min in degC/s
 inline constexpr double kC0 = 0.01, kC1 = 2e-4, kC2 = -3e-6;
 inline constexpr double kHalfSpan = 40.0, kMid = 25.0;
 
-inline std::string Slurp(const fs::path& p) {
-  std::ifstream in(p);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using testing::Slurp;
 
 inline std::size_t Count(const std::string& s, const std::string& what) {
   std::size_t n = 0;
@@ -138,9 +136,9 @@ class ValidateSuite : public ::testing::Test {
     const fs::path log = *dir_ / "cmd.out";
     const std::string cmd =
         std::string(THERMOCAL_BINARY) + " -q validate " + args + " > " + log.string() + " 2>&1";
-    const int st = std::system(cmd.c_str());
+    const int code = testing::ShellExitCode(cmd);
     if (out) *out = Slurp(log);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    return code;
   }
 
   inline static fs::path* dir_ = nullptr;
