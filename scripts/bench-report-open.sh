@@ -21,16 +21,9 @@ if [ ! -f "$html" ]; then
   echo "bench-report-open: $html: no such file" >&2
   exit 2
 fi
-browser=${CHROMIUM:-}
-if [ -z "$browser" ]; then
-  for b in chromium chromium-browser; do
-    if command -v "$b" >/dev/null 2>&1; then browser=$b; break; fi
-  done
-fi
-if [ -z "$browser" ] || ! command -v "$browser" >/dev/null 2>&1; then
-  echo "bench-report-open: Chromium not found (Debian package chromium)" >&2
-  exit 77
-fi
+# shellcheck source=lib/chromium.sh
+. "$(dirname "${BASH_SOURCE[0]}")/lib/chromium.sh"
+find_chromium bench-report-open
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

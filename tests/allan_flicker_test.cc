@@ -19,6 +19,7 @@
 #include <random>
 #include <vector>
 
+#include "gauss_test_util.h"
 #include "thermal_models/allan.h"
 
 namespace {
@@ -31,19 +32,7 @@ using thermocal::models::kBiasInstabilityFactor;
 
 constexpr double kTau0 = 0.01;  // 100 Hz
 
-// Standard normals from mt19937_64 by Box-Muller (portable across standard libraries).
-std::vector<double> Normals(std::size_t n, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::vector<double> out(n);
-  for (std::size_t i = 0; i + 1 < n; i += 2) {
-    const double u1 = (static_cast<double>(rng() >> 11) + 0.5) * 0x1.0p-53;
-    const double u2 = static_cast<double>(rng() >> 11) * 0x1.0p-53;
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    out[i] = r * std::cos(2 * std::numbers::pi * u2);
-    out[i + 1] = r * std::sin(2 * std::numbers::pi * u2);
-  }
-  return out;
-}
+using thermocal::testing::Normals;
 
 std::vector<double> KasdinFilter(std::size_t taps) {
   std::vector<double> h(taps);

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "gauss_test_util.h"
 #include "thermal_models/allan.h"
 
 namespace {
@@ -26,29 +27,7 @@ using thermocal::models::AnalyseAllan;
 using thermocal::models::ChiSquaredQuantile;
 using thermocal::models::kBiasInstabilityFactor;
 
-/// Standard normals from mt19937_64 by Box-Muller: the same numbers with every standard library
-/// (std::normal_distribution is implementation-defined).
-class Gauss {
- public:
-  explicit Gauss(std::uint64_t seed) : rng_(seed) {}
-  double operator()() {
-    if (have_) {
-      have_ = false;
-      return spare_;
-    }
-    const double u1 = (static_cast<double>(rng_() >> 11) + 0.5) * 0x1.0p-53;
-    const double u2 = static_cast<double>(rng_() >> 11) * 0x1.0p-53;
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    spare_ = r * std::sin(2.0 * std::numbers::pi * u2);
-    have_ = true;
-    return r * std::cos(2.0 * std::numbers::pi * u2);
-  }
-
- private:
-  std::mt19937_64 rng_;
-  double spare_ = 0.0;
-  bool have_ = false;
-};
+using thermocal::testing::Gauss;
 
 /// y = mean + white (sd sigma) + a rate random walk of level K (increments K sqrt(tau0)).
 std::vector<double> Series(std::size_t n, double tau0, double mean, double sigma, double k,
