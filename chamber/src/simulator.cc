@@ -107,7 +107,7 @@ ChannelSpec ParseChannel(const JsonField& f) {
 SensorDescription ParseSensor(const JsonField& top) {
   CheckFormat(top, kSensorFormat, kSensorVersion);
   top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels",
-                "accelerometer_axes"});
+                "accelerometer_axes", "gyro_g_sensitivity"});
   SensorDescription s;
   s.source = top.source().name;
   s.name = top.StringOr("name", ValidUtf8(FileStem(s.source)));
@@ -146,6 +146,8 @@ SensorDescription ParseSensor(const JsonField& top) {
     s.channels[index] = ParseChannel(channels[key]);
   }
   if (const auto v = top.Find("accelerometer_axes")) s.accel_axes = ParseAccelAxes(*v);
+  if (const auto v = top.Find("gyro_g_sensitivity"))
+    s.gyro_g_sensitivity = internal::ParseGyroGSensitivity(*v, s);
   CheckTriadErrors(top, s);
   return s;
 }
@@ -291,6 +293,8 @@ nlohmann::json ToJson(const SensorDescription& s) {
               {"chamber", ThermometerJson(s.chamber_thermometer)}}},
             {"channels", channels}};
   if (!s.accel_axes.empty()) j["accelerometer_axes"] = AccelAxesJson(s.accel_axes);
+  if (s.HasGyroGSensitivity())
+    j["gyro_g_sensitivity"] = internal::GyroGSensitivityJson(s.gyro_g_sensitivity);
   return j;
 }
 
@@ -432,9 +436,10 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
   const std::size_t n = t.size();
   const bool turns = profile.HasAttitudeChanges();
   const bool triad = sensor.HasAccelTriadErrors();
+  const bool gsens = sensor.HasGyroGSensitivity();
   std::vector<Eigen::Vector3d> up, body_rate;
   std::vector<Eigen::Matrix3d> axes;  // M(T_s) per sample, with triad errors
-  if (turns || triad) {
+  if (turns || triad || gsens) {
     up.resize(n);
     body_rate.resize(n);
     for (std::size_t k = 0; k < n; ++k) up[k] = profile.AttitudeAt(t[k], &body_rate[k]).Up();
@@ -445,6 +450,9 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
   }
   // Without triad errors the old expression, so that such outputs stay bit-identical.
   auto attitude_term = [&](int ch, std::size_t k) {
+    if (ch < 3 && gsens)
+      return body_rate[k][ch] +
+             sensor.gyro_g_sensitivity.row(ch).dot(up[k] - Eigen::Vector3d::UnitZ());
     if (ch < 3) return turns ? body_rate[k][ch] : 0.0;
     const double on_z = ch == 5 ? 1.0 : 0.0;
     if (triad) return kStandardGravity * (axes[k].row(ch - 3).dot(up[k]) - on_z);
@@ -462,7 +470,7 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
     col.resize(n);
     for (std::size_t k = 0; k < n; ++k) {
       truth[k] = spec.NoiseFree(res->structure_c[k], res->structure_rate_c_per_s[k], t[k]);
-      if (turns || triad) truth[k] += attitude_term(ch, k);
+      if (turns || triad || gsens) truth[k] += attitude_term(ch, k);
       double y = truth[k] + spec.noise_sigma * noise.Normal();
       const double u = spikes.Uniform(), sign = spikes.Uniform();
       if (u < spec.spike_probability) {
@@ -556,6 +564,8 @@ json TruthJson(const Profile& profile, const SensorDescription& sensor,
               {"attitude", AttitudeJson(profile)},
               {"integrator", res.chain_summary.BriefReport()}};
   if (sensor.HasAccelTriadErrors()) out["accelerometer_triad"] = TriadTruthJson(sensor, grid);
+  if (sensor.HasGyroGSensitivity())
+    out["gyro_g_sensitivity"] = internal::GyroGTruthJson(sensor, grid);
   return out;
 }
 

@@ -129,5 +129,45 @@ json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& 
           {"offset_m_s2", offsets}};
 }
 
+Eigen::Matrix3d ParseGyroGSensitivity(const JsonField& f, const SensorDescription& s) {
+  f.OnlyKeys({"rad_s_per_g", "comment"});
+  const JsonField rows = f["rad_s_per_g"];
+  if (!rows.IsArray() || rows.Size() != 3) rows.Fail("expected 3 rows of 3 numbers [rad/s per g]");
+  Eigen::Matrix3d g;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const std::vector<double> r = rows.At(i).Numbers();
+    if (r.size() != 3) rows.At(i).Fail("expected 3 numbers [rad/s per g]");
+    for (std::size_t j = 0; j < 3; ++j) {
+      if (!(std::abs(r[j]) < 1.0)) rows.At(i).At(j).Fail("|G| must be < 1 rad/s per g");
+      g(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j)) = r[j];
+    }
+  }
+  for (int ch = 0; ch < 3; ++ch)
+    if (!s.channels[ch])
+      f.Fail(fmt::format("gyro g-sensitivity needs all three gyro channels; {} is missing",
+                         ColumnName(SensorChannel(ch))));
+  return g;
+}
+
+json GyroGSensitivityJson(const Eigen::Matrix3d& g) {
+  json rows = json::array();
+  for (int i = 0; i < 3; ++i) rows.push_back({g(i, 0), g(i, 1), g(i, 2)});
+  return {{"rad_s_per_g", rows}};
+}
+
+json GyroGTruthJson(const SensorDescription& sensor, const std::vector<double>& grid) {
+  const Eigen::Matrix3d& g = sensor.gyro_g_sensitivity;
+  std::vector<std::array<double, 3>> zero_g;
+  for (const double t : grid) {
+    std::array<double, 3> b{};
+    for (int i = 0; i < 3; ++i) b[i] = sensor.channels[i]->SteadyStateOffset(t) - g(i, 2);
+    zero_g.push_back(b);
+  }
+  json out = GyroGSensitivityJson(g);
+  out["model"] = "gyro = zero_g_offset(T) + G up + body rate; up the unit specific force";
+  out["zero_g_offset_rad_s"] = zero_g;
+  return out;
+}
+
 }  // namespace internal
 }  // namespace thermocal::chamber

@@ -30,6 +30,13 @@ AccelAxesSpec ParseAccelAxes(const JsonField& f);
 void CheckTriadErrors(const JsonField& top, const SensorDescription& s);
 /// The description's accelerometer_axes object.
 nlohmann::json AccelAxesJson(const AccelAxesSpec& a);
+/// `"gyro_g_sensitivity": {"rad_s_per_g": [[Gxx, Gxy, Gxz], [...], [...]]}`; needs the three
+/// gyro channels (InputError at the field).
+Eigen::Matrix3d ParseGyroGSensitivity(const JsonField& f, const SensorDescription& s);
+/// The description's gyro_g_sensitivity object.
+nlohmann::json GyroGSensitivityJson(const Eigen::Matrix3d& g);
+/// The truth's gyro_g_sensitivity block: G and the zero-g offsets on the grid.
+nlohmann::json GyroGTruthJson(const SensorDescription& sensor, const std::vector<double>& grid);
 /// The truth's accelerometer_triad block on the temperature grid (docs/simulator.md).
 nlohmann::json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& grid);
 

@@ -24,7 +24,12 @@
 /// offsets in the reference pose, sensor z up, with standard gravity g in accel_z's c_0. In
 /// attitude R the accelerometers read y + g (R^T e_z - e_z) (gravity moves between the axes; the
 /// offsets stay), the gyros y + omega (the body rate of a turn, about the sensor's own origin).
-/// The Earth's rate and any g-sensitivity of the gyros are not simulated.
+/// The Earth's rate is not simulated. Gyro g-sensitivity (optional, `gyro_g_sensitivity`: a
+/// 3 × 3 matrix G [rad/s per g], rows the gyro axes, columns the specific force's direction in
+/// the sensor frame) adds G (Rᵀe_z − e_z) to the gyros in attitude R: like the accelerometers'
+/// gravity, the gyro offsets of the description are stated in the reference pose, so their
+/// zero-g offset is y − G e_z (the truth's gyro_g_sensitivity block), and a run that never turns
+/// is the same with or without G.
 ///
 /// Accelerometer triad errors (optional, default none; docs/simulator.md): a relative scale-factor
 /// error δM_i(T_s) per accelerometer channel (`scale_error_coefficients`, monomials in
@@ -139,6 +144,10 @@ struct SensorDescription {
   ThermometerSpec chamber_thermometer;  ///< -> chamber_temp_c
   std::array<std::optional<ChannelSpec>, kNumSensorChannels> channels;  ///< gyro x,y,z, accel x,y,z
   AccelAxesSpec accel_axes;  ///< non-orthogonality (empty: orthogonal axes)
+  /// Gyro g-sensitivity G [rad/s per g] (zero: none; the file comment).
+  Eigen::Matrix3d gyro_g_sensitivity = Eigen::Matrix3d::Zero();
+
+  bool HasGyroGSensitivity() const { return !gyro_g_sensitivity.isZero(0.0); }
 
   /// True when any accelerometer has a scale-factor error or the axes are not orthogonal (the
   /// parser then requires all three accelerometer channels).
