@@ -35,14 +35,22 @@ std::optional<std::uint64_t> ParseUnsigned(const std::string& s, std::uint64_t m
   return x;
 }
 
+// An error about metadata value `key`, at its line and column when the log's text had them.
+InputError MetadataError(const ChamberLog& log, const std::string& key, const std::string& what) {
+  const auto at = log.metadata_at.find(key);
+  if (at == log.metadata_at.end()) return InputError(log.report.path, what);
+  return InputError(log.report.path, at->second.first, at->second.second, what);
+}
+
 std::optional<std::uint32_t> DeviceIdOf(const ChamberLog& log, const std::string& key) {
   const std::string* v = Meta(log, key);
   if (!v) return std::nullopt;
   const auto x = ParseUnsigned(*v, std::numeric_limits<std::uint32_t>::max());
   if (!x)
-    throw InputError(log.report.path, fmt::format("metadata {} = '{}': not a device id (an "
-                                                  "unsigned 32-bit integer, decimal or 0x hex)",
-                                                  key, *v));
+    throw MetadataError(log, key,
+                        fmt::format("metadata {} = '{}': not a device id (an unsigned 32-bit "
+                                    "integer, decimal or 0x hex)",
+                                    key, *v));
   if (*x == 0) return std::nullopt;  // 0 = unknown, as the firmware writes it
   return static_cast<std::uint32_t>(*x);
 }
@@ -52,8 +60,8 @@ std::optional<int> InstanceOf(const ChamberLog& log, const std::string& key) {
   if (!v) return std::nullopt;
   const auto x = ParseUnsigned(*v, 255);
   if (!x)
-    throw InputError(log.report.path,
-                     fmt::format("metadata {} = '{}': not an instance number (0..255)", key, *v));
+    throw MetadataError(
+        log, key, fmt::format("metadata {} = '{}': not an instance number (0..255)", key, *v));
   return static_cast<int>(*x);
 }
 

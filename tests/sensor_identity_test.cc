@@ -334,5 +334,17 @@ TEST(SensorIdentityCli, CsvMetadataCarriesTheIds) {
   EXPECT_EQ(Params(Slurp(dir / "t.params"))["TC_G1_ID"], std::to_string(0x25000a));
 }
 
+// A bad id in a CSV log's metadata is named at its line and column (the value's first byte).
+TEST(SensorIdentityCli, AMalformedIdInCsvMetadataNamesItsLineAndColumn) {
+  TempDir dir("identity-bad-id");
+  std::ofstream(dir / "run.csv") << "# unit: 7\n# gyro_device_id: 0xZZ\n"
+                                    "time_s,sensor_temp_c,gyro_x_rad_s\n0,25,0.001\n1,25,0.001\n";
+  const auto r = RunThermocal("check " + (dir / "run.csv"), dir);
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("run.csv:2:19: metadata gyro_device_id = '0xZZ': not a device id"),
+            std::string::npos)
+      << r.err;
+}
+
 }  // namespace
 }  // namespace thermocal::cli

@@ -279,6 +279,7 @@ void LogParser::NoteComment(std::string_view line, std::size_t line_no, bool ove
   }
   const auto column = static_cast<std::size_t>(kv->second.data() - line.data()) + 1;
   log_.metadata[std::string(kv->first)] = Decode(kv->second, line_no, column);
+  log_.metadata_at[std::string(kv->first)] = {line_no, column};
 }
 
 void LogParser::Warn(std::size_t line, std::size_t column, std::string message) {

@@ -76,8 +76,8 @@ struct SkippedLine {
 /// What a flight-controller log reader (chamber/flight_log.h: PX4 ULog, ArduPilot DataFlash) did;
 /// absent for text logs. Nothing is dropped without a count here.
 struct FlightLogReport {
-  std::string format;  ///< "px4-ulog" or "ardupilot-dataflash"
-  int imu = 0;         ///< IMU instance read
+  std::string format;       ///< "px4-ulog" or "ardupilot-dataflash"
+  int imu = 0;              ///< IMU instance read
   int accel_instance = -1;  ///< its accelerometer's instance (PX4 sensor_accel multi_id), -1 none
   std::uint32_t gyro_device_id = 0, accel_device_id = 0;  ///< 0 = unknown
   std::size_t imus_in_log = 0;
@@ -86,9 +86,9 @@ struct FlightLogReport {
   double window_s = 0.0;
   std::size_t min_gyro_per_window = 0, max_gyro_per_window = 0;
   std::size_t min_accel_per_window = 0, max_accel_per_window = 0;
-  std::size_t windows_dropped = 0;  ///< windows without a gyro, accel or temperature sample
-  std::size_t samples_dropped = 0;  ///< raw samples in those windows or before the first window
-  std::size_t nonfinite_samples = 0;     ///< samples with a NaN/Inf value, left out
+  std::size_t windows_dropped = 0;    ///< windows without a gyro, accel or temperature sample
+  std::size_t samples_dropped = 0;    ///< raw samples in those windows or before the first window
+  std::size_t nonfinite_samples = 0;  ///< samples with a NaN/Inf value, left out
   std::size_t out_of_order_samples = 0;  ///< samples not after the previous one, left out
   bool truncated = false;                ///< the file ends inside a message
   std::size_t truncated_at = 0;          ///< byte offset of that message
@@ -136,6 +136,9 @@ struct ReadReport {
 struct ChamberLog {
   std::array<std::vector<double>, kNumColumns> columns;  ///< empty vector = column absent
   std::map<std::string, std::string> metadata;           ///< from '# key: value' comment lines
+  /// Line and column (1-based) of each metadata value read from a '# key: value' line, for
+  /// messages about a bad value; keys set otherwise (a flight log's) have none.
+  std::map<std::string, std::pair<std::size_t, std::size_t>> metadata_at;
   ReadReport report;
 
   bool Has(Column c) const { return !columns[static_cast<int>(c)].empty(); }
