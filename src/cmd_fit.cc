@@ -23,6 +23,7 @@
 #include "commands.h"
 #include "enum_option.h"
 #include "fit_pipeline.h"
+#include "fit_prior.h"
 #include "lag_io.h"
 #include "log_options.h"
 #include "model_io.h"
@@ -50,6 +51,7 @@ struct FitArgs {
   OrientationPolicy orientation = OrientationPolicy::kSingle;
   chamber::PositionOptions positions;
   int cv_folds = 8;
+  std::string prior;  // prior.json for a MAP fit (fit_prior.h)
   LogReadArgs read;
 };
 
@@ -185,6 +187,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
   }
   std::vector<const chamber::ChamberLog*> ptrs;
   for (const auto& l : logs) ptrs.push_back(&l);
+  CheckLogsAgainstPrior(ptrs, o);
   const FitPipelineResult r =
       FitLogs(ptrs, o, CommandLine(a), [&](const std::string& s) { progress.Step("{}", s); });
   return r;
@@ -195,6 +198,7 @@ void WriteAndReport(const FitPipelineResult& r, const std::string& out, FILE* su
   WriteModelFile(out, r.model);
   PrintSummary(r, summary);
   PrintWarnings(r);
+  PrintPriorContribution(r.model, stderr);
   fmt::print(summary, "\nmodel written to {}\n", out);
 }
 
@@ -279,6 +283,7 @@ std::vector<chamber::RolePath> FitInputs(const FitArgs& a) {
   std::vector<chamber::RolePath> inputs;
   for (const std::string& l : a.logs) inputs.push_back({"log", l});
   if (!a.lag.empty()) inputs.push_back({"lag model", a.lag});
+  if (!a.prior.empty()) inputs.push_back({"prior", a.prior});
   AppendReadInputs(a.read, &inputs);
   return inputs;
 }
@@ -352,6 +357,12 @@ FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
   o.channels = ParseChannelNames(a.channels, "--channels");
   o.orientation = a.orientation;
   o.positions = a.positions;
+  if (!a.prior.empty())
+    UsePrior(a.prior,
+             {a.order != "auto" || a.dtdt_order != "auto" || a.rbf != "auto" || a.drift != "auto",
+              a.structure_lag_s != "auto" && a.structure_lag_s != "off",
+              a.loss != models::RobustLoss::kNone},
+             &o);
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
   return o;
@@ -419,6 +430,9 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   sub->add_option("--lag", args->lag,
                   "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
                   "model.json so that compensate and validate use it too");
+  sub->add_option("--prior", args->prior,
+                  "Population prior (prior.json from thermocal fleet): MAP fit on its range and "
+                  "terms (docs/prior.md)");
   sub->add_option("--order", args->order, "Polynomial order N or auto (default auto)");
   sub->add_option("--dtdt-order", args->dtdt_order,
                   "Order of the dT/dt coefficient: 0..2, off or auto");

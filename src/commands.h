@@ -39,5 +39,6 @@ void RegisterExport(CLI::App& app, const GlobalOptions& global, CommandTable& ta
 void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& table);
+void RegisterFleet(CLI::App& app, const GlobalOptions& global, CommandTable& table);
 
 }  // namespace thermocal::cli

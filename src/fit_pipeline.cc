@@ -142,6 +142,21 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   if (!motion.IsValid(why)) return false;
   if (!segmentation.IsValid(why)) return false;
   if (!structure_lag.IsValid(why)) return false;
+  if (!map.IsValid(why)) return false;
+  if (prior && !(structure_tau_s && *structure_tau_s == 0)) {
+    if (why) *why = "a MAP fit with a prior needs the structure lag off";
+    return false;
+  }
+  if (prior)
+    for (chamber::Column c : channels)
+      if (!prior->Find(c)) {
+        if (why) *why = fmt::format("the prior has no {}", chamber::ColumnName(c));
+        return false;
+      }
+  if (prior && channels.empty()) {
+    if (why) *why = "a MAP fit with a prior needs the channels (the prior's)";
+    return false;
+  }
   if (!positions.IsValid(why)) return false;
   if (!trust.IsValid(why)) return false;
   if (structure_tau_s && !(*structure_tau_s >= 0 && std::isfinite(*structure_tau_s))) {
@@ -398,6 +413,32 @@ std::vector<models::StructureLagFit> StructureLags(const PooledObservations& poo
   return lags;
 }
 
+// The MAP fit of `channel` in the model's "prior" block (prior_record.h) and its selection note.
+void RecordPrior(const PriorFile& prior, const models::MapFitOptions& map, chamber::Column channel,
+                 const models::MapFitResult& fit, ChannelModel* cm, FitPipelineResult* result) {
+  if (!result->model.prior) {
+    PriorRecord r;
+    r.path = prior.source_path;
+    r.sha256 = prior.source_sha256;
+    r.units = prior.units.size();
+    for (const PriorUnit& u : prior.units) r.unit_names.push_back(u.name);
+    r.range_c = {prior.range.t_min_c, prior.range.t_max_c};
+    r.range_tolerance_c = map.range_tolerance_c;
+    result->model.prior = std::move(r);
+  }
+  PriorChannelRecord rec;
+  rec.channel = channel;
+  for (int k = 0; k < cm->model.layout().size(); ++k)
+    rec.names.push_back(cm->model.layout().Name(k));
+  rec.prior_weight = fit.prior_weight;
+  rec.sample_sigma = fit.sample_sigma;
+  rec.noise_iterations = fit.noise_iterations;
+  result->model.prior->channels.push_back(std::move(rec));
+  cm->excluded.push_back(fmt::format(
+      "terms fixed by the population prior (fit --prior): {} on [{:.2f}, {:.2f}] degC, MAP fit",
+      cm->model.terms().Label(), prior.range.t_min_c, prior.range.t_max_c));
+}
+
 // The channels are fitted independently, by up to DefaultThreads() worker threads taking them in
 // order (models::ParallelForOrdered). Progress and results stay those of the sequential run: the
 // calling thread reports "fitting ..." and takes the results (or the first error) channel by
@@ -408,9 +449,14 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
   const std::size_t nc = channels.size();
   const std::vector<models::FitData>& data = pooled.data;
   std::vector<models::OffsetFitResult> fits(nc);
+  std::vector<models::MapFitResult> maps(nc);
   auto fit_channel = [&](std::size_t c) {  // on a worker thread
     try {
-      if (lags[c].kept)
+      if (options.prior) {
+        maps[c] = models::FitOffsetMap(data[c], options.prior->Find(channels[c])->prior,
+                                       options.fit, options.map);
+        fits[c] = maps[c].fit;
+      } else if (lags[c].kept)
         fits[c] = models::FitOffset(
             models::WithStructureLag(data[c], pooled.records, lags[c].tau_s), options.fit);
       else
@@ -433,6 +479,7 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
     cm.structure_lag_trials = lags[c].trials;
     cm.loss = options.fit.loss;
     cm.weighting = options.fit.weighting;
+    if (options.prior) RecordPrior(*options.prior, options.map, channels[c], maps[c], &cm, result);
     result->model.channels.push_back(std::move(cm));
     result->summaries.push_back(fit.summary);
     if (c + 1 < nc) say_fitting(c + 1);

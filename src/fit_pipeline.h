@@ -29,7 +29,9 @@
 #include "chamber/positions.h"
 #include "chamber/segmentation.h"
 #include "model_io.h"
+#include "prior_io.h"
 #include "thermal_models/offset_fit.h"
+#include "thermal_models/population_prior.h"
 #include "thermal_models/structure_lag.h"
 
 namespace thermocal::cli {
@@ -63,6 +65,12 @@ struct FitPipelineOptions {
   OrientationPolicy orientation = OrientationPolicy::kSingle;
   chamber::PositionOptions positions;  ///< its temperature is set to the fit's source
   models::TrustOptions trust;
+  /// A population prior (fit --prior, docs/prior.md): each channel is fitted by
+  /// models::FitOffsetMap on the prior's range and terms instead of FitOffset (fit's term options
+  /// and robust losses do not apply); needs structure_tau_s = 0 and every channel in the prior.
+  /// The model's "prior" block records it (its path and sha256 are left to the caller).
+  std::optional<PriorFile> prior;
+  models::MapFitOptions map;
   bool IsValid(std::string* why) const;
 };
 

@@ -50,6 +50,7 @@ int main(int argc, char** argv) {
   RegisterValidate(app, global, table);
   RegisterLag(app, global, table);
   RegisterBatch(app, global, table);
+  RegisterFleet(app, global, table);
 
   try {
     app.parse(argc, argv);

@@ -329,6 +329,7 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   if (const auto o = root.Find("orientation"); o && !o->IsNull())
     m.orientation = OrientationFrom(*o);
   if (const auto s = root.Find("sensor"); s && !s->IsNull()) m.sensor = SensorIdentityFromJson(*s);
+  if (const auto p = root.Find("prior"); p && !p->IsNull()) m.prior = PriorRecordFromJson(*p);
   const JsonField der = root["derivative"];
   m.derivative_window_s = der["window_s"].Number();
   if (!(m.derivative_window_s > 0)) der["window_s"].Fail("must be > 0");
@@ -461,6 +462,7 @@ json ToJson(const ModelFile& m) {
             {"orientation", OrientationJson(m.orientation)},
             {"channels", channels}};
   if (m.sensor && !m.sensor->Empty()) j["sensor"] = ToJson(*m.sensor);
+  if (m.prior) j["prior"] = ToJson(*m.prior);
   return j;
 }
 

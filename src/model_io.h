@@ -17,6 +17,7 @@
 ///   "sensor": { "source_format", "imu_instance", "accel_instance", "gyro_device_id",
 ///               "accel_device_id", "compensation_on": [ "TC_G_ENABLE = 1" ] },
 ///                                                      // optional: what the logs say
+///   "prior": { "path", "sha256", "units", ... },        // optional: fit --prior (prior_record.h)
 ///   "channels": { "gyro_x_rad_s": {
 ///       "unit", "temperature_source": "sensor"|"case"|"chamber"|"lag",
 ///       "calibrated_range_c": [tmin, tmax], "reference_temp_c", "time_origin_s",
@@ -47,6 +48,7 @@
 
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
+#include "prior_record.h"
 #include "sensor_identity.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/offset_model.h"
@@ -166,6 +168,8 @@ struct ModelFile {
   /// The sensor as the logs name it (instances, device ids; sensor_identity.h); absent when the
   /// logs say nothing about it.
   std::optional<SensorIdentity> sensor;
+  /// The population prior of a MAP fit (`fit --prior`, prior_record.h); absent otherwise.
+  std::optional<PriorRecord> prior;
   std::vector<ChannelModel> channels;  ///< in canonical channel order
 
   /// nullptr when the channel was not fitted.
