@@ -43,6 +43,13 @@ struct ModelPath {
   std::string name, path;
 };
 
+// The last component of directory `p` ("fleet/unit01/" -> "unit01").
+std::string DirectoryName(const fs::path& p) {
+  fs::path a = fs::absolute(p).lexically_normal();
+  if (a.filename().empty()) a = a.parent_path();
+  return a.filename().string();
+}
+
 // The model files the arguments name (see the file comment); `skipped` receives the batch
 // subdirectories without a model.json.
 std::vector<ModelPath> ModelPaths(const std::vector<std::string>& inputs,
@@ -53,15 +60,17 @@ std::vector<ModelPath> ModelPaths(const std::vector<std::string>& inputs,
     const fs::path p(in);
     if (fs::is_directory(p, ec)) {
       if (fs::is_regular_file(p / "model.json", ec)) {
-        out.push_back(
-            {fs::absolute(p).lexically_normal().filename().string(), (p / "model.json").string()});
+        out.push_back({DirectoryName(p), (p / "model.json").string()});
         continue;
       }
       std::vector<fs::path> subs;
-      for (const auto& e : fs::directory_iterator(p, ec))
-        if (e.is_directory(ec) && e.path().filename().string().front() != '.')
-          subs.push_back(e.path());
-      if (ec) throw InputError(in, "cannot list the directory: " + ec.message());
+      std::error_code list_ec;
+      for (const auto& e : fs::directory_iterator(p, list_ec)) {
+        std::error_code entry_ec;
+        if (e.is_directory(entry_ec) && e.path().filename().string().front() != '.')
+          subs.push_back(e.path());  // hidden ones are a batch's temporaries, not units
+      }
+      if (list_ec) throw InputError(in, "cannot list the directory: " + list_ec.message());
       std::sort(subs.begin(), subs.end());
       for (const fs::path& s : subs) {
         if (fs::is_regular_file(s / "model.json", ec))
@@ -72,7 +81,7 @@ std::vector<ModelPath> ModelPaths(const std::vector<std::string>& inputs,
       if (subs.empty()) throw InputError(in, "neither model.json nor unit directories in it");
     } else if (fs::is_regular_file(p, ec)) {
       const std::string name = p.filename() == "model.json"
-                                   ? fs::absolute(p).parent_path().filename().string()
+                                   ? DirectoryName(fs::absolute(p).parent_path())
                                    : chamber::FileStem(in);
       out.push_back({name, in});
     } else {

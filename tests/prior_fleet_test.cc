@@ -274,8 +274,9 @@ TEST_F(PriorFleet, CliRefusals) {
   odd.channels.pop_back();
   fs::create_directories(d + "/odd");
   WriteModelFile(d + "/odd/model.json", odd);
-  ASSERT_TRUE(run("fleet " + d + "/fleet " + d + "/odd --out " + d + "/mixed.json", &err));
-  EXPECT_NE(err.find("is not the sensor type of unit \"unit00\""), std::string::npos) << err;
+  ASSERT_TRUE(run("fleet " + d + "/fleet/ " + d + "/odd/ --out " + d + "/mixed.json", &err));
+  EXPECT_NE(err.find("unit \"odd\" is not the sensor type of unit \"unit00\""), std::string::npos)
+      << err;
   EXPECT_NE(err.find("channels gyro_x_rad_s against gyro_x_rad_s, gyro_y_rad_s"), std::string::npos)
       << err;
   // A prior.json with a syntax error: file:line:column.
