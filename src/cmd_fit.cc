@@ -1,7 +1,9 @@
 // thermocal fit LOG... --out model.json: fits the thermal offset model of every gyro and
 // accelerometer channel (polynomial in temperature, dT/dt term, optional RBFs, optional drift),
-// with automatic model selection unless the terms are fixed. Readable summary on stdout, progress
-// on stderr. Exit 0 ok, 2 on error (unreadable log, refusal, non-convergence).
+// with automatic model selection unless the terms are fixed; when the unit was turned through
+// static positions, the accelerometer triad instead of the accelerometer offsets (triad_io.h).
+// Readable summary on stdout, progress on stderr. Exit 0 ok, 2 on error (unreadable log, refusal,
+// non-convergence).
 #include <fmt/core.h>
 
 #include <algorithm>
@@ -47,7 +49,8 @@ struct FitArgs {
   std::string derivative_window_s = "auto";
   double motion_threshold_sigma = 8.0, motion_window_s = 300.0;
   bool no_motion_rejection = false;
-  OrientationPolicy orientation = OrientationPolicy::kSingle;
+  OrientationPolicy orientation = OrientationPolicy::kAuto;
+  double gravity_m_s2 = models::kStandardGravityM_S2;
   chamber::PositionOptions positions;
   int cv_folds = 8;
   LogReadArgs read;
@@ -88,6 +91,33 @@ std::optional<int> ParseCount(const std::string& v, const char* option, int off_
   return n;
 }
 
+// The triad: the summary line, how the orders were chosen, the soaks, the parameters at the
+// reference temperature with their sigma.
+void PrintTriad(const TriadRecord& t, const std::optional<OrientationRecord>& o, FILE* out) {
+  fmt::print(out, "\n{}\n", TriadSummaryLine(t));
+  if (o) fmt::print(out, "  {}\n", o->note);
+  fmt::print(
+      out,
+      "  corrected = K(T) (raw - b(T)), T = {} temperature clamped to {:.2f} .. {:.2f} degC, "
+      "gravity {} m/s^2; the accelerometer channels have no offset model of their own\n",
+      ToString(t.temperature_source), t.model.scale.t_min_c, t.model.scale.t_max_c, t.gravity_m_s2);
+  for (const TriadSoakRecord& s : t.soaks)
+    fmt::print(out, "  soak {:7.2f} degC: {:3} positions, {}{}\n", s.temp_c, s.positions,
+               s.spans ? fmt::format("spans (condition {:.3g})", s.condition) : "does not span",
+               s.note.empty() ? "" : ": " + s.note);
+  fmt::print(out, "  at {:.2f} degC:", t.reference_temp_c);
+  for (int p = 0; p < models::kNumTriadParameters; ++p) {
+    const auto q = static_cast<models::TriadParameter>(p);
+    fmt::print(out, "{}{} {:.7g} +- {:.2g}", p % 3 == 0 ? "\n    " : ", ", models::ToString(q),
+               t.model.ParameterAt(q, t.reference_temp_c), t.ParameterSigma(q, t.reference_temp_c));
+  }
+  fmt::print(out,
+             "\n  Ceres: {} after {} iterations, {:.2f} % positions beyond the {} loss scale\n",
+             t.ceres_termination, t.ceres_iterations, 100.0 * t.outlier_fraction,
+             models::ToString(t.loss));
+  for (const std::string& n : t.notes) fmt::print(out, "  note: {}\n", n);
+}
+
 void PrintSummary(const FitPipelineResult& r, FILE* out) {
   for (std::size_t i = 0; i < r.logs.size(); ++i) {
     const FitLogReport& l = r.logs[i];
@@ -95,8 +125,10 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
                l.segments, l.rows_rejected_motion);
     if (i < r.positions.size()) fmt::print(out, "  positions: {}\n", r.positions[i].Summary());
   }
-  if (const auto& o = r.model.orientation; o && o->rows_left_out > 0)
+  if (const auto& o = r.model.orientation;
+      o && o->policy == OrientationPolicy::kDominant && o->rows_left_out > 0)
     fmt::print(out, "\n*** ORIENTATION: {} ***\n\n", o->note);
+  if (r.model.accel_triad) PrintTriad(*r.model.accel_triad, r.model.orientation, out);
   for (const std::string& w : r.window_notes) fmt::print(out, "{}\n", w);
   fmt::print(out, "model temperature and dT/dt smoothed over {:.0f} s\n",
              r.model.derivative_window_s);
@@ -150,7 +182,8 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
 // channels whose offset does not follow the temperature, the orientation cut.
 void PrintWarnings(const FitPipelineResult& r) {
   std::fflush(stdout);
-  if (const auto& o = r.model.orientation; o && o->rows_left_out > 0)
+  if (const auto& o = r.model.orientation;
+      o && o->policy == OrientationPolicy::kDominant && o->rows_left_out > 0)
     fmt::print(stderr, "thermocal: warning: {}\n", o->note);
   for (const ChannelModel& c : r.model.channels) {
     const std::string name(chamber::ColumnName(c.channel));
@@ -352,6 +385,10 @@ FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
   o.channels = ParseChannelNames(a.channels, "--channels");
   o.orientation = a.orientation;
   o.positions = a.positions;
+  if (!(a.gravity_m_s2 >= 9.7 && a.gravity_m_s2 <= 9.9))
+    throw std::invalid_argument(fmt::format(
+        "--gravity-m-s2 {}: local gravity must be in 9.7 .. 9.9 m/s^2", a.gravity_m_s2));
+  o.triad.fit.gravity_m_s2 = a.gravity_m_s2;
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
   return o;
@@ -457,10 +494,17 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   sub->add_flag("--no-motion-rejection", args->no_motion_rejection, "Keep every sample");
   AddEnumOption(
       sub, "--orientation", &args->orientation,
-      "Logs in which the unit is turned (gravity moves between the axes): single "
+      "Logs in which the unit is turned (gravity moves between the axes): auto (default: the "
+      "accelerometer triad when the unit is turned, refused with the reason when its positions "
+      "do not allow it), triad (the triad from all positions, whatever the orientations), single "
       "(refuse them, naming the positions and angles) or dominant (fit only the "
       "positions in the orientation with the most static data, and say so)",
-      EnumNames<OrientationPolicy>{OrientationPolicy::kSingle, OrientationPolicy::kDominant});
+      EnumNames<OrientationPolicy>{OrientationPolicy::kAuto, OrientationPolicy::kTriad,
+                                   OrientationPolicy::kSingle, OrientationPolicy::kDominant});
+  sub->add_option("--gravity-m-s2", args->gravity_m_s2,
+                  "Local gravity for the accelerometer triad, m/s^2 (9.7 .. 9.9; a local g off by "
+                  "e reads as every scale factor off by e)")
+      ->capture_default_str();
   AddPositionOptions(sub, &args->positions);
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunFit(*args, global); });

@@ -2,12 +2,53 @@
 
 #include <fmt/core.h>
 
+#include <array>
 #include <utility>
+
+#include <Eigen/Core>
 
 #include "chamber/input_error.h"
 #include "thermal_models/compensation.h"
 
 namespace thermocal::cli {
+namespace {
+
+// The accelerometer vector through the triad: corrected = K(T)(raw − b(T)), T the triad's
+// temperature source smoothed as for the offsets (no structure lag), clamped to its range.
+void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
+                     const CompensateOptions& options, LogModelInputs* inputs,
+                     CompensationResult* out) {
+  using chamber::Column;
+  if (!log.Has(Column::kAccelX) || !log.Has(Column::kAccelY) || !log.Has(Column::kAccelZ))
+    return;  // listed in not_in_log
+  if (t.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
+    throw chamber::InputError(log.report.path,
+                              "the accelerometer triad uses the lag-predicted temperature: the "
+                              "lag prediction must be supplied");
+  const std::vector<double>& temp = inputs->Smoothed(t.temperature_source).temp_c;
+  const std::array<Column, 3> cols = {Column::kAccelX, Column::kAccelY, Column::kAccelZ};
+  const std::size_t n = log.rows();
+  std::array<std::vector<double>, 3> corrected, offset;
+  for (auto& v : corrected) v.resize(n);
+  for (auto& v : offset) v.resize(n);
+  const double lo = t.model.scale.t_min_c, hi = t.model.scale.t_max_c;
+  for (std::size_t r = 0; r < n; ++r) {
+    const Eigen::Vector3d raw(log[cols[0]][r], log[cols[1]][r], log[cols[2]][r]);
+    const Eigen::Vector3d f = t.model.Correct(temp[r], raw);  // clamps T to [lo, hi]
+    for (int i = 0; i < 3; ++i) {
+      corrected[static_cast<std::size_t>(i)][r] = f[i];
+      offset[static_cast<std::size_t>(i)][r] = raw[i] - f[i];
+    }
+    if (!(temp[r] >= lo && temp[r] <= hi)) out->clamped[r] = 1;
+  }
+  for (std::size_t i = 0; i < 3; ++i) {
+    out->corrected[cols[i]] = std::move(corrected[i]);
+    out->compensated.push_back(cols[i]);
+    out->offsets.push_back(std::move(offset[i]));
+  }
+}
+
+}  // namespace
 
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
                               const CompensateOptions& options) {
@@ -17,9 +58,9 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
   out.clamped.assign(n, 0);
   for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
     const chamber::Column col = chamber::SensorChannel(i);
-    const ChannelModel* c = model.Find(col);
-    if (c && !log.Has(col)) out.not_in_log.push_back(col);
-    if (!c && log.Has(col)) out.not_fitted.push_back(col);
+    const bool fitted = model.Find(col) || (model.accel_triad && !chamber::IsGyro(col));
+    if (fitted && !log.Has(col)) out.not_in_log.push_back(col);
+    if (!fitted && log.Has(col)) out.not_fitted.push_back(col);
   }
   LogModelInputs inputs(log, model.derivative_window_s, model.derivative_poly_order,
                         options.lag_temperature_c ? &*options.lag_temperature_c : nullptr);
@@ -40,6 +81,7 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     out.compensated.push_back(c.channel);
     out.offsets.push_back(std::move(cc.offset));
   }
+  if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
   for (uint8_t v : out.clamped) out.rows_clamped += v;
   return out;
 }

@@ -1,6 +1,9 @@
 #pragma once
 /// \file compensate.h
-/// \brief Applying model.json to a chamber log: corrected = raw - offset(T, dT/dt, t).
+/// \brief Applying model.json to a chamber log: corrected = raw - offset(T, dT/dt, t) per channel,
+/// and for a model with the accelerometer triad (triad_io.h) the accelerometer vector
+/// corrected = K(T)(raw − b(T)) (T the triad's temperature source smoothed like the offsets',
+/// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected).
 ///
 /// The temperature the model sees is computed exactly as `fit` computed it (model_inputs.h
 /// LogModelInputs: the channel's temperature source smoothed with the window stored in model.json,
@@ -38,7 +41,8 @@ struct CompensationResult {
   /// Per row: 1 when any compensated channel's temperature was clamped to its calibrated range.
   std::vector<uint8_t> clamped;
   std::size_t rows_clamped = 0;
-  /// Per compensated channel (same order as `compensated`): offset subtracted per row.
+  /// Per compensated channel (same order as `compensated`): offset subtracted per row (triad:
+  /// raw − corrected, the whole correction).
   std::vector<std::vector<double>> offsets;
 };
 

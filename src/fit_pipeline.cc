@@ -30,11 +30,15 @@ TemperatureSource DefaultSource(const std::vector<const chamber::ChamberLog*>& l
 using RowRanges = std::vector<std::pair<std::size_t, std::size_t>>;  // [begin, end) rows
 
 // The orientation the fit uses, from the static positions of every log: the record for
-// model.json and, under kDominant with a change of orientation, the row ranges of the dominant
-// orientation's positions per log (nullopt: the whole log).
+// model.json and the row ranges per log the channels are fitted on (nullopt: the whole log):
+// under kDominant with a change of orientation the dominant orientation's positions, with the
+// triad every position's. `triad`: fit the accelerometer triad; `refusal`: the turned-unit
+// message (refused under kSingle at once, under kAuto when the triad is refused).
 struct OrientationChoice {
   OrientationRecord record;
   std::vector<std::optional<RowRanges>> ranges;
+  bool triad = false;
+  std::string refusal;
 };
 
 std::string Percent(std::size_t part, std::size_t whole) {
@@ -42,15 +46,51 @@ std::string Percent(std::size_t part, std::size_t whole) {
       "{:.0f} %", whole > 0 ? 100.0 * static_cast<double>(part) / static_cast<double>(whole) : 0.0);
 }
 
+// What changes: the one log's positions, or each log's and the orientations over all.
+std::string TurnedSummary(const std::vector<const chamber::ChamberLog*>& logs,
+                          const std::vector<chamber::PositionAnalysis>& pos,
+                          const std::vector<chamber::Orientation>& groups, std::size_t positions) {
+  if (logs.size() == 1) return pos.front().Summary();
+  std::string labels;
+  for (const auto& g : groups) labels += (labels.empty() ? "" : ", ") + g.Label();
+  std::string what = fmt::format("over the {} logs {} positions in {} orientations ({})",
+                                 logs.size(), positions, groups.size(), labels);
+  for (std::size_t li = 0; li < logs.size(); ++li)
+    what += fmt::format("; {}: {}", logs[li]->report.path, pos[li].Summary());
+  return what;
+}
+
+// Every position's row range per log (the triad: the channels are fitted on the static rows).
+void AllPositionRanges(const std::vector<chamber::PositionAnalysis>& pos, OrientationChoice* c,
+                       std::size_t all_rows) {
+  std::size_t used_rows = 0;
+  for (std::size_t li = 0; li < pos.size(); ++li) {
+    c->ranges[li] = RowRanges{};
+    for (const chamber::Position& p : pos[li].positions) {
+      c->ranges[li]->emplace_back(p.begin_row, p.end_row);
+      used_rows += p.end_row - p.begin_row;
+    }
+  }
+  OrientationRecord& r = c->record;
+  r.policy = OrientationPolicy::kTriad;
+  r.positions_used = r.positions;
+  r.rows_left_out = all_rows - used_rows;
+  r.note = fmt::format(
+      "the accelerometer triad (scale factors, non-orthogonality and offsets against "
+      "temperature) from the static positions in {} orientation{}; the gyros fitted on the "
+      "static rows; {} rows turning or unsettled left out",
+      r.orientations, r.orientations == 1 ? "" : "s", r.rows_left_out);
+}
+
 OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*>& logs,
                                     const std::vector<chamber::PositionAnalysis>& pos,
-                                    const FitPipelineOptions& o) {
+                                    const FitPipelineOptions& o, bool has_accelerometer) {
   OrientationChoice c;
   c.ranges.assign(logs.size(), std::nullopt);
   OrientationRecord& r = c.record;
-  r.policy = o.orientation;
+  r.policy = o.orientation == OrientationPolicy::kAuto ? OrientationPolicy::kSingle : o.orientation;
   std::vector<const chamber::PositionAnalysis*> ptrs;
-  std::size_t static_rows = 0;
+  std::size_t static_rows = 0, all_rows = 0;
   r.detected = true;
   for (const auto& p : pos) {
     ptrs.push_back(&p);
@@ -58,13 +98,19 @@ OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*
     r.detected = r.detected && p.has_accelerometer;
     static_rows += p.static_rows;
   }
+  for (const auto* l : logs) all_rows += l->rows();
   // Over the logs that have an accelerometer triad (the others have no positions; under
   // kDominant they are left out, their orientation being unknown).
   const std::vector<chamber::Orientation> groups =
       chamber::GroupOrientations(ptrs, o.positions.angle_threshold_deg);
   r.orientations = groups.size();
+  if (o.orientation == OrientationPolicy::kTriad) {
+    // Asked for: fitted (or refused by the triad fit with its reason) whatever the orientations.
+    c.triad = true;
+    AllPositionRanges(pos, &c, all_rows);
+  }
   if (groups.empty()) {
-    r.note = pos.front().note.empty() ? "no static position found" : pos.front().note;
+    if (!c.triad) r.note = pos.front().note.empty() ? "no static position found" : pos.front().note;
     return c;
   }
   std::size_t dom = 0;
@@ -73,31 +119,32 @@ OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*
   const chamber::Orientation& d = groups[dom];
   r.gravity_direction = d.gravity_direction;
   r.label = d.Label();
+  if (c.triad) return c;
   r.positions_used = d.positions.size();
   if (groups.size() == 1) {
     r.note = fmt::format("one orientation ({}) in {} position{}", r.label, r.positions,
                          r.positions == 1 ? "" : "s");
     return c;
   }
-  // What changes: the one log's positions, or each log's and the orientations over all.
-  std::string what = pos.front().Summary();
-  if (logs.size() > 1) {
-    std::string labels;
-    for (const auto& g : groups) labels += (labels.empty() ? "" : ", ") + g.Label();
-    what = fmt::format("over the {} logs {} positions in {} orientations ({})", logs.size(),
-                       r.positions, groups.size(), labels);
-    for (std::size_t li = 0; li < logs.size(); ++li)
-      what += fmt::format("; {}: {}", logs[li]->report.path, pos[li].Summary());
-  }
-  if (o.orientation == OrientationPolicy::kSingle)
+  c.refusal = fmt::format(
+      "the unit changes orientation: {}. Fitted as one orientation, gravity moving between the "
+      "axes would be read as a temperature effect. Fit only the positions in the dominant "
+      "orientation ({}: {} positions, {} of the static rows) with --orientation dominant",
+      TurnedSummary(logs, pos, groups, r.positions), r.label, d.positions.size(),
+      Percent(d.rows, static_rows));
+  if (o.orientation == OrientationPolicy::kSingle ||
+      (o.orientation == OrientationPolicy::kAuto && !has_accelerometer))
     throw chamber::InputError(
         logs.front()->report.path,
-        fmt::format("the unit changes orientation: {}. Fitted as one orientation, gravity moving "
-                    "between the axes would be read as a temperature effect. Fit only the "
-                    "positions in the dominant orientation ({}: {} positions, {} of the static "
-                    "rows) with --orientation dominant; a triad model over several orientations "
-                    "is not available yet",
-                    what, r.label, d.positions.size(), Percent(d.rows, static_rows)));
+        c.refusal + (has_accelerometer
+                         ? "; the accelerometer triad from all positions with --orientation triad"
+                         : "; the accelerometer triad needs accel_x, accel_y and accel_z among "
+                           "the fitted channels"));
+  if (o.orientation == OrientationPolicy::kAuto) {
+    c.triad = true;
+    AllPositionRanges(pos, &c, all_rows);
+    return c;
+  }
   for (std::size_t li = 0; li < logs.size(); ++li) c.ranges[li] = RowRanges{};
   std::size_t used_rows = 0;
   for (const auto& [li, pid] : d.positions) {
@@ -105,8 +152,6 @@ OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*
     c.ranges[li]->emplace_back(p.begin_row, p.end_row);
     used_rows += p.end_row - p.begin_row;
   }
-  std::size_t all_rows = 0;
-  for (const auto* l : logs) all_rows += l->rows();
   r.rows_left_out = all_rows - used_rows;
   r.note = fmt::format(
       "ONLY the dominant orientation was fitted: {} of {} positions ({}, {} of the static rows); "
@@ -144,6 +189,7 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   if (!structure_lag.IsValid(why)) return false;
   if (!positions.IsValid(why)) return false;
   if (!trust.IsValid(why)) return false;
+  if (!triad.IsValid(why)) return false;
   if (structure_tau_s && !(*structure_tau_s >= 0 && std::isfinite(*structure_tau_s))) {
     if (why) *why = fmt::format("structure lag {} s must be >= 0", *structure_tau_s);
     return false;
@@ -441,6 +487,31 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
   models::ParallelForOrdered(nc, models::DefaultThreads(), fit_channel, take);
 }
 
+// The accelerometer triad (triad_pipeline.h) from every static position, or the refusal: under
+// kAuto an InputError with the turned-unit message and the triad's reason, under kTriad the
+// triad's FitError.
+TriadRecord FitTriadOrRefuse(const std::vector<const chamber::ChamberLog*>& logs,
+                             const std::vector<chamber::PositionAnalysis>& positions,
+                             TemperatureSource source, const FitPipelineOptions& options,
+                             const OrientationChoice& orientation, bool has_accelerometer,
+                             const Say& say) {
+  const bool asked = options.orientation == OrientationPolicy::kTriad;
+  if (!has_accelerometer)
+    throw chamber::InputError(logs.front()->report.path,
+                              "the accelerometer triad needs accel_x, accel_y and accel_z among "
+                              "the fitted channels");
+  try {
+    return FitAccelTriad(logs, positions, source, options.lag_temperature_c, options.triad, say);
+  } catch (const models::FitError& e) {
+    if (asked) throw models::FitError(e.kind(), fmt::format("accelerometer triad: {}", e.what()));
+    throw chamber::InputError(
+        logs.front()->report.path,
+        fmt::format("{}; the accelerometer triad from all positions (scale factors, "
+                    "non-orthogonality and offsets against temperature) was tried and refused: {}",
+                    orientation.refusal, e.what()));
+  }
+}
+
 }  // namespace
 
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
@@ -453,13 +524,25 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     if (progress) progress(s);
   };
   const TemperatureSource source = ResolveSource(logs, options);
-  const std::vector<chamber::Column> channels = ResolveChannels(logs, options);
+  std::vector<chamber::Column> channels = ResolveChannels(logs, options);
+  const auto fitted = [&](chamber::Column c) {
+    return std::find(channels.begin(), channels.end(), c) != channels.end();
+  };
+  const bool has_accelerometer = fitted(chamber::Column::kAccelX) &&
+                                 fitted(chamber::Column::kAccelY) &&
+                                 fitted(chamber::Column::kAccelZ);
 
   FitPipelineResult result;
   ModelFile& mf = result.model;
   result.positions = FindAllPositions(logs, options, source, say);
-  const OrientationChoice orientation = ChooseOrientation(logs, result.positions, options);
+  const OrientationChoice orientation =
+      ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
+  if (orientation.triad) {
+    mf.accel_triad = FitTriadOrRefuse(logs, result.positions, source, options, orientation,
+                                      has_accelerometer, say);
+    std::erase_if(channels, [](chamber::Column c) { return !chamber::IsGyro(c); });
+  }
 
   const std::vector<TemperatureSignal> signals = TemperatureSignals(logs, options, source);
   ModelWindow window = ChooseModelWindow(logs, signals, options, say, &result.window_notes);
@@ -476,6 +559,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
     result.logs.push_back(ReduceLog(log, li, channels, in, seg, spans, options, say, &pooled, &mf));
   }
+  if (channels.empty()) return result;  // the triad only (a log without gyros)
   const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);
   FitChannels(channels, source, pooled, lags, options, say, &result);
   return result;

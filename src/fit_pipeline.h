@@ -13,7 +13,13 @@
 /// effect, so FitLogs refuses (InputError naming the positions and the angles) unless
 /// options.orientation is kDominant: then only the positions in the orientation with the most
 /// static rows enter the fit (the segments are cut to their row ranges), and the model's
-/// OrientationRecord says so. The observations of all logs are pooled per channel and fitted by
+/// OrientationRecord says so. Under kTriad (and kAuto when the unit is turned) the accelerometer
+/// is calibrated by the triad (triad_pipeline.h: scale factors, non-orthogonality and offsets
+/// against T from every static position) and gets no per-channel offset model (the triad's b(T)
+/// is its offset: an offset fitted per channel across orientations would hold gravity); the gyro
+/// channels are fitted on the static positions' rows (the turns left out); a triad refusal is an
+/// InputError under kAuto (the turned-unit message with the triad's reason) and the FitError
+/// under kTriad. The observations of all logs are pooled per channel and fitted by
 /// models::FitOffset, the channels on up to models::DefaultThreads() threads (ParallelForOrdered,
 /// thermal_models/parallel.h); the
 /// result, the progress messages (all from the calling thread, in channel order) and the error
@@ -31,6 +37,7 @@
 #include "model_io.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/structure_lag.h"
+#include "triad_pipeline.h"
 
 namespace thermocal::cli {
 
@@ -58,9 +65,12 @@ struct FitPipelineOptions {
   /// false: with segmentation.derivative_window_s.
   bool auto_model_window = false;
   models::StructureLagOptions structure_lag;
-  /// Logs in which the unit changes orientation: refused (kSingle) or fitted on the dominant
-  /// orientation only (kDominant).
-  OrientationPolicy orientation = OrientationPolicy::kSingle;
+  /// Logs in which the unit changes orientation: refused (kSingle), fitted on the dominant
+  /// orientation only (kDominant), or the accelerometer triad from all positions (kTriad; kAuto:
+  /// the triad when the unit is turned, one orientation otherwise).
+  OrientationPolicy orientation = OrientationPolicy::kAuto;
+  /// The accelerometer triad (kTriad, kAuto on a turned unit): gravity, orders, loss.
+  TriadPipelineOptions triad;
   chamber::PositionOptions positions;  ///< its temperature is set to the fit's source
   models::TrustOptions trust;
   bool IsValid(std::string* why) const;
@@ -81,7 +91,8 @@ struct FitPipelineResult {
   std::vector<std::string> window_notes;  ///< per log, with auto_model_window: the window chosen
 };
 
-/// Throws chamber::InputError (missing columns, a change of orientation under kSingle),
+/// Throws chamber::InputError (missing columns, a change of orientation under kSingle, or under
+/// kAuto when the triad is refused),
 /// models::FitError (refusals, with the channel name prepended) or std::invalid_argument
 /// (options).
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,

@@ -119,7 +119,8 @@ OrientationRecord OrientationFrom(const JsonField& n) {
   const auto p = OrientationPolicyFromString(policy);
   if (!p)
     n["policy"].Fail("unknown policy \"" + chamber::ValidUtf8(policy) +
-                     "\" (expected single or dominant)");
+                     "\" (expected single, dominant or triad)");
+  if (*p == OrientationPolicy::kAuto) n["policy"].Fail("\"auto\" is not a policy that was applied");
   o.policy = *p;
   o.detected = n["detected"].Bool();
   o.positions = n["positions"].Count();
@@ -310,7 +311,11 @@ ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
 }  // namespace
 
 ModelFile ModelFileFromJson(const JsonField& root) {
-  chamber::CheckFormat(root, kModelFormat, kModelVersion);
+  // Version 1 (no triad) is read as it was written; version 2 adds the optional "triad" block.
+  const auto version_field = root.IsObject() ? root.Find("version") : std::nullopt;
+  const bool old_version =
+      version_field && version_field->IsNumber() && version_field->json() == kModelOldestVersion;
+  chamber::CheckFormat(root, kModelFormat, old_version ? kModelOldestVersion : kModelVersion);
   ModelFile m;
   const JsonField prov = root["provenance"];
   m.provenance.tool_version = prov["tool_version"].String();
@@ -343,7 +348,10 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   }
   const JsonField channels = root["channels"];
   if (!channels.IsObject()) channels.Fail("expected an object keyed by channel name");
-  if (channels.Keys().empty()) channels.Fail("no fitted channel");
+  if (!old_version)
+    if (const auto t = root.Find("triad"); t && !t->IsNull())
+      m.accel_triad = TriadRecordFromJson((*t)["accelerometer"]);
+  if (channels.Keys().empty() && !m.accel_triad) channels.Fail("no fitted channel");
   for (const std::string& key : channels.Keys()) {
     const auto col = chamber::ColumnFromName(key);
     if (!col || !chamber::IsSensorChannel(*col))
@@ -358,8 +366,14 @@ ModelFile ModelFileFromJson(const JsonField& root) {
       m.channels.push_back(ChannelFrom(*ch, col));
       if (m.channels.back().temperature_source == TemperatureSource::kLag && !m.lag)
         (*ch)["temperature_source"].Fail("source \"lag\" needs the top-level \"lag\" block");
+      if (m.accel_triad && !chamber::IsGyro(col))
+        (*ch).Fail(
+            "an accelerometer offset model beside the triad (the triad's b(T) is the offset)");
     }
   }
+  if (m.accel_triad && m.accel_triad->temperature_source == TemperatureSource::kLag && !m.lag)
+    root["triad"]["accelerometer"]["temperature_source"].Fail(
+        "source \"lag\" needs the top-level \"lag\" block");
   return m;
 }
 
@@ -415,12 +429,23 @@ TemperatureSource SourceOfColumn(chamber::Column c) {
 }
 
 std::string_view ToString(OrientationPolicy p) {
-  return p == OrientationPolicy::kDominant ? "dominant" : "single";
+  switch (p) {
+    case OrientationPolicy::kDominant:
+      return "dominant";
+    case OrientationPolicy::kTriad:
+      return "triad";
+    case OrientationPolicy::kAuto:
+      return "auto";
+    case OrientationPolicy::kSingle:
+      break;
+  }
+  return "single";
 }
 
 std::optional<OrientationPolicy> OrientationPolicyFromString(std::string_view s) {
-  if (s == "single") return OrientationPolicy::kSingle;
-  if (s == "dominant") return OrientationPolicy::kDominant;
+  for (OrientationPolicy p : {OrientationPolicy::kSingle, OrientationPolicy::kDominant,
+                              OrientationPolicy::kTriad, OrientationPolicy::kAuto})
+    if (ToString(p) == s) return p;
   return std::nullopt;
 }
 
@@ -448,18 +473,20 @@ json ToJson(const ModelFile& m) {
   json channels = json::object();
   for (const ChannelModel& c : m.channels)
     channels[std::string(chamber::ColumnName(c.channel))] = ChannelJson(c);
-  json j = {{"format", std::string(kModelFormat)},
-            {"version", kModelVersion},
-            {"provenance",
-             {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
-              {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
-              {"created_utc", m.provenance.created_utc},
-              {"inputs", inputs}}},
-            {"derivative",
-             {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
-            {"lag", lag},
-            {"orientation", OrientationJson(m.orientation)},
-            {"channels", channels}};
+  json j = {
+      {"format", std::string(kModelFormat)},
+      {"version", kModelVersion},
+      {"provenance",
+       {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
+        {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
+        {"created_utc", m.provenance.created_utc},
+        {"inputs", inputs}}},
+      {"derivative",
+       {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
+      {"lag", lag},
+      {"orientation", OrientationJson(m.orientation)},
+      {"channels", channels},
+      {"triad", m.accel_triad ? json{{"accelerometer", ToJson(*m.accel_triad)}} : json(nullptr)}};
   if (m.sensor && !m.sensor->Empty()) j["sensor"] = ToJson(*m.sensor);
   return j;
 }

@@ -1,11 +1,12 @@
 #pragma once
 /// \file model_io.h
 /// \brief model.json: the fitted thermal models of a unit ("format": "thermocal.model",
-/// "version": 1). Written by `thermocal fit`, read by compensate, lut, export and validate.
+/// "version": 2; version 1 files, without the triad, are still read). Written by `thermocal fit`,
+/// read by compensate, lut, export and validate.
 ///
 /// Layout (docs/model-format.md has the full description):
 /// \code
-/// { "format": "thermocal.model", "version": 1,
+/// { "format": "thermocal.model", "version": 2,
 ///   "provenance": { "tool_version", "command_line", "created_utc",
 ///                   "inputs": [ { "path", "sha256", "rows_read", "lines_skipped", "rows_used",
 ///                                 "rows_rejected_motion" } ] },
@@ -29,7 +30,8 @@
 ///       "fit": { "loss", "weighting", "ceres_termination", "ceres_iterations" },
 ///       "selection": { "candidates": [ { "label", "terms", "cv_rms", "chosen", "note" } ],
 ///                      "excluded": [ "..." ] },
-///       "trust": "good"|"poor", "trust_reasons": [ "..." ], "warnings": [ "..." ] } } }
+///       "trust": "good"|"poor", "trust_reasons": [ "..." ], "warnings": [ "..." ] } },
+///   "triad": null | { "accelerometer": {...} } }        // version 2: triad_io.h
 /// \endcode
 /// Reading checks the format tag, the version and every field, and throws chamber::InputError
 /// naming the file, the line:column and the JSON path (e.g. "model.json:14:23:
@@ -52,11 +54,14 @@
 #include "thermal_models/offset_model.h"
 #include "thermal_models/structure_lag.h"
 #include "thermal_models/trust.h"
+#include "triad_io.h"
 
 namespace thermocal::cli {
 
 inline constexpr std::string_view kModelFormat = "thermocal.model";
-inline constexpr int kModelVersion = 1;
+inline constexpr int kModelVersion = 2;
+/// The oldest version read (1: no "triad" block).
+inline constexpr int kModelOldestVersion = 1;
 
 /// Which temperature a channel's model is a function of.
 enum class TemperatureSource { kSensor, kCase, kChamber, kLag };
@@ -122,10 +127,17 @@ struct InputProvenance {
 
 /// What `fit` does with logs in which the unit changes orientation (chamber/positions.h).
 enum class OrientationPolicy {
-  kSingle,    ///< the logs must hold one orientation: refuse otherwise (default)
+  kSingle,    ///< the logs must hold one orientation: refuse otherwise
   kDominant,  ///< fit only the positions in the orientation with the most static rows
+  /// All static positions: the accelerometer by the triad (scale factors, non-orthogonality,
+  /// offsets against T; triad_io.h), the gyros' offsets on the static rows; refused with the
+  /// triad fit's reason when the positions do not allow it.
+  kTriad,
+  /// One orientation: as kSingle; turned: as kTriad (refused with the triad's reason). The
+  /// default of `fit`; the model file records what was done (single or triad).
+  kAuto,
 };
-std::string_view ToString(OrientationPolicy p);  ///< "single", "dominant"
+std::string_view ToString(OrientationPolicy p);  ///< "single", "dominant", "triad", "auto"
 std::optional<OrientationPolicy> OrientationPolicyFromString(std::string_view s);
 
 /// The orientation the model was fitted in (model.json "orientation"; absent in older files).
@@ -167,6 +179,10 @@ struct ModelFile {
   /// logs say nothing about it.
   std::optional<SensorIdentity> sensor;
   std::vector<ChannelModel> channels;  ///< in canonical channel order
+  /// The accelerometer triad (version 2; fit with the unit turned through spanning positions).
+  /// When present the accelerometer channels have no offset model of their own: the triad's
+  /// b(T) is their offset, applied with K(T).
+  std::optional<TriadRecord> accel_triad;
 
   /// nullptr when the channel was not fitted.
   const ChannelModel* Find(chamber::Column c) const;

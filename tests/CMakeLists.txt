@@ -3,7 +3,7 @@ include(GoogleTest)
 # Test executables whose suite fixture (SetUpTestSuite) runs an expensive pipeline once for all
 # their tests: ctest runs each of these as one test (one process), not one process per TEST, so
 # the pipeline runs once; gtest still names every failing TEST in the output.
-set(THERMOCAL_WHOLE_TESTS golden_test validate_cli_test output_cli_test)
+set(THERMOCAL_WHOLE_TESTS golden_test validate_cli_test output_cli_test triad_pipeline_test)
 
 # thermocal_add_test(name SOURCES...) — one gtest executable per concept, registered with ctest.
 function(thermocal_add_test name)

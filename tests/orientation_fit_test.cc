@@ -192,7 +192,8 @@ TEST_F(Cli, FitRefusesOrFitsTheDominantOrientationAndSaysSo) {
   EXPECT_EQ(Run("-q fit " + P("turned.csv") + " --out " + P("m2.json") + " --orientation side",
                 &out, &err),
             2);
-  EXPECT_NE(err.find("--orientation: 'side': expected single or dominant"), std::string::npos);
+  EXPECT_NE(err.find("--orientation: 'side': expected auto, triad, single or dominant"),
+            std::string::npos);
 }
 
 TEST_F(Cli, CheckAndSegmentReportThePositions) {
