@@ -52,11 +52,13 @@ std::vector<Column> SelectModelChannels(const ModelFile& mf, const std::vector<s
   std::vector<Column> out;
   if (names.empty()) {
     for (const auto& ch : mf.channels) out.push_back(ch.channel);
-    if (out.empty()) throw InputError(model_path, "the model file has no fitted channel");
+    if (out.empty() && !mf.accel_triad)
+      throw InputError(model_path, "the model file has no fitted channel");
     return out;
   }
   std::string missing;
   for (Column c : CanonicalOrder(ParseChannelNames(names, "--channels"))) {
+    if (mf.accel_triad && !chamber::IsGyro(c)) continue;  // the triad's table
     if (mf.Find(c) == nullptr)
       missing += (missing.empty() ? "" : ", ") + std::string(chamber::ColumnName(c));
     else
@@ -91,8 +93,12 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
   std::string why;
   if (!opt.IsValid(&why)) throw InputError("thermocal lut", why);
 
+  // The triad (an accelerometer with a triad model) unless --channels names no accelerometer.
+  bool triad = args.channels.empty();
+  for (Column c : CanonicalOrder(ParseChannelNames(args.channels, "--channels")))
+    triad = triad || !chamber::IsGyro(c);
   const LutDocument doc =
-      MakeLutDocument(mf, args.model, sha, channels, opt, args.max_interp_error);
+      MakeLutDocument(mf, args.model, sha, channels, opt, args.max_interp_error, triad);
   CHeaderOptions h;
   h.type = args.c_type;
   h.prefix = args.c_name;
@@ -125,6 +131,16 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
                  "  {}: steady-state table; the model's structure lag ({:.1f} s) is applied by "
                  "filtering the temperature before the lookup, T += dt/tau (T_sensor - T)\n",
                  chamber::ColumnName(col), c->structure_tau_s);
+  if (doc.triad) {
+    std::string errs;
+    for (int q = 0; q < models::kNumTriadParameters; ++q)
+      errs += fmt::format("{}{} {:.2g}", q ? ", " : "", TriadLutColumn(q).substr(6),
+                          doc.triad->interp_error[static_cast<std::size_t>(q)]);
+    fmt::print(summary,
+               "  accelerometer triad (K upper-triangular, b m/s^2) on the same nodes{}: "
+               "interpolation error {}\n",
+               args.format == LutFormat::kCHeader ? " (float arrays)" : "", errs);
+  }
   (void)global;
   return kExitOk;
 }

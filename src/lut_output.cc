@@ -179,7 +179,9 @@ void ResolveMaxInterpError(const std::vector<std::string>& items,
 LutDocument MakeLutDocument(const ModelFile& mf, const std::string& model_path,
                             const std::string& model_sha256, const std::vector<Column>& channels,
                             const models::LutOptions& options,
-                            const std::vector<std::string>& max_interp_error) {
+                            const std::vector<std::string>& max_interp_error, bool triad) {
+  if (channels.empty() && triad && mf.accel_triad)
+    return TriadOnlyLutDocument(*mf.accel_triad, model_path, model_sha256, options);
   std::vector<models::LutChannelRequest> requests;
   for (Column c : channels)
     requests.push_back({std::string(chamber::ColumnName(c)), &mf.Find(c)->model, 0.0});
@@ -209,6 +211,8 @@ LutDocument MakeLutDocument(const ModelFile& mf, const std::string& model_path,
         std::any_of(ch.hi95.begin(), ch.hi95.end(), bad))
       throw InputError(model_path, "the model of " + ch.name + " gives non-finite values");
   }
+  if (triad && mf.accel_triad)
+    doc.triad = SampleTriadLut(*mf.accel_triad, doc.table.temp_c, doc.table.step_c);
   return doc;
 }
 
@@ -303,8 +307,17 @@ std::string FormatLutCsv(const LutDocument& doc) {
          "covariance)");
   if (doc.clamp_allowed)
     meta("clamped_column", "1 = outside the calibrated range of a channel: value at its end");
+  if (doc.triad)
+    meta("accelerometer_triad",
+         fmt::format("accel_scale_* accel_non_orth_* [-] accel_offset_* [m/s^2]: corrected = "
+                     "K(T) (raw - b(T)), K upper-triangular; calibrated_range_c={:.12g}..{:.12g} "
+                     "gravity_m_s2={:.12g}",
+                     doc.triad->t_min_c, doc.triad->t_max_c, doc.triad->gravity_m_s2));
   out += "temp_c";
   for (const auto& ch : t.channels) out += "," + ch.name;
+  if (doc.triad)
+    for (int q = 0; q < models::kNumTriadParameters; ++q)
+      out += fmt::format(",{}", TriadLutColumn(q));
   if (doc.band)
     for (const auto& ch : t.channels) out += "," + ch.name + "_lo95," + ch.name + "_hi95";
   if (doc.clamp_allowed) out += ",clamped";
@@ -312,6 +325,8 @@ std::string FormatLutCsv(const LutDocument& doc) {
   for (int i = 0; i < t.n; ++i) {
     out += fmt::format("{:.12g}", t.temp_c[i]);
     for (const auto& ch : t.channels) out += fmt::format(",{}", ch.offset[i]);
+    if (doc.triad)
+      for (const auto& v : doc.triad->values) out += fmt::format(",{}", v[i]);
     if (doc.band)
       for (const auto& ch : t.channels) out += fmt::format(",{},{}", ch.lo95[i], ch.hi95[i]);
     if (doc.clamp_allowed) out += t.clamped[i] ? ",1" : ",0";
@@ -362,6 +377,7 @@ nlohmann::ordered_json LutJson(const LutDocument& doc) {
   }
   j["channel_order"] = order;
   j["channels"] = chans;
+  if (doc.triad) j["accelerometer_triad"] = TriadLutJson(*doc.triad);
   return j;
 }
 
@@ -574,6 +590,10 @@ std::string FormatLutCHeader(const LutDocument& doc, const CHeaderOptions& optio
   AppendArrays(h, &o);
   AppendLookup(h, &o);
   AppendChannelAccessors(h, &o);
+  if (doc.triad) {
+    o += "\n";
+    AppendTriadCHeader(*doc.triad, h.p, h.P, &o);
+  }
   o += "\n#endif /* " + guard + " */\n";
   return o;
 }

@@ -17,6 +17,7 @@
 #include "chamber/log.h"
 #include "model_io.h"
 #include "thermal_models/lut.h"
+#include "triad_lut.h"
 
 namespace thermocal::cli {
 
@@ -73,18 +74,29 @@ struct LutDocument {
   models::LutTable table;
   bool clamp_allowed = false;
   bool band = false;
+  /// The accelerometer triad on the same nodes (triad_lut.h), when the model has one.
+  std::optional<TriadLut> triad;
 };
 
 /// The table of `channels` of `mf` (read from `model_path`, whose bytes hash to `model_sha256`):
 /// models::SampleLut with `options`, the automatic step's bounds from `max_interp_error`
 /// (ResolveMaxInterpError, unless options.step_c > 0). Throws chamber::InputError naming the
 /// model for a refused table (a grid outside the calibrated range without allow_clamp says to
-/// pass --clamp) and for non-finite values.
+/// pass --clamp) and for non-finite values. With `triad` and a model with the accelerometer triad,
+/// the triad on the same nodes; without channels the nodes span the triad's calibrated range (or
+/// options.from_c .. to_c) with options.step_c, default 1 degC.
 LutDocument MakeLutDocument(const ModelFile& mf, const std::string& model_path,
                             const std::string& model_sha256,
                             const std::vector<chamber::Column>& channels,
                             const models::LutOptions& options,
-                            const std::vector<std::string>& max_interp_error);
+                            const std::vector<std::string>& max_interp_error, bool triad = true);
+
+/// The table of a model's triad alone (no channel requested: a model without gyros), on nodes over
+/// the triad's calibrated range (or options.from_c .. to_c, refused outside the range without
+/// allow_clamp) every options.step_c (default 1 degC), the last node exactly at the end.
+LutDocument TriadOnlyLutDocument(const TriadRecord& t, const std::string& model_path,
+                                 const std::string& model_sha256,
+                                 const models::LutOptions& options);
 
 /// A formatted table and what its storage costs per channel (C header only, else zeros).
 struct LutText {

@@ -8,8 +8,14 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <sys/wait.h>
+
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <memory>
+#include <sstream>
 #include <string>
 
 #include "chamber/input_error.h"
@@ -20,6 +26,7 @@
 #include "cli_test_util.h"
 #include "compensate.h"
 #include "fit_pipeline.h"
+#include "lut_output.h"
 #include "model_io.h"
 #include "triad_test_util.h"
 
@@ -164,6 +171,76 @@ TEST_F(TriadPipeline, ModelFileRoundTripsAndOldFilesLoad) {
     FAIL() << "no refusal";
   } catch (const chamber::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("beside the triad"), std::string::npos) << e.what();
+  }
+}
+
+// The LUT carries the nine parameters per node: the JSON and CSV values are the model's at the
+// node temperatures (exactly: the same doubles, printed with round-trip precision), and the C
+// header's float arrays, compiled and evaluated at the nodes, within float rounding (K entries
+// to 2 float epsilons of 1, offsets to 1e-7 m/s^2 relative); its accel_correct gives K (raw - b).
+TEST_F(TriadPipeline, LutCarriesTheTriadAtTheNodes) {
+  const ModelFile& m = fit_->model;
+  models::LutOptions o;
+  o.step_c = 5.0;
+  const LutDocument doc = MakeLutDocument(m, "m.json", "sha", {}, o, {});
+  ASSERT_TRUE(doc.triad);
+  const TriadRecord& t = *m.accel_triad;
+  const nlohmann::ordered_json j = LutJson(doc);
+  const auto& block = j["accelerometer_triad"]["parameters"];
+  ASSERT_EQ(doc.table.temp_c.size(), static_cast<std::size_t>(doc.table.n));
+  EXPECT_EQ(doc.table.t0_c, t.model.scale.t_min_c);
+  EXPECT_NEAR(doc.table.to_c(), t.model.scale.t_max_c, 1e-9);
+  for (int q = 0; q < models::kNumTriadParameters; ++q) {
+    const auto p = static_cast<TriadParameter>(q);
+    const auto& v = block[std::string(models::ToString(p))]["values"];
+    ASSERT_EQ(v.size(), doc.table.temp_c.size());
+    for (std::size_t i = 0; i < v.size(); ++i)
+      EXPECT_EQ(v[i].get<double>(), t.model.ParameterAt(p, doc.table.temp_c[i])) << q << " " << i;
+  }
+  // CSV: the header names the columns, row i holds the values at node i.
+  std::istringstream csv(FormatLutCsv(doc));
+  std::string line;
+  std::vector<std::string> rows;
+  while (std::getline(csv, line))
+    if (!line.empty() && line[0] != '#') rows.push_back(line);
+  ASSERT_EQ(rows.size(), doc.table.temp_c.size() + 1);
+  EXPECT_EQ(rows[0],
+            "temp_c,accel_scale_x,accel_scale_y,accel_scale_z,accel_non_orth_xy,accel_non_orth_xz,"
+            "accel_non_orth_yz,accel_offset_x,accel_offset_y,accel_offset_z");
+  for (std::size_t i = 0; i < doc.table.temp_c.size(); ++i) {
+    std::istringstream r(rows[i + 1]);
+    std::string cell;
+    std::getline(r, cell, ',');
+    for (int q = 0; q < models::kNumTriadParameters; ++q) {
+      std::getline(r, cell, ',');
+      EXPECT_EQ(std::stod(cell),
+                t.model.ParameterAt(static_cast<TriadParameter>(q), doc.table.temp_c[i]));
+    }
+  }
+  // The C header, compiled: accel_correct at every node of a raw vector, against the model.
+  thermocal::testing::TempDir dir("triad-lut");
+  std::ofstream(dir / "lut.h") << FormatLutCHeader(doc, {});
+  std::ofstream(dir / "main.c")
+      << "#include <stdio.h>\n#include \"lut.h\"\n"
+         "int main(void) {\n  int i;\n  const float raw[3] = {3.0f, -5.0f, 7.5f};\n"
+         "  for (i = 0; i < THERMOCAL_LUT_N; ++i) {\n"
+         "    const float t = (float)THERMOCAL_LUT_T0_C + (float)i * (float)THERMOCAL_LUT_STEP_C;\n"
+         "    float out[3];\n    thermocal_lut_accel_correct(t, raw, out);\n"
+         "    printf(\"%.9g %.9g %.9g\\n\", out[0], out[1], out[2]);\n  }\n  return 0;\n}\n";
+  const std::string cmd = "cd " + dir.path().string() +
+                          " && cc -std=c99 -Wall -Wextra -pedantic -Werror -o prog main.c > cc.out "
+                          "2>&1 && ./prog > values.txt";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << Slurp(dir / "cc.out");
+  std::ifstream values(dir / "values.txt");
+  const Eigen::Vector3d raw(3.0, -5.0, 7.5);
+  for (std::size_t i = 0; i < doc.table.temp_c.size(); ++i) {
+    Eigen::Vector3d c;
+    ASSERT_TRUE(values >> c[0] >> c[1] >> c[2]) << i;
+    // Node temperature recomputed in float (within 1e-5 degC: a K slope of 1e-4/degC moves the
+    // result by 1e-8 relative), six float operations on values of ~10: 1e-5 m/s^2.
+    const Eigen::Vector3d want = t.model.Correct(doc.table.temp_c[i], raw);
+    EXPECT_LT((c - want).cwiseAbs().maxCoeff(), 1e-5) << i;
   }
 }
 
