@@ -1,10 +1,11 @@
 // thermocal export MODEL --format px4|ardupilot --out FILE [--instance N] [--device-id ID]
 // [--gyro-device-id ID] [--accel-device-id ID] [--sensors gyro|accel...] [--warn-error V...]:
 // the cubic temperature compensation of the flight stacks, for the sensor the model's logs name
-// (model.json "sensor": instances and device ids; the options override them), (thermal_models/firmware_export.h) as a
-// QGroundControl parameter file (PX4) or a .parm file (ArduPilot). Reports per channel the
-// worst-case difference between what the firmware will subtract and the full steady-state model,
-// and warns on stderr above the threshold. Exit 0 on success, 2 on bad input (no file written).
+// (model.json "sensor": instances and device ids; the options override them),
+// (thermal_models/firmware_export.h) as a QGroundControl parameter file (PX4) or a .parm file
+// (ArduPilot). Reports per channel the worst-case difference between what the firmware will
+// subtract and the full steady-state model, and warns on stderr above the threshold. Exit 0 on
+// success, 2 on bad input (no file written).
 #include <fmt/core.h>
 
 #include <algorithm>
@@ -33,6 +34,7 @@
 #include "lut_output.h"
 #include "model_io.h"
 #include "thermal_models/firmware_export.h"
+#include "triad_export.h"
 
 namespace thermocal::cli {
 namespace {
@@ -65,8 +67,8 @@ std::int32_t DeviceId(const std::optional<std::int64_t>& specific,
 // An instance number in the firmware's range; `what` says where it came from.
 void CheckInstance(bool px4, int n, const std::string& file, const std::string& what) {
   if (px4 && (n < 0 || n >= models::kPx4MaxInstances))
-    throw InputError(file, fmt::format("{} {}: PX4 instances are 0..{}", what, n,
-                                       models::kPx4MaxInstances - 1));
+    throw InputError(
+        file, fmt::format("{} {}: PX4 instances are 0..{}", what, n, models::kPx4MaxInstances - 1));
   if (!px4 && (n < 1 || n > models::kArduPilotMaxInstances))
     throw InputError(file, fmt::format("{} {}: ArduPilot INS_TCALn instances are 1..{}", what, n,
                                        models::kArduPilotMaxInstances));
@@ -91,13 +93,10 @@ FirmwareParamsOptions ExportOptions(const ExportArgs& args, const ModelFile& mf,
       po.accel_instance = *id->accel_instance;
       CheckInstance(px4, *po.accel_instance, args.model, "the log's accelerometer instance");
     }
-    sources->push_back(fmt::format("instance {} from the model's log ({} IMU {}{})", po.instance,
-                                   id->source_format.empty() ? "text log" : id->source_format,
-                                   *id->imu_instance,
-                                   po.accel_instance
-                                       ? fmt::format(", accelerometer instance {}",
-                                                     *po.accel_instance)
-                                       : ""));
+    sources->push_back(fmt::format(
+        "instance {} from the model's log ({} IMU {}{})", po.instance,
+        id->source_format.empty() ? "text log" : id->source_format, *id->imu_instance,
+        po.accel_instance ? fmt::format(", accelerometer instance {}", *po.accel_instance) : ""));
   } else {
     po.instance = px4 ? 0 : 1;
   }
@@ -130,12 +129,12 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
   (void)DeviceId(args.accel_device_id, args.device_id, "--accel-device-id");
 
   std::string sha;
-  const ModelFile mf = ReadModelFile(args.model, &sha);
+  const ModelFile read_model = ReadModelFile(args.model, &sha);
+  const ModelFile mf = WithTriadOffsets(read_model);  // the triad's b(T) as the accel offsets
   std::vector<std::string> sources;
   const FirmwareParamsOptions po = ExportOptions(args, mf, &sources);
   if (mf.sensor)
-    if (const std::string w = DoubleCompensationWarning(*mf.sensor, "the model's log");
-        !w.empty())
+    if (const std::string w = DoubleCompensationWarning(*mf.sensor, "the model's log"); !w.empty())
       fmt::print(stderr, "thermocal: warning: {}\n", w);
   const std::vector<FirmwareSensor> sensors = SelectFirmwareSensors(mf, args.sensors, args.model);
   std::vector<Column> exported;
@@ -146,6 +145,10 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
   FirmwareParams params;
   try {
     params = MakeFirmwareParams(sensors, po);
+    const bool accel = std::any_of(sensors.begin(), sensors.end(), [](const FirmwareSensor& g) {
+      return g.sensor == Sensor::kAccel;
+    });
+    if (read_model.accel_triad && accel) AddTriadScaleParams(*read_model.accel_triad, po, &params);
   } catch (const models::FirmwareExportError& e) {
     throw InputError(args.model, e.what());
   }

@@ -28,6 +28,7 @@
 #include "fit_pipeline.h"
 #include "lut_output.h"
 #include "model_io.h"
+#include "triad_export.h"
 #include "triad_test_util.h"
 
 namespace thermocal::cli {
@@ -242,6 +243,46 @@ TEST_F(TriadPipeline, LutCarriesTheTriadAtTheNodes) {
     const Eigen::Vector3d want = t.model.Correct(doc.table.temp_c[i], raw);
     EXPECT_LT((c - want).cwiseAbs().maxCoeff(), 1e-5) << i;
   }
+}
+
+// export: the triad's b(T) exported as the accelerometer's thermal polynomial (the offsets
+// within the exporter's own cubic error of b), the scale factors at the reference temperature
+// as the constants each stack holds, and what cannot be carried stated with its size.
+TEST_F(TriadPipeline, ExportWritesWhatEachStackHolds) {
+  const ModelFile mf = WithTriadOffsets(fit_->model);
+  const TriadRecord& t = *fit_->model.accel_triad;
+  ASSERT_EQ(mf.channels.size(), 3u);
+  for (int a = 0; a < 3; ++a)
+    for (double temp : {-10.0, 30.0, 75.0})
+      EXPECT_NEAR(mf.channels[static_cast<std::size_t>(a)].model.SteadyState(temp),
+                  t.model.Offset(temp)[a], 1e-12);
+  const std::vector<FirmwareSensor> sensors = SelectFirmwareSensors(mf, {}, "m.json");
+  for (const FirmwareFormat format : {FirmwareFormat::kPx4, FirmwareFormat::kArduPilot}) {
+    FirmwareParamsOptions o;
+    o.format = format;
+    o.instance = format == FirmwareFormat::kPx4 ? 0 : 2;
+    FirmwareParams params = MakeFirmwareParams(sensors, o);
+    AddTriadScaleParams(t, o, &params);
+    const bool px4 = format == FirmwareFormat::kPx4;
+    const double tref = px4 ? std::stod(params.values.at("TC_A0_TREF")) : 35.0;
+    const std::string xs = px4 ? "CAL_ACC0_XSCALE" : "INS_ACC2SCAL_X";
+    const std::string zo = px4 ? "CAL_ACC0_ZOFF" : "INS_ACC2OFFS_Z";
+    // float32 text: 1e-7 relative.
+    EXPECT_NEAR(std::stod(params.values.at(xs)), t.model.K(tref)(0, 0), 1e-7);
+    EXPECT_NEAR(std::stod(params.values.at(zo)), t.model.Offset(tref)[2], 1e-7);
+    if (!px4) {
+      EXPECT_EQ(params.values.at("INS_ACC2_CALTEMP"), "35");
+    }
+    bool said = false;
+    for (const std::string& n : params.notes)
+      said = said || n.find("NOT carried") != std::string::npos;
+    EXPECT_TRUE(said);
+  }
+  // The constant diagonal misses ~100 ppm/degC over +-50 degC (0.5 % of g: ~0.05 m/s^2) and
+  // 2 mrad of non-orthogonality (0.02 m/s^2): at least 0.03 m/s^2, at most 0.15.
+  const double e = ConstantScaleError(t, t.reference_temp_c);
+  EXPECT_GT(e, 0.03);
+  EXPECT_LT(e, 0.15);
 }
 
 // |mean of the compensated rows| - g per held-out position (the positions found on the raw log).
