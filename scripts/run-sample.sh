@@ -4,6 +4,9 @@
 # results in out/sample/:
 #   check -> segment -> simulate a held-out run -> fit -> lag (+ fit from the case temperature)
 #   -> compensate -> lut -> export (PX4, ArduPilot) -> validate (report.json + report.html)
+#   -> a flight-controller log -> batch -> a multi-position run: the accelerometer triad
+#      (scale factors, non-orthogonality, offsets against temperature) fitted, compensated on a
+#      held-out run, as LUT, C header and flight-stack parameters, validated
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -16,14 +19,14 @@ rm -rf "$out"
 mkdir -p "$out"
 step() { echo; echo "[sample] $*"; }
 
-step "1/12 check: read and validate $log"
+step "1/13 check: read and validate $log"
 "$tc" check "$log" | tee "$out/check.txt"
 
-step "2/12 segment: soaks, heating and cooling ramps"
+step "2/13 segment: soaks, heating and cooling ramps"
 "$tc" segment "$log" | tee "$out/segments.txt"
 "$tc" --quiet segment "$log" --json --out "$out/segments.json" >/dev/null
 
-step "3/12 simulate: a held-out run of the same unit (other ramp rates and range)"
+step "3/13 simulate: a held-out run of the same unit (other ramp rates and range)"
 "$tc" simulate --profile "$root/data/profiles/mixed-rates.json" \
   --sensor "$root/data/sensors/consumer-mems.json" --rate-hz 1 --seed 2 \
   --out "$out/heldout.csv" --truth "$out/heldout-truth.json"
@@ -34,38 +37,38 @@ awk -F, 'BEGIN { OFS = "," }
   { n = 0; line = ""; for (i = 1; i <= NF; ++i) if (i != s) line = line (n++ ? "," : "") $i; print line }' \
   "$out/heldout.csv" > "$out/heldout-case-only.csv"
 
-step "4/12 fit: offset models (polynomial, dT/dt, RBF, drift; chosen by cross-validation)"
+step "4/13 fit: offset models (polynomial, dT/dt, RBF, drift; chosen by cross-validation)"
 "$tc" fit "$log" --out "$out/model.json" | tee "$out/fit.txt"
 
-step "5/12 lag: case -> die thermal lag (CVODES + Ceres), and a fit on the lag-predicted temperature"
+step "5/13 lag: case -> die thermal lag (CVODES + Ceres), and a fit on the lag-predicted temperature"
 "$tc" lag "$log" --drive case --nodes 1 --out "$out/lag.json" | tee "$out/lag.txt"
 "$tc" fit --temperature lag --lag "$out/lag.json" "$log" --out "$out/model-lag.json" \
   > "$out/fit-lag.txt"
 echo "fit on the lag-predicted temperature: $out/model-lag.json (summary in fit-lag.txt)"
 
-step "6/12 compensate: the held-out run, and its case-only copy with the lag model"
+step "6/13 compensate: the held-out run, and its case-only copy with the lag model"
 "$tc" compensate "$out/model.json" "$out/heldout.csv" --out "$out/heldout-compensated.csv"
 "$tc" compensate "$out/model-lag.json" "$out/heldout-case-only.csv" \
   --out "$out/heldout-case-only-compensated.csv"
 
-step "7/12 lut: lookup tables (automatic step for 0.1 % interpolation error)"
+step "7/13 lut: lookup tables (automatic step for 0.1 % interpolation error)"
 "$tc" lut "$out/model.json" --format csv --band --out "$out/lut.csv"
 "$tc" lut "$out/model.json" --format json --out "$out/lut.json"
 "$tc" lut "$out/model.json" --format c-header --c-type float --out "$out/thermocal_lut.h"
 
-step "8/12 export: flight-stack parameter files"
+step "8/13 export: flight-stack parameter files"
 "$tc" export "$out/model.json" --format px4 --out "$out/px4-tc.params"
 "$tc" export "$out/model.json" --format ardupilot --out "$out/ardupilot-tcal.parm"
 
-step "9/12 validate: hysteresis and residuals on both runs against data/specs/consumer-mems.json"
+step "9/13 validate: hysteresis and residuals on both runs against data/specs/consumer-mems.json"
 "$tc" validate "$out/model.json" "$log" "$out/heldout.csv" \
   --spec "$root/data/specs/consumer-mems.json" --report "$out/report"
 
-step "10/12 validate: the case-only calibration on the case-only held-out run"
+step "10/13 validate: the case-only calibration on the case-only held-out run"
 "$tc" validate "$out/model-lag.json" "$out/heldout-case-only.csv" \
   --spec "$root/data/specs/consumer-mems.json" --report "$out/report-case-only"
 
-step "11/12 flight-controller log: a run written as a PX4 ULog, fitted and exported as it is"
+step "11/13 flight-controller log: a run written as a PX4 ULog, fitted and exported as it is"
 # The simulator writes a ULog as PX4's logger does (sensor_gyro every row, sensor_accel every
 # second row, device id 0x2F0022): fit reads it directly (gyro and accel averaged onto one time
 # base) and export takes TC_G0_ID / TC_A0_ID from the log.
@@ -76,7 +79,7 @@ step "11/12 flight-controller log: a run written as a PX4 ULog, fitted and expor
 "$tc" export "$out/model-ulog.json" --format px4 --out "$out/px4-tc-ulog.params"
 grep -E "TC_[GA]0_ID" "$out/px4-tc-ulog.params"
 
-step "12/12 batch: the sample log and the held-out run as two units of a fleet, each through the whole pipeline"
+step "12/13 batch: the sample log and the held-out run as two units of a fleet, each through the whole pipeline"
 printf 'unit,log\nsample,%s\nheldout,%s\n' "$log" "$out/heldout.csv" > "$out/fleet-manifest.csv"
 set +e  # exit 1 when a unit misses the spec: the fleet table says which and why
 "$tc" batch "$out/fleet-manifest.csv" --out "$out/fleet" \
@@ -85,6 +88,28 @@ batch_exit=$?
 set -e
 [ "$batch_exit" -le 1 ] || exit "$batch_exit"
 echo "fleet summary: $out/fleet/fleet.json"
+
+step "13/13 multi-position: the accelerometer triad against temperature (the scalar |g| method)"
+# The unit turned by hand through 12 orientations at each of five soaks (data/profiles/
+# multi-position.json; a sensor with scale-factor errors and non-orthogonality drifting with
+# temperature): fit detects the positions and fits the triad; a held-out run at other soak
+# temperatures and orientations is compensated with K(T) (raw - b(T)).
+tri="$out/triad"
+mkdir -p "$tri"
+"$tc" simulate --profile "$root/data/profiles/multi-position.json" \
+  --sensor "$root/data/sensors/consumer-mems-triad.json" --rate-hz 1 --seed 1 \
+  --out "$tri/multi-position.csv" --truth "$tri/multi-position-truth.json"
+"$tc" simulate --profile "$root/data/profiles/multi-position-heldout.json" \
+  --sensor "$root/data/sensors/consumer-mems-triad.json" --rate-hz 1 --seed 2 \
+  --out "$tri/heldout.csv" --truth "$tri/heldout-truth.json"
+"$tc" fit "$tri/multi-position.csv" --out "$tri/model.json" > "$tri/fit.txt"
+grep -A 12 "^accelerometer triad:" "$tri/fit.txt"
+"$tc" compensate "$tri/model.json" "$tri/heldout.csv" --out "$tri/heldout-compensated.csv"
+"$tc" lut "$tri/model.json" --format csv --out "$tri/lut.csv"
+"$tc" lut "$tri/model.json" --format c-header --out "$tri/thermocal_lut.h"
+"$tc" export "$tri/model.json" --format px4 --out "$tri/px4-tc.params"
+"$tc" export "$tri/model.json" --format ardupilot --out "$tri/ardupilot-tcal.parm"
+"$tc" validate "$tri/model.json" "$tri/heldout.csv" --report "$tri/report"
 
 echo
 echo "[sample] results in $out:"

@@ -155,7 +155,7 @@ TEST_F(TriadPipeline, ModelFileRoundTripsAndOldFilesLoad) {
   EXPECT_EQ(back.orientation->policy, OrientationPolicy::kTriad);
   // A version 1 file (the stored golden sample model, offsets only) still loads, without triad.
   const ModelFile old =
-      ReadModelFile(std::string(THERMOCAL_SOURCE_DIR) + "/tests/golden/sample/model.json");
+      ReadModelFile(std::string(THERMOCAL_SOURCE_DIR) + "/tests/golden/v1/model.json");
   EXPECT_FALSE(old.accel_triad);
   EXPECT_EQ(old.channels.size(), 6u);
   // A version this thermocal does not know is refused.
@@ -164,7 +164,7 @@ TEST_F(TriadPipeline, ModelFileRoundTripsAndOldFilesLoad) {
   EXPECT_THROW(ModelFileFromJson(v3, "m.json"), chamber::InputError);
   // A triad beside an accelerometer offset model is refused (which would be applied?).
   nlohmann::json both = nlohmann::json::parse(
-      Slurp(std::string(THERMOCAL_SOURCE_DIR) + "/tests/golden/sample/model.json"));
+      Slurp(std::string(THERMOCAL_SOURCE_DIR) + "/tests/golden/v1/model.json"));
   both["version"] = 2;
   both["triad"] = j["triad"];
   try {
