@@ -135,6 +135,7 @@ int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
   WriteReport(a, result, in, progress);
 
   fmt::print("{}{}", MetricTableText(result), ChannelNotesText(result));
+  if (result.triad) fmt::print("{}", TriadValidationText(*result.triad));
   fmt::print("overall verdict: {}\n", ToString(result.overall));
   fmt::print("report written to {}/report.json{}\n", a.report,
              a.no_html ? "" : fmt::format(" and {}/report.html", a.report));

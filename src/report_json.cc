@@ -361,6 +361,7 @@ json ReportToJson(const ValidationResult& result, const ReportInputs& inputs) {
   j["channels"] = channels;
   j["repeatability"] = {{"runs", result.logs.size()}, {"channels", repeat}};
   j["provenance"] = ProvenanceJson(result, inputs);
+  if (result.triad) j["accelerometer_triad"] = ToJson(*result.triad);
   return j;
 }
 

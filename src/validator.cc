@@ -221,7 +221,8 @@ Validator::Validator(const ModelFile& model, const ValidateOptions& options)
     : model_(model), options_(options) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("validate options: " + why);
-  if (model_.channels.empty()) throw std::invalid_argument("the model has no fitted channel");
+  if (model_.channels.empty() && !model_.accel_triad)
+    throw std::invalid_argument("the model has no fitted channel");
 }
 
 void Validator::AddLog(const chamber::ChamberLog& log) {
@@ -265,6 +266,13 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
     per_channel_[ch].push_back(
         AnalyseChannel(comp.corrected[ch], log[ch], src, log.time(), log_index, options_));
   }
+  if (model_.accel_triad && log.Has(Column::kAccelX) && log.Has(Column::kAccelY) &&
+      log.Has(Column::kAccelZ)) {
+    if (!triad_) triad_.emplace();
+    CheckTriadLog(*model_.accel_triad, log,
+                  model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c, log_index,
+                  chamber::PositionOptions{}, &*triad_);
+  }
   logs_.push_back(std::move(summary));
 }
 
@@ -289,6 +297,10 @@ ValidationResult Validator::Finish(const Spec* spec) const {
     out.channels.push_back(std::move(cr));
   }
   out.overall = CombineVerdicts(verdicts);
+  if (triad_) {
+    out.triad = triad_;
+    Summarise(&*out.triad);
+  }
   return out;
 }
 

@@ -17,7 +17,9 @@
 /// Channel-level metrics over several logs are the WORST over the logs (MetricDef::worse: the
 /// largest value, the smallest for improvement factors), with the log they come from; the per-log
 /// numbers are in the report. Repeatability (models::AnalyseRepeatability) needs at least two logs.
-/// Verdicts: the spec's limits (spec.h) on the channel's metrics.
+/// Verdicts: the spec's limits (spec.h) on the channel's metrics. A model with the accelerometer
+/// triad adds the triad's checks per static position (triad_validate.h; reported, not judged by
+/// the spec).
 
 #include <array>
 #include <cstddef>
@@ -36,6 +38,7 @@
 #include "soak_allan.h"
 #include "spec.h"
 #include "thermal_models/hysteresis.h"
+#include "triad_validate.h"
 
 namespace thermocal::cli {
 
@@ -117,6 +120,8 @@ struct ValidationResult {
   std::vector<LogSummary> logs;
   Verdict overall = Verdict::kNoSpec;
   bool has_spec = false;
+  /// With a triad model: per position |a| − g and the same-orientation angles (triad_validate.h).
+  std::optional<TriadValidation> triad;
 };
 
 /// Accumulates logs one at a time, then evaluates the spec.
@@ -136,6 +141,7 @@ class Validator {
   ValidateOptions options_;
   std::vector<LogSummary> logs_;
   std::map<chamber::Column, std::vector<ChannelLogResult>> per_channel_;
+  std::optional<TriadValidation> triad_;
 };
 
 }  // namespace thermocal::cli

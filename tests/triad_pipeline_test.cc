@@ -30,6 +30,7 @@
 #include "model_io.h"
 #include "triad_export.h"
 #include "triad_test_util.h"
+#include "validator.h"
 
 namespace thermocal::cli {
 namespace {
@@ -341,6 +342,39 @@ TEST_F(TriadPipeline, HeldOutRunCompensatesToTheNoiseFloor) {
   // constant calibration is off by several mm/s^2, the raw norm by tens.
   EXPECT_GT(e_flat, 4.0 * e_fit) << e_flat << " vs " << e_fit;
   EXPECT_GT(Rms(raw), 20.0 * e_fit) << Rms(raw) << " vs " << e_fit;
+}
+
+// validate: a held-out run that repeats the 12 icosahedron placements at three other soaks
+// (-5, 35, 65 degC): per position |a| - g at the noise floor of the position means, and the
+// angle between the same placement at different soaks at its noise floor, where the raw
+// (offset-free) vectors turn by what the scale drift and non-orthogonality do.
+TEST_F(TriadPipeline, ValidateReportsNormAndAngleErrorsAgainstTheirFloors) {
+  MultiPositionPlan plan;
+  plan.soak_c = {-5.0, 35.0, 65.0};
+  plan.directions = {IcosahedronDirections()};
+  const chamber::SimulationResult held = SimulateRun(plan, *sensor_, 10.0, 55, "held.csv");
+  Validator v(fit_->model, {});
+  v.AddLog(held.log);
+  const ValidationResult r = v.Finish(nullptr);
+  ASSERT_TRUE(r.triad);
+  const TriadValidation& t = *r.triad;
+  EXPECT_GE(t.positions.size(), 36u);
+  // 36 positions: the RMS of a unit-variance quantity within 0.7..1.3 when the model is right;
+  // the fit's own error adds up to ~0.3 of the floor (the 1.5x of the issue).
+  EXPECT_LT(t.floor_ratio, 1.5);
+  EXPECT_GT(t.floor_ratio, 0.5);
+  EXPECT_GT(t.raw_norm_error_rms_m_s2, 50.0 * t.norm_error_rms_m_s2);
+  // 12 placements x 3 soak pairs.
+  EXPECT_EQ(t.pairs.size(), 36u);
+  EXPECT_EQ(t.pairs_other_placement, 0u);
+  EXPECT_LT(t.angle_error_rms_mrad, 2.0 * t.angle_floor_rms_mrad + 0.02);
+  double raw = 0;
+  for (const TriadPairCheck& p : t.pairs) raw += p.raw_angle_mrad * p.raw_angle_mrad;
+  EXPECT_GT(std::sqrt(raw / 36.0), 3.0 * t.angle_error_rms_mrad);
+  const nlohmann::json j = ToJson(t);
+  EXPECT_EQ(j["positions"].size(), t.positions.size());
+  EXPECT_NE(TriadValidationText(t).find("angles between 36 same-orientation pairs"),
+            std::string::npos);
 }
 
 // Refusals: positions on one great circle (z up / z down and x up / x down: no y) at every soak
