@@ -77,7 +77,7 @@ void AllPositionRanges(const std::vector<chamber::PositionAnalysis>& pos, Orient
   r.rows_left_out = all_rows - used_rows;
   r.note = fmt::format(
       "the accelerometer triad (scale factors, non-orthogonality and offsets against "
-      "temperature) from the static positions in {} orientation{}; the gyros fitted on the "
+      "temperature) from the static positions in {} orientation{}; gyro channels are fitted on the "
       "static rows; {} rows turning or unsettled left out",
       r.orientations, r.orientations == 1 ? "" : "s", r.rows_left_out);
 }
