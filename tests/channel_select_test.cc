@@ -102,7 +102,7 @@ TEST(EnumOption, TheCommandsListTheirChoices) {
       {"export --help", {"{px4,ardupilot}", "{gyro,accel}"}},
       {"fit --help",
        {"{sensor,case,chamber,lag}", "{none,huber,cauchy}", "{temperature,time}",
-        "{single,dominant}", "{error,skip}"}},
+        "{auto,triad,single,dominant}", "{error,skip}"}},
       {"lag --help", {"{steady-state,fitted}", "{interpolate,hold}", "{error,skip}"}},
   };
   for (const Case& c : cases) {

@@ -112,8 +112,8 @@ TEST_F(JsonDocuments, ModelFile) {
   bad = ReplaceLast(good, "\"poly_order\": 2", "\"poly_order\": 4294967300");
   Expect(read(bad), LineOf(bad, "4294967300"), 23,
          "/channels/gyro_x_rad_s/terms/poly_order: 4294967300 is out of range");
-  // version 4294967297 was read as 1.
-  bad = Replace(good, "\"version\": 1", "\"version\": 4294967297");
+  // version 4294967297 was read as 1 (the low 32 bits).
+  bad = Replace(good, "\"version\": 2", "\"version\": 4294967297");
   Expect(read(bad), LineOf(bad, "4294967297"), 14, "/version: unsupported version 4294967297");
   bad = Replace(good, "\"observations\": 0", "\"observations\": -1");
   Expect(read(bad), LineOf(bad, "-1"), 25,
