@@ -11,6 +11,7 @@
 #include "chamber/input_error.h"
 #include "chamber/json_fields.h"
 #include "chamber/text_encoding.h"
+#include "random_stream.h"
 #include "simulator_triad.h"
 
 namespace thermocal::chamber {
@@ -36,6 +37,8 @@ double ChannelSpec::TemperatureOffset(double temp_c) const {
     const double z = (temp_c - b.centre_c) / b.sigma_c;
     v += b.amplitude * std::exp(-0.5 * z * z);
   }
+  for (const OffsetStep& st : steps)
+    if (temp_c >= st.temperature_c) v += st.height;
   return v;
 }
 
@@ -70,8 +73,9 @@ ThermometerSpec ParseThermometer(const JsonField& f) {
 }
 
 ChannelSpec ParseChannel(const JsonField& f) {
-  f.OnlyKeys({"reference_c", "offset_coefficients", "rate_coefficients", "bumps", "turn_on_offset",
-              "noise_sigma", "spikes", "drift_per_hour", "scale_error_coefficients", "comment"});
+  f.OnlyKeys({"reference_c", "offset_coefficients", "rate_coefficients", "bumps", "offset_steps",
+              "turn_on_offset", "noise_sigma", "spikes", "drift_per_hour",
+              "scale_error_coefficients", "comment"});
   ChannelSpec c;
   if (const auto v = f.Find("reference_c")) c.reference_c = v->NumberIn(-100.0, 200.0);
   if (const auto v = f.Find("offset_coefficients")) c.offset_coefficients = v->Numbers();
@@ -87,6 +91,13 @@ ChannelSpec ParseChannel(const JsonField& f) {
       g.sigma_c = b["sigma_c"].Number();
       if (!(g.sigma_c > 0.0)) b["sigma_c"].Fail("must be > 0");
       c.bumps.push_back(g);
+    }
+  }
+  if (const auto steps = f.Find("offset_steps")) {
+    for (std::size_t i = 0; i < steps->Size(); ++i) {
+      const JsonField st = steps->At(i);
+      st.OnlyKeys({"temperature_c", "height", "comment"});
+      c.steps.push_back({st["temperature_c"].NumberIn(-100.0, 200.0), st["height"].Number()});
     }
   }
   c.turn_on_offset = f.NumberOr("turn_on_offset", 0.0);
@@ -180,39 +191,7 @@ bool SimulationOptions::IsValid(std::string* why) const {
 
 namespace {
 
-/// SplitMix64: derives independent seeds for the per-column streams from one user seed.
-std::uint64_t SplitMix64(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-/// Portable random numbers: uniforms from the top 53 bits, normals by Box–Muller.
-class Stream {
- public:
-  Stream(std::uint64_t seed, std::uint64_t id) : engine_(SplitMix64(seed ^ SplitMix64(id + 1))) {}
-  double Uniform() { return static_cast<double>(engine_() >> 11) * 0x1.0p-53; }  // [0, 1)
-  double Normal() {
-    if (has_spare_) {
-      has_spare_ = false;
-      return spare_;
-    }
-    const double u1 = 1.0 - Uniform();  // (0, 1]
-    const double u2 = Uniform();
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    const double a = 2.0 * 3.14159265358979323846 * u2;
-    spare_ = r * std::sin(a);
-    has_spare_ = true;
-    return r * std::cos(a);
-  }
-
- private:
-  std::mt19937_64 engine_;
-  double spare_ = 0.0;
-  bool has_spare_ = false;
-};
-
+using internal::Stream;
 using nlohmann::json;
 
 // Stream ids (fixed: adding a column or a spike never changes another column's noise).
@@ -238,6 +217,12 @@ json ChannelJson(const ChannelSpec& c) {
   // Only when present: descriptions and truths without triad errors stay as they were.
   if (!c.scale_error_coefficients.empty())
     j["scale_error_coefficients"] = c.scale_error_coefficients;
+  if (!c.steps.empty()) {
+    json steps = json::array();
+    for (const OffsetStep& st : c.steps)
+      steps.push_back({{"temperature_c", st.temperature_c}, {"height", st.height}});
+    j["offset_steps"] = steps;
+  }
   return j;
 }
 

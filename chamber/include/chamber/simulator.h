@@ -91,6 +91,13 @@ struct GaussianBump {
   double sigma_c = 1.0;  ///< > 0
 };
 
+/// A step of the offset in temperature: `height` added wherever T_s >= temperature_c (a defect,
+/// e.g. a package stress released above some temperature; the simulator's fleet mode plants it).
+struct OffsetStep {
+  double temperature_c = 0.0;
+  double height = 0.0;  ///< channel units
+};
+
 /// One sensor channel, in channel units (rad/s or m/s^2).
 struct ChannelSpec {
   double reference_c = 25.0;  ///< T_ref of both polynomials
@@ -98,6 +105,7 @@ struct ChannelSpec {
       offset_coefficients;  ///< c_j, monomials in (T_s - T_ref); accel: gravity in c_0
   std::vector<double> rate_coefficients;  ///< r_j [units per degC/s], monomials in (T_s - T_ref)
   std::vector<GaussianBump> bumps;
+  std::vector<OffsetStep> steps;       ///< offset steps in temperature (none in a normal unit)
   double turn_on_offset = 0.0;         ///< y_on, constant for this run
   double noise_sigma = 0.0;            ///< σ per output sample, >= 0
   double spike_probability = 0.0;      ///< per sample, in [0, 1]
@@ -106,7 +114,7 @@ struct ChannelSpec {
   /// Accelerometers only: relative scale-factor error δM, monomials in (T_s - T_ref) [-]
   std::vector<double> scale_error_coefficients;
 
-  /// Temperature part: polynomial + bumps (no turn-on, no drift).
+  /// Temperature part: polynomial + bumps + steps (no turn-on, no drift).
   double TemperatureOffset(double temp_c) const;
   /// The dT/dt coefficient at temperature T [units per degC/s].
   double RateCoefficient(double temp_c) const;
