@@ -30,6 +30,7 @@
 #include <nlohmann/json.hpp>
 
 #include "batch_manifest.h"
+#include "fleet_family.h"
 
 namespace thermocal::cli {
 
@@ -81,9 +82,16 @@ BatchResult RunBatch(const Manifest& manifest, const BatchOptions& options,
 /// Units without a unit.json are "not-run".
 BatchResult MergeBatch(const Manifest& manifest, const BatchOptions& options);
 
+/// Out of family (fleet_family.h) over the result's units, from their model.json files in
+/// options.out_dir (units that did not complete are not assessed).
+FleetFamily AssessBatchFamily(const BatchOptions& options, const BatchResult& result);
+
 /// DIR/fleet.json: format "thermocal.fleet", version 1 (docs/batch.md). Only what the units'
-/// last runs recorded, so one run and merged shards give the same file.
+/// last runs recorded, so one run and merged shards give the same file; out of family is
+/// assessed from all the result's units (AssessBatchFamily, or the family given).
 nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& options,
                          const BatchResult& result);
+nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& options,
+                         const BatchResult& result, const FleetFamily& family);
 
 }  // namespace thermocal::cli

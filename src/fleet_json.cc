@@ -1,12 +1,15 @@
 // DIR/fleet.json of `thermocal batch` (batch.h, docs/batch.md): one row per unit with its verdict,
-// the reasons and the key metrics of its report.
+// the reasons, the key metrics of its report and whether it is out of family (fleet_family.h).
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 
 #include "batch.h"
+#include "chamber/input_error.h"
 #include "chamber/text_encoding.h"
+#include "fleet_family.h"
 #include "thermocal_version.h"
 
 namespace thermocal::cli {
@@ -53,7 +56,27 @@ void AddReport(const nlohmann::json& report, nlohmann::json* unit) {
 
 }  // namespace
 
+FleetFamily AssessBatchFamily(const BatchOptions& o, const BatchResult& r) {
+  std::vector<std::string> names;
+  std::vector<std::optional<ModelFile>> models;
+  for (const UnitOutcome& u : r.units) {
+    names.push_back(u.unit);
+    models.emplace_back();
+    if (u.verdict != "pass" && u.verdict != "fail") continue;
+    try {
+      models.back() = ReadModelFile((fs::path(o.out_dir) / u.unit / "model.json").string());
+    } catch (const chamber::InputError&) {  // a unit without a readable model is not assessed
+    }
+  }
+  return AssessFamily(names, models);
+}
+
 nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const BatchResult& r) {
+  return FleetJson(manifest, o, r, AssessBatchFamily(o, r));
+}
+
+nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const BatchResult& r,
+                         const FleetFamily& family) {
   const fs::path out = o.out_dir;
   nlohmann::json units = nlohmann::json::array();
   for (std::size_t i = 0; i < r.units.size(); ++i) {
@@ -75,6 +98,14 @@ nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const 
       if (const auto rep = ReadReport(out / u.unit / "report" / "report.json"))
         AddReport(*rep, &row);
     }
+    const FleetFamilyUnit& fam = family.units[i];
+    row["out_of_family"] =
+        fam.out_of_family ? nlohmann::json(*fam.out_of_family) : nlohmann::json(nullptr);
+    row["out_of_family_reasons"] = fam.reasons;
+    row["out_of_family_scores"] = fam.scores;
+    if (fam.out_of_family.value_or(false))
+      for (const std::string& reason : fam.reasons)
+        row["reasons"].push_back("out of family: " + reason);
     units.push_back(row);
   }
   const std::size_t n = r.units.size(), pass = r.Count("pass");
@@ -89,8 +120,13 @@ nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const 
             {"pass", pass},
             {"fail", r.Count("fail")},
             {"error", r.Count("error")},
-            {"not_run", r.Count("not-run")}}},
+            {"not_run", r.Count("not-run")},
+            {"out_of_family", std::count_if(family.units.begin(), family.units.end(),
+                                            [](const FleetFamilyUnit& u) {
+                                              return u.out_of_family.value_or(false);
+                                            })}}},
           {"yield", n ? static_cast<double>(pass) / static_cast<double>(n) : 0.0},
+          {"out_of_family", FamilyJson(family)},
           {"units", units}};
 }
 

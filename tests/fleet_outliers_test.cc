@@ -1,0 +1,148 @@
+// Out-of-family statistics (thermal_models/fleet_outliers.h) on inputs with known answers: robust
+// z by hand, the features of curves built from known levels, slopes and a bump, the dT/dt rule,
+// and the threshold's false-positive rate checked by an independent Monte Carlo.
+#include "thermal_models/fleet_outliers.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+namespace thermocal::models {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+TEST(FleetOutliers, RobustZByHand) {
+  // Median (element n/2 of the sorted values) 3; |x - 3| = {2, 1, 0, 1, 97}, their median 1;
+  // scale 1.4826.
+  double median = 0, scale = 0;
+  const std::vector<double> z = RobustZ({1, 2, 3, 4, 100}, 0.0, false, &median, &scale);
+  EXPECT_EQ(median, 3.0);
+  EXPECT_DOUBLE_EQ(scale, 1.4826);
+  EXPECT_DOUBLE_EQ(z[4], 97 / 1.4826);
+  EXPECT_DOUBLE_EQ(z[0], -2 / 1.4826);
+  // The floor, one-sidedness and NaN values (left out of median and scale, scored NaN).
+  const std::vector<double> f = RobustZ({1, 2, 3, 4, 100, kNaN}, 10.0, true);
+  EXPECT_DOUBLE_EQ(f[4], 9.7);
+  EXPECT_EQ(f[0], 0.0);
+  EXPECT_TRUE(std::isnan(f[5]));
+}
+
+TEST(FleetOutliers, ThresholdFollowsTheTable) {
+  EXPECT_TRUE(std::isinf(OutlierThreshold(4)));
+  EXPECT_DOUBLE_EQ(OutlierThreshold(10), 10.61);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(8), 13.74);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(1000), kMinOutlierZ);
+  EXPECT_GE(OutlierThreshold(38), 5.08);  // between 35 and 41, above both (odd entries)
+  EXPECT_LE(OutlierThreshold(38), 5.30);
+}
+
+// The table's claim, checked with another generator and seed than the one that made it: a unit
+// of a Gaussian fleet of 10 exceeds OutlierThreshold(10) with probability 1e-4. 4e6 scores give
+// 400 expected exceedances (Poisson sd 20; and the table is good to ~3 %): [300, 520].
+TEST(FleetOutliers, ThresholdsFalsePositiveRateIsAsStated) {
+  std::mt19937 rng(20261217);
+  std::normal_distribution<double> normal;
+  const double t = OutlierThreshold(10);
+  std::size_t over = 0, scores = 0;
+  std::vector<double> v(10);
+  for (int trial = 0; trial < 400000; ++trial) {
+    for (double& x : v) x = normal(rng);
+    for (double z : RobustZ(v, 0.0, false)) over += std::abs(z) > t;
+    scores += v.size();
+  }
+  EXPECT_EQ(scores, 4000000u);
+  EXPECT_GE(over, 300u);
+  EXPECT_LE(over, 520u);
+}
+
+// Ten units: curves level_u + 0.01 x(T) with known levels (the median curve is then the median
+// level's), one with a Gaussian bump. Level is exactly the level difference, slope 0, shape 0 but
+// for the bumped unit, which alone is flagged (on shape) and leaves the 95 % envelope at the bump.
+TEST(FleetOutliers, CurveFeaturesOfKnownCurves) {
+  FleetChannelInput in;
+  for (int k = 0; k <= 40; ++k) in.grid_c.push_back(-10 + 1.5 * k);  // -10 .. 50
+  const std::vector<double> levels = {0.0, 0.1, -0.1, 0.05, -0.05, 0.2, -0.2, 0.15, -0.15, 0.02};
+  for (std::size_t u = 0; u < levels.size(); ++u) {
+    std::vector<double> c;
+    for (double t : in.grid_c) {
+      double y = levels[u] + 0.01 * (t - 20) / 30;
+      if (u == 3) y += 2.0 * std::exp(-0.5 * std::pow((t - 20) / 4, 2));
+      c.push_back(y);
+    }
+    in.curves.push_back(c);
+    in.curve_sigma.push_back(0.01);
+    in.rate.push_back(0.5 + 0.01 * static_cast<double>(u));
+    in.rate_sigma.push_back(0.01);
+    in.residual_rms.push_back(1.0);
+  }
+  const FleetChannelResult r = AnalyseFleetChannel(in);
+  ASSERT_EQ(r.features.size(), 5u);
+  const FleetFeature &level = r.features[0], &slope = r.features[1], &shape = r.features[2];
+  EXPECT_EQ(level.name, "level");
+  // The median level (upper median of the 10) is 0.02: unit 0's deviation is -0.02.
+  EXPECT_NEAR(level.value[0], -0.02, 1e-12);
+  EXPECT_NEAR(level.value[5], 0.18, 1e-12);
+  for (std::size_t u = 0; u < levels.size(); ++u) {
+    if (u == 3) continue;
+    EXPECT_NEAR(slope.value[u], 0.0, 1e-12) << u;
+    EXPECT_NEAR(shape.value[u], 0.0, 1e-12) << u;
+    for (const FleetFeature& f : r.features) EXPECT_FALSE(f.Flags(u)) << f.name << " " << u;
+  }
+  EXPECT_TRUE(shape.Flags(3));
+  // The bump's RMS about a line over the 60 degC grid is ~0.6 (2 sqrt(4 sqrt(pi) / 60) = 0.69
+  // before the line takes its share); the others' shapes are 0, so the scale is the floor 0.01.
+  EXPECT_NEAR(shape.value[3], 0.6, 0.05);
+  EXPECT_DOUBLE_EQ(shape.scale, 0.01);
+  EXPECT_GT(shape.z[3], 50.0);
+  EXPECT_NEAR(in.grid_c[r.outside95_at[3]], 20.0, 0.75);
+  EXPECT_GT(r.outside95[3], 1.5);
+  EXPECT_EQ(r.outside95[0], 0.0);
+}
+
+// dT/dt: units without the term (NaN) are not scored. With most units having it, the centre is
+// their median; with fewer than half, 0 (and with fewer than 5 the floor is the scale).
+TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
+  FleetChannelInput in;
+  in.grid_c = {0, 10, 20};
+  const std::size_t n = 10;
+  for (std::size_t u = 0; u < n; ++u) {
+    in.curves.push_back({0, 0, 0});
+    in.curve_sigma.push_back(0);
+    in.residual_rms.push_back(1);
+    in.rate_sigma.push_back(0.01);
+  }
+  in.rate = {0.10, 0.11, 0.09, 0.105, 0.095, 0.10, 0.6, kNaN, kNaN, kNaN};
+  FleetChannelResult r = AnalyseFleetChannel(in);
+  const FleetFeature& rate = r.features[3];
+  EXPECT_EQ(rate.name, "rate");
+  EXPECT_EQ(rate.scored, 7u);
+  EXPECT_DOUBLE_EQ(rate.median, 0.10);
+  EXPECT_TRUE(rate.Flags(6));
+  EXPECT_TRUE(std::isnan(rate.z[7]));
+  for (std::size_t u = 0; u < 6; ++u) EXPECT_FALSE(rate.Flags(u)) << u;
+  // Three of ten with the term: scored against 0 on the floor 0.01.
+  in.rate = {0.03, kNaN, 0.5, kNaN, kNaN, kNaN, -0.02, kNaN, kNaN, kNaN};
+  r = AnalyseFleetChannel(in);
+  EXPECT_EQ(r.features[3].median, 0.0);
+  EXPECT_DOUBLE_EQ(r.features[3].scale, 0.01);
+  EXPECT_DOUBLE_EQ(r.features[3].z[2], 50.0);
+  EXPECT_TRUE(r.features[3].Flags(2));
+  EXPECT_FALSE(r.features[3].Flags(0));
+}
+
+TEST(FleetOutliers, RefusesInconsistentInput) {
+  FleetChannelInput in;
+  in.grid_c = {0, 1};
+  std::string why;
+  EXPECT_FALSE(in.IsValid(&why));
+  in.grid_c = {0, 1, 2};
+  in.curves = {{0, 0, 0}};
+  EXPECT_FALSE(in.IsValid(&why));
+  EXPECT_THROW(AnalyseFleetChannel(in), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace thermocal::models

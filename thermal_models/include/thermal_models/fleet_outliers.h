@@ -1,0 +1,103 @@
+#pragma once
+/// \file fleet_outliers.h
+/// \brief Out-of-family units of a fleet: robust z-scores of each unit's curve features against
+/// the fleet's, arrays in, scores and flags out (no I/O). Used by `thermocal batch`'s fleet.json
+/// (src/fleet_family.h, docs/batch.md "Out of family").
+///
+/// ## Per channel
+/// Input: the units' steady-state curves y_u(T_k) on a common grid T_0 < ... < T_{K-1} (the
+/// overlap of their calibrated ranges), each unit's curve standard error e_u (from its own fit),
+/// its dT/dt coefficient r_u with standard error f_u (NaN: the unit's model has no dT/dt term;
+/// its rate is then not scored: counting it as 0 would mix "term off" with the fitted values and
+/// inflate the fleet's spread, as model selection keeps a weak term in some units and not in
+/// others), and its fit residual RMS q_u.
+///
+/// - Fleet median curve m_k = median_u y_u(T_k) and pointwise robust spread
+///   s_k = 1.4826 median_u |y_u(T_k) − m_k| (thermal_models/robust_stats.h); the 50 % and 95 %
+///   envelopes are m_k ± 0.674 s_k and m_k ± 1.960 s_k (the Gaussian bands of the robust
+///   estimates). They describe the fleet (and the reasons say where a unit leaves them); they do
+///   not decide, because a pointwise spread from ~10 units is itself too noisy for a maximum over
+///   the grid to be a test (a Gaussian unit leaves m ± 5 s_k somewhere in several % of cases).
+/// - The deviation d_u(T) = y_u(T) − m(T) is reduced to three features by a least-squares line in
+///   x = ToX(T) in [−1, 1] over the grid: `level` b0 (its mean) and `slope` b1 (half its change
+///   over the range) [channel units], and `shape`, the RMS of d_u about that line (bumps, steps,
+///   curvature).
+/// - `rate`: r_u; `residual`: q_u.
+///
+/// ## Scores
+/// For each feature v_u: z_u = (v_u − median v) / max(1.4826 MAD(v), floor) with the floors
+///   level, slope, shape: median_u e_u (a difference the units' own fits cannot resolve is not a
+///   difference); rate: median of the f_u known; residual: 5 % of median q (noise estimates of one
+///   sensor type differ by less).
+/// `rate` is scored for the units with a dT/dt term only, against the median of their r_u when at
+/// least half the units have the term, else against 0 (most of the fleet's data need none: a
+/// unit with a large, well-determined dT/dt term is then the odd one); its MAD is taken over
+/// those units when at least kMinFleetUnits have the term (else only the floor).
+/// `shape` and `residual` are one-sided (only larger than the fleet is out of family; z < 0 is 0).
+/// A unit is out of family when any |z| exceeds OutlierThreshold(n) for the n units of the
+/// channel.
+///
+/// ## Threshold
+/// OutlierThreshold(n) = max(5, q(n)) where q(n) is the |z| that a unit of a Gaussian population
+/// of n exceeds with probability 1e-4 per feature (a Monte Carlo of this very statistic,
+/// tabulated in thermal_models/src/fleet_outliers.cc): the MAD of a few units is itself uncertain,
+/// so with the plain Gaussian 5 a good unit of a fleet of 10 would exceed it with
+/// probability 2.6e-3 per feature. q(8) = 13.7, q(10) = 10.6, q(12) = 8.9, q(20) = 6.3, q(n) <= 5
+/// from n ~ 45. With 5 features on 6 channels the expected false-positive rate is then at most 30 x
+/// 1e-4 = 3e-3 per good unit (Gaussian unit-to-unit variation; the floors and the one-sided
+/// features make it lower), i.e. at most ~3 % of fleets of 10 good units have one flagged.
+/// Fewer than kMinFleetUnits units: nothing is assessed.
+
+#include <cmath>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+namespace thermocal::models {
+
+inline constexpr std::size_t kMinFleetUnits = 5;  ///< fewer units: out of family not assessed
+inline constexpr double kMinOutlierZ = 5.0;       ///< the threshold never goes below this
+
+/// max(kMinOutlierZ, the 1e-4 per-feature false-positive z of n Gaussian units); see the file
+/// comment. n < kMinFleetUnits: +infinity.
+double OutlierThreshold(std::size_t n);
+
+/// (v − median v) / max(1.4826 MAD(v), floor) for every value (one_sided: negative scores 0).
+/// NaN values score NaN and do not enter the median; median and scale are returned (optional).
+std::vector<double> RobustZ(const std::vector<double>& v, double floor, bool one_sided,
+                            double* median = nullptr, double* scale = nullptr);
+
+/// One channel's fleet: curves on the common grid and the units' scalars (see the file comment).
+struct FleetChannelInput {
+  std::vector<double> grid_c;               ///< K >= 3 increasing temperatures [degC]
+  std::vector<std::vector<double>> curves;  ///< [unit][k] steady-state offset [U]
+  std::vector<double> curve_sigma;          ///< [unit] e_u, >= 0 (0: unknown)
+  std::vector<double> rate, rate_sigma;     ///< [unit] r_u [U/(degC/s)], f_u (NaN: no term)
+  std::vector<double> residual_rms;         ///< [unit] q_u [U]
+  bool IsValid(std::string* why) const;
+};
+
+struct FleetFeature {
+  std::string name;              ///< "level", "slope", "shape", "rate", "residual"
+  std::vector<double> value, z;  ///< [unit]; NaN: not scored
+  double median = 0, scale = 0;  ///< of the value; scale after the floor
+  bool one_sided = false;
+  std::size_t scored = 0;  ///< units scored (rate: those with a dT/dt term)
+  double threshold = 0;    ///< OutlierThreshold(units of the channel)
+  /// True when unit u's |z| exceeds the threshold.
+  bool Flags(std::size_t u) const { return std::abs(z[u]) > threshold; }
+};
+
+struct FleetChannelResult {
+  std::vector<double> median, spread;  ///< m_k, s_k (envelopes: m ± 0.674 s, m ± 1.960 s)
+  std::vector<FleetFeature> features;  ///< level, slope, shape, rate, residual
+  /// [unit] how far the curve leaves the 95 % envelope at its worst grid point (0 = inside) [U],
+  /// and that point's index.
+  std::vector<double> outside95;
+  std::vector<std::size_t> outside95_at;
+};
+
+/// Envelope, features and scores of one channel. Throws std::invalid_argument on invalid input.
+FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& input);
+
+}  // namespace thermocal::models
