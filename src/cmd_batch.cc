@@ -1,5 +1,6 @@
 // thermocal batch MANIFEST --out DIR [--jobs N] [--spec S] [--force]: the whole single-unit
-// pipeline for every unit of a manifest, in parallel, into DIR/<unit>/, and DIR/fleet.json
+// pipeline for every unit of a manifest, in parallel, into DIR/<unit>/, and DIR/fleet.json and
+// DIR/fleet.html
 // (src/batch.h, docs/batch.md). Exit 0 every unit passed, 1 a unit failed its spec or ended in
 // an error, 2 the batch itself could not run (or was interrupted).
 #include <fmt/core.h>
@@ -19,6 +20,7 @@
 #include "batch_manifest.h"
 #include "chamber/output_file.h"
 #include "commands.h"
+#include "fleet_html.h"
 #include "progress.h"
 
 namespace thermocal::cli {
@@ -66,12 +68,23 @@ void PrintCounts(const BatchResult& r, const std::string& fleet) {
                  u.message);
 }
 
-// --merge: fleet.json from the units' unit.json files (shards run into one directory).
+// DIR/fleet.json and DIR/fleet.html (each written atomically; the family assessed once for
+// both). Returns fleet.json's path.
+std::string WriteFleet(const Manifest& manifest, const BatchOptions& o, const BatchResult& r,
+                       const std::string& out) {
+  const FleetFamily family = AssessBatchFamily(o, r);
+  const nlohmann::json fleet = FleetJson(manifest, o, r, family);
+  const std::string html = RenderFleetHtml(fleet, family);
+  chamber::WriteOutputFile(out + "/fleet.json", fleet.dump(2) + "\n");
+  chamber::WriteOutputFile(out + "/fleet.html", html);
+  return out + "/fleet.json";
+}
+
+// --merge: fleet.json and fleet.html from the units' unit.json files (shards run into one
+// directory).
 int Merge(const Manifest& manifest, const BatchOptions& o, const BatchArgs& a) {
   const BatchResult r = MergeBatch(manifest, o);
-  const std::string fleet = a.out + "/fleet.json";
-  chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
-  PrintCounts(r, fleet);
+  PrintCounts(r, WriteFleet(manifest, o, r, a.out));
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }
 
@@ -105,10 +118,14 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
                       remaining);
       },
       &g_stop);
-  const std::string fleet = o.shard_count == 1 ? a.out + "/fleet.json"
-                                               : fmt::format("{}/fleet-shard-{}-of-{}.json", a.out,
-                                                             o.shard_index + 1, o.shard_count);
-  chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
+  // A shard writes its own summary only; the fleet's (fleet.json, fleet.html) comes from --merge.
+  std::string fleet;
+  if (o.shard_count == 1) {
+    fleet = WriteFleet(manifest, o, r, a.out);
+  } else {
+    fleet = fmt::format("{}/fleet-shard-{}-of-{}.json", a.out, o.shard_index + 1, o.shard_count);
+    chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
+  }
   if (o.shard_count > 1) fmt::print("shard {}/{}: ", o.shard_index + 1, o.shard_count);
   PrintCounts(r, fleet);
   if (r.interrupted) return kExitError;
@@ -122,8 +139,9 @@ void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& tab
   CLI::App* sub = app.add_subcommand(
       "batch",
       "Calibrate every unit of a manifest: check, fit, lut, export and validate per unit into "
-      "DIR/<unit>/, units in parallel, unchanged units skipped; DIR/fleet.json (exit 0 all "
-      "passed, 1 a unit failed or ended in an error, 2 error)");
+      "DIR/<unit>/, units in parallel, unchanged units skipped; DIR/fleet.json and "
+      "DIR/fleet.html with the out-of-family units (exit 0 all passed, 1 a unit failed or ended "
+      "in an error, 2 error)");
   sub->add_option("MANIFEST", args->manifest,
                   "CSV with the columns unit, log [, column_map, imu, spec] (docs/batch.md)")
       ->required();
@@ -138,8 +156,8 @@ void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& tab
                   "shards may share --out (e.g. a Slurm job array); writes "
                   "fleet-shard-K-of-N.json");
   sub->add_flag("--merge", args->merge,
-                "Run nothing: write DIR/fleet.json from the units' unit.json files (after the "
-                "shards)");
+                "Run nothing: write DIR/fleet.json and DIR/fleet.html from the units' unit.json "
+                "files (after the shards)");
   table.emplace_back(sub, [args, &global] { return RunBatchCommand(*args, global); });
 }
 
