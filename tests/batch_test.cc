@@ -169,6 +169,20 @@ TEST_F(BatchCli, EveryUnitRunsThePipelineAndFailuresStayWithTheirUnit) {
       EXPECT_FALSE(u.at("reasons").empty()) << u.dump();
     }
   }
+  // Two units with a model are too few to say which is out of family: not assessed, never a guess.
+  EXPECT_FALSE(f.at("out_of_family").at("assessed"));
+  for (const auto& u : units) {
+    EXPECT_TRUE(u.at("out_of_family").is_null()) << u.dump();
+    EXPECT_NE(u.at("out_of_family_reasons").at(0).get<std::string>().find("not assessed"),
+              std::string::npos);
+  }
+  EXPECT_NE(units.at(0)
+                .at("out_of_family_reasons")
+                .at(0)
+                .get<std::string>()
+                .find("2 units with a model, at least 5 needed"),
+            std::string::npos);
+  EXPECT_TRUE(fs::exists(dir_ / "out/fleet.html"));
   EXPECT_EQ(units.at(2).at("verdict"), "error");
   EXPECT_EQ(units.at(2).at("failed_step"), "check");
   EXPECT_NE(

@@ -123,12 +123,13 @@ TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
   EXPECT_TRUE(rate.Flags(6));
   EXPECT_TRUE(std::isnan(rate.z[7]));
   for (std::size_t u = 0; u < 6; ++u) EXPECT_FALSE(rate.Flags(u)) << u;
-  // Three of ten with the term: scored against 0 on the floor 0.01.
+  // Three of ten with the term: scored against 0 on the floor 0.01, with each unit's own standard
+  // error 0.01 in quadrature.
   in.rate = {0.03, kNaN, 0.5, kNaN, kNaN, kNaN, -0.02, kNaN, kNaN, kNaN};
   r = AnalyseFleetChannel(in);
   EXPECT_EQ(r.features[3].median, 0.0);
   EXPECT_DOUBLE_EQ(r.features[3].scale, 0.01);
-  EXPECT_DOUBLE_EQ(r.features[3].z[2], 50.0);
+  EXPECT_DOUBLE_EQ(r.features[3].z[2], 0.5 / std::hypot(0.01, 0.01));
   EXPECT_TRUE(r.features[3].Flags(2));
   EXPECT_FALSE(r.features[3].Flags(0));
 }

@@ -31,11 +31,18 @@ constexpr std::array<std::pair<double, double>, 34> kThresholdTable = {{
 }};
 constexpr double kGaussianLimit = 3.89;  // two-sided 1e-4 quantile of N(0, 1)
 
+// The scale of a unit's score: the fleet's combined with the unit's own standard error (unknown:
+// the fleet's alone), so that a feature the unit's own fit does not resolve is not held against it.
+double WithOwn(double scale, double own) {
+  return std::isfinite(own) && own > 0 ? std::hypot(scale, own) : scale;
+}
+
 // The dT/dt coefficient (see the header): only units whose model has the term are scored, against
 // the median of those when at least half the units have it (else against 0: most of the fleet's
 // data need no dT/dt term), on the MAD of those when at least kMinFleetUnits have it, never below
 // the floor; the threshold is that of all n units.
-FleetFeature RateFeature(const std::vector<double>& rate, double floor) {
+FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<double>& sigma,
+                         double floor) {
   FleetFeature f;
   f.name = "rate";
   f.value = rate;
@@ -49,7 +56,7 @@ FleetFeature RateFeature(const std::vector<double>& rate, double floor) {
   f.z.assign(rate.size(), kNaN);
   if (f.scale > 0.0)
     for (std::size_t u = 0; u < rate.size(); ++u)
-      if (std::isfinite(rate[u])) f.z[u] = (rate[u] - f.median) / f.scale;
+      if (std::isfinite(rate[u])) f.z[u] = (rate[u] - f.median) / WithOwn(f.scale, sigma[u]);
   return f;
 }
 
@@ -161,21 +168,24 @@ FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& in) {
       known_f.push_back(in.rate_sigma[u]);
   const double f_floor = known_f.empty() ? 0.0 : Median(known_f);
   const double q_floor = 0.05 * Median(in.residual_rms);
-  auto add = [&](std::string name, std::vector<double> v, double floor, bool one_sided) {
+  auto add = [&](std::string name, std::vector<double> v, double floor, bool one_sided,
+                 const std::vector<double>* own) {
     FleetFeature f;
     f.name = std::move(name);
     f.one_sided = one_sided;
     f.scored = n;
     f.threshold = OutlierThreshold(n);
     f.z = RobustZ(v, floor, one_sided, &f.median, &f.scale);
+    if (own)
+      for (std::size_t u = 0; u < n; ++u) f.z[u] *= f.scale / WithOwn(f.scale, (*own)[u]);
     f.value = std::move(v);
     r.features.push_back(std::move(f));
   };
-  add("level", std::move(level), e_floor, false);
-  add("slope", std::move(slope), e_floor, false);
-  add("shape", std::move(shape), e_floor, true);
-  r.features.push_back(RateFeature(in.rate, f_floor));
-  add("residual", in.residual_rms, q_floor, true);
+  add("level", std::move(level), e_floor, false, nullptr);
+  add("slope", std::move(slope), e_floor, false, nullptr);
+  add("shape", std::move(shape), e_floor, true, nullptr);
+  r.features.push_back(RateFeature(in.rate, in.rate_sigma, f_floor));
+  add("residual", in.residual_rms, q_floor, true, nullptr);
   return r;
 }
 

@@ -60,7 +60,7 @@ struct FleetDefects {
   double bump_sigmas = 10.0;  ///< bump amplitude in curve spreads σ_curve(μ)
   double bump_width_c = 5.0;  ///< bump sigma [degC]
   double rate_factor = 5.0;   ///< r_j multiplied by this
-  double step_sigmas = 10.0;  ///< step height in curve spreads σ_curve(T_0)
+  double step_sigmas = 25.0;  ///< step height in curve spreads σ_curve(T_0)
   bool IsValid(std::string* why) const;
 };
 

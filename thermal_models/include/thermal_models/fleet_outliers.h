@@ -33,6 +33,10 @@
 /// least half the units have the term, else against 0 (most of the fleet's data need none: a
 /// unit with a large, well-determined dT/dt term is then the odd one); its MAD is taken over
 /// those units when at least kMinFleetUnits have the term (else only the floor).
+/// For `rate` the unit's own standard error f_u is added in quadrature:
+/// z_u = (r_u − median) / √(scale² + f_u²), so that a coefficient the unit's own fit does not
+/// resolve (a model whose dT/dt term trades off against its polynomial) is not held against it.
+/// (The curve features use the floor only: a curve's standard error is not that of its shape.)
 /// `shape` and `residual` are one-sided (only larger than the fleet is out of family; z < 0 is 0).
 /// A unit is out of family when any |z| exceeds OutlierThreshold(n) for the n units of the
 /// channel.
