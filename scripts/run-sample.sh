@@ -76,17 +76,25 @@ step "11/12 flight-controller log: a run written as a PX4 ULog, fitted and expor
 "$tc" export "$out/model-ulog.json" --format px4 --out "$out/px4-tc-ulog.params"
 grep -E "TC_[GA]0_ID" "$out/px4-tc-ulog.params"
 
-step "12/12 batch: the sample log and the held-out run as two units of a fleet, each through the whole pipeline"
-printf 'unit,log\nsample,%s\nheldout,%s\n' "$log" "$out/heldout.csv" > "$out/fleet-manifest.csv"
+step "12/12 batch: a simulated fleet of 8 units (2 with a planted defect) through the whole pipeline, out-of-family units"
+# simulate --fleet draws 8 units of the sensor type (the description as the population's mean,
+# a spread per coefficient; docs/simulator.md) through a 2.8 h profile at 1 Hz; seed 3 plants a
+# bump (unit-02, gyro_x) and a 5x dT/dt term (unit-07, gyro_x). fleet-truth.json says which.
+"$tc" simulate --fleet 8 --defects 2 --seed 3 --rate-hz 1 \
+  --profile "$root/data/profiles/fleet-short.json" \
+  --sensor "$root/data/sensors/consumer-mems.json" --out "$out/fleet-sim"
 set +e  # exit 1 when a unit misses the spec: the fleet table says which and why
-"$tc" batch "$out/fleet-manifest.csv" --out "$out/fleet" \
+"$tc" batch "$out/fleet-sim/manifest.csv" --out "$out/fleet" --jobs 2 \
   --spec "$root/data/specs/consumer-mems.json"
 batch_exit=$?
 set -e
 [ "$batch_exit" -le 1 ] || exit "$batch_exit"
-echo "fleet summary: $out/fleet/fleet.json"
+echo "planted (fleet-sim/fleet-truth.json):"
+grep -E '"(unit|kind|channel)": ' "$out/fleet-sim/fleet-truth.json" | grep -B1 -A1 '"kind"' | sed 's/^ */  /'
+echo "fleet summary: $out/fleet/fleet.json and $out/fleet/fleet.html"
 
 echo
 echo "[sample] results in $out:"
 ls -1 "$out" | sed 's/^/  /'
-echo "[sample] open $out/report/report.html in a browser for the calibration report"
+echo "[sample] open $out/report/report.html in a browser for the calibration report,"
+echo "[sample] and $out/fleet/fleet.html for the fleet's (curves, envelopes, out-of-family units)"

@@ -58,7 +58,8 @@ std::string SelfPath() {
   return std::string(buf, static_cast<std::size_t>(n));
 }
 
-void PrintCounts(const BatchResult& r, const std::string& fleet) {
+void PrintCounts(const BatchResult& r, const std::string& fleet,
+                 const FleetFamily* family = nullptr) {
   fmt::print("{} units: {} pass, {} fail, {} error{}; fleet summary {}\n", r.units.size(),
              r.Count("pass"), r.Count("fail"), r.Count("error"),
              r.Count("not-run") ? fmt::format(", {} not run", r.Count("not-run")) : "", fleet);
@@ -66,13 +67,26 @@ void PrintCounts(const BatchResult& r, const std::string& fleet) {
     if (u.verdict == "error" || u.verdict == "not-run")
       fmt::print("  {}: {}{}\n", u.unit, u.failed_step.empty() ? "" : u.failed_step + ": ",
                  u.message);
+  if (!family) return;
+  if (!family->assessed) {
+    fmt::print("out of family {}\n", family->note);
+    return;
+  }
+  std::size_t n = 0;
+  for (const FleetFamilyUnit& u : family->units) n += u.out_of_family.value_or(false);
+  fmt::print("out of family: {} of {} units assessed (threshold {:.1f})\n", n,
+             family->units_assessed, family->threshold);
+  for (const FleetFamilyUnit& u : family->units)
+    if (u.out_of_family.value_or(false))
+      for (const std::string& reason : u.reasons) fmt::print("  {}: {}\n", u.unit, reason);
 }
 
 // DIR/fleet.json and DIR/fleet.html (each written atomically; the family assessed once for
 // both). Returns fleet.json's path.
 std::string WriteFleet(const Manifest& manifest, const BatchOptions& o, const BatchResult& r,
-                       const std::string& out) {
-  const FleetFamily family = AssessBatchFamily(o, r);
+                       const std::string& out, FleetFamily* family_out) {
+  FleetFamily& family = *family_out;
+  family = AssessBatchFamily(o, r);
   const nlohmann::json fleet = FleetJson(manifest, o, r, family);
   const std::string html = RenderFleetHtml(fleet, family);
   chamber::WriteOutputFile(out + "/fleet.json", fleet.dump(2) + "\n");
@@ -84,7 +98,8 @@ std::string WriteFleet(const Manifest& manifest, const BatchOptions& o, const Ba
 // directory).
 int Merge(const Manifest& manifest, const BatchOptions& o, const BatchArgs& a) {
   const BatchResult r = MergeBatch(manifest, o);
-  PrintCounts(r, WriteFleet(manifest, o, r, a.out));
+  FleetFamily family;
+  PrintCounts(r, WriteFleet(manifest, o, r, a.out, &family), &family);
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }
 
@@ -120,14 +135,15 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
       &g_stop);
   // A shard writes its own summary only; the fleet's (fleet.json, fleet.html) comes from --merge.
   std::string fleet;
+  FleetFamily family;
   if (o.shard_count == 1) {
-    fleet = WriteFleet(manifest, o, r, a.out);
+    fleet = WriteFleet(manifest, o, r, a.out, &family);
   } else {
     fleet = fmt::format("{}/fleet-shard-{}-of-{}.json", a.out, o.shard_index + 1, o.shard_count);
     chamber::WriteOutputFile(fleet, FleetJson(manifest, o, r).dump(2) + "\n");
   }
   if (o.shard_count > 1) fmt::print("shard {}/{}: ", o.shard_index + 1, o.shard_count);
-  PrintCounts(r, fleet);
+  PrintCounts(r, fleet, o.shard_count == 1 ? &family : nullptr);
   if (r.interrupted) return kExitError;
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }

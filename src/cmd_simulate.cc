@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -71,6 +72,26 @@ nlohmann::json FleetSummary(const chamber::FleetOptions& fo) {
   return j;
 }
 
+// One unit of the fleet: simulated, its log and truth written into --out (committed by `commit`).
+void SimulateUnit(const chamber::FleetUnit& u, const chamber::FleetOptions& fo,
+                  const chamber::Profile& profile, chamber::SimulationOptions o,
+                  const SimulateArgs& args, const chamber::FlightLogWriteOptions& flight_log,
+                  const std::string& ext, const std::function<void(chamber::OutputFile*)>& commit) {
+  o.seed = u.seed;
+  chamber::SimulationResult sim = chamber::Simulate(profile, u.sensor, o);
+  sim.log.metadata["generator"] = "thermocal " THERMOCAL_VERSION " simulate --fleet";
+  sim.log.metadata["unit_id"] = u.name;
+  sim.truth["thermocal_version"] = THERMOCAL_VERSION;
+  sim.truth["log_file"] = u.name + ext;
+  sim.truth["fleet"] = chamber::FleetTruth(u, fo);
+  chamber::OutputFile log(args.out + "/" + u.name + ext);
+  WriteLog(&log, sim.log, args, flight_log);
+  chamber::OutputFile truth(args.out + "/" + u.name + ".truth.json");
+  truth.stream() << chamber::DumpJson(sim.truth, 2) << '\n';
+  commit(&log);
+  commit(&truth);
+}
+
 // --fleet N: every unit's log and truth, then DIR/manifest.csv and DIR/fleet-truth.json. Units are
 // simulated in parallel; an error removes every file this run wrote (the directory's other files
 // stay).
@@ -116,21 +137,7 @@ int RunFleet(const SimulateArgs& args, const GlobalOptions& global) {
   std::string manifest = "unit,log\n";
   try {
     models::ParallelFor(fleet.size(), 0, [&](std::size_t i) {
-      const chamber::FleetUnit& u = fleet[i];
-      chamber::SimulationOptions o = options;
-      o.seed = u.seed;
-      chamber::SimulationResult sim = chamber::Simulate(profile, u.sensor, o);
-      sim.log.metadata["generator"] = "thermocal " THERMOCAL_VERSION " simulate --fleet";
-      sim.log.metadata["unit_id"] = u.name;
-      sim.truth["thermocal_version"] = THERMOCAL_VERSION;
-      sim.truth["log_file"] = u.name + ext;
-      sim.truth["fleet"] = chamber::FleetTruth(u, fo);
-      chamber::OutputFile log(args.out + "/" + u.name + ext);
-      WriteLog(&log, sim.log, args, flight_log);
-      chamber::OutputFile truth(args.out + "/" + u.name + ".truth.json");
-      truth.stream() << chamber::DumpJson(sim.truth, 2) << '\n';
-      commit(&log);
-      commit(&truth);
+      SimulateUnit(fleet[i], fo, profile, options, args, flight_log, ext, commit);
     });
     for (const chamber::FleetUnit& u : fleet) {
       manifest += u.name + "," + u.name + ext + "\n";
