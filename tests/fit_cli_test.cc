@@ -367,8 +367,17 @@ TEST(ModelIo, JsonRoundTripKeepsEverything) {
     EXPECT_NE(std::string(e.what()).find("needs the top-level \"lag\" block"), std::string::npos)
         << e.what();
   }
+  // The embedded lag block is a whole lag document, read and checked with the model.
+  LagDocument lag;
+  lag.model.tau_s = {100.0};
+  lag.names = {"tau_0_s", "self_heating_c"};
+  lag.values = {100.0, 0.0};
+  lag.std_errors = {1.0, 0.01};
+  lag.covariance = {{1.0, 0.0}, {0.0, 1e-4}};
   j["lag"] = {{"path", "lag.json"}, {"sha256", ""}, {"model", {{"format", "thermocal.lag"}}}};
-  EXPECT_EQ(ModelFileFromJson(j, "mem").lag->model["format"], "thermocal.lag");
+  EXPECT_THROW(ModelFileFromJson(j, "mem"), chamber::InputError);
+  j["lag"]["model"] = ToJson(lag);
+  EXPECT_EQ(ModelFileFromJson(j, "mem").lag->model.model.tau_s, std::vector<double>{100.0});
 }
 
 }  // namespace
