@@ -74,7 +74,7 @@ void PrintCounts(const BatchResult& r, const std::string& fleet,
   }
   std::size_t n = 0;
   for (const FleetFamilyUnit& u : family->units) n += u.out_of_family.value_or(false);
-  fmt::print("out of family: {} of {} units assessed (threshold {:.1f})\n", n,
+  fmt::print("out of family: {} of the {} units assessed (threshold {:.1f})\n", n,
              family->units_assessed, family->threshold);
   for (const FleetFamilyUnit& u : family->units)
     if (u.out_of_family.value_or(false))
