@@ -136,6 +136,53 @@ OrderFit FitOrder(std::span<const GyroPositionObservation> obs,
   return out;
 }
 
+// The offset's order: the lowest whose chi2 is at its noise level on every axis (the file
+// comment); the orders tried are recorded in res->order_chi2, the chosen one's dof in res->dof.
+OrderFit ChooseOrder(std::span<const GyroPositionObservation> obs,
+                     const std::vector<Eigen::Vector3d>& rates,
+                     const GyroGSensitivityOptions& options, const GyroGSensitivityModel& base,
+                     GyroGSensitivityResult* out) {
+  GyroGSensitivityResult& res = *out;
+  const int highest =
+      options.offset_order.value_or(std::min(options.max_order, std::max(0, res.temperatures - 1)));
+  if (options.offset_order && *options.offset_order > res.temperatures - 1)
+    throw FitError(FitErrorKind::kSpanTooSmall,
+                   fmt::format("gyro g-sensitivity: offset order {} needs positions at {} "
+                               "temperatures, the log has {}",
+                               *options.offset_order, *options.offset_order + 1, res.temperatures));
+  const int lowest = options.offset_order.value_or(0);
+  OrderFit chosen;
+  bool found = false;
+  for (int order = lowest; order <= highest; ++order) {
+    GyroGSensitivityModel m = base;
+    m.offset_order = order;
+    const double dof = static_cast<double>(obs.size()) - m.NumCoefficients();
+    if (dof < 3.0) {
+      if (order == lowest)
+        throw FitError(FitErrorKind::kBadInput,
+                       fmt::format("gyro g-sensitivity: {} positions for {} coefficients per "
+                                   "axis (at least 3 more positions are needed)",
+                                   obs.size(), m.NumCoefficients()));
+      break;
+    }
+    OrderFit f = FitOrder(obs, rates, res.earth_rate_floor_rad_s, m);
+    res.order_chi2.push_back({f.chi2[0], f.chi2[1], f.chi2[2]});
+    const double limit = dof + options.order_chi2_sigmas * std::sqrt(2.0 * dof);
+    chosen = std::move(f);
+    for (int a = 0; a < 3; ++a) res.dof[a] = dof;
+    if (std::all_of(chosen.chi2.begin(), chosen.chi2.end(), [&](double c) { return c <= limit; })) {
+      found = true;
+      break;
+    }
+  }
+  if (!found && !options.offset_order)
+    res.notes.push_back(
+        fmt::format("no offset order up to {} brings chi2 to its noise level: "
+                    "order {} kept",
+                    highest, chosen.model.offset_order));
+  return chosen;
+}
+
 }  // namespace
 
 GyroGSensitivityResult FitGyroGSensitivity(std::span<const GyroPositionObservation> obs,
@@ -174,43 +221,7 @@ GyroGSensitivityResult FitGyroGSensitivity(std::span<const GyroPositionObservati
     base.scale = {tmin->temp_c - 1.0, tmax->temp_c + 1.0};
     res.notes.push_back("all positions at one temperature: the offset is a constant");
   }
-  const int highest =
-      options.offset_order.value_or(std::min(options.max_order, std::max(0, res.temperatures - 1)));
-  if (options.offset_order && *options.offset_order > res.temperatures - 1)
-    throw FitError(FitErrorKind::kSpanTooSmall,
-                   fmt::format("gyro g-sensitivity: offset order {} needs positions at {} "
-                               "temperatures, the log has {}",
-                               *options.offset_order, *options.offset_order + 1, res.temperatures));
-  const int lowest = options.offset_order.value_or(0);
-  OrderFit chosen;
-  bool found = false;
-  for (int order = lowest; order <= highest; ++order) {
-    GyroGSensitivityModel m = base;
-    m.offset_order = order;
-    const double dof = static_cast<double>(obs.size()) - m.NumCoefficients();
-    if (dof < 3.0) {
-      if (order == lowest)
-        throw FitError(FitErrorKind::kBadInput,
-                       fmt::format("gyro g-sensitivity: {} positions for {} coefficients per "
-                                   "axis (at least 3 more positions are needed)",
-                                   obs.size(), m.NumCoefficients()));
-      break;
-    }
-    OrderFit f = FitOrder(obs, rates, res.earth_rate_floor_rad_s, m);
-    res.order_chi2.push_back({f.chi2[0], f.chi2[1], f.chi2[2]});
-    const double limit = dof + options.order_chi2_sigmas * std::sqrt(2.0 * dof);
-    chosen = std::move(f);
-    for (int a = 0; a < 3; ++a) res.dof[a] = dof;
-    if (std::all_of(chosen.chi2.begin(), chosen.chi2.end(), [&](double c) { return c <= limit; })) {
-      found = true;
-      break;
-    }
-  }
-  if (!found && !options.offset_order)
-    res.notes.push_back(
-        fmt::format("no offset order up to {} brings chi2 to its noise level: "
-                    "order {} kept",
-                    highest, chosen.model.offset_order));
+  OrderFit chosen = ChooseOrder(obs, rates, options, base, &res);
   if (!(chosen.condition <= options.max_condition_number))
     throw FitError(FitErrorKind::kIllConditioned,
                    fmt::format("gyro g-sensitivity: condition number {:.3g} > {:.3g}",
