@@ -67,7 +67,10 @@ void Describe(File* file, const Format& f, std::span<const std::uint8_t> p) {
   if (f.name == "FMTU") {
     const auto type = f.Field("FmtType"), u = f.Field("UnitIds"), m = f.Field("MultIds");
     if (!type || !u || !m) return;
-    auto& target = file->formats[static_cast<std::size_t>(Value(f, *type, p))];
+    // A type outside 0..255 (a corrupt FMTU) names no format: its units are not used.
+    const double t = Value(f, *type, p);
+    if (!(t >= 0.0 && t < static_cast<double>(file->formats.size()))) return;
+    auto& target = file->formats[static_cast<std::size_t>(t)];
     if (!target) return;
     target->units = Text(f, *u, p);
     target->multipliers = Text(f, *m, p);
@@ -75,7 +78,9 @@ void Describe(File* file, const Format& f, std::span<const std::uint8_t> p) {
     const auto id = f.Field("Id");
     const auto v = f.Field(f.name == "UNIT" ? "Label" : "Mult");
     if (!id || !v) return;
-    const char c = static_cast<char>(Value(f, *id, p));
+    const double idv = Value(f, *id, p);
+    if (!(idv >= -128.0 && idv < 256.0)) return;  // not a character: names no unit
+    const char c = static_cast<char>(static_cast<int>(idv));
     if (f.name == "UNIT")
       file->units[c] = Text(f, *v, p);
     else
