@@ -20,6 +20,7 @@
 #include <string>
 #include <thread>
 
+#include "batch_test_util.h"
 #include "chamber/input_error.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
@@ -36,18 +37,7 @@ using thermocal::testing::RunThermocal;
 using thermocal::testing::Slurp;
 using thermocal::testing::TempDir;
 
-// `text` without the lines that hold the time of the run (model.json's created_utc) or a hash of
-// a file that holds it (the model's SHA-256 in the LUT and the parameter file): the rest must be
-// byte for byte the same between two runs of one command.
-std::string WithoutTimes(const std::string& text) {
-  std::string out, line;
-  std::istringstream in(text);
-  while (std::getline(in, line))
-    if (line.find("created_utc") == std::string::npos &&
-        line.find("SHA-256") == std::string::npos && line.find("sha256") == std::string::npos)
-      out += line + "\n";
-  return out;
-}
+using thermocal::testing::WithoutTimes;
 
 nlohmann::json WithoutSeconds(nlohmann::json fleet) {
   for (auto& u : fleet.at("units")) u.erase("seconds");

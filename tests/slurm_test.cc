@@ -16,6 +16,7 @@
 #include <sstream>
 #include <string>
 
+#include "batch_test_util.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
@@ -39,17 +40,7 @@ bool Installed(const char* exe) {
 
 int Shell(const std::string& cmd) { return testing::ShellExitCode(cmd); }
 
-// A unit's file without the lines that hold the time of the run or a hash of a file that holds it
-// (model.json's created_utc, the model's SHA-256 in the LUT and parameter files).
-std::string WithoutTimes(const std::string& text) {
-  std::string out, line;
-  std::istringstream in(text);
-  while (std::getline(in, line))
-    if (line.find("created_utc") == std::string::npos &&
-        line.find("SHA-256") == std::string::npos && line.find("sha256") == std::string::npos)
-      out += line + "\n";
-  return out;
-}
+using thermocal::testing::WithoutTimes;
 
 // fleet.json without the units' run times.
 nlohmann::json Fleet(const std::string& dir) {
