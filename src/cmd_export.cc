@@ -149,6 +149,10 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
       return g.sensor == Sensor::kAccel;
     });
     if (read_model.accel_triad && accel) AddTriadScaleParams(*read_model.accel_triad, po, &params);
+    const bool gyro = std::any_of(sensors.begin(), sensors.end(), [](const FirmwareSensor& g) {
+      return g.sensor == Sensor::kGyro;
+    });
+    if (read_model.gyro_g && gyro) AddGyroGNotCarried(*read_model.gyro_g, &params);
   } catch (const models::FirmwareExportError& e) {
     throw InputError(args.model, e.what());
   }

@@ -52,6 +52,8 @@ struct FitArgs {
   bool no_motion_rejection = false;
   OrientationPolicy orientation = OrientationPolicy::kAuto;
   double gravity_m_s2 = models::kStandardGravityM_S2;
+  GyroGMode gyro_g = GyroGMode::kAuto;
+  std::optional<double> latitude_deg;
   chamber::PositionOptions positions;
   int cv_folds = 8;
   std::string prior;  // prior.json for a MAP fit (fit_prior.h)
@@ -120,6 +122,29 @@ void PrintTriad(const TriadRecord& t, const std::optional<OrientationRecord>& o,
   for (const std::string& n : t.notes) fmt::print(out, "  note: {}\n", n);
 }
 
+// The g-sensitivity: the summary line, G with sigma (deg/s per g), the latitude, the notes.
+void PrintGyroG(const GyroGRecord& g, FILE* out) {
+  fmt::print(out, "\n{}\n", GyroGSummaryLine(g));
+  fmt::print(out,
+             "  corrected gyro = raw - offset(T, dT/dt) - G n{}, n the calibrated accelerometer "
+             "direction; the gyro offsets below are the zero-g offsets\n",
+             g.model.quadratic ? " - quadratic terms" : "");
+  const Eigen::Matrix3d m = g.model.G();
+  constexpr double kDeg = 180.0 / M_PI;
+  for (int i = 0; i < 3; ++i)
+    fmt::print(out,
+               "  G row {}: {:+.4f} +- {:.4f}, {:+.4f} +- {:.4f}, {:+.4f} +- {:.4f} deg/s per g\n",
+               "xyz"[i], kDeg * m(i, 0), kDeg * g.g_sigma(i, 0), kDeg * m(i, 1),
+               kDeg * g.g_sigma(i, 1), kDeg * m(i, 2), kDeg * g.g_sigma(i, 2));
+  fmt::print(
+      out, "  {}; Earth-rate floor {:.2g} rad/s per axis\n",
+      g.latitude_deg
+          ? fmt::format("latitude {} deg: the vertical Earth rate taken off", *g.latitude_deg)
+          : std::string("no latitude: the vertical Earth rate is in G's diagonal"),
+      g.earth_rate_floor_rad_s);
+  for (const std::string& n : g.notes) fmt::print(out, "  note: {}\n", n);
+}
+
 void PrintSummary(const FitPipelineResult& r, FILE* out) {
   for (std::size_t i = 0; i < r.logs.size(); ++i) {
     const FitLogReport& l = r.logs[i];
@@ -131,6 +156,8 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
       o && o->policy == OrientationPolicy::kDominant && o->rows_left_out > 0)
     fmt::print(out, "\n*** ORIENTATION: {} ***\n\n", o->note);
   if (r.model.accel_triad) PrintTriad(*r.model.accel_triad, r.model.orientation, out);
+  if (r.model.gyro_g) PrintGyroG(*r.model.gyro_g, out);
+  if (!r.model.gyro_g_note.empty()) fmt::print(out, "\n*** {} ***\n", r.model.gyro_g_note);
   for (const std::string& w : r.window_notes) fmt::print(out, "{}\n", w);
   fmt::print(out, "model temperature and dT/dt smoothed over {:.0f} s\n",
              r.model.derivative_window_s);
@@ -400,6 +427,11 @@ FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
     throw std::invalid_argument(fmt::format(
         "--gravity-m-s2 {}: local gravity must be in 9.7 .. 9.9 m/s^2", a.gravity_m_s2));
   o.triad.fit.gravity_m_s2 = a.gravity_m_s2;
+  o.gyro_g.mode = a.gyro_g;
+  if (a.latitude_deg && !(*a.latitude_deg >= -90.0 && *a.latitude_deg <= 90.0))
+    throw std::invalid_argument(
+        fmt::format("--latitude-deg {}: must be in -90 .. 90", *a.latitude_deg));
+  o.gyro_g.fit.latitude_deg = a.latitude_deg;
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
   return o;
@@ -519,6 +551,17 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                   "Local gravity for the accelerometer triad, m/s^2 (9.7 .. 9.9; a local g off by "
                   "e reads as every scale factor off by e)")
       ->capture_default_str();
+  AddEnumOption(
+      sub, "--gyro-g-sensitivity", &args->gyro_g,
+      "Gyro g-sensitivity with the accelerometer triad (docs/triad.md): auto (default: linear when "
+      "the triad is fitted; positions that do not span for G leave it out, and say so), linear "
+      "(b(T) + G n; refused with the reason, exit 2), quadratic (also the g^2 terms) or off",
+      EnumNames<GyroGMode>{GyroGMode::kAuto, GyroGMode::kLinear, GyroGMode::kQuadratic,
+                           GyroGMode::kOff});
+  sub->add_option("--latitude-deg", args->latitude_deg,
+                  "Latitude of the chamber, deg (-90 .. 90): the vertical Earth rate is taken off "
+                  "the gyros before G is fitted; without it G's diagonal holds it (up to 7.3e-5 "
+                  "rad/s) and the Earth-rate floor is 4.2e-5 rad/s per axis");
   AddPositionOptions(sub, &args->positions);
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunFit(*args, global); });

@@ -136,6 +136,7 @@ int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
 
   fmt::print("{}{}", MetricTableText(result), ChannelNotesText(result));
   if (result.triad) fmt::print("{}", TriadValidationText(*result.triad));
+  if (result.gyro) fmt::print("{}", GyroValidationText(*result.gyro));
   fmt::print("overall verdict: {}\n", ToString(result.overall));
   fmt::print("report written to {}/report.json{}\n", a.report,
              a.no_html ? "" : fmt::format(" and {}/report.html", a.report));

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include "chamber/input_error.h"
+#include "gyro_g_pipeline.h"
 #include "thermal_models/compensation.h"
 
 namespace thermocal::cli {
@@ -48,6 +49,32 @@ void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
   }
 }
 
+// The gyro's g-sensitivity (gyro_g_pipeline.h): C(n(row)) subtracted from each compensated gyro
+// channel, n from the calibrated accelerometer of the row; the offset reported grows by C.
+void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log,
+                     const CompensateOptions& options, LogModelInputs* inputs,
+                     CompensationResult* out) {
+  const TriadRecord& t = *model.accel_triad;
+  if (t.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
+    throw chamber::InputError(log.report.path,
+                              "the gyro g-sensitivity uses the lag-predicted temperature: the "
+                              "lag prediction must be supplied");
+  const GyroGRowCorrection c =
+      GyroGCorrectionPerRow(t, *model.gyro_g, log, inputs->Smoothed(t.temperature_source).temp_c);
+  out->rows_without_up = c.rows_without_up;
+  const std::array<chamber::Column, 3> gyros = {chamber::Column::kGyroX, chamber::Column::kGyroY,
+                                                chamber::Column::kGyroZ};
+  for (std::size_t k = 0; k < out->compensated.size(); ++k)
+    for (std::size_t i = 0; i < 3; ++i) {
+      if (out->compensated[k] != gyros[i]) continue;
+      std::vector<double>& v = out->corrected[gyros[i]];
+      for (std::size_t r = 0; r < v.size(); ++r) {
+        v[r] -= c.rad_s[i][r];
+        out->offsets[k][r] += c.rad_s[i][r];
+      }
+    }
+}
+
 }  // namespace
 
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
@@ -82,6 +109,7 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     out.offsets.push_back(std::move(cc.offset));
   }
   if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
+  if (model.accel_triad && model.gyro_g) CompensateGyroG(model, log, options, &inputs, &out);
   for (uint8_t v : out.clamped) out.rows_clamped += v;
   return out;
 }

@@ -3,7 +3,10 @@
 /// \brief Applying model.json to a chamber log: corrected = raw - offset(T, dT/dt, t) per channel,
 /// and for a model with the accelerometer triad (triad_io.h) the accelerometer vector
 /// corrected = K(T)(raw − b(T)) (T the triad's temperature source smoothed like the offsets',
-/// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected).
+/// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected); with
+/// the gyro g-sensitivity (gyro_g_io.h) the gyros also lose C(n) = G n [+ quadratic], n the row's
+/// calibrated accelerometer direction (gyro_g_pipeline.h: turns and dynamic rows), after their
+/// offset models: corrected = raw − offset(T, dT/dt) − C(n).
 ///
 /// The temperature the model sees is computed exactly as `fit` computed it (model_inputs.h
 /// LogModelInputs: the channel's temperature source smoothed with the window stored in model.json,
@@ -44,6 +47,9 @@ struct CompensationResult {
   /// Per compensated channel (same order as `compensated`): offset subtracted per row (triad:
   /// raw − corrected, the whole correction).
   std::vector<std::vector<double>> offsets;
+  /// With the gyro g-sensitivity: rows whose calibrated accelerometer gives no up direction (not
+  /// finite, below 0.1 g): their gyros got the offset only (gyro_g_pipeline.h).
+  std::size_t rows_without_up = 0;
 };
 
 /// Throws chamber::InputError (missing temperature column, lag source without lag temperature).

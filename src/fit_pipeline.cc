@@ -205,6 +205,7 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   if (!positions.IsValid(why)) return false;
   if (!trust.IsValid(why)) return false;
   if (!triad.IsValid(why)) return false;
+  if (!gyro_g.IsValid(why)) return false;
   if (structure_tau_s && !(*structure_tau_s >= 0 && std::isfinite(*structure_tau_s))) {
     if (why) *why = fmt::format("structure lag {} s must be >= 0", *structure_tau_s);
     return false;
@@ -590,6 +591,14 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
                                       has_accelerometer, say);
     std::erase_if(channels, [](chamber::Column c) { return !chamber::IsGyro(c); });
   }
+  GyroGFitOutcome gyro_g =
+      FitGyroG(logs, result.positions, source, options.lag_temperature_c,
+               mf.accel_triad ? &*mf.accel_triad : nullptr,
+               fitted(chamber::Column::kGyroX) && fitted(chamber::Column::kGyroY) &&
+                   fitted(chamber::Column::kGyroZ),
+               options.gyro_g, say);
+  mf.gyro_g = std::move(gyro_g.record);
+  mf.gyro_g_note = std::move(gyro_g.note);
 
   const std::vector<TemperatureSignal> signals = TemperatureSignals(logs, options, source);
   ModelWindow window = ChooseModelWindow(logs, signals, options, say, &result.window_notes);
@@ -604,7 +613,12 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     pre.reset();
     const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);
     const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
-    result.logs.push_back(ReduceLog(log, li, channels, in, seg, spans, options, say, &pooled, &mf));
+    // With G: the gyro channels' offsets are fitted on ω − C(n) (gyro_g_pipeline.h).
+    const std::optional<chamber::ChamberLog> without_g =
+        mf.gyro_g ? std::optional(LogWithoutGyroG(*mf.accel_triad, *mf.gyro_g, log, in.temp_c))
+                  : std::nullopt;
+    result.logs.push_back(ReduceLog(without_g ? *without_g : log, li, channels, in, seg, spans,
+                                    options, say, &pooled, &mf));
   }
   if (channels.empty()) return result;  // the triad only (a log without gyros)
   const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);

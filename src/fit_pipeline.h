@@ -19,9 +19,10 @@
 /// is its offset: an offset fitted per channel across orientations would hold gravity); the gyro
 /// channels are fitted on the static positions' rows (the turns left out); a triad refusal is an
 /// InputError under kAuto (the turned-unit message with the triad's reason) and the FitError
-/// under kTriad. The observations of all logs are pooled per channel and fitted by
-/// models::FitOffset, the channels on up to models::DefaultThreads() threads (ParallelForOrdered,
-/// thermal_models/parallel.h); the
+/// under kTriad. With the triad and the three gyros the gyro g-sensitivity is fitted next
+/// (gyro_g_pipeline.h: options.gyro_g), and the gyro channels are then fitted on ω − C(n(row)). The
+/// observations of all logs are pooled per channel and fitted by models::FitOffset, the channels on
+/// up to models::DefaultThreads() threads (ParallelForOrdered, thermal_models/parallel.h); the
 /// result, the progress messages (all from the calling thread, in channel order) and the error
 /// thrown (the first failing channel's) are those of fitting them one after another.
 
@@ -34,6 +35,7 @@
 #include "chamber/log.h"
 #include "chamber/positions.h"
 #include "chamber/segmentation.h"
+#include "gyro_g_pipeline.h"
 #include "model_io.h"
 #include "prior_io.h"
 #include "thermal_models/offset_fit.h"
@@ -73,6 +75,8 @@ struct FitPipelineOptions {
   OrientationPolicy orientation = OrientationPolicy::kAuto;
   /// The accelerometer triad (kTriad, kAuto on a turned unit): gravity, orders, loss.
   TriadPipelineOptions triad;
+  /// The gyro g-sensitivity with the triad (gyro_g_pipeline.h): mode, latitude.
+  GyroGPipelineOptions gyro_g;
   chamber::PositionOptions positions;  ///< its temperature is set to the fit's source
   models::TrustOptions trust;
   /// A population prior (fit --prior, docs/prior.md): each channel is fitted by

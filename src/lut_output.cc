@@ -213,6 +213,8 @@ LutDocument MakeLutDocument(const ModelFile& mf, const std::string& model_path,
   }
   if (triad && mf.accel_triad)
     doc.triad = SampleTriadLut(*mf.accel_triad, doc.table.temp_c, doc.table.step_c);
+  if (mf.gyro_g && mf.accel_triad && std::any_of(channels.begin(), channels.end(), chamber::IsGyro))
+    doc.gyro_g = MakeGyroGLut(*mf.gyro_g, mf.accel_triad->gravity_m_s2);
   return doc;
 }
 
@@ -313,6 +315,7 @@ std::string FormatLutCsv(const LutDocument& doc) {
                      "K(T) (raw - b(T)), K upper-triangular; calibrated_range_c={:.12g}..{:.12g} "
                      "gravity_m_s2={:.12g}",
                      doc.triad->t_min_c, doc.triad->t_max_c, doc.triad->gravity_m_s2));
+  if (doc.gyro_g) meta("gyro_g_sensitivity", GyroGLutCsvMeta(*doc.gyro_g));
   out += "temp_c";
   for (const auto& ch : t.channels) out += "," + ch.name;
   if (doc.triad)
@@ -378,6 +381,7 @@ nlohmann::ordered_json LutJson(const LutDocument& doc) {
   j["channel_order"] = order;
   j["channels"] = chans;
   if (doc.triad) j["accelerometer_triad"] = TriadLutJson(*doc.triad);
+  if (doc.gyro_g) j["gyro_g_sensitivity"] = GyroGLutJson(*doc.gyro_g);
   return j;
 }
 
@@ -593,6 +597,10 @@ std::string FormatLutCHeader(const LutDocument& doc, const CHeaderOptions& optio
   if (doc.triad) {
     o += "\n";
     AppendTriadCHeader(*doc.triad, h.p, h.P, &o);
+  }
+  if (doc.gyro_g) {
+    o += "\n#include <math.h>\n\n";
+    AppendGyroGCHeader(*doc.gyro_g, h.p, &o);
   }
   o += "\n#endif /* " + guard + " */\n";
   return o;

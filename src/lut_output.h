@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "chamber/log.h"
+#include "gyro_g_lut.h"
 #include "model_io.h"
 #include "thermal_models/lut.h"
 #include "triad_lut.h"
@@ -76,6 +77,9 @@ struct LutDocument {
   bool band = false;
   /// The accelerometer triad on the same nodes (triad_lut.h), when the model has one.
   std::optional<TriadLut> triad;
+  /// The gyro g-sensitivity (gyro_g_lut.h) as constants, when the model has it and the table has
+  /// a gyro channel.
+  std::optional<GyroGLut> gyro_g;
 };
 
 /// The table of `channels` of `mf` (read from `model_path`, whose bytes hash to `model_sha256`):

@@ -350,8 +350,13 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   const JsonField channels = root["channels"];
   if (!channels.IsObject()) channels.Fail("expected an object keyed by channel name");
   if (!old_version)
-    if (const auto t = root.Find("triad"); t && !t->IsNull())
+    if (const auto t = root.Find("triad"); t && !t->IsNull()) {
       m.accel_triad = TriadRecordFromJson((*t)["accelerometer"]);
+      // Optional (files written before the g-sensitivity existed have neither key).
+      if (const auto g = t->Find("gyro_g_sensitivity"); g && !g->IsNull())
+        m.gyro_g = GyroGRecordFromJson(*g);
+      if (const auto note = t->Find("gyro_g_sensitivity_note")) m.gyro_g_note = note->String();
+    }
   if (channels.Keys().empty() && !m.accel_triad) channels.Fail("no fitted channel");
   for (const std::string& key : channels.Keys()) {
     const auto col = chamber::ColumnFromName(key);
@@ -374,6 +379,9 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   }
   if (m.accel_triad && m.accel_triad->temperature_source == TemperatureSource::kLag && !m.lag)
     root["triad"]["accelerometer"]["temperature_source"].Fail(
+        "source \"lag\" needs the top-level \"lag\" block");
+  if (m.gyro_g && m.gyro_g->temperature_source == TemperatureSource::kLag && !m.lag)
+    root["triad"]["gyro_g_sensitivity"]["temperature_source"].Fail(
         "source \"lag\" needs the top-level \"lag\" block");
   return m;
 }
@@ -456,6 +464,19 @@ const ChannelModel* ModelFile::Find(chamber::Column c) const {
   return nullptr;
 }
 
+namespace {
+
+// "triad": the accelerometer, the gyro's g-sensitivity (null when not fitted) and why not.
+json TriadJson(const ModelFile& m) {
+  if (!m.accel_triad) return nullptr;
+  json t = {{"accelerometer", ToJson(*m.accel_triad)},
+            {"gyro_g_sensitivity", m.gyro_g ? ToJson(*m.gyro_g) : json(nullptr)}};
+  if (!m.gyro_g_note.empty()) t["gyro_g_sensitivity_note"] = chamber::ValidUtf8(m.gyro_g_note);
+  return t;
+}
+
+}  // namespace
+
 json ToJson(const ModelFile& m) {
   json inputs = json::array();
   for (const InputProvenance& i : m.provenance.inputs)
@@ -474,20 +495,19 @@ json ToJson(const ModelFile& m) {
   json channels = json::object();
   for (const ChannelModel& c : m.channels)
     channels[std::string(chamber::ColumnName(c.channel))] = ChannelJson(c);
-  json j = {
-      {"format", std::string(kModelFormat)},
-      {"version", kModelVersion},
-      {"provenance",
-       {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
-        {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
-        {"created_utc", m.provenance.created_utc},
-        {"inputs", inputs}}},
-      {"derivative",
-       {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
-      {"lag", lag},
-      {"orientation", OrientationJson(m.orientation)},
-      {"channels", channels},
-      {"triad", m.accel_triad ? json{{"accelerometer", ToJson(*m.accel_triad)}} : json(nullptr)}};
+  json j = {{"format", std::string(kModelFormat)},
+            {"version", kModelVersion},
+            {"provenance",
+             {{"tool_version", chamber::ValidUtf8(m.provenance.tool_version)},
+              {"command_line", chamber::ValidUtf8(m.provenance.command_line)},
+              {"created_utc", m.provenance.created_utc},
+              {"inputs", inputs}}},
+            {"derivative",
+             {{"window_s", m.derivative_window_s}, {"poly_order", m.derivative_poly_order}}},
+            {"lag", lag},
+            {"orientation", OrientationJson(m.orientation)},
+            {"channels", channels},
+            {"triad", TriadJson(m)}};
   if (m.sensor && !m.sensor->Empty()) j["sensor"] = ToJson(*m.sensor);
   if (m.prior) j["prior"] = ToJson(*m.prior);
   return j;

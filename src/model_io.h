@@ -50,6 +50,7 @@
 
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
+#include "gyro_g_io.h"
 #include "lag_document.h"
 #include "prior_record.h"
 #include "sensor_identity.h"
@@ -190,6 +191,13 @@ struct ModelFile {
   /// When present the accelerometer channels have no offset model of their own: the triad's
   /// b(T) is their offset, applied with K(T).
   std::optional<TriadRecord> accel_triad;
+  /// The gyro's g-sensitivity (gyro_g_io.h; "triad": {"gyro_g_sensitivity": ...}): fitted with
+  /// the triad when the log has the three gyros. When present the gyro channels' offset models
+  /// were fitted on ω − C(n) and compensate subtracts C(n) as well.
+  std::optional<GyroGRecord> gyro_g;
+  /// Why the g-sensitivity was not fitted (auto refused, or off); "" otherwise
+  /// ("triad": {"gyro_g_sensitivity_note": ...}).
+  std::string gyro_g_note;
 
   /// nullptr when the channel was not fitted.
   const ChannelModel* Find(chamber::Column c) const;

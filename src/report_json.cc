@@ -362,6 +362,7 @@ json ReportToJson(const ValidationResult& result, const ReportInputs& inputs) {
   j["repeatability"] = {{"runs", result.logs.size()}, {"channels", repeat}};
   j["provenance"] = ProvenanceJson(result, inputs);
   if (result.triad) j["accelerometer_triad"] = ToJson(*result.triad);
+  if (result.gyro) j["gyro_position_residuals"] = ToJson(*result.gyro);
   return j;
 }
 

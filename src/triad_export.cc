@@ -107,4 +107,15 @@ void AddTriadScaleParams(const TriadRecord& t, const FirmwareParamsOptions& o,
       k(0, 1), k(0, 2), k(1, 2), FloatText(t_ref), ConstantScaleError(t, t_ref)));
 }
 
+void AddGyroGNotCarried(const GyroGRecord& g, FirmwareParams* params) {
+  const double worst = g.WorstCaseRadS();
+  const std::string what = fmt::format(
+      "gyro g-sensitivity NOT carried (the firmware has no g-dependent gyro terms): the gyros "
+      "keep up to {:.3g} deg/s ({:.3g} rad/s) at 1 g, depending on the attitude (G{} in "
+      "model.json's triad.gyro_g_sensitivity; the exported gyro offsets are the zero-g offsets)",
+      worst * 180.0 / M_PI, worst, g.model.quadratic ? " and its quadratic terms" : "");
+  params->notes.push_back(what);
+  params->warnings.push_back(what);
+}
+
 }  // namespace thermocal::cli

@@ -14,7 +14,9 @@
 /// - NOT carried: the temperature dependence of the scale factors and the non-orthogonality
 ///   (neither stack has off-diagonal accelerometer terms). The worst-case difference of the
 ///   corrected vector from the full triad model over the calibrated range and all directions is
-///   stated (|(K_fw K(T)⁻¹ − I) g u|, K_fw the diagonal the firmware holds).
+///   stated (|(K_fw K(T)⁻¹ − I) g u|, K_fw the diagonal the firmware holds);
+/// - NOT carried either: the gyro g-sensitivity (no stack has g-dependent gyro terms), said with
+///   its worst-case size.
 
 #include <string>
 #include <vector>
@@ -34,6 +36,11 @@ ModelFile WithTriadOffsets(const ModelFile& mf);
 /// parameters of the accelerometer already in `params` (PX4: TC_A<n>_TREF).
 void AddTriadScaleParams(const TriadRecord& t, const FirmwareParamsOptions& options,
                          FirmwareParams* params);
+
+/// The gyro g-sensitivity (gyro_g_io.h): neither stack has a place for it. Adds a note (written
+/// into the file and the summary) and a warning (stderr) with its worst-case size, |C(n)| over
+/// the directions at 1 g in deg/s.
+void AddGyroGNotCarried(const GyroGRecord& g, FirmwareParams* params);
 
 /// Worst |(K_fw K(T)⁻¹ − I) g u| [m/s^2] over T in the calibrated range and directions u, K_fw =
 /// diag(K(t_ref_c)): what the constant diagonal scale loses against the full model.

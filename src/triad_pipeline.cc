@@ -17,16 +17,12 @@ bool TriadPipelineOptions::IsValid(std::string* why) const {
   return true;
 }
 
-namespace {
-
-// The positions with their temperature taken from the lag prediction `temp_c` (per row of the
-// log): mean, min and max over the position's row range.
-chamber::PositionAnalysis WithLagTemperature(const chamber::PositionAnalysis& a,
-                                             const std::vector<double>& temp_c) {
+chamber::PositionAnalysis PositionsWithLagTemperature(const chamber::PositionAnalysis& a,
+                                                      const std::vector<double>& temp_c) {
   chamber::PositionAnalysis out = a;
   for (chamber::Position& p : out.positions) {
     if (p.end_row > temp_c.size() || p.begin_row >= p.end_row)
-      throw std::invalid_argument("FitAccelTriad: lag temperature shorter than the log");
+      throw std::invalid_argument("lag temperature shorter than the log");
     double s = 0, lo = temp_c[p.begin_row], hi = lo;
     for (std::size_t r = p.begin_row; r < p.end_row; ++r) {
       s += temp_c[r];
@@ -39,8 +35,6 @@ chamber::PositionAnalysis WithLagTemperature(const chamber::PositionAnalysis& a,
   }
   return out;
 }
-
-}  // namespace
 
 TriadRecord FitAccelTriad(const std::vector<const chamber::ChamberLog*>& logs,
                           const std::vector<chamber::PositionAnalysis>& positions,
@@ -60,7 +54,7 @@ TriadRecord FitAccelTriad(const std::vector<const chamber::ChamberLog*>& logs,
     const std::vector<models::TriadObservation> part =
         source == TemperatureSource::kLag
             ? chamber::TriadObservations(
-                  WithLagTemperature(positions[li], lag_temperature_c.at(li)),
+                  PositionsWithLagTemperature(positions[li], lag_temperature_c.at(li)),
                   options.max_temp_span_c, &skipped_here)
             : chamber::TriadObservations(positions[li], options.max_temp_span_c, &skipped_here);
     skipped += skipped_here;

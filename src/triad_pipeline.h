@@ -29,6 +29,12 @@ struct TriadPipelineOptions {
   bool IsValid(std::string* why) const;
 };
 
+/// The positions with their temperature taken from the lag prediction `temp_c` (per row of the
+/// log): mean, min and max over each position's row range. Throws std::invalid_argument when
+/// `temp_c` is shorter than a position's rows.
+chamber::PositionAnalysis PositionsWithLagTemperature(const chamber::PositionAnalysis& a,
+                                                      const std::vector<double>& temp_c);
+
 /// Throws models::FitError (refusals with the reason: positions that do not span, one temperature
 /// only, too few positions) and std::invalid_argument (options, lag temperatures of another
 /// length than their log).

@@ -272,6 +272,12 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
     CheckTriadLog(*model_.accel_triad, log,
                   model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c, log_index,
                   chamber::PositionOptions{}, &*triad_);
+    if (log.Has(Column::kGyroX) && log.Has(Column::kGyroY) && log.Has(Column::kGyroZ)) {
+      if (!gyro_) gyro_.emplace();
+      CheckGyroLog(model_, log, comp.corrected,
+                   model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c, log_index,
+                   chamber::PositionOptions{}, &*gyro_);
+    }
   }
   logs_.push_back(std::move(summary));
 }
@@ -300,6 +306,10 @@ ValidationResult Validator::Finish(const Spec* spec) const {
   if (triad_) {
     out.triad = triad_;
     Summarise(&*out.triad);
+  }
+  if (gyro_) {
+    out.gyro = gyro_;
+    Summarise(&*out.gyro);
   }
   return out;
 }

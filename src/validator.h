@@ -33,6 +33,7 @@
 #include "chamber/log.h"
 #include "chamber/segmentation.h"
 #include "compensate.h"
+#include "gyro_validate.h"
 #include "metrics.h"
 #include "model_io.h"
 #include "soak_allan.h"
@@ -122,6 +123,8 @@ struct ValidationResult {
   bool has_spec = false;
   /// With a triad model: per position |a| − g and the same-orientation angles (triad_validate.h).
   std::optional<TriadValidation> triad;
+  /// With a triad model and the three gyros: the gyro position residuals (gyro_validate.h).
+  std::optional<GyroValidation> gyro;
 };
 
 /// Accumulates logs one at a time, then evaluates the spec.
@@ -142,6 +145,7 @@ class Validator {
   std::vector<LogSummary> logs_;
   std::map<chamber::Column, std::vector<ChannelLogResult>> per_channel_;
   std::optional<TriadValidation> triad_;
+  std::optional<GyroValidation> gyro_;
 };
 
 }  // namespace thermocal::cli
