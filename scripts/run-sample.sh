@@ -99,8 +99,10 @@ echo "fleet summary: $out/fleet/fleet.json and $out/fleet/fleet.html"
 step "13/13 multi-position: the accelerometer triad against temperature (the scalar |g| method)"
 # The unit turned by hand through 12 orientations at each of five soaks (data/profiles/
 # multi-position.json; a sensor with scale-factor errors and non-orthogonality drifting with
-# temperature): fit detects the positions and fits the triad; a held-out run at other soak
-# temperatures and orientations is compensated with K(T) (raw - b(T)).
+# temperature, and gyros that feel gravity: g-sensitivity G): fit detects the positions, fits
+# the triad and, from the same positions and the calibrated up direction, the gyro's G; a
+# held-out run at other soak temperatures and orientations is compensated with K(T) (raw - b(T))
+# and the gyros with raw - offset(T) - G n.
 tri="$out/triad"
 mkdir -p "$tri"
 "$tc" simulate --profile "$root/data/profiles/multi-position.json" \
@@ -111,12 +113,14 @@ mkdir -p "$tri"
   --out "$tri/heldout.csv" --truth "$tri/heldout-truth.json"
 "$tc" fit "$tri/multi-position.csv" --out "$tri/model.json" > "$tri/fit.txt"
 grep -A 12 "^accelerometer triad:" "$tri/fit.txt"
+grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" compensate "$tri/model.json" "$tri/heldout.csv" --out "$tri/heldout-compensated.csv"
 "$tc" lut "$tri/model.json" --format csv --out "$tri/lut.csv"
 "$tc" lut "$tri/model.json" --format c-header --out "$tri/thermocal_lut.h"
 "$tc" export "$tri/model.json" --format px4 --out "$tri/px4-tc.params"
 "$tc" export "$tri/model.json" --format ardupilot --out "$tri/ardupilot-tcal.parm"
-"$tc" validate "$tri/model.json" "$tri/heldout.csv" --report "$tri/report"
+"$tc" validate "$tri/model.json" "$tri/heldout.csv" --report "$tri/report" > "$tri/validate.txt"
+grep -E "^(accelerometer triad|  angles|gyro position residuals)" "$tri/validate.txt"
 
 echo
 echo "[sample] results in $out:"
