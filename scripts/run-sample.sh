@@ -116,7 +116,8 @@ grep -A 12 "^accelerometer triad:" "$tri/fit.txt"
 "$tc" lut "$tri/model.json" --format c-header --out "$tri/thermocal_lut.h"
 "$tc" export "$tri/model.json" --format px4 --out "$tri/px4-tc.params"
 "$tc" export "$tri/model.json" --format ardupilot --out "$tri/ardupilot-tcal.parm"
-"$tc" validate "$tri/model.json" "$tri/heldout.csv" --report "$tri/report"
+"$tc" validate "$tri/model.json" "$tri/heldout.csv" \
+  --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
 echo
 echo "[sample] results in $out:"

@@ -136,6 +136,11 @@ int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
 
   fmt::print("{}{}", MetricTableText(result), ChannelNotesText(result));
   if (result.triad) fmt::print("{}", TriadValidationText(*result.triad));
+  for (const LimitCheck& c : result.triad_checks)
+    fmt::print("  triad check {}: {:.4g} {}\n", c.metric, c.value,
+               c.passed ? std::string("pass") : "FAIL (" + c.note + ")");
+  if (!result.triad_checks.empty())
+    fmt::print("triad verdict: {}\n", ToString(result.triad_verdict));
   fmt::print("overall verdict: {}\n", ToString(result.overall));
   fmt::print("report written to {}/report.json{}\n", a.report,
              a.no_html ? "" : fmt::format(" and {}/report.html", a.report));

@@ -19,6 +19,7 @@
 
 #include "gnuplot.h"
 #include "thermocal_version.h"
+#include "triad_report_html.h"
 
 namespace thermocal::cli {
 namespace fs = std::filesystem;
@@ -502,7 +503,9 @@ std::string AllanTable(const ValidationResult& result, const ChannelResult& cr) 
   return h + "</table>\n";
 }
 
-std::string ChecksTable(const std::vector<LimitCheck>& checks) {
+}  // namespace
+
+std::string ChecksTableHtml(const std::vector<LimitCheck>& checks) {
   if (checks.empty()) return {};
   std::string h =
       "<table><tr><th class=\"l\">metric</th><th>value</th><th>limit</th>"
@@ -521,6 +524,8 @@ std::string ChecksTable(const std::vector<LimitCheck>& checks) {
   return h + "</table>\n";
 }
 
+namespace {
+
 std::string ChannelSection(const ValidationResult& result, const ChannelResult& cr,
                            const ReportInputs& inputs, const std::vector<PlotRef>& plots,
                            const std::vector<std::string>& svgs) {
@@ -528,7 +533,7 @@ std::string ChannelSection(const ValidationResult& result, const ChannelResult& 
   std::string h = fmt::format("<h2 id=\"{0}\">{0} <span class=\"{1}\">{2}</span></h2>\n", name,
                               VerdictClass(cr.verdict), HtmlEscape(ToString(cr.verdict)));
   h += ChannelNotes(result, cr, inputs);
-  h += ChecksTable(cr.checks);
+  h += ChecksTableHtml(cr.checks);
   h += MetricTable(cr);
   h += AllanTable(result, cr);
   for (const PlotRef& p : plots)
@@ -542,12 +547,19 @@ std::string ChannelSection(const ValidationResult& result, const ChannelResult& 
 std::string RenderReportHtml(const ValidationResult& result, const ReportInputs& inputs) {
   PlotBatch batch;
   std::map<Column, std::vector<PlotRef>> plots = AddPlots(batch, result, inputs);
+  const TriadPlotRefs triad_plots = AddTriadPlots(batch, result);
   const std::vector<std::string> svgs = batch.Run();
   std::string h = PageHead(result, inputs);
   h += SummaryTable(result);
+  if (result.triad || !result.triad_checks.empty())
+    h += fmt::format(
+        "<p>Accelerometer triad (checks per static position): <a href=\"#triad\" "
+        "class=\"{}\">{}</a></p>\n",
+        VerdictClass(result.triad_verdict), HtmlEscape(ToString(result.triad_verdict)));
   h += LogsTable(result);
   for (const ChannelResult& cr : result.channels)
     h += ChannelSection(result, cr, inputs, plots[cr.channel], svgs);
+  h += TriadSection(result, triad_plots, svgs);
   h += "</body>\n</html>\n";
   return h;
 }

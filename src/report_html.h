@@ -5,6 +5,7 @@
 /// and its plots (gnuplot SVG inline, gnuplot.h).
 
 #include <string>
+#include <vector>
 
 #include "report_json.h"
 #include "validator.h"
@@ -15,5 +16,8 @@ namespace thermocal::cli {
 /// in a temporary directory; throws std::runtime_error when gnuplot cannot be run or fails (its
 /// messages included).
 std::string RenderReportHtml(const ValidationResult& result, const ReportInputs& inputs);
+
+/// The table of a spec's checks (metric, value, limit, result; "" without checks).
+std::string ChecksTableHtml(const std::vector<LimitCheck>& checks);
 
 }  // namespace thermocal::cli

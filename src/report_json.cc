@@ -10,6 +10,7 @@
 
 #include "chamber/text_encoding.h"
 #include "thermocal_version.h"
+#include "triad_metrics.h"
 
 namespace thermocal::cli {
 using chamber::Column;
@@ -307,7 +308,21 @@ json OverallJson(const ValidationResult& result) {
           {"has_spec", result.has_spec},
           {"channels_passed", passed},
           {"channels_failed", failed},
-          {"channels_no_spec", nospec}};
+          {"channels_no_spec", nospec},
+          {"triad_verdict", std::string(ToString(result.triad_verdict))}};
+}
+
+/// The triad metrics (triad_metrics.h) by group, the spec's triad checks and their verdict.
+json TriadChecksJson(const ValidationResult& result) {
+  json values = json::object();
+  for (const TriadMetricDef& m : kTriadMetrics) {
+    const auto it = result.triad_values.find(TriadMetricName(m));
+    values[std::string(m.group)][std::string(m.key)] = Num(
+        it == result.triad_values.end() ? std::numeric_limits<double>::quiet_NaN() : it->second);
+  }
+  return {{"verdict", std::string(ToString(result.triad_verdict))},
+          {"values", values},
+          {"checks", ChecksJson(result.triad_checks)}};
 }
 
 json LogProvenanceJson(const LogSummary& l) {
@@ -362,6 +377,7 @@ json ReportToJson(const ValidationResult& result, const ReportInputs& inputs) {
   j["repeatability"] = {{"runs", result.logs.size()}, {"channels", repeat}};
   j["provenance"] = ProvenanceJson(result, inputs);
   if (result.triad) j["accelerometer_triad"] = ToJson(*result.triad);
+  if (result.triad || !result.triad_checks.empty()) j["triad_checks"] = TriadChecksJson(result);
   return j;
 }
 

@@ -24,18 +24,17 @@ using nlohmann::json;
 
 /// A limit of `metric`: a bare number bounds the side that is worse (a maximum when higher is
 /// worse, a minimum when lower is worse: improvement factors), or {"max": x, "min": y}.
-Limit ParseLimit(const chamber::JsonField& v, const MetricDef& metric) {
+Limit ParseLimit(const chamber::JsonField& v, Worse worse) {
   Limit l;
   if (v.IsNumber()) {
-    (metric.worse == Worse::kHigher ? l.max : l.min) = v.Number();
+    (worse == Worse::kHigher ? l.max : l.min) = v.Number();
   } else if (v.IsObject()) {
     v.OnlyKeys({"max", "min"});
     if (const auto f = v.Find("max")) l.max = f->Number();
     if (const auto f = v.Find("min")) l.min = f->Number();
     if (!l.max && !l.min) v.Fail("expected \"max\" and/or \"min\"");
   } else {
-    v.Fail(std::string("expected a number (") +
-           (metric.worse == Worse::kHigher ? "upper" : "lower") +
+    v.Fail(std::string("expected a number (") + (worse == Worse::kHigher ? "upper" : "lower") +
            " limit) or {\"max\": x, \"min\": y}, got " + chamber::DescribeJson(v.json()));
   }
   return l;
@@ -56,7 +55,36 @@ LimitSet ParseLimitSet(const chamber::JsonField& j) {
       set[key].min = 1.0;
       continue;
     }
-    set[key] = ParseLimit(j[key], *metric);
+    set[key] = ParseLimit(j[key], metric->worse);
+  }
+  return set;
+}
+
+/// The spec's "triad" object: {"<group>": {"<key>": limit}} into "<group>.<key>" limits.
+LimitSet ParseTriadLimits(const chamber::JsonField& j) {
+  j.ExpectObject();
+  LimitSet set;
+  for (const std::string& group : j.Keys()) {
+    const chamber::JsonField g = j[group];
+    g.ExpectObject();
+    bool known_group = false;
+    std::string groups;
+    for (const TriadMetricDef& m : kTriadMetrics) {
+      known_group = known_group || m.group == group;
+      if (groups.find(m.group) == std::string::npos)
+        groups += (groups.empty() ? "" : ", ") + std::string(m.group);
+    }
+    if (!known_group) g.Fail("unknown triad group (known: " + groups + ")");
+    for (const std::string& key : g.Keys()) {
+      const TriadMetricDef* metric = FindTriadMetric(group, key);
+      if (!metric) {
+        std::string list;
+        for (const TriadMetricDef& m : kTriadMetrics)
+          if (m.group == group) list += (list.empty() ? "" : ", ") + std::string(m.key);
+        g[key].Fail("unknown triad metric (known in " + group + ": " + list + ")");
+      }
+      set[TriadMetricName(*metric)] = ParseLimit(g[key], metric->worse);
+    }
   }
   return set;
 }
@@ -115,7 +143,7 @@ LimitSet Spec::For(Column c) const {
 
 Spec SpecFromJson(const chamber::JsonField& root) {
   chamber::CheckFormat(root, kSpecFormat, kSpecVersion);
-  root.OnlyKeys({"format", "version", "comment", "name", "defaults", "channels"});
+  root.OnlyKeys({"format", "version", "comment", "name", "defaults", "channels", "triad"});
   Spec s;
   s.path = root.source().name;
   if (const auto defaults = root.Find("defaults")) {
@@ -132,6 +160,7 @@ Spec SpecFromJson(const chamber::JsonField& root) {
       s.channels[*col] = ParseLimitSet((*channels)[key]);
     }
   }
+  if (const auto triad = root.Find("triad")) s.triad = ParseTriadLimits(*triad);
   return s;
 }
 
@@ -166,11 +195,23 @@ json ToJson(const Spec& s) {
   json channels = json::object();
   for (const auto& [c, set] : s.channels)
     channels[std::string(chamber::ColumnName(c))] = limits(set);
-  return {
+  json out = {
       {"format", kSpecFormat},
       {"version", kSpecVersion},
       {"defaults", {{"all", limits(s.all)}, {"gyro", limits(s.gyro)}, {"accel", limits(s.accel)}}},
       {"channels", channels}};
+  if (!s.triad.empty()) {
+    json triad = json::object();
+    for (const auto& [name, l] : s.triad) {
+      const std::size_t dot = name.find('.');
+      json e = json::object();
+      if (l.max) e["max"] = *l.max;
+      if (l.min) e["min"] = *l.min;
+      triad[name.substr(0, dot)][name.substr(dot + 1)] = e;
+    }
+    out["triad"] = triad;
+  }
+  return out;
 }
 
 // =============================================================================================
@@ -195,6 +236,24 @@ Verdict EvaluateLimits(const LimitSet& limits, const MetricValues& values, std::
   for (const auto& [key, limit] : limits) {
     LimitCheck c = CheckLimit(key, limit, values, runs);
     if (!c.skipped) any = true;
+    if (!c.passed) failed = true;
+    if (checks) checks->push_back(std::move(c));
+  }
+  if (failed) return Verdict::kFail;
+  return any ? Verdict::kPass : Verdict::kNoSpec;
+}
+
+Verdict EvaluateTriadLimits(const LimitSet& limits, const MetricValues& values,
+                            std::vector<LimitCheck>* checks) {
+  if (checks) checks->clear();
+  bool any = false, failed = false;
+  for (const auto& [name, limit] : limits) {
+    // The triad's names ("accelerometer.x") are not keys of the channel table, so CheckLimit
+    // treats them as plain limits (no repeatability skip, no "good" form).
+    LimitCheck c = CheckLimit(name, limit, values, 1);
+    if (!std::isfinite(c.value))
+      c.note = "not measurable (no triad check of this kind in the validated logs)";
+    any = true;
     if (!c.passed) failed = true;
     if (checks) checks->push_back(std::move(c));
   }

@@ -18,6 +18,10 @@
 /// trust is poor. Precedence per metric: channels.<name> over defaults.gyro / defaults.accel over
 /// defaults.all. A limited metric that cannot be measured (NaN: e.g. no bin with both heating and
 /// cooling) fails; repeatability limits are skipped (noted) when only one log is given.
+///
+/// "triad" (optional): limits on the triad checks of a turned unit, by group and key
+/// (triad_metrics.h), e.g. "triad": {"accelerometer": {"norm_error_rms_m_s2": 2e-3}}. They judge
+/// the triad as a whole, not a channel, and enter the overall verdict.
 
 #include <nlohmann/json.hpp>
 
@@ -31,6 +35,7 @@
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
 #include "metrics.h"
+#include "triad_metrics.h"
 
 namespace thermocal::cli {
 
@@ -50,6 +55,7 @@ struct Spec {
   std::string path, sha256;
   LimitSet all, gyro, accel;
   std::map<chamber::Column, LimitSet> channels;
+  LimitSet triad;  ///< "<group>.<key>" (triad_metrics.h) -> limit
   /// Limits for one channel after precedence (channels > gyro/accel > all).
   LimitSet For(chamber::Column c) const;
 };
@@ -82,6 +88,9 @@ struct LimitCheck {
 /// `runs` is the number of logs (repeatability limits are skipped when < 2).
 Verdict EvaluateLimits(const LimitSet& limits, const MetricValues& values, std::size_t runs,
                        std::vector<LimitCheck>* checks);
+/// Verdict of the triad checks (`values` keyed "<group>.<key>"): as EvaluateLimits.
+Verdict EvaluateTriadLimits(const LimitSet& limits, const MetricValues& values,
+                            std::vector<LimitCheck>* checks);
 /// Overall verdict: kFail if any fails, else kPass if any passes, else kNoSpec.
 Verdict CombineVerdicts(const std::vector<Verdict>& verdicts);
 

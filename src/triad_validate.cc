@@ -7,6 +7,8 @@
 
 #include <Eigen/Geometry>
 
+#include "triad_metrics.h"
+
 namespace thermocal::cli {
 namespace {
 
@@ -115,6 +117,22 @@ void Summarise(TriadValidation* v) {
   v->angle_floor_rms_mrad = Rms(angf);
   if (v->pairs.empty()) v->angle_error_max_mrad = std::nan("");
   if (v->positions.empty()) v->norm_error_max_m_s2 = std::nan("");
+}
+
+MetricValues TriadMetricValues(const TriadValidation* v) {
+  MetricValues out;
+  const double nan = std::nan("");
+  for (const TriadMetricDef& m : kTriadMetrics) out[TriadMetricName(m)] = nan;
+  if (!v) return out;
+  const bool any = !v->positions.empty(), pairs = !v->pairs.empty();
+  out["accelerometer.norm_error_rms_m_s2"] = any ? v->norm_error_rms_m_s2 : nan;
+  out["accelerometer.norm_error_max_m_s2"] = any ? v->norm_error_max_m_s2 : nan;
+  out["accelerometer.floor_ratio"] = any ? v->floor_ratio : nan;
+  out["accelerometer.improvement"] =
+      any && v->norm_error_rms_m_s2 > 0 ? v->raw_norm_error_rms_m_s2 / v->norm_error_rms_m_s2 : nan;
+  out["accelerometer.angle_error_rms_mrad"] = pairs ? v->angle_error_rms_mrad : nan;
+  out["accelerometer.angle_error_max_mrad"] = pairs ? v->angle_error_max_mrad : nan;
+  return out;
 }
 
 nlohmann::json ToJson(const TriadValidation& v) {

@@ -30,6 +30,7 @@
 
 #include "chamber/log.h"
 #include "chamber/positions.h"
+#include "metrics.h"
 #include "triad_io.h"
 
 namespace thermocal::cli {
@@ -72,6 +73,10 @@ void CheckTriadLog(const TriadRecord& t, const chamber::ChamberLog& log,
 
 /// Fills the summary figures from the positions and pairs.
 void Summarise(TriadValidation* v);
+
+/// The values of the triad metrics (triad_metrics.h), keyed "<group>.<key>"; NaN = not measurable
+/// (no position, no same-placement pair). Without a validation (nullptr): every metric NaN.
+MetricValues TriadMetricValues(const TriadValidation* v);
 
 nlohmann::json ToJson(const TriadValidation& v);
 /// The lines validate prints: the summary and, per soak-like temperature group, the RMS.

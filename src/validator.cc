@@ -296,11 +296,16 @@ ValidationResult Validator::Finish(const Spec* spec) const {
     verdicts.push_back(cr.verdict);
     out.channels.push_back(std::move(cr));
   }
-  out.overall = CombineVerdicts(verdicts);
   if (triad_) {
     out.triad = triad_;
     Summarise(&*out.triad);
   }
+  out.triad_values = TriadMetricValues(out.triad ? &*out.triad : nullptr);
+  if (spec && !spec->triad.empty()) {
+    out.triad_verdict = EvaluateTriadLimits(spec->triad, out.triad_values, &out.triad_checks);
+    verdicts.push_back(out.triad_verdict);
+  }
+  out.overall = CombineVerdicts(verdicts);
   return out;
 }
 

@@ -122,6 +122,11 @@ struct ValidationResult {
   bool has_spec = false;
   /// With a triad model: per position |a| − g and the same-orientation angles (triad_validate.h).
   std::optional<TriadValidation> triad;
+  /// The triad metrics (triad_metrics.h, "<group>.<key>"; NaN when not measurable), the spec's
+  /// triad checks and their verdict (kNoSpec without triad limits); part of `overall`.
+  MetricValues triad_values;
+  std::vector<LimitCheck> triad_checks;
+  Verdict triad_verdict = Verdict::kNoSpec;
 };
 
 /// Accumulates logs one at a time, then evaluates the spec.
