@@ -135,6 +135,12 @@ int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
   WriteReport(a, result, in, progress);
 
   fmt::print("{}{}", MetricTableText(result), ChannelNotesText(result));
+  for (const LogSummary& l : result.logs)
+    if (l.rows_not_static > 0)
+      fmt::print(
+          "{}: {} of {} rows left out of the channels' analyses: not in a static position (turns "
+          "between positions; the turned unit's channels were fitted on its static rows)\n",
+          l.read_report.value("path", ""), l.rows_not_static, l.rows);
   if (result.triad) fmt::print("{}", TriadValidationText(*result.triad));
   for (const LimitCheck& c : result.triad_checks)
     fmt::print("  triad check {}: {:.4g} {}\n", c.metric, c.value,

@@ -332,6 +332,7 @@ json LogProvenanceJson(const LogSummary& l) {
           {"sha256", l.read_report.value("sha256", "")},
           {"rows", l.rows},
           {"rows_clamped", l.rows_clamped},
+          {"rows_not_static", l.rows_not_static},
           {"lines_skipped", l.read_report.value("lines_skipped", 0)},
           {"segments", l.segments},
           {"heating_rows", l.heating_rows},

@@ -8,10 +8,12 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <utility>
 
 #include "chamber/input_error.h"
+#include "chamber/positions.h"
 #include "chamber/reader.h"
 #include "lag_io.h"
 #include "model_inputs.h"
@@ -121,29 +123,72 @@ PlotSeries MakePlotSeries(const std::vector<double>& t, const std::vector<double
   return p;
 }
 
+/// The rows a channel is analysed on: the source's temperature, branches and soaks and the time,
+/// all rows or a subset (StaticRows).
+struct AnalysisRows {
+  const std::vector<double>* temp_c = nullptr;
+  const std::vector<models::Branch>* branch = nullptr;
+  const std::vector<double>* time = nullptr;
+  const std::vector<RowRange>* soaks = nullptr;
+};
+
 /// One channel on one log: the analyses of the compensated residual and of the centred raw
 /// signal, their metrics and the plot series.
 ChannelLogResult AnalyseChannel(const std::vector<double>& corrected,
-                                const std::vector<double>& raw_in, const SourceData& src,
-                                const std::vector<double>& time, std::size_t log_index,
-                                const ValidateOptions& o) {
+                                const std::vector<double>& raw_in, const AnalysisRows& rows,
+                                std::size_t log_index, const ValidateOptions& o) {
   double centre = 0.0;
   for (double x : raw_in) centre += x;
   centre /= static_cast<double>(raw_in.size());
   std::vector<double> raw(raw_in.size());
   for (std::size_t i = 0; i < raw.size(); ++i) raw[i] = raw_in[i] - centre;
 
+  const std::vector<double>& temp_c = *rows.temp_c;
+  const std::vector<double>& time = *rows.time;
   ChannelLogResult r;
   r.log = log_index;
   r.raw_centre = centre;
-  r.compensated =
-      models::AnalyseHysteresis(corrected, src.inputs->temp_c, src.branch, time, o.hysteresis);
-  r.raw = models::AnalyseHysteresis(raw, src.inputs->temp_c, src.branch, time, o.hysteresis,
+  r.compensated = models::AnalyseHysteresis(corrected, temp_c, *rows.branch, time, o.hysteresis);
+  r.raw = models::AnalyseHysteresis(raw, temp_c, *rows.branch, time, o.hysteresis,
                                     r.compensated.floor.noise_sigma);
   r.values = LogMetricValues(r.compensated, r.raw);
-  r.allan = AnalyseSoakAllan(corrected, time, src.soaks, o.allan);
-  r.plot = MakePlotSeries(time, src.inputs->temp_c, raw, corrected, src.branch, o);
+  r.allan = AnalyseSoakAllan(corrected, time, *rows.soaks, o.allan);
+  r.plot = MakePlotSeries(time, temp_c, raw, corrected, *rows.branch, o);
   return r;
+}
+
+/// A turned unit's static rows (chamber/positions.h): the rows of its positions, in order. The
+/// channels of a triad model were fitted there (the turns between positions are rotation the
+/// gyros read and the motion rejection of fit left out), so validate judges them there too.
+struct StaticRows {
+  std::vector<std::size_t> rows;
+  std::vector<double> temp_c, time;
+  std::vector<models::Branch> branch;
+  std::vector<RowRange> soaks;  ///< the source's soaks in the indices of `rows`
+
+  std::vector<double> Of(const std::vector<double>& v) const {
+    std::vector<double> out;
+    out.reserve(rows.size());
+    for (std::size_t r : rows) out.push_back(v[r]);
+    return out;
+  }
+  AnalysisRows View() const { return {&temp_c, &branch, &time, &soaks}; }
+};
+
+StaticRows SelectStaticRows(const chamber::PositionAnalysis& pos, const SourceData& src,
+                            const std::vector<double>& time) {
+  StaticRows s;
+  for (const chamber::Position& p : pos.positions)
+    for (std::size_t r = p.begin_row; r < p.end_row && r < time.size(); ++r) s.rows.push_back(r);
+  s.temp_c = s.Of(src.inputs->temp_c);
+  s.time = s.Of(time);
+  for (std::size_t r : s.rows) s.branch.push_back(src.branch[r]);
+  for (const RowRange& soak : src.soaks) {
+    const auto b = std::lower_bound(s.rows.begin(), s.rows.end(), soak.first);
+    const auto e = std::lower_bound(s.rows.begin(), s.rows.end(), soak.second);
+    if (b < e) s.soaks.emplace_back(b - s.rows.begin(), e - s.rows.begin());
+  }
+  return s;
 }
 
 /// The channel's per-log metrics: the worst over its logs (MetricDef::worse), with that log.
@@ -255,6 +300,13 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
         .first->second;
   };
 
+  // A turned unit (a triad model): its channels on the static rows only (StaticRows).
+  std::optional<chamber::PositionAnalysis> positions;
+  if (model_.accel_triad && log.Has(Column::kAccelX) && log.Has(Column::kAccelY) &&
+      log.Has(Column::kAccelZ))
+    positions = chamber::FindPositions(log, chamber::PositionOptions{});
+  std::map<TemperatureSource, StaticRows> static_rows;
+
   // Per channel: analyses, metrics, plot series.
   bool first = true;
   for (Column ch : comp.compensated) {
@@ -263,8 +315,25 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
     const SourceData& src = source_of(cm->temperature_source);
     if (first) SummariseSource(src, &summary);
     first = false;
+    if (!positions) {
+      per_channel_[ch].push_back(AnalyseChannel(
+          comp.corrected[ch], log[ch], {&src.inputs->temp_c, &src.branch, &log.time(), &src.soaks},
+          log_index, options_));
+      continue;
+    }
+    auto it = static_rows.find(cm->temperature_source);
+    if (it == static_rows.end())
+      it =
+          static_rows.emplace(cm->temperature_source, SelectStaticRows(*positions, src, log.time()))
+              .first;
+    const StaticRows& sr = it->second;
+    summary.rows_not_static = log.rows() - sr.rows.size();
+    if (sr.rows.size() < 2)
+      throw InputError(path,
+                       "the model has the accelerometer triad (a turned unit) but this log "
+                       "has no static position to validate its channels on");
     per_channel_[ch].push_back(
-        AnalyseChannel(comp.corrected[ch], log[ch], src, log.time(), log_index, options_));
+        AnalyseChannel(sr.Of(comp.corrected[ch]), sr.Of(log[ch]), sr.View(), log_index, options_));
   }
   if (model_.accel_triad && log.Has(Column::kAccelX) && log.Has(Column::kAccelY) &&
       log.Has(Column::kAccelZ)) {

@@ -113,6 +113,9 @@ struct LogSummary {
   std::size_t segments = 0;
   std::vector<chamber::Column> not_in_log;  ///< fitted channels missing from this log
   double temp_min_c = 0.0, temp_max_c = 0.0;
+  /// A triad model (a turned unit): rows outside every static position (turns, settling), left
+  /// out of the channels' analyses as the fit left them out; 0 otherwise.
+  std::size_t rows_not_static = 0;
 };
 
 struct ValidationResult {

@@ -160,9 +160,14 @@ TEST_F(TriadSpecCli, ValidateJudgesTheTriadAgainstTheSpec) {
   ASSERT_EQ(Run("fit " + P("fit.csv") + " --out " + P("m.json"), &out, &err), 0) << err;
 
   // Met: the floor ratio under 2 (a right model gives ~1; 36 positions), an improvement of 10
-  // (the raw norm is off by tens of mm/s^2, the compensated at ~1).
+  // (the raw norm is off by tens of mm/s^2, the compensated at ~1); and the gyros' systematic
+  // residual under 3e-4 rad/s: judged on the static rows it is at the sensor's white-noise floor
+  // of the bin means (~1e-4), whereas the turns between positions (rates of ~0.1 rad/s for 15 s)
+  // would put it at ~1e-3 if they were analysed.
   WriteText(P("pass.json"),
-            TriadSpec("{\"accelerometer\": {\"floor_ratio\": 2, \"improvement\": 10}}"));
+            "{\"format\": \"thermocal.spec\", \"version\": 1, \"defaults\": {\"gyro\": "
+            "{\"residual_rms\": 3e-4}},\n  \"triad\": {\"accelerometer\": {\"floor_ratio\": 2, "
+            "\"improvement\": 10}}}");
   ASSERT_EQ(Run("validate " + P("m.json") + " " + P("held.csv") + " --spec " + P("pass.json") +
                     " --report " + P("rep"),
                 &out, &err),
@@ -174,6 +179,14 @@ TEST_F(TriadSpecCli, ValidateJudgesTheTriadAgainstTheSpec) {
   EXPECT_EQ(rep["triad_checks"]["verdict"], "pass");
   EXPECT_EQ(rep["overall"]["triad_verdict"], "pass");
   EXPECT_EQ(rep["triad_checks"]["checks"].size(), 2u);
+  EXPECT_EQ(rep["overall"]["channels_passed"], 3);
+  // The turns (12 per soak) and the settling moves left out and counted.
+  const std::size_t not_static = rep["provenance"]["logs"][0]["rows_not_static"];
+  EXPECT_GT(not_static, 36u * 10u);
+  EXPECT_LT(not_static, rep["provenance"]["logs"][0]["rows"].get<std::size_t>() / 5);
+  EXPECT_NE(out.find("rows left out of the channels' analyses: not in a static position"),
+            std::string::npos)
+      << out;
   const double ratio = rep["triad_checks"]["values"]["accelerometer"]["floor_ratio"];
   EXPECT_GT(ratio, 0.5);
   EXPECT_LT(ratio, 2.0);
