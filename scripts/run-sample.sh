@@ -119,8 +119,8 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" lut "$tri/model.json" --format c-header --out "$tri/thermocal_lut.h"
 "$tc" export "$tri/model.json" --format px4 --out "$tri/px4-tc.params"
 "$tc" export "$tri/model.json" --format ardupilot --out "$tri/ardupilot-tcal.parm"
-"$tc" validate "$tri/model.json" "$tri/heldout.csv" --report "$tri/report" > "$tri/validate.txt"
-grep -E "^(accelerometer triad|  angles|gyro position residuals)" "$tri/validate.txt"
+"$tc" validate "$tri/model.json" "$tri/heldout.csv" \
+  --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
 echo
 echo "[sample] results in $out:"

@@ -135,8 +135,19 @@ int RunValidate(const ValidateArgs& a, const GlobalOptions& global) {
   WriteReport(a, result, in, progress);
 
   fmt::print("{}{}", MetricTableText(result), ChannelNotesText(result));
+  for (const LogSummary& l : result.logs)
+    if (l.rows_not_static > 0)
+      fmt::print(
+          "{}: {} of {} rows left out of the channels' analyses: not in a static position (turns "
+          "between positions; the turned unit's channels were fitted on its static rows)\n",
+          l.read_report.value("path", ""), l.rows_not_static, l.rows);
   if (result.triad) fmt::print("{}", TriadValidationText(*result.triad));
   if (result.gyro) fmt::print("{}", GyroValidationText(*result.gyro));
+  for (const LimitCheck& c : result.triad_checks)
+    fmt::print("  triad check {}: {:.4g} {}\n", c.metric, c.value,
+               c.passed ? std::string("pass") : "FAIL (" + c.note + ")");
+  if (!result.triad_checks.empty())
+    fmt::print("triad verdict: {}\n", ToString(result.triad_verdict));
   fmt::print("overall verdict: {}\n", ToString(result.overall));
   fmt::print("report written to {}/report.json{}\n", a.report,
              a.no_html ? "" : fmt::format(" and {}/report.html", a.report));

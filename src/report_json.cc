@@ -10,6 +10,7 @@
 
 #include "chamber/text_encoding.h"
 #include "thermocal_version.h"
+#include "triad_metrics.h"
 
 namespace thermocal::cli {
 using chamber::Column;
@@ -307,7 +308,21 @@ json OverallJson(const ValidationResult& result) {
           {"has_spec", result.has_spec},
           {"channels_passed", passed},
           {"channels_failed", failed},
-          {"channels_no_spec", nospec}};
+          {"channels_no_spec", nospec},
+          {"triad_verdict", std::string(ToString(result.triad_verdict))}};
+}
+
+/// The triad metrics (triad_metrics.h) by group, the spec's triad checks and their verdict.
+json TriadChecksJson(const ValidationResult& result) {
+  json values = json::object();
+  for (const TriadMetricDef& m : kTriadMetrics) {
+    const auto it = result.triad_values.find(TriadMetricName(m));
+    values[std::string(m.group)][std::string(m.key)] = Num(
+        it == result.triad_values.end() ? std::numeric_limits<double>::quiet_NaN() : it->second);
+  }
+  return {{"verdict", std::string(ToString(result.triad_verdict))},
+          {"values", values},
+          {"checks", ChecksJson(result.triad_checks)}};
 }
 
 json LogProvenanceJson(const LogSummary& l) {
@@ -317,6 +332,7 @@ json LogProvenanceJson(const LogSummary& l) {
           {"sha256", l.read_report.value("sha256", "")},
           {"rows", l.rows},
           {"rows_clamped", l.rows_clamped},
+          {"rows_not_static", l.rows_not_static},
           {"lines_skipped", l.read_report.value("lines_skipped", 0)},
           {"segments", l.segments},
           {"heating_rows", l.heating_rows},
@@ -363,6 +379,7 @@ json ReportToJson(const ValidationResult& result, const ReportInputs& inputs) {
   j["provenance"] = ProvenanceJson(result, inputs);
   if (result.triad) j["accelerometer_triad"] = ToJson(*result.triad);
   if (result.gyro) j["gyro_position_residuals"] = ToJson(*result.gyro);
+  if (result.triad || !result.triad_checks.empty()) j["triad_checks"] = TriadChecksJson(result);
   return j;
 }
 

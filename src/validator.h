@@ -114,6 +114,9 @@ struct LogSummary {
   std::size_t segments = 0;
   std::vector<chamber::Column> not_in_log;  ///< fitted channels missing from this log
   double temp_min_c = 0.0, temp_max_c = 0.0;
+  /// A triad model (a turned unit): rows outside every static position (turns, settling), left
+  /// out of the channels' analyses as the fit left them out; 0 otherwise.
+  std::size_t rows_not_static = 0;
 };
 
 struct ValidationResult {
@@ -125,6 +128,11 @@ struct ValidationResult {
   std::optional<TriadValidation> triad;
   /// With a triad model and the three gyros: the gyro position residuals (gyro_validate.h).
   std::optional<GyroValidation> gyro;
+  /// The triad metrics (triad_metrics.h, "<group>.<key>"; NaN when not measurable), the spec's
+  /// triad checks and their verdict (kNoSpec without triad limits); part of `overall`.
+  MetricValues triad_values;
+  std::vector<LimitCheck> triad_checks;
+  Verdict triad_verdict = Verdict::kNoSpec;
 };
 
 /// Accumulates logs one at a time, then evaluates the spec.
