@@ -141,6 +141,14 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
                "interpolation error {}\n",
                args.format == LutFormat::kCHeader ? " (float arrays)" : "", errs);
   }
+  if (doc.gyro_g)
+    fmt::print(
+        summary,
+        "  gyro g-sensitivity G{} as constants next to the gyro table (corrected gyro = raw "
+        "- offset(T) - G n, n the calibrated accelerometer direction; worst case {:.3g} "
+        "rad/s at 1 g){}\n",
+        doc.gyro_g->quadratic ? " and its quadratic terms" : "", doc.gyro_g->worst_case_rad_s,
+        args.format == LutFormat::kCHeader ? "; <prefix>_gyro_g_correction(accel, out)" : "");
   (void)global;
   return kExitOk;
 }

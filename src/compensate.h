@@ -6,7 +6,8 @@
 /// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected); with
 /// the gyro g-sensitivity (gyro_g_io.h) the gyros also lose C(n) = G n [+ quadratic], n the row's
 /// calibrated accelerometer direction (gyro_g_pipeline.h: turns and dynamic rows), after their
-/// offset models: corrected = raw − offset(T, dT/dt) − C(n).
+/// offset models: corrected = raw − offset(T, dT/dt) − C(n). A log without the three
+/// accelerometer axes is then refused (InputError: n unknown).
 ///
 /// The temperature the model sees is computed exactly as `fit` computed it (model_inputs.h
 /// LogModelInputs: the channel's temperature source smoothed with the window stored in model.json,

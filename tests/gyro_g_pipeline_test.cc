@@ -14,6 +14,7 @@
 
 #include <Eigen/SVD>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -30,6 +31,7 @@
 #include "compensate.h"
 #include "firmware_params.h"
 #include "fit_pipeline.h"
+#include "gyro_g_lut.h"
 #include "gyro_g_pipeline.h"
 #include "lut_output.h"
 #include "model_io.h"
@@ -365,6 +367,68 @@ TEST(GyroGPipelineRefusal, OneOrientationHasNoG) {
   } catch (const models::FitError& e) {
     EXPECT_NE(std::string(e.what()).find("needs the accelerometer triad"), std::string::npos)
         << e.what();
+  }
+}
+
+// The quadratic form: a record with the five g² terms per axis through model.json's JSON (exact
+// round trip) and the C header's constants and function (compiled), against Correction(n).
+TEST(GyroGRecord, QuadraticTermsRoundTripAndReachTheCHeader) {
+  GyroGRecord g;
+  g.model.scale = models::TemperatureScale{-20.0, 80.0};
+  g.model.offset_order = 1;
+  g.model.quadratic = true;
+  for (std::size_t i = 0; i < 3; ++i) {
+    const double k = static_cast<double>(i) + 1.0;
+    g.model.coefficients[i] = {1e-3 * k, -2e-4 * k};  // b(T)
+    for (int j = 0; j < 3; ++j) g.model.coefficients[i].push_back(TrueG()(static_cast<int>(i), j));
+    for (int q = 0; q < 5; ++q) g.model.coefficients[i].push_back(1e-5 * k * (q - 2));
+    g.quadratic_sigma[i] = {1e-6, 2e-6, 3e-6, 4e-6, 5e-6};
+  }
+  g.g_sigma = 1e-5 * Eigen::Matrix3d::Ones();
+  g.latitude_deg = 48.1;
+  g.earth_rate_floor_rad_s =
+      models::kEarthRateRadS * std::cos(48.1 * M_PI / 180.0) / std::sqrt(3.0);
+  const nlohmann::json j = ToJson(g);
+  EXPECT_EQ(j["fit"], "quadratic");
+  const chamber::JsonSource src{"model.json", {}};
+  const GyroGRecord back = GyroGRecordFromJson(chamber::JsonField(j, src));
+  EXPECT_EQ(back.model.coefficients, g.model.coefficients);
+  EXPECT_EQ(back.quadratic_sigma, g.quadratic_sigma);
+  EXPECT_EQ(*back.latitude_deg, 48.1);
+  EXPECT_EQ(ToJson(back), j);
+  // "fit" must agree with the quadratic terms.
+  nlohmann::json bad = j;
+  bad["fit"] = "linear";
+  EXPECT_THROW(GyroGRecordFromJson(chamber::JsonField(bad, src)), chamber::InputError);
+  // The worst case: at least every |C(n)| of 5000 random directions (the 2000-point search may
+  // miss the maximum by the curvature over its 0.08 rad spacing: < 1 %).
+  double seen = 0;
+  for (const Eigen::Vector3d& n : RandomDirections(5000, 3))
+    seen = std::max(seen, g.Correction(n).norm());
+  EXPECT_GT(g.WorstCaseRadS(), 0.99 * seen);
+  EXPECT_LT(g.WorstCaseRadS(), seen + 1e-5);
+  // The C header's function.
+  std::string h = "#include <math.h>\n";
+  AppendGyroGCHeader(MakeGyroGLut(g, 9.80665), "t", &h);
+  thermocal::testing::TempDir dir("gyro-g-quadratic");
+  std::ofstream(dir / "g.h") << h;
+  std::ofstream(dir / "main.c")
+      << "#include <stdio.h>\n#include \"g.h\"\n"
+         "int main(void) {\n  const float a[2][3] = {{1.f, -2.f, 9.5f}, {-6.f, 7.f, -2.f}};\n"
+         "  int i;\n  for (i = 0; i < 2; ++i) {\n    float out[3];\n"
+         "    t_gyro_g_correction(a[i], out);\n"
+         "    printf(\"%.9g %.9g %.9g\\n\", out[0], out[1], out[2]);\n  }\n  return 0;\n}\n";
+  const std::string cmd = "cd " + dir.path().string() +
+                          " && cc -std=c99 -Wall -Wextra -pedantic -Werror -o prog main.c -lm > "
+                          "cc.out 2>&1 && ./prog > values.txt";
+  const int status = std::system(cmd.c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << Slurp(dir / "cc.out");
+  std::ifstream values(dir / "values.txt");
+  for (const Eigen::Vector3d& a : {Eigen::Vector3d(1, -2, 9.5), Eigen::Vector3d(-6, 7, -2)}) {
+    Eigen::Vector3d c;
+    ASSERT_TRUE(values >> c[0] >> c[1] >> c[2]);
+    // Float rounding of values ~2e-3 rad/s: 1e-9.
+    EXPECT_LT((c - g.Correction(a.normalized())).cwiseAbs().maxCoeff(), 1e-9) << c.transpose();
   }
 }
 
