@@ -18,7 +18,8 @@
 /// Positions whose model temperature moves by more than 0.5 degC are left out and counted (as in
 /// the fit). Summary over all logs: RMS and max of the residuals, RMS of the floors and the ratio,
 /// the RMS of the raw and without-G residuals. Reported on stdout and in report.json
-/// ("gyro_position_residuals", docs/report-format.md), not judged (no spec keys yet).
+/// ("gyro_position_residuals", docs/report-format.md), judged by the spec's triad.gyro limits
+/// (triad_metrics.h) and plotted in report.html (triad_report_html.h).
 
 #include <nlohmann/json.hpp>
 

@@ -553,7 +553,7 @@ std::string RenderReportHtml(const ValidationResult& result, const ReportInputs&
   h += SummaryTable(result);
   if (result.triad || !result.triad_checks.empty())
     h += fmt::format(
-        "<p>Accelerometer triad (checks per static position): <a href=\"#triad\" "
+        "<p>Triad checks (per static position of the turned unit): <a href=\"#triad\" "
         "class=\"{}\">{}</a></p>\n",
         VerdictClass(result.triad_verdict), HtmlEscape(ToString(result.triad_verdict)));
   h += LogsTable(result);

@@ -80,6 +80,36 @@ std::string AnglePlot(PlotBatch& batch, const TriadValidation& v, std::string* t
   return body + cmd.Str();
 }
 
+/// The gyro position residuals per axis against temperature (compensated with the position's
+/// floor as error bar; without G beside them when the model has it), in mrad/s.
+std::string GyroResidualPlot(PlotBatch& batch, const GyroValidation& g, std::string* title) {
+  *title = "gyro: position residual per static position against temperature";
+  static const char* kAxis[3] = {"x", "y", "z"};
+  static const char* kColour[3] = {"#d62728", "#2ca02c", "#1f77b4"};
+  std::string body = "set title " + GpText(*title) + "\n";
+  body += "set key inside top left box opaque font ',9'\nset xlabel 'temperature [°C]'\n";
+  body += "set ylabel 'mean compensated rate - Earth rate [mrad/s]'\n";
+  PlotCommand cmd;
+  for (int a = 0; a < 3; ++a) {
+    std::vector<std::vector<double>> comp, without;
+    for (const GyroPositionCheck& p : g.positions) {
+      comp.push_back({p.temp_c, 1e3 * p.residual_rad_s[a], 1e3 * p.floor_rad_s[a]});
+      without.push_back({p.temp_c, 1e3 * p.residual_without_g_rad_s[a]});
+    }
+    if (g.has_g)
+      cmd.Add(
+          batch.Data(without),
+          fmt::format("u 1:2 w p pt 6 ps 0.6 lc rgb '{}' t '{} without G'", kColour[a], kAxis[a]),
+          !without.empty());
+    cmd.Add(batch.Data(comp),
+            fmt::format("u 1:2:3 w yerrorbars pt 7 ps 0.5 lc rgb '{}' t '{} compensated ± floor'",
+                        kColour[a], kAxis[a]),
+            !comp.empty());
+  }
+  cmd.AddRaw("0 w l lw 1 lc rgb '#444444' notitle");
+  return body + cmd.Str();
+}
+
 std::string MetricRows(const ValidationResult& result) {
   std::string h =
       "<table><tr><th class=\"l\">metric</th><th>value</th><th>unit</th>"
@@ -109,6 +139,10 @@ TriadPlotRefs AddTriadPlots(PlotBatch& batch, const ValidationResult& result) {
     const std::string body = AnglePlot(batch, *result.triad, &title);
     refs.emplace_back(title, batch.Add(title, body));
   }
+  if (result.gyro && !result.gyro->positions.empty()) {
+    const std::string body = GyroResidualPlot(batch, *result.gyro, &title);
+    refs.emplace_back(title, batch.Add(title, body));
+  }
   return refs;
 }
 
@@ -116,7 +150,7 @@ std::string TriadSection(const ValidationResult& result, const TriadPlotRefs& pl
                          const std::vector<std::string>& svgs) {
   if (!result.triad && result.triad_checks.empty()) return {};
   std::string h =
-      fmt::format("<h2 id=\"triad\">Accelerometer triad <span class=\"{}\">{}</span></h2>\n",
+      fmt::format("<h2 id=\"triad\">Triad checks <span class=\"{}\">{}</span></h2>\n",
                   VerdictClass(result.triad_verdict), HtmlEscape(ToString(result.triad_verdict)));
   if (result.triad) {
     const TriadValidation& v = *result.triad;
@@ -131,6 +165,20 @@ std::string TriadSection(const ValidationResult& result, const TriadPlotRefs& pl
   } else {
     h += "<p>The spec limits the triad, but the model has no accelerometer triad (or the logs no "
          "accelerometer triad): the limits are not measurable.</p>\n";
+  }
+  if (result.gyro) {
+    const GyroValidation& g = *result.gyro;
+    h += fmt::format(
+        "<p>Gyros: {} static positions ({} left out), residual = mean compensated rate − the "
+        "Earth rate taken off ({}); floor = white noise of the mean and the Earth-rate floor "
+        "{:.3g} rad/s (the horizontal Earth rate, whose direction the accelerometer cannot "
+        "see). {}</p>\n",
+        g.positions.size(), g.positions_skipped,
+        g.latitude_deg ? fmt::format("latitude {:g}°", *g.latitude_deg)
+                       : std::string("none: no latitude"),
+        g.earth_rate_floor_rad_s,
+        g.has_g ? "The model has the g-sensitivity G: the residuals without it are drawn beside."
+                : "The model has no g-sensitivity.");
   }
   h += ChecksTableHtml(result.triad_checks);
   h += MetricRows(result);

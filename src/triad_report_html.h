@@ -4,7 +4,8 @@
 /// (triad_validate.h) with their spec verdict (triad_metrics.h), the metric table and two plots:
 /// |a| − g per static position against temperature (uncompensated beside compensated with the
 /// position's noise floor as an error bar), and the angle between compensated vectors of the same
-/// placement at different soaks against the soaks' temperature difference (with the raw angle).
+/// placement at different soaks against the soaks' temperature difference (with the raw angle);
+/// with gyros, the gyro position residuals per axis against temperature (gyro_validate.h).
 
 #include <cstddef>
 #include <string>

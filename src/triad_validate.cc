@@ -119,10 +119,18 @@ void Summarise(TriadValidation* v) {
   if (v->positions.empty()) v->norm_error_max_m_s2 = std::nan("");
 }
 
-MetricValues TriadMetricValues(const TriadValidation* v) {
+MetricValues TriadMetricValues(const TriadValidation* v, const GyroValidation* g) {
   MetricValues out;
   const double nan = std::nan("");
   for (const TriadMetricDef& m : kTriadMetrics) out[TriadMetricName(m)] = nan;
+  if (g && !g->positions.empty()) {
+    const double rms = g->residual_rms_rad_s;
+    out["gyro.residual_rms_rad_s"] = rms;
+    out["gyro.residual_max_rad_s"] = g->residual_max_rad_s;
+    out["gyro.floor_ratio"] = g->floor_ratio;
+    out["gyro.improvement"] = rms > 0 ? g->raw_residual_rms_rad_s / rms : nan;
+    out["gyro.g_improvement"] = rms > 0 ? g->residual_without_g_rms_rad_s / rms : nan;
+  }
   if (!v) return out;
   const bool any = !v->positions.empty(), pairs = !v->pairs.empty();
   out["accelerometer.norm_error_rms_m_s2"] = any ? v->norm_error_rms_m_s2 : nan;

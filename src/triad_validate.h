@@ -30,6 +30,7 @@
 
 #include "chamber/log.h"
 #include "chamber/positions.h"
+#include "gyro_validate.h"
 #include "metrics.h"
 #include "triad_io.h"
 
@@ -75,8 +76,8 @@ void CheckTriadLog(const TriadRecord& t, const chamber::ChamberLog& log,
 void Summarise(TriadValidation* v);
 
 /// The values of the triad metrics (triad_metrics.h), keyed "<group>.<key>"; NaN = not measurable
-/// (no position, no same-placement pair). Without a validation (nullptr): every metric NaN.
-MetricValues TriadMetricValues(const TriadValidation* v);
+/// (no position, no same-placement pair). Without a validation (nullptr): that group's metrics NaN.
+MetricValues TriadMetricValues(const TriadValidation* accel, const GyroValidation* gyro);
 
 nlohmann::json ToJson(const TriadValidation& v);
 /// The lines validate prints: the summary and, per soak-like temperature group, the RMS.

@@ -379,7 +379,8 @@ ValidationResult Validator::Finish(const Spec* spec) const {
     out.gyro = gyro_;
     Summarise(&*out.gyro);
   }
-  out.triad_values = TriadMetricValues(out.triad ? &*out.triad : nullptr);
+  out.triad_values =
+      TriadMetricValues(out.triad ? &*out.triad : nullptr, out.gyro ? &*out.gyro : nullptr);
   if (spec && !spec->triad.empty()) {
     out.triad_verdict = EvaluateTriadLimits(spec->triad, out.triad_values, &out.triad_checks);
     verdicts.push_back(out.triad_verdict);

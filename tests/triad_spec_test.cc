@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -49,15 +50,18 @@ std::string TriadSpec(const std::string& body) {
 }
 
 TEST(TriadSpec, EveryTriadMetricIsAcceptedUnderItsGroupAndRoundTrips) {
-  std::string body = "{\"accelerometer\": {";
-  bool first = true;
+  std::map<std::string, std::string> groups;  // group -> its limits' text
   for (const TriadMetricDef& m : kTriadMetrics) {
-    body += std::string(first ? "" : ", ") + "\"" + std::string(m.key) + "\": 2";
-    first = false;
+    std::string& g = groups[std::string(m.group)];
+    g += std::string(g.empty() ? "" : ", ") + "\"" + std::string(m.key) + "\": 2";
     // No triad name is a key of the channel table (spec.cc's CheckLimit relies on it).
     EXPECT_EQ(FindMetric(TriadMetricName(m)), nullptr) << TriadMetricName(m);
   }
-  const Spec s = Parse(TriadSpec(body + "}}"));
+  EXPECT_EQ(groups.size(), 2u);  // accelerometer, gyro
+  std::string body = "{";
+  for (const auto& [group, limits] : groups)
+    body += std::string(body.size() > 1 ? ", " : "") + "\"" + group + "\": {" + limits + "}";
+  const Spec s = Parse(TriadSpec(body + "}"));
   ASSERT_EQ(s.triad.size(), kTriadMetrics.size());
   for (const TriadMetricDef& m : kTriadMetrics) {
     const Limit& l = s.triad.at(TriadMetricName(m));
@@ -81,7 +85,9 @@ TEST(TriadSpec, EveryTriadMetricIsAcceptedUnderItsGroupAndRoundTrips) {
 TEST(TriadSpec, UnknownGroupsAndKeysAreRefusedWithTheirPosition) {
   std::string msg = ErrorOf(TriadSpec("{\n \"magnetometer\": {}}"));
   EXPECT_NE(msg.find("spec.json:3:"), std::string::npos) << msg;
-  EXPECT_NE(msg.find("/triad/magnetometer: unknown triad group"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("/triad/magnetometer: unknown triad group (known: accelerometer, gyro)"),
+            std::string::npos)
+      << msg;
   msg = ErrorOf(TriadSpec("{\"accelerometer\": {\n \"norm_rms\": 1}}"));
   EXPECT_NE(msg.find("spec.json:3:"), std::string::npos) << msg;
   EXPECT_NE(msg.find("unknown triad metric (known in accelerometer: norm_error_rms_m_s2, "),
@@ -104,7 +110,7 @@ TEST(TriadSpec, ValuesAndVerdicts) {
     v.positions.push_back(p);
   }
   Summarise(&v);
-  const MetricValues values = TriadMetricValues(&v);
+  const MetricValues values = TriadMetricValues(&v, nullptr);
   const double rms = std::sqrt((1 + 4 + 4 + 1) / 4.0) * 1e-3;
   EXPECT_NEAR(values.at("accelerometer.norm_error_rms_m_s2"), rms, 1e-15);
   EXPECT_NEAR(values.at("accelerometer.norm_error_max_m_s2"), 2e-3, 1e-15);
@@ -124,7 +130,7 @@ TEST(TriadSpec, ValuesAndVerdicts) {
   s = Parse(TriadSpec("{\"accelerometer\": {\"angle_error_max_mrad\": 1}}"));
   EXPECT_EQ(EvaluateTriadLimits(s.triad, values, &checks), Verdict::kFail);
   EXPECT_NE(checks.at(0).note.find("not measurable"), std::string::npos);
-  const MetricValues none = TriadMetricValues(nullptr);
+  const MetricValues none = TriadMetricValues(nullptr, nullptr);
   for (const TriadMetricDef& m : kTriadMetrics)
     EXPECT_TRUE(std::isnan(none.at(TriadMetricName(m))));
   EXPECT_EQ(EvaluateTriadLimits({}, none, &checks), Verdict::kNoSpec);
@@ -167,7 +173,7 @@ TEST_F(TriadSpecCli, ValidateJudgesTheTriadAgainstTheSpec) {
   WriteText(P("pass.json"),
             "{\"format\": \"thermocal.spec\", \"version\": 1, \"defaults\": {\"gyro\": "
             "{\"residual_rms\": 3e-4}},\n  \"triad\": {\"accelerometer\": {\"floor_ratio\": 2, "
-            "\"improvement\": 10}}}");
+            "\"improvement\": 10}, \"gyro\": {\"floor_ratio\": 2}}}");
   ASSERT_EQ(Run("validate " + P("m.json") + " " + P("held.csv") + " --spec " + P("pass.json") +
                     " --report " + P("rep"),
                 &out, &err),
@@ -178,7 +184,12 @@ TEST_F(TriadSpecCli, ValidateJudgesTheTriadAgainstTheSpec) {
   const nlohmann::json rep = nlohmann::json::parse(Slurp(P("rep/report.json")));
   EXPECT_EQ(rep["triad_checks"]["verdict"], "pass");
   EXPECT_EQ(rep["overall"]["triad_verdict"], "pass");
-  EXPECT_EQ(rep["triad_checks"]["checks"].size(), 2u);
+  EXPECT_EQ(rep["triad_checks"]["checks"].size(), 3u);
+  // The gyro position residuals at their floor (white noise of a 1 min mean at 1 Hz and the
+  // Earth-rate floor): ratio ~1 over 36 positions x 3 axes.
+  const double gyro_ratio = rep["triad_checks"]["values"]["gyro"]["floor_ratio"];
+  EXPECT_GT(gyro_ratio, 0.5);
+  EXPECT_LT(gyro_ratio, 2.0);
   EXPECT_EQ(rep["overall"]["channels_passed"], 3);
   // The turns (12 per soak) and the settling moves left out and counted.
   const std::size_t not_static = rep["provenance"]["logs"][0]["rows_not_static"];
@@ -192,7 +203,9 @@ TEST_F(TriadSpecCli, ValidateJudgesTheTriadAgainstTheSpec) {
   EXPECT_LT(ratio, 2.0);
   EXPECT_DOUBLE_EQ(ratio, rep["accelerometer_triad"]["floor_ratio"].get<double>());
   const std::string html = Slurp(P("rep/report.html"));
-  EXPECT_NE(html.find("<h2 id=\"triad\">Accelerometer triad <span class=\"pass\">pass</span>"),
+  EXPECT_NE(html.find("<h2 id=\"triad\">Triad checks <span class=\"pass\">pass</span>"),
+            std::string::npos);
+  EXPECT_NE(html.find("gyro: position residual per static position against temperature"),
             std::string::npos);
   EXPECT_NE(html.find("|a| - g per static position against temperature"), std::string::npos);
   EXPECT_NE(html.find("angle between the same placement at different soaks"), std::string::npos);
