@@ -55,9 +55,11 @@ TEST(SimulatorTriad, DescriptionsParseAndRoundTrip) {
 }
 
 TEST(SimulatorTriad, RefusesTriadErrorsItCannotSimulate) {
+  // Gyro scale-factor errors are simulated (the gyro scale model) and need the three gyros.
   nlohmann::json gyro = BaseSensor();
   gyro["channels"]["gyro_x_rad_s"]["scale_error_coefficients"] = {1e-3};
-  EXPECT_NE(ParseError(gyro).find("accelerometer channels only"), std::string::npos)
+  gyro["channels"].erase("gyro_y_rad_s");
+  EXPECT_NE(ParseError(gyro).find("gyro_y_rad_s is missing"), std::string::npos)
       << ParseError(gyro);
   nlohmann::json missing = BaseSensor();
   missing["channels"].erase("accel_y_m_s2");

@@ -134,6 +134,18 @@ void MarkStatic(std::vector<Block>* blocks, const Channels& ch, const PositionOp
       k.is_static = k.is_static && k.m[c].Sd() <= limit;
     }
   }
+  // A steady rotation (a rate-table spin) is quiet but not still: a gyro mean further than
+  // max_static_rate_rad_s from the typical block's (the offset at rest) is not static.
+  for (const int g : ch.gyro) {
+    if (g < 0) continue;
+    const auto c = static_cast<std::size_t>(g);
+    std::vector<double> means;
+    for (const Block& k : *blocks)
+      if (k.e > k.b) means.push_back(k.m[c].mean);
+    const double rest = means.empty() ? 0.0 : Median(means);
+    for (Block& k : *blocks)
+      k.is_static = k.is_static && std::abs(k.m[c].mean - rest) <= o.max_static_rate_rad_s;
+  }
 }
 
 Vector3 AccelOf(const Block& k) { return {k.m[0].mean, k.m[1].mean, k.m[2].mean}; }
@@ -283,6 +295,8 @@ bool PositionOptions::IsValid(std::string* why) const {
     return Fail(why, fmt::format("accel_floor_m_s2 = {} must be >= 0", accel_floor_m_s2));
   if (!(std::isfinite(gyro_floor_rad_s) && gyro_floor_rad_s >= 0))
     return Fail(why, fmt::format("gyro_floor_rad_s = {} must be >= 0", gyro_floor_rad_s));
+  if (!(max_static_rate_rad_s > 0))
+    return Fail(why, fmt::format("max_static_rate_rad_s = {} must be > 0", max_static_rate_rad_s));
   if (!(angle_threshold_deg > 0 && angle_threshold_deg < 90))
     return Fail(why,
                 fmt::format("angle_threshold_deg = {} must be in (0, 90)", angle_threshold_deg));

@@ -101,6 +101,114 @@ void AppendPositions(const JsonField& f, double setpoint_c, std::vector<ProfileS
   }
 }
 
+// "+x", "-y", ...: the unit vector of that sensor axis.
+Eigen::Vector3d ParseAxis(const JsonField& f) {
+  const std::string a = f.String();
+  if (a.size() == 2 && (a[0] == '+' || a[0] == '-') && a[1] >= 'x' && a[1] <= 'z') {
+    Eigen::Vector3d e = Eigen::Vector3d::Zero();
+    e[a[1] - 'x'] = a[0] == '+' ? 1.0 : -1.0;
+    return e;
+  }
+  f.Fail("must be a sensor axis: \"+x\", \"-x\", \"+y\", \"-y\", \"+z\" or \"-z\"");
+}
+
+constexpr double kMaxSpinDps = 20000.0;  // far beyond any rate table (and any MEMS gyro's range)
+
+ProfileStep SpinStep(double rate_dps, double dwell_s, double spin_s, double setpoint_c) {
+  ProfileStep s;
+  s.kind = ProfileStep::Kind::kSpin;
+  s.spin_rate_dps = rate_dps;
+  s.spin_ramp_s = spin_s;
+  s.duration_s = 2.0 * spin_s + dwell_s;
+  s.to_c = setpoint_c;
+  return s;
+}
+
+// {"spin_dps": r, "dwell_s": h, "spin_s": a}: one spin about the vertical in the current mount.
+ProfileStep ParseSpin(const JsonField& f, double setpoint_c) {
+  f.OnlyKeys({"spin_dps", "dwell_s", "spin_s", "comment"});
+  const double r = f["spin_dps"].NumberIn(-kMaxSpinDps, kMaxSpinDps);
+  if (r == 0.0) f["spin_dps"].Fail("a spin needs a non-zero rate (use a soak)");
+  const double h = f["dwell_s"].NumberIn(0.0, kMaxStepMinutes * 60.0);
+  if (!(h > 0.0)) f["dwell_s"].Fail("a spin's constant rate must last > 0 s");
+  return SpinStep(r, h, f["spin_s"].NumberIn(1e-3, 86400.0), setpoint_c);
+}
+
+// {"rates": [{"axis", "rate_dps", "dwell_s"}, ...] | {"axes", "rates_dps", "dwell_s"},
+//  "spin_s": a, "turn_s": s[, "rest_s": q]}: per entry a turn to the mount with that axis up
+// (when not mounted so already), a spin, and a rest.
+void AppendRates(const JsonField& f, double setpoint_c, const Attitude& start,
+                 std::vector<ProfileStep>* steps) {
+  f.OnlyKeys({"rates", "spin_s", "turn_s", "rest_s", "comment"});
+  struct Entry {
+    Eigen::Vector3d axis;
+    double rate_dps, dwell_s;
+  };
+  std::vector<Entry> entries;
+  const JsonField list = f["rates"];
+  auto rate_of = [](const JsonField& v) {
+    const double r = v.NumberIn(-kMaxSpinDps, kMaxSpinDps);
+    if (r == 0.0) v.Fail("a rate step needs a non-zero rate");
+    return r;
+  };
+  auto dwell_of = [](const JsonField& v) {
+    const double h = v.NumberIn(0.0, kMaxStepMinutes * 60.0);
+    if (!(h > 0.0)) v.Fail("the constant rate must last > 0 s");
+    return h;
+  };
+  if (list.IsArray()) {
+    if (list.Size() == 0) list.Fail("must hold at least one rate step");
+    for (std::size_t i = 0; i < list.Size(); ++i) {
+      const JsonField e = list.At(i);
+      e.ExpectObject();
+      e.OnlyKeys({"axis", "rate_dps", "dwell_s", "comment"});
+      entries.push_back({ParseAxis(e["axis"]), rate_of(e["rate_dps"]), dwell_of(e["dwell_s"])});
+    }
+  } else {
+    list.ExpectObject();
+    list.OnlyKeys({"axes", "rates_dps", "dwell_s", "comment"});
+    const JsonField axes = list["axes"], rates = list["rates_dps"];
+    if (!axes.IsArray() || axes.Size() == 0) axes.Fail("must hold at least one axis");
+    if (!rates.IsArray() || rates.Size() == 0) rates.Fail("must hold at least one rate");
+    const double h = dwell_of(list["dwell_s"]);
+    for (std::size_t i = 0; i < axes.Size(); ++i)
+      for (std::size_t j = 0; j < rates.Size(); ++j)
+        entries.push_back({ParseAxis(axes.At(i)), rate_of(rates.At(j)), h});
+  }
+  const double spin_s = f["spin_s"].NumberIn(1e-3, 86400.0);
+  const double turn_s = f["turn_s"].NumberIn(1e-3, 86400.0);
+  double rest_s = 0.0;
+  if (const auto q = f.Find("rest_s")) rest_s = q->NumberIn(0.0, kMaxStepMinutes * 60.0);
+  Eigen::Vector3d up = start.Up();
+  for (const Entry& e : entries) {
+    if ((up - e.axis).norm() > 1e-9) {
+      ProfileStep turn;
+      turn.kind = ProfileStep::Kind::kTurn;
+      turn.attitude = Attitude::FromUp(e.axis);
+      turn.duration_s = turn_s;
+      turn.to_c = setpoint_c;
+      steps->push_back(turn);
+      up = e.axis;
+    }
+    steps->push_back(SpinStep(e.rate_dps, e.dwell_s, spin_s, setpoint_c));
+    if (rest_s > 0.0) {
+      ProfileStep rest;
+      rest.kind = ProfileStep::Kind::kSoak;
+      rest.duration_s = rest_s;
+      rest.to_c = setpoint_c;
+      steps->push_back(rest);
+    }
+  }
+}
+
+// The attitude at the end of the steps so far (the mount a rates step starts from).
+Attitude EndAttitude(const Attitude& start, const std::vector<ProfileStep>& steps) {
+  Attitude a = start;
+  for (const ProfileStep& s : steps)
+    if (s.kind == ProfileStep::Kind::kTurn) a = s.attitude;
+  return a;
+}
+
 // The attitude as {"rotation_deg": [...]} (ParseAttitude reads it back to the same rotation up
 // to rounding).
 nlohmann::json AttitudeToJson(const Attitude& a) {
@@ -109,6 +217,27 @@ nlohmann::json AttitudeToJson(const Attitude& a) {
   return {{"rotation_deg", {r.x(), r.y(), r.z()}}};
 }
 }  // namespace
+
+void ProfileStep::SpinAngle(double tau_s, double* angle_rad, double* rate_rad_s) const {
+  const double r = spin_rate_dps * std::numbers::pi / 180.0, a = spin_ramp_s;
+  const double h = duration_s - 2.0 * a, pi = std::numbers::pi;
+  const double tau = std::clamp(tau_s, 0.0, duration_s);
+  double angle, rate;
+  if (tau < a) {
+    const double u = tau / a;
+    rate = 0.5 * r * (1.0 - std::cos(pi * u));
+    angle = 0.5 * r * a * (u - std::sin(pi * u) / pi);
+  } else if (tau < a + h) {
+    rate = r;
+    angle = 0.5 * r * a + r * (tau - a);
+  } else {
+    const double u = (tau - a - h) / a;
+    rate = 0.5 * r * (1.0 + std::cos(pi * u));
+    angle = 0.5 * r * a + r * h + 0.5 * r * a * (u + std::sin(pi * u) / pi);
+  }
+  if (angle_rad) *angle_rad = angle;
+  if (rate_rad_s) *rate_rad_s = rate;
+}
 
 double Profile::duration_s() const {
   double d = 0.0;
@@ -139,7 +268,7 @@ Attitude Attitude::FromRotationDeg(const Eigen::Vector3d& rotation_deg) {
 bool Profile::HasAttitudeChanges() const {
   if (!(start_attitude.rotation.array() == Eigen::Matrix3d::Identity().array()).all()) return true;
   for (const ProfileStep& s : steps)
-    if (s.kind == ProfileStep::Kind::kTurn) return true;
+    if (s.kind == ProfileStep::Kind::kTurn || s.kind == ProfileStep::Kind::kSpin) return true;
   return false;
 }
 
@@ -149,6 +278,17 @@ Attitude Profile::AttitudeAt(double t_s, Eigen::Vector3d* body_rate_rad_s) const
   double t = 0.0;
   for (const ProfileStep& s : steps) {
     if (t_s < t) break;
+    if (s.kind == ProfileStep::Kind::kSpin) {
+      double angle = 0.0, rate = 0.0;
+      s.SpinAngle(t_s - t, &angle, &rate);
+      const Eigen::Vector3d up = current.Up();
+      current.rotation =
+          Eigen::AngleAxisd(angle, Eigen::Vector3d::UnitZ()).toRotationMatrix() * current.rotation;
+      if (t_s < t + s.duration_s) {
+        if (body_rate_rad_s) *body_rate_rad_s = rate * up;
+        return current;
+      }
+    }
     if (s.kind == ProfileStep::Kind::kTurn) {
       if (t_s >= t + s.duration_s) {
         current = s.attitude;
@@ -208,19 +348,30 @@ Profile ParseProfile(const JsonField& top) {
   if (!steps.IsArray() || steps.Size() == 0)
     steps.Fail(
         "must be a non-empty array of {\"soak\": min}, {\"ramp\": to_c, \"rate_c_per_min\": r}, "
-        "{\"turn\": {...}, \"turn_s\": s} or {\"positions\": [...] or N, \"dwell_min\": d, "
-        "\"turn_s\": s} objects");
+        "{\"turn\": {...}, \"turn_s\": s}, {\"positions\": [...] or N, \"dwell_min\": d, "
+        "\"turn_s\": s}, {\"spin_dps\": r, ...} or {\"rates\": [...], ...} objects");
   double from = p.start_c;
   for (std::size_t i = 0; i < steps.Size(); ++i) {
     const JsonField f = steps.At(i);
     f.ExpectObject();
     ProfileStep s;
     const bool soak = f.Has("soak"), ramp = f.Has("ramp"), turn = f.Has("turn"),
-               positions = f.Has("positions");
-    if (int{soak} + int{ramp} + int{turn} + int{positions} != 1)
+               positions = f.Has("positions"), spin = f.Has("spin_dps"), rates = f.Has("rates");
+    if (int{soak} + int{ramp} + int{turn} + int{positions} + int{spin} + int{rates} != 1)
       f.Fail(
           "needs exactly one of \"soak\" (minutes), \"ramp\" (target degC), \"turn\" "
-          "(attitude) or \"positions\" (attitudes or a number of them)");
+          "(attitude), \"positions\" (attitudes or a number of them), \"spin_dps\" (a table "
+          "rate) or \"rates\" (rate-table steps)");
+    if (rates) {
+      AppendRates(f, from, EndAttitude(p.start_attitude, p.steps), &p.steps);
+      if (const auto c = f.Find("comment")) (void)c->String();
+      continue;
+    }
+    if (spin) {
+      p.steps.push_back(ParseSpin(f, from));
+      if (const auto c = f.Find("comment")) (void)c->String();
+      continue;
+    }
     if (positions) {
       AppendPositions(f, from, &p.steps);
       if (const auto c = f.Find("comment")) (void)c->String();
@@ -280,6 +431,10 @@ nlohmann::json ToJson(const Profile& p) {
       steps.push_back({{"soak", s.duration_s / 60.0}});
     else if (s.kind == ProfileStep::Kind::kTurn)
       steps.push_back({{"turn", AttitudeToJson(s.attitude)}, {"turn_s", s.duration_s}});
+    else if (s.kind == ProfileStep::Kind::kSpin)
+      steps.push_back({{"spin_dps", s.spin_rate_dps},
+                       {"dwell_s", s.duration_s - 2.0 * s.spin_ramp_s},
+                       {"spin_s", s.spin_ramp_s}});
     else
       steps.push_back({{"ramp", s.to_c}, {"rate_c_per_min", s.rate_c_per_min}});
   }

@@ -118,7 +118,7 @@ ChannelSpec ParseChannel(const JsonField& f) {
 SensorDescription ParseSensor(const JsonField& top) {
   CheckFormat(top, kSensorFormat, kSensorVersion);
   top.OnlyKeys({"format", "version", "name", "description", "thermal", "thermometers", "channels",
-                "accelerometer_axes", "gyro_g_sensitivity"});
+                "accelerometer_axes", "gyro_g_sensitivity", "gyro_axes"});
   SensorDescription s;
   s.source = top.source().name;
   s.name = top.StringOr("name", ValidUtf8(FileStem(s.source)));
@@ -159,7 +159,9 @@ SensorDescription ParseSensor(const JsonField& top) {
   if (const auto v = top.Find("accelerometer_axes")) s.accel_axes = ParseAccelAxes(*v);
   if (const auto v = top.Find("gyro_g_sensitivity"))
     s.gyro_g_sensitivity = internal::ParseGyroGSensitivity(*v, s);
+  if (const auto v = top.Find("gyro_axes")) s.gyro_axes = internal::ParseGyroAxes(*v);
   CheckTriadErrors(top, s);
+  internal::CheckGyroScaleErrors(top, s);
   return s;
 }
 
@@ -249,7 +251,8 @@ json AttitudeJson(const Profile& p) {
   return {{"reference", "sensor z up: the accelerometer offsets include g on +z"},
           {"gravity_m_s2", kStandardGravity},
           {"start_up", UpJson(p.start_attitude)},
-          {"turns", turns}};
+          {"turns", turns},
+          {"spins", internal::SpinsJson(p)}};
 }
 
 json ThermometerJson(const ThermometerSpec& t) {
@@ -280,6 +283,7 @@ nlohmann::json ToJson(const SensorDescription& s) {
   if (!s.accel_axes.empty()) j["accelerometer_axes"] = AccelAxesJson(s.accel_axes);
   if (s.HasGyroGSensitivity())
     j["gyro_g_sensitivity"] = internal::GyroGSensitivityJson(s.gyro_g_sensitivity);
+  if (!s.gyro_axes.empty()) j["gyro_axes"] = internal::GyroAxesJson(s.gyro_axes);
   return j;
 }
 
@@ -422,12 +426,17 @@ void SimulateChannels(const Profile& profile, const SensorDescription& sensor,
   const bool turns = profile.HasAttitudeChanges();
   const bool triad = sensor.HasAccelTriadErrors();
   const bool gsens = sensor.HasGyroGSensitivity();
+  const bool gscale = sensor.HasGyroScaleErrors();
   std::vector<Eigen::Vector3d> up, body_rate;
   std::vector<Eigen::Matrix3d> axes;  // M(T_s) per sample, with triad errors
   if (turns || triad || gsens) {
     up.resize(n);
     body_rate.resize(n);
     for (std::size_t k = 0; k < n; ++k) up[k] = profile.AttitudeAt(t[k], &body_rate[k]).Up();
+    // The gyros see S(T) omega (scale factors and misalignment at the structure temperature).
+    if (gscale)
+      for (std::size_t k = 0; k < n; ++k)
+        body_rate[k] = sensor.GyroScaleMatrix(res->structure_c[k]) * body_rate[k];
   }
   if (triad) {
     axes.resize(n);
@@ -551,6 +560,7 @@ json TruthJson(const Profile& profile, const SensorDescription& sensor,
   if (sensor.HasAccelTriadErrors()) out["accelerometer_triad"] = TriadTruthJson(sensor, grid);
   if (sensor.HasGyroGSensitivity())
     out["gyro_g_sensitivity"] = internal::GyroGTruthJson(sensor, grid);
+  if (sensor.HasGyroScaleErrors()) out["gyro_scale"] = internal::GyroScaleTruthJson(sensor, grid);
   return out;
 }
 

@@ -77,18 +77,11 @@ AccelAxesSpec ParseAccelAxes(const JsonField& f) {
   return a;
 }
 
-// Triad errors need the three accelerometers (raw = M g Up + b mixes them), gyros have none, and
-// the axes must stay axes (|sin θ_xy|² + |sin θ_xz|² < 1 over the simulated range is checked
-// where the range is known: Simulate).
+// Triad errors need the three accelerometers (raw = M g Up + b mixes them), and the axes must
+// stay axes (|sin θ_xy|² + |sin θ_xz|² < 1 over the simulated range is checked where the range is
+// known: Simulate). Gyro scale-factor errors are the gyro scale model's (simulator_gyro.cc).
 void CheckTriadErrors(const JsonField& top, const SensorDescription& s) {
   const JsonField channels = top["channels"];
-  for (const std::string& key : channels.Keys()) {
-    const std::optional<Column> col = ColumnFromName(key);
-    const int ch = static_cast<int>(*col) - static_cast<int>(Column::kGyroX);
-    if (ch < 3 && !s.channels[ch]->scale_error_coefficients.empty())
-      channels[key]["scale_error_coefficients"].Fail(
-          "scale-factor errors are simulated for accelerometer channels only");
-  }
   if (!s.HasAccelTriadErrors()) return;
   for (int ch = 3; ch < kNumSensorChannels; ++ch)
     if (!s.channels[ch])

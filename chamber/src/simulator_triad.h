@@ -37,6 +37,17 @@ Eigen::Matrix3d ParseGyroGSensitivity(const JsonField& f, const SensorDescriptio
 nlohmann::json GyroGSensitivityJson(const Eigen::Matrix3d& g);
 /// The truth's gyro_g_sensitivity block: G and the zero-g offsets on the grid.
 nlohmann::json GyroGTruthJson(const SensorDescription& sensor, const std::vector<double>& grid);
+/// `"gyro_axes": {"reference_c", "misalignment_rad": {"xy", "xz", "yx", "yz", "zx", "zy"}}`.
+GyroAxesSpec ParseGyroAxes(const JsonField& f);
+/// Gyro scale errors or misalignment need the three gyro channels (InputError at the field).
+void CheckGyroScaleErrors(const JsonField& top, const SensorDescription& s);
+/// The description's gyro_axes object.
+nlohmann::json GyroAxesJson(const GyroAxesSpec& a);
+/// The truth's gyro_scale block on the grid: δM, θ and S (row-major).
+nlohmann::json GyroScaleTruthJson(const SensorDescription& sensor, const std::vector<double>& grid);
+/// The truth's attitude.spins list: per spin step its times, rate and the up direction.
+nlohmann::json SpinsJson(const Profile& p);
+
 /// The truth's accelerometer_triad block on the temperature grid (docs/simulator.md).
 nlohmann::json TriadTruthJson(const SensorDescription& sensor, const std::vector<double>& grid);
 

@@ -19,7 +19,9 @@
 ///    (g sin 1 deg = 0.17 m/s^2 per degree turned) and shows as a rate on the gyros, so every block
 ///    it touches is moving; the offsets' thermal drift (mm/s^2 per degC) changes a 5 s block by
 ///    far less than its noise. A spike also makes its block non-static: a few seconds lost, no new
-///    position.
+///    position. A steady rotation (a rate-table spin, chamber/rate_steps.h) is quiet on every
+///    channel: a block whose gyro mean lies more than max_static_rate_rad_s from the median block
+///    mean of that axis (the offset at rest) is not static either.
 /// 3. Positions: the static blocks in time order are grouped; a block joins the current group
 ///    when its mean accelerometer vector lies within angle_threshold_deg of the group's mean
 ///    direction (running, weighted by rows), else it starts a new group (a turn, or a slow tilt
@@ -62,11 +64,15 @@ namespace thermocal::chamber {
 using Vector3 = std::array<double, 3>;
 
 struct PositionOptions {
-  double block_s = 5.0;              ///< block length of the static test [s], > 0
-  std::size_t min_block_rows = 3;    ///< rows a block needs at least (>= 2)
-  double static_sigma = 4.0;         ///< static: block sd <= this * the typical block sd (> 0)
-  double accel_floor_m_s2 = 0.02;    ///< ... or <= this [m/s^2] (>= 0)
-  double gyro_floor_rad_s = 0.002;   ///< ... or <= this [rad/s] (>= 0)
+  double block_s = 5.0;             ///< block length of the static test [s], > 0
+  std::size_t min_block_rows = 3;   ///< rows a block needs at least (>= 2)
+  double static_sigma = 4.0;        ///< static: block sd <= this * the typical block sd (> 0)
+  double accel_floor_m_s2 = 0.02;   ///< ... or <= this [m/s^2] (>= 0)
+  double gyro_floor_rad_s = 0.002;  ///< ... or <= this [rad/s] (>= 0)
+  /// A block rotating faster than this (gyro mean from the median block's) is not static [rad/s]
+  /// (> 0; 0.05 rad/s = 2.9 deg/s: beyond what temperature does to a MEMS offset, below any
+  /// rate-table step).
+  double max_static_rate_rad_s = 0.05;
   double angle_threshold_deg = 5.0;  ///< a new position starts beyond this turn [deg], (0, 90)
   double min_position_s = 30.0;      ///< static time a position needs [s], >= 0
   /// Temperature for the per-position temperature and dT/dt; default log.DefaultTemperature().

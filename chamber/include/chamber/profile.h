@@ -24,6 +24,18 @@
 /// multi-position soak, expanded when read into a turn of s seconds and a soak of d minutes per
 /// position; N asks for N directions spread over the sphere (Fibonacci lattice), turned as a whole
 /// by a random rotation from `seed` (docs/simulator.md).
+///
+/// Rate table (a single-axis table with a vertical axis inside the chamber; docs/simulator.md):
+/// `{"spin_dps": r, "dwell_s": h, "spin_s": a}` spins the unit about the vertical at r deg/s
+/// (positive counterclockwise seen from above), reached from rest in a s, held for h s and back
+/// to rest in a s (ramps (1 - cos)/2: smooth); the unit is at the table's centre (no centripetal
+/// acceleration), so its up direction, and the accelerometers, do not change, and the gyros read
+/// the body rate r Up(). `{"rates": [{"axis": "+x", "rate_dps": r, "dwell_s": h}, ...] |
+/// {"axes": ["+x", ...], "rates_dps": [r, ...], "dwell_s": h}, "spin_s": a, "turn_s": s
+/// [, "rest_s": q]}` is a rate-table session at the current setpoint, expanded when read: per
+/// entry (the compact form: every axis with every rate) a turn of s seconds to the mounting
+/// with that sensor axis up (only when the unit is not mounted so already), a spin at r about
+/// it and q s at rest (a soak, q > 0) after it.
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -61,12 +73,17 @@ struct Attitude {
 };
 
 struct ProfileStep {
-  enum class Kind { kSoak, kRamp, kTurn };
+  enum class Kind { kSoak, kRamp, kTurn, kSpin };
   Kind kind = Kind::kSoak;
   double duration_s = 0.0;      ///< soak: given; ramp: |to_c - from_c| / rate; turn: turn_s
   double to_c = 0.0;            ///< setpoint at the end of the step
   double rate_c_per_min = 0.0;  ///< ramp rate magnitude (0 for soaks and turns)
   Attitude attitude;            ///< turn: the attitude at the end of the turn
+  double spin_rate_dps = 0.0;   ///< spin: the table rate about the vertical [deg/s], signed
+  double spin_ramp_s = 0.0;     ///< spin: spin-up (and spin-down) time [s]; duration 2 a + h
+
+  /// Spin: the angle turned about the vertical [rad] and its rate [rad/s] at tau s into the step.
+  void SpinAngle(double tau_s, double* angle_rad, double* rate_rad_s) const;
 };
 
 struct Profile {
@@ -87,7 +104,8 @@ struct Profile {
   /// R1 = R0 exp(phi [n]x) (n, phi: axis and angle of R0^T R1, in sensor axes) follows
   /// R(t) = R0 exp(s(t) phi [n]x) with s = (1 - cos(pi u)) / 2, u = (t - t_start) / turn_s: it
   /// starts and stops smoothly, at the body rate omega = n phi ds/dt = n phi pi / (2 turn_s)
-  /// sin(pi u) (about the sensor's own origin: no linear acceleration).
+  /// sin(pi u) (about the sensor's own origin: no linear acceleration). A spin turns R about the
+  /// vertical: R(t) = Rz(theta(t)) R0, body rate theta'(t) Up() (ProfileStep::SpinAngle).
   Attitude AttitudeAt(double t_s, Eigen::Vector3d* body_rate_rad_s = nullptr) const;
 };
 

@@ -43,6 +43,14 @@
 /// upper-triangular (thermal_models/triad_model.h's convention), and the truth holds it. Without
 /// triad errors the outputs are bit-identical to those of a description that predates them.
 ///
+/// Gyro scale factors and misalignment (optional, default none; docs/simulator.md): a relative
+/// scale-factor error δM_i(T_s) per gyro channel (`scale_error_coefficients`) and six
+/// misalignment angles θ_ij(T_s), i ≠ j (`gyro_axes`: axis i leans towards axis j by θ_ij). The
+/// sensitive axes are u_i = (e_i + Σ_j θ_ij e_j) / |…| and gyro i reads
+/// y_i + (1 + δM_i) u_i·ω + (g-sensitivity): gyro = S(T) ω + b, S = diag(1 + δM) U (U's rows the
+/// u_i), the full 3 × 3 a rate table about known axes observes (thermal_models/gyro_rate_fit.h);
+/// the truth's gyro_scale block holds S on the grid. Without them the outputs are bit-identical.
+///
 /// ## Sensor description JSON ("format": "thermocal.sensor", "version": 1)
 /// See docs/simulator.md and data/sensors/consumer-mems.json.
 ///
@@ -143,6 +151,25 @@ struct AccelAxesSpec {
   Eigen::Vector3d Angles(double temp_c) const;
 };
 
+/// Misalignment of the gyros' sensitive axes against temperature: θ_ij, monomials in
+/// (T_s - reference_c) [rad], in the order xy, xz, yx, yz, zx, zy (kGyroAxisPairs).
+struct GyroAxesSpec {
+  double reference_c = 25.0;
+  std::array<std::vector<double>, 6> misalignment_rad;
+  bool empty() const {
+    for (const auto& m : misalignment_rad)
+      if (!m.empty()) return false;
+    return true;
+  }
+  /// θ as a matrix (zero diagonal) at T [rad]: row i, column j = θ_ij.
+  Eigen::Matrix3d Angles(double temp_c) const;
+};
+/// Names and (row, column) of GyroAxesSpec::misalignment_rad.
+inline constexpr std::array<const char*, 6> kGyroAxisPairNames = {"xy", "xz", "yx",
+                                                                  "yz", "zx", "zy"};
+inline constexpr std::array<std::array<int, 2>, 6> kGyroAxisPairs = {
+    {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}}};
+
 struct SensorDescription {
   std::string name;    ///< "name" field, else the file stem
   std::string source;  ///< file it came from
@@ -156,6 +183,12 @@ struct SensorDescription {
   Eigen::Matrix3d gyro_g_sensitivity = Eigen::Matrix3d::Zero();
 
   bool HasGyroGSensitivity() const { return !gyro_g_sensitivity.isZero(0.0); }
+  GyroAxesSpec gyro_axes;  ///< misalignment of the gyros (empty: none)
+  /// True when a gyro has a scale-factor error or the gyro axes are misaligned (the parser then
+  /// requires all three gyro channels).
+  bool HasGyroScaleErrors() const;
+  /// S(T) = diag(1 + δM(T)) U(T): gyro = S ω + b (the file comment) at structure temperature T.
+  Eigen::Matrix3d GyroScaleMatrix(double temp_c) const;
 
   /// True when any accelerometer has a scale-factor error or the axes are not orthogonal (the
   /// parser then requires all three accelerometer channels).
