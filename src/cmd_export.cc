@@ -153,6 +153,12 @@ int RunExport(const ExportArgs& args, const GlobalOptions& global) {
     throw InputError(args.model, e.what());
   }
   for (const std::string& w : params.warnings) fmt::print(stderr, "thermocal: warning: {}\n", w);
+  if (read_model.gyro_scale)  // neither stack holds a gyro scale or misalignment against T
+    fmt::print(stderr, "thermocal: warning: {}\n",
+               GyroScaleNotCarriedWarning(*read_model.gyro_scale,
+                                          px4 ? "PX4's parameters (TC_G* holds offsets only)"
+                                              : "ArduPilot's parameters (INS_TCAL*_GYR_* holds "
+                                                "offsets only)"));
   chamber::WriteOutputFile(args.out, FormatFirmwareParams(params, args.format, args.model, sha));
 
   fmt::print(summary, "{} -> {} ({}, instance {})\n", args.model, args.out, ToString(args.format),

@@ -52,6 +52,8 @@ struct FitArgs {
   bool no_motion_rejection = false;
   OrientationPolicy orientation = OrientationPolicy::kAuto;
   double gravity_m_s2 = models::kStandardGravityM_S2;
+  std::vector<double> rate_table_dps;  // --rate-table-dps: the gyro scale from rate steps
+  double rate_tolerance = 0.02;
   chamber::PositionOptions positions;
   int cv_folds = 8;
   std::string prior;  // prior.json for a MAP fit (fit_prior.h)
@@ -131,6 +133,7 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
       o && o->policy == OrientationPolicy::kDominant && o->rows_left_out > 0)
     fmt::print(out, "\n*** ORIENTATION: {} ***\n\n", o->note);
   if (r.model.accel_triad) PrintTriad(*r.model.accel_triad, r.model.orientation, out);
+  if (r.model.gyro_scale) fmt::print(out, "\n{}\n", GyroScaleSummaryLine(*r.model.gyro_scale));
   for (const std::string& w : r.window_notes) fmt::print(out, "{}\n", w);
   fmt::print(out, "model temperature and dT/dt smoothed over {:.0f} s\n",
              r.model.derivative_window_s);
@@ -400,6 +403,8 @@ FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
     throw std::invalid_argument(fmt::format(
         "--gravity-m-s2 {}: local gravity must be in 9.7 .. 9.9 m/s^2", a.gravity_m_s2));
   o.triad.fit.gravity_m_s2 = a.gravity_m_s2;
+  o.gyro_rate.table_rates_dps = a.rate_table_dps;
+  o.gyro_rate.rate_tolerance = a.rate_tolerance;
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
   return o;
@@ -518,6 +523,15 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   sub->add_option("--gravity-m-s2", args->gravity_m_s2,
                   "Local gravity for the accelerometer triad, m/s^2 (9.7 .. 9.9; a local g off by "
                   "e reads as every scale factor off by e)")
+      ->capture_default_str();
+  sub->add_option("--rate-table-dps", args->rate_table_dps,
+                  "The rate table's rate magnitudes, deg/s, comma-separated (e.g. 50,100,200): "
+                  "fit the gyro scale factors and misalignment against T from the log's "
+                  "constant-rate steps (each matched to the nearest listed rate, refused beyond "
+                  "--rate-tolerance); docs/triad.md")
+      ->delimiter(',');
+  sub->add_option("--rate-tolerance", args->rate_tolerance,
+                  "Relative distance a step's measured rate may have from the listed rate")
       ->capture_default_str();
   AddPositionOptions(sub, &args->positions);
   AddReadOptions(sub, &args->read);

@@ -78,6 +78,9 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
   std::string sha;
   const ModelFile mf = ReadModelFile(args.model, &sha);
   const std::vector<Column> channels = SelectModelChannels(mf, args.channels, args.model);
+  if (mf.gyro_scale)
+    fmt::print(stderr, "thermocal: warning: {}\n",
+               GyroScaleNotCarriedWarning(*mf.gyro_scale, "the lookup tables"));
 
   models::LutOptions opt;
   if (args.from_c) opt.from_c = *args.from_c;

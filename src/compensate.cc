@@ -2,6 +2,7 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <array>
 #include <utility>
 
@@ -48,6 +49,34 @@ void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
   }
 }
 
+// The gyro scale factors and misalignment, at the end of the gyro correction: corrected =
+// S(T)⁻¹ (gyro − offset) on the gyro channels already corrected, T the scale's temperature
+// source smoothed as for the offsets, clamped to its range (rows outside marked); the per-channel
+// "offset" becomes raw − corrected.
+void CompensateGyroScale(const GyroScaleRecord& g, const chamber::ChamberLog& log,
+                         LogModelInputs* inputs, CompensationResult* out) {
+  using chamber::Column;
+  const std::array<Column, 3> cols = {Column::kGyroX, Column::kGyroY, Column::kGyroZ};
+  std::array<std::size_t, 3> index{};
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto it = std::find(out->compensated.begin(), out->compensated.end(), cols[i]);
+    if (it == out->compensated.end()) return;  // not in the log: listed in not_in_log
+    index[i] = static_cast<std::size_t>(it - out->compensated.begin());
+  }
+  const std::vector<double>& temp = inputs->Smoothed(g.temperature_source).temp_c;
+  const double lo = g.model.scale.t_min_c, hi = g.model.scale.t_max_c;
+  for (std::size_t r = 0; r < log.rows(); ++r) {
+    const Eigen::Vector3d w(out->corrected[cols[0]][r], out->corrected[cols[1]][r],
+                            out->corrected[cols[2]][r]);
+    const Eigen::Vector3d c = g.model.Correct(temp[r], w);  // clamps T to [lo, hi]
+    for (std::size_t i = 0; i < 3; ++i) {
+      out->corrected[cols[i]][r] = c[static_cast<Eigen::Index>(i)];
+      out->offsets[index[i]][r] = log[cols[i]][r] - c[static_cast<Eigen::Index>(i)];
+    }
+    if (!(temp[r] >= lo && temp[r] <= hi)) out->clamped[r] = 1;
+  }
+}
+
 }  // namespace
 
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
@@ -82,6 +111,7 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     out.offsets.push_back(std::move(cc.offset));
   }
   if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
+  if (model.gyro_scale) CompensateGyroScale(*model.gyro_scale, log, &inputs, &out);
   for (uint8_t v : out.clamped) out.rows_clamped += v;
   return out;
 }

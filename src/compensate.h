@@ -3,7 +3,9 @@
 /// \brief Applying model.json to a chamber log: corrected = raw - offset(T, dT/dt, t) per channel,
 /// and for a model with the accelerometer triad (triad_io.h) the accelerometer vector
 /// corrected = K(T)(raw − b(T)) (T the triad's temperature source smoothed like the offsets',
-/// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected).
+/// clamped to its calibrated range; the per-channel "offset" reported is raw − corrected). A model
+/// with the gyro scale (gyro_rate_io.h) then turns the corrected gyro vector into
+/// S(T)⁻¹ (gyro − offset), at the end of the gyro correction.
 ///
 /// The temperature the model sees is computed exactly as `fit` computed it (model_inputs.h
 /// LogModelInputs: the channel's temperature source smoothed with the window stored in model.json,

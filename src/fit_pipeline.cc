@@ -205,6 +205,7 @@ bool FitPipelineOptions::IsValid(std::string* why) const {
   if (!positions.IsValid(why)) return false;
   if (!trust.IsValid(why)) return false;
   if (!triad.IsValid(why)) return false;
+  if (!gyro_rate.IsValid(why)) return false;
   if (structure_tau_s && !(*structure_tau_s >= 0 && std::isfinite(*structure_tau_s))) {
     if (why) *why = fmt::format("structure lag {} s must be >= 0", *structure_tau_s);
     return false;
@@ -559,6 +560,29 @@ TriadRecord FitTriadOrRefuse(const std::vector<const chamber::ChamberLog*>& logs
   }
 }
 
+// The gyro scale from rate-table steps (gyro_rate_pipeline.h) when the table's rates are given,
+// after the gyros' offset models (the scale applies to the gyro minus its offset); otherwise a
+// hint when the logs have rate steps.
+void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs, TemperatureSource source,
+                   const FitPipelineOptions& options, const Say& say, ModelFile* mf) {
+  if (options.gyro_rate.table_rates_dps.empty()) {
+    if (const std::size_t n = CountRateSteps(logs, options.gyro_rate.steps); n > 0)
+      say(
+          fmt::format("{} rate-table steps found: --rate-table-dps (the table's rates, deg/s) "
+                      "fits the gyro scale factors and misalignment from them",
+                      n));
+    return;
+  }
+  for (const chamber::Column c :
+       {chamber::Column::kGyroX, chamber::Column::kGyroY, chamber::Column::kGyroZ})
+    if (!mf->Find(c))
+      throw chamber::InputError(logs.front()->report.path,
+                                fmt::format("--rate-table-dps: the gyro scale needs the three "
+                                            "gyro channels fitted; {} is not",
+                                            chamber::ColumnName(c)));
+  mf->gyro_scale = FitGyroScale(logs, source, options.gyro_rate, say);
+}
+
 }  // namespace
 
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
@@ -609,6 +633,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   if (channels.empty()) return result;  // the triad only (a log without gyros)
   const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);
   FitChannels(channels, source, pooled, lags, options, say, &result);
+  GyroScaleStep(logs, source, options, say, &mf);
   return result;
 }
 

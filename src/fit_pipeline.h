@@ -34,6 +34,7 @@
 #include "chamber/log.h"
 #include "chamber/positions.h"
 #include "chamber/segmentation.h"
+#include "gyro_rate_pipeline.h"
 #include "model_io.h"
 #include "prior_io.h"
 #include "thermal_models/offset_fit.h"
@@ -74,6 +75,9 @@ struct FitPipelineOptions {
   /// The accelerometer triad (kTriad, kAuto on a turned unit): gravity, orders, loss.
   TriadPipelineOptions triad;
   chamber::PositionOptions positions;  ///< its temperature is set to the fit's source
+  /// The gyro scale factors and misalignment from rate-table steps (gyro_rate_pipeline.h), fitted
+  /// when table_rates_dps is not empty (fit --rate-table-dps).
+  GyroRatePipelineOptions gyro_rate;
   models::TrustOptions trust;
   /// A population prior (fit --prior, docs/prior.md): each channel is fitted by
   /// models::FitOffsetMap on the prior's range and terms instead of FitOffset (fit's term options

@@ -350,8 +350,11 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   const JsonField channels = root["channels"];
   if (!channels.IsObject()) channels.Fail("expected an object keyed by channel name");
   if (!old_version)
-    if (const auto t = root.Find("triad"); t && !t->IsNull())
-      m.accel_triad = TriadRecordFromJson((*t)["accelerometer"]);
+    if (const auto t = root.Find("triad"); t && !t->IsNull()) {
+      if (t->Has("accelerometer") || !t->Has("gyro_scale"))
+        m.accel_triad = TriadRecordFromJson((*t)["accelerometer"]);
+      if (const auto g = t->Find("gyro_scale")) m.gyro_scale = GyroScaleRecordFromJson(*g);
+    }
   if (channels.Keys().empty() && !m.accel_triad) channels.Fail("no fitted channel");
   for (const std::string& key : channels.Keys()) {
     const auto col = chamber::ColumnFromName(key);
@@ -372,6 +375,13 @@ ModelFile ModelFileFromJson(const JsonField& root) {
             "an accelerometer offset model beside the triad (the triad's b(T) is the offset)");
     }
   }
+  if (m.gyro_scale)
+    for (const chamber::Column c :
+         {chamber::Column::kGyroX, chamber::Column::kGyroY, chamber::Column::kGyroZ})
+      if (!m.Find(c))
+        root["triad"]["gyro_scale"].Fail(
+            fmt::format("the gyro scale needs the three gyro offset models; {} has none",
+                        chamber::ColumnName(c)));
   if (m.accel_triad && m.accel_triad->temperature_source == TemperatureSource::kLag && !m.lag)
     root["triad"]["accelerometer"]["temperature_source"].Fail(
         "source \"lag\" needs the top-level \"lag\" block");
@@ -490,6 +500,10 @@ json ToJson(const ModelFile& m) {
       {"triad", m.accel_triad ? json{{"accelerometer", ToJson(*m.accel_triad)}} : json(nullptr)}};
   if (m.sensor && !m.sensor->Empty()) j["sensor"] = ToJson(*m.sensor);
   if (m.prior) j["prior"] = ToJson(*m.prior);
+  if (m.gyro_scale) {  // beside the accelerometer's, in the triad block
+    if (j["triad"].is_null()) j["triad"] = json::object();
+    j["triad"]["gyro_scale"] = ToJson(*m.gyro_scale);
+  }
   return j;
 }
 

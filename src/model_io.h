@@ -32,7 +32,8 @@
 ///       "selection": { "candidates": [ { "label", "terms", "cv_rms", "chosen", "note" } ],
 ///                      "excluded": [ "..." ] },
 ///       "trust": "good"|"poor", "trust_reasons": [ "..." ], "warnings": [ "..." ] } },
-///   "triad": null | { "accelerometer": {...} } }        // version 2: triad_io.h
+///   "triad": null | { "accelerometer": {...},            // version 2: triad_io.h
+///                     "gyro_scale": {...} } }           // optional: gyro_rate_io.h
 /// \endcode
 /// Reading checks the format tag, the version and every field, and throws chamber::InputError
 /// naming the file, the line:column and the JSON path (e.g. "model.json:14:23:
@@ -50,6 +51,7 @@
 
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
+#include "gyro_rate_io.h"
 #include "lag_document.h"
 #include "prior_record.h"
 #include "sensor_identity.h"
@@ -190,6 +192,10 @@ struct ModelFile {
   /// When present the accelerometer channels have no offset model of their own: the triad's
   /// b(T) is their offset, applied with K(T).
   std::optional<TriadRecord> accel_triad;
+  /// The gyro scale factors and misalignment S(T) from rate-table steps (`fit --rate-table-dps`,
+  /// gyro_rate_io.h; "triad": {"gyro_scale": ...}); needs the three gyro offset models: the
+  /// corrected gyro is S(T)⁻¹ (gyro − offset).
+  std::optional<GyroScaleRecord> gyro_scale;
 
   /// nullptr when the channel was not fitted.
   const ChannelModel* Find(chamber::Column c) const;

@@ -4,7 +4,7 @@ include(GoogleTest)
 # their tests: ctest runs each of these as one test (one process), not one process per TEST, so
 # the pipeline runs once; gtest still names every failing TEST in the output.
 set(THERMOCAL_WHOLE_TESTS golden_test validate_cli_test output_cli_test slurm_test
-    prior_fleet_test triad_pipeline_test)
+    prior_fleet_test triad_pipeline_test gyro_rate_fit_test gyro_rate_pipeline_test)
 
 # thermocal_add_test(name SOURCES...) — one gtest executable per concept, registered with ctest.
 function(thermocal_add_test name)
