@@ -54,6 +54,8 @@ struct FitArgs {
   double gravity_m_s2 = models::kStandardGravityM_S2;
   GyroGMode gyro_g = GyroGMode::kAuto;
   std::optional<double> latitude_deg;
+  std::vector<double> rate_table_dps;  // --rate-table-dps: the gyro scale from rate steps
+  double rate_tolerance = 0.02;
   chamber::PositionOptions positions;
   int cv_folds = 8;
   std::string prior;  // prior.json for a MAP fit (fit_prior.h)
@@ -158,6 +160,7 @@ void PrintSummary(const FitPipelineResult& r, FILE* out) {
   if (r.model.accel_triad) PrintTriad(*r.model.accel_triad, r.model.orientation, out);
   if (r.model.gyro_g) PrintGyroG(*r.model.gyro_g, out);
   if (!r.model.gyro_g_note.empty()) fmt::print(out, "\n*** {} ***\n", r.model.gyro_g_note);
+  if (r.model.gyro_scale) fmt::print(out, "\n{}\n", GyroScaleSummaryLine(*r.model.gyro_scale));
   for (const std::string& w : r.window_notes) fmt::print(out, "{}\n", w);
   fmt::print(out, "model temperature and dT/dt smoothed over {:.0f} s\n",
              r.model.derivative_window_s);
@@ -432,6 +435,8 @@ FitPipelineOptions PipelineOptionsOf(const FitArgs& a) {
     throw std::invalid_argument(
         fmt::format("--latitude-deg {}: must be in -90 .. 90", *a.latitude_deg));
   o.gyro_g.fit.latitude_deg = a.latitude_deg;
+  o.gyro_rate.table_rates_dps = a.rate_table_dps;
+  o.gyro_rate.rate_tolerance = a.rate_tolerance;
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
   return o;
@@ -562,6 +567,15 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                   "Latitude of the chamber, deg (-90 .. 90): the vertical Earth rate is taken off "
                   "the gyros before G is fitted; without it G's diagonal holds it (up to 7.3e-5 "
                   "rad/s) and the Earth-rate floor is 4.2e-5 rad/s per axis");
+  sub->add_option("--rate-table-dps", args->rate_table_dps,
+                  "The rate table's rate magnitudes, deg/s, comma-separated (e.g. 50,100,200): "
+                  "fit the gyro scale factors and misalignment against T from the log's "
+                  "constant-rate steps (each matched to the nearest listed rate, refused beyond "
+                  "--rate-tolerance); docs/triad.md")
+      ->delimiter(',');
+  sub->add_option("--rate-tolerance", args->rate_tolerance,
+                  "Relative distance a step's measured rate may have from the listed rate")
+      ->capture_default_str();
   AddPositionOptions(sub, &args->positions);
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunFit(*args, global); });

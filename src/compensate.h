@@ -7,7 +7,9 @@
 /// the gyro g-sensitivity (gyro_g_io.h) the gyros also lose C(n) = G n [+ quadratic], n the row's
 /// calibrated accelerometer direction (gyro_g_pipeline.h: turns and dynamic rows), after their
 /// offset models: corrected = raw − offset(T, dT/dt) − C(n). A log without the three
-/// accelerometer axes is then refused (InputError: n unknown).
+/// accelerometer axes is then refused (InputError: n unknown). A model with the gyro scale
+/// (gyro_rate_io.h) then turns the corrected gyro vector into S(T)⁻¹ (gyro − offset − C(n)), at
+/// the end of the gyro correction.
 ///
 /// The temperature the model sees is computed exactly as `fit` computed it (model_inputs.h
 /// LogModelInputs: the channel's temperature source smoothed with the window stored in model.json,

@@ -36,6 +36,7 @@
 #include "chamber/positions.h"
 #include "chamber/segmentation.h"
 #include "gyro_g_pipeline.h"
+#include "gyro_rate_pipeline.h"
 #include "model_io.h"
 #include "prior_io.h"
 #include "thermal_models/offset_fit.h"
@@ -78,6 +79,9 @@ struct FitPipelineOptions {
   /// The gyro g-sensitivity with the triad (gyro_g_pipeline.h): mode, latitude.
   GyroGPipelineOptions gyro_g;
   chamber::PositionOptions positions;  ///< its temperature is set to the fit's source
+  /// The gyro scale factors and misalignment from rate-table steps (gyro_rate_pipeline.h), fitted
+  /// when table_rates_dps is not empty (fit --rate-table-dps).
+  GyroRatePipelineOptions gyro_rate;
   models::TrustOptions trust;
   /// A population prior (fit --prior, docs/prior.md): each channel is fitted by
   /// models::FitOffsetMap on the prior's range and terms instead of FitOffset (fit's term options
