@@ -248,11 +248,13 @@ json AttitudeJson(const Profile& p) {
                        {"up", UpJson(s.attitude)}});
     t += s.duration_s;
   }
-  return {{"reference", "sensor z up: the accelerometer offsets include g on +z"},
-          {"gravity_m_s2", kStandardGravity},
-          {"start_up", UpJson(p.start_attitude)},
-          {"turns", turns},
-          {"spins", internal::SpinsJson(p)}};
+  json out = {{"reference", "sensor z up: the accelerometer offsets include g on +z"},
+              {"gravity_m_s2", kStandardGravity},
+              {"start_up", UpJson(p.start_attitude)},
+              {"turns", turns}};
+  // Only with rate-table spins: the truths of other profiles stay as they were.
+  if (json spins = internal::SpinsJson(p); !spins.empty()) out["spins"] = std::move(spins);
+  return out;
 }
 
 json ThermometerJson(const ThermometerSpec& t) {
