@@ -75,6 +75,12 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
     fmt::print(summary, "  {}: fitted in the model but not in the log\n", chamber::ColumnName(c));
   for (chamber::Column c : r.not_fitted)
     fmt::print(summary, "  {}: not in the model, copied unchanged\n", chamber::ColumnName(c));
+  if (model.gyro_g)
+    fmt::print(summary,
+               "  gyros: also - G n (the gyro g-sensitivity, n the calibrated accelerometer "
+               "direction of each row); {} rows without an up direction (|a| below 0.1 g or not "
+               "finite) got the offset only\n",
+               r.rows_without_up);
   fmt::print(summary, "corrected log written to {}\n", a.out);
   return kExitOk;
 }
