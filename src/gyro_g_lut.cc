@@ -5,8 +5,13 @@
 namespace thermocal::cli {
 namespace {
 
-// A C float literal that reads back to the nearest float of v.
-std::string Float(double v) { return fmt::format("{:.9g}f", v); }
+// A C float literal that reads back to the nearest float of v ("1.5e-03f", "0.0f": a literal
+// without a point or exponent would be an integer, which the f suffix does not accept).
+std::string Float(double v) {
+  std::string s = fmt::format("{:.9g}", v);
+  if (s.find_first_of(".e") == std::string::npos) s += ".0";
+  return s + "f";
+}
 
 }  // namespace
 
