@@ -8,8 +8,11 @@
 #include <ceres/gradient_checker.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
+#include <vector>
 
 #include "jacobian_check.h"
 #include "thermal_models/internal/offset_costs.h"
@@ -229,6 +232,70 @@ TEST(OffsetCosts, GradientCheckerAcceptsEveryCost) {
       OffsetResidual::Create(&m, 5.0, 0.01, 100.0, 0.25, 2.0));
   ASSERT_TRUE(cost->Evaluate(blocks, &r, nullptr));
   EXPECT_NEAR(r, 2.0 * (0.25 - m.Offset(5.0, 0.01, 100.0)), kTol);
+}
+
+// The fit's cost (OffsetResiduals: one block of many observations, analytic Jacobian) against
+// the autodiff reference OffsetResidual observation by observation: residuals and Jacobians to
+// rounding (kTol; the Jacobian relative to its largest entry: analytic and automatic derivatives
+// round differently, and the compiler may fuse the dual numbers' multiply-adds otherwise); then its
+// Jacobian against numeric differentiation (GradientChecker, Ridders, relative precision 1e-8).
+// Different parameters than the model's own, since the fit evaluates at trial points.
+TEST(OffsetCosts, BlockOfObservationsMatchesAutodiffResidual) {
+  const OffsetModel m = RandomModel(kFull, 31);
+  FitData d;
+  std::vector<double> sqrt_w;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 40; ++i) {
+    const double temp = 10.0 + 25.0 * u(rng), dtdt = 0.05 * (u(rng) - 0.5);
+    d.Push(900.0 + 10.0 * i, temp, dtdt, u(rng) - 0.5, 10, 0.0, 0, i / 10, Branch::kHeating);
+    sqrt_w.push_back(0.5 + u(rng));
+  }
+  std::vector<double> p = RandomModel(kFull, 37).parameters();
+  const int np = m.layout().size();
+  const double* blocks[] = {p.data()};
+  OffsetResiduals all(&m, &d, sqrt_w.data(), 0, d.size());
+  ASSERT_EQ(all.num_residuals(), 40);
+  std::vector<double> r(d.size()), jac(d.size() * static_cast<std::size_t>(np));
+  double* jacs[] = {jac.data()};
+  ASSERT_TRUE(all.Evaluate(blocks, r.data(), jacs));
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    std::unique_ptr<ceres::CostFunction> ref(OffsetResidual::Create(
+        &m, d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i], d.value[i], sqrt_w[i]));
+    double ri = 0;
+    std::vector<double> ji(static_cast<std::size_t>(np));
+    double* jis[] = {ji.data()};
+    ASSERT_TRUE(ref->Evaluate(blocks, &ri, jis));
+    EXPECT_NEAR(r[i], ri, kTol) << i;
+    double big = 0;
+    for (double v : ji) big = std::max(big, std::abs(v));
+    for (int k = 0; k < np; ++k)
+      EXPECT_NEAR(jac[i * static_cast<std::size_t>(np) + static_cast<std::size_t>(k)], ji[k],
+                  kTol * big)
+          << "observation " << i << " parameter " << m.layout().Name(k);
+  }
+  // ValueAndGradient is Evaluate and Gradient in one (the same operations; to rounding, since
+  // the compiler may fuse multiply-adds differently in each).
+  std::vector<double> g1(static_cast<std::size_t>(np)), g2(g1.size());
+  for (std::size_t i = 0; i < d.size(); ++i) {
+    const double v =
+        m.ValueAndGradient(p.data(), d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i], g1.data());
+    EXPECT_NEAR(v, m.Evaluate(p.data(), d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i]), kTol);
+    m.Gradient(p.data(), d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i], g2.data());
+    for (int k = 0; k < np; ++k)
+      EXPECT_NEAR(g1[static_cast<std::size_t>(k)], g2[static_cast<std::size_t>(k)], kTol);
+  }
+  // One observation's block (the robust-loss case) is that observation's row.
+  OffsetResiduals one(&m, &d, sqrt_w.data(), 7, 8);
+  double r7 = 0;
+  ASSERT_TRUE(one.Evaluate(blocks, &r7, nullptr));
+  EXPECT_EQ(r7, r[7]);
+  ceres::NumericDiffOptions nd;
+  nd.ridders_relative_initial_step_size = 1e-3;
+  ceres::GradientChecker checker(
+      &one, static_cast<const std::vector<const ceres::Manifold*>*>(nullptr), nd);
+  ceres::GradientChecker::ProbeResults results;
+  EXPECT_TRUE(checker.Probe(blocks, 1e-8, &results)) << results.error_log;
 }
 
 }  // namespace

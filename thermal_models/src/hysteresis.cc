@@ -43,12 +43,26 @@ double RobustSigmaOfDifferences(std::vector<double> d) {
   return MadSigmaInPlace(d) / std::numbers::sqrt2;
 }
 
+// The smallest z (to 1e-15 relative) at which std::erf returns exactly 1: beyond it a term of
+// LogCdfMax is log(1) = 0 and need not be computed (the sum is the same double).
+double ErfSaturation() {
+  double lo = 1.0, hi = 10.0;
+  for (int it = 0; it < 200 && hi - lo > 1e-15 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (std::erf(mid) == 1.0 ? hi : lo) = mid;
+  }
+  return hi;
+}
+
 /// log P(max_b |X_b| <= x) for X_b ~ N(0, s_b^2).
 double LogCdfMax(std::span<const double> scales, double x) {
+  static const double kErfOne = ErfSaturation();
   double s = 0.0;
   for (double sb : scales) {
     if (sb <= 0.0) continue;
-    const double p = std::erf(x / (sb * std::numbers::sqrt2));
+    const double z = x / (sb * std::numbers::sqrt2);
+    if (z >= kErfOne) continue;  // erf(z) == 1: log 1 = 0
+    const double p = std::erf(z);
     if (p <= 0.0) return -std::numeric_limits<double>::infinity();
     s += std::log(p);
   }
@@ -147,9 +161,13 @@ double ExpectedMaxAbsNormal(std::span<const double> scales) {
   constexpr int kIntervals = 4000;
   const double h = upper / kIntervals;
   double sum = 0.0;
+  // Once every erf of LogCdfMax is exactly 1 (its sum exactly 0) the integrand is exactly 0 from
+  // there on (erf only grows with x): the loop stops with the same sum.
   for (int i = 0; i <= kIntervals; ++i) {
     const double x = i * h;
-    const double f = 1.0 - std::exp(LogCdfMax(scales, x));
+    const double log_cdf = LogCdfMax(scales, x);
+    if (i > 0 && log_cdf == 0.0) break;
+    const double f = 1.0 - std::exp(log_cdf);
     const double w = (i == 0 || i == kIntervals) ? 1.0 : (i % 2 == 1 ? 4.0 : 2.0);
     sum += w * f;
   }

@@ -63,7 +63,12 @@ double ConditionOf(const Eigen::MatrixXd& r) {
   return smin > 0 ? s[0] / smin : std::numeric_limits<double>::infinity();
 }
 
-WlsSolution SolveWls(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const Eigen::VectorXd& w) {
+namespace {
+
+// The weighted least-squares solution of SolveWls, and (when `condition` is not null) the
+// condition number of the column-equilibrated sqrt(W) X.
+Eigen::VectorXd SolveScaled(const Eigen::MatrixXd& x, const Eigen::VectorXd& y,
+                            const Eigen::VectorXd& w, double* condition) {
   const Eigen::VectorXd sw = w.cwiseSqrt();
   Eigen::MatrixXd a = sw.asDiagonal() * x;
   Eigen::VectorXd scale(a.cols());
@@ -73,17 +78,27 @@ WlsSolution SolveWls(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const E
   }
   a = a * scale.asDiagonal();
   Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
+  if (condition) {
+    const Eigen::MatrixXd r = qr.matrixR().topRows(a.cols()).triangularView<Eigen::Upper>();
+    *condition = ConditionOf(r);
+  }
+  return scale.asDiagonal() * qr.solve(sw.cwiseProduct(y));
+}
+
+}  // namespace
+
+WlsSolution SolveWls(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const Eigen::VectorXd& w) {
   WlsSolution s;
-  const Eigen::MatrixXd r = qr.matrixR().topRows(a.cols()).triangularView<Eigen::Upper>();
-  s.condition_number = ConditionOf(r);
-  s.beta = scale.asDiagonal() * qr.solve(sw.cwiseProduct(y));
+  s.beta = SolveScaled(x, y, w, &s.condition_number);
   return s;
 }
 
+// The same solution as SolveWls without its condition number (an SVD this caller does not need:
+// the observability checks call it for every polynomial order of every fit).
 double IndependentRms(const Eigen::MatrixXd& x, const Eigen::VectorXd& v,
                       const Eigen::VectorXd& w) {
-  const WlsSolution s = SolveWls(x, v, w);
-  const Eigen::VectorXd r = v - x * s.beta;
+  const Eigen::VectorXd beta = SolveScaled(x, v, w, nullptr);
+  const Eigen::VectorXd r = v - x * beta;
   return std::sqrt(r.cwiseProduct(r).dot(w) / w.sum());
 }
 

@@ -86,6 +86,11 @@ double OffsetModel::Offset(double temp_c, double dtdt_c_per_s, double time_s,
 
 void OffsetModel::Gradient(double temp_c, double dtdt_c_per_s, double time_s,
                            double* d_offset_d_params) const {
+  Gradient(parameters_.data(), temp_c, dtdt_c_per_s, time_s, d_offset_d_params);
+}
+
+void OffsetModel::Gradient(const double* p, double temp_c, double dtdt_c_per_s, double time_s,
+                           double* d_offset_d_params) const {
   const OffsetTerms& t = terms();
   // The dT/dt polynomial may be of a higher order than the temperature polynomial (poly1+dtdt2).
   double basis[kMaxPolyOrder + 1];
@@ -94,9 +99,9 @@ void OffsetModel::Gradient(double temp_c, double dtdt_c_per_s, double time_s,
   for (int j = 0; j < t.num_dtdt(); ++j)
     d_offset_d_params[layout_.Dtdt(j)] = dtdt_c_per_s * basis[j];
   for (int i = 0; i < t.rbf_count; ++i) {
-    const double w = parameters_[layout_.RbfWeight(i)];
-    const double mu = parameters_[layout_.RbfCentre(i)];
-    const double s = parameters_[layout_.RbfWidth(i)];
+    const double w = p[layout_.RbfWeight(i)];
+    const double mu = p[layout_.RbfCentre(i)];
+    const double s = p[layout_.RbfWidth(i)];
     const double u = (temp_c - mu) / s;
     const double g = std::exp(-0.5 * u * u);
     d_offset_d_params[layout_.RbfWeight(i)] = g;
@@ -104,6 +109,36 @@ void OffsetModel::Gradient(double temp_c, double dtdt_c_per_s, double time_s,
     d_offset_d_params[layout_.RbfWidth(i)] = w * g * u * u / s;
   }
   if (t.drift) d_offset_d_params[layout_.Drift()] = time_s - time_origin_s_;
+}
+
+double OffsetModel::ValueAndGradient(const double* p, double temp_c, double dtdt_c_per_s,
+                                     double time_s, double* d_offset_d_params) const {
+  const OffsetTerms& t = terms();
+  const double x = scale_.ToX(temp_c);
+  double basis[kMaxPolyOrder + 1];
+  ChebyshevValues(x, std::max(t.num_poly(), t.num_dtdt()), basis);
+  for (int k = 0; k < t.num_poly(); ++k) d_offset_d_params[layout_.Poly(k)] = basis[k];
+  for (int j = 0; j < t.num_dtdt(); ++j)
+    d_offset_d_params[layout_.Dtdt(j)] = dtdt_c_per_s * basis[j];
+  // The value as Evaluate<double> computes it (Clenshaw sums, then the terms in its order).
+  double out = ChebyshevSum(x, t.num_poly(), p + layout_.Poly(0));
+  if (t.has_dtdt()) out += dtdt_c_per_s * ChebyshevSum(x, t.num_dtdt(), p + layout_.Dtdt(0));
+  for (int i = 0; i < t.rbf_count; ++i) {
+    const double w = p[layout_.RbfWeight(i)];
+    const double mu = p[layout_.RbfCentre(i)];
+    const double s = p[layout_.RbfWidth(i)];
+    const double u = (temp_c - mu) / s;
+    const double g = std::exp(-0.5 * u * u);
+    out += w * g;
+    d_offset_d_params[layout_.RbfWeight(i)] = g;
+    d_offset_d_params[layout_.RbfCentre(i)] = w * g * u / s;
+    d_offset_d_params[layout_.RbfWidth(i)] = w * g * u * u / s;
+  }
+  if (t.drift) {
+    out += p[layout_.Drift()] * (time_s - time_origin_s_);
+    d_offset_d_params[layout_.Drift()] = time_s - time_origin_s_;
+  }
+  return out;
 }
 
 double OffsetModel::OffsetStdDev(double temp_c, double dtdt_c_per_s, double time_s) const {

@@ -93,17 +93,19 @@ CeresOutcome SolveCeres(const FitData& d, const Eigen::VectorXd& w, OffsetModel*
   const OffsetTerms& terms = model->terms();
   const TemperatureScale& scale = model->scale();
   ceres::Problem problem;
-  std::vector<double> loss_scale(d.size(), 0.0);
-  for (std::size_t i = 0; i < d.size(); ++i) {
-    const double sw = std::sqrt(w[static_cast<Eigen::Index>(i)]);
-    ceres::LossFunction* lf = nullptr;
-    if (loss != RobustLoss::kNone) {
-      loss_scale[i] = o.loss_scale * sample_sigma / std::sqrt(d.count[i]) * sw;
-      lf = MakeLoss(loss, loss_scale[i]);
+  std::vector<double> loss_scale(d.size(), 0.0), sqrt_w(d.size());
+  for (std::size_t i = 0; i < d.size(); ++i) sqrt_w[i] = std::sqrt(w[static_cast<Eigen::Index>(i)]);
+  // One block of every observation, or (a robust loss acts on a block's squared norm) one block
+  // per observation with its own loss scale.
+  if (loss == RobustLoss::kNone) {
+    problem.AddResidualBlock(new OffsetResiduals(model, &d, sqrt_w.data(), 0, d.size()), nullptr,
+                             p.data());
+  } else {
+    for (std::size_t i = 0; i < d.size(); ++i) {
+      loss_scale[i] = o.loss_scale * sample_sigma / std::sqrt(d.count[i]) * sqrt_w[i];
+      problem.AddResidualBlock(new OffsetResiduals(model, &d, sqrt_w.data(), i, i + 1),
+                               MakeLoss(loss, loss_scale[i]), p.data());
     }
-    problem.AddResidualBlock(
-        OffsetResidual::Create(model, d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i], d.value[i], sw),
-        lf, p.data());
   }
   if (terms.has_rbf()) {
     const double lambda = o.rbf_weight_ridge * w.sum();

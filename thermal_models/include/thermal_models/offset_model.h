@@ -169,6 +169,14 @@ class OffsetModel {
   /// design matrix is made of them (thermal_models/src/linear_design.h), so the basis is written
   /// here only.
   void Gradient(double temp_c, double dtdt_c_per_s, double time_s, double* d_offset_d_params) const;
+  /// The same at the parameters `p` (layout().size() of them) instead of the stored ones.
+  void Gradient(const double* p, double temp_c, double dtdt_c_per_s, double time_s,
+                double* d_offset_d_params) const;
+  /// Evaluate(p, ...) (the same operations in the same order, so the same double) and
+  /// Gradient(p, ...) together, each Gaussian computed once: the fit's residuals and analytic
+  /// Jacobian (internal/offset_costs.h OffsetResiduals).
+  double ValueAndGradient(const double* p, double temp_c, double dtdt_c_per_s, double time_s,
+                          double* d_offset_d_params) const;
 
   /// Steady-state curve [U]: Tdot = 0 and no drift (the drift term is evaluated at t = t0).
   double SteadyState(double temp_c, double* d_offset_d_params = nullptr) const {

@@ -1,13 +1,18 @@
 #pragma once
 /// \file offset_costs.h
-/// \brief Ceres cost functors of the offset fit (used by offset_fit.cc and the Jacobian tests).
+/// \brief Ceres cost functions of the offset fit (offset_solve.cc) and the Jacobian tests.
 ///
-/// Both act on ONE parameter block: the model's flat parameter vector (OffsetModel layout), so the
-/// Jacobians come from the same templated OffsetModel::Evaluate that every other user calls.
+/// All act on ONE parameter block: the model's flat parameter vector (OffsetModel layout). The
+/// fit's residuals (OffsetResiduals) use the analytic OffsetModel::Gradient; OffsetResidual, the
+/// same residual by automatic differentiation of the templated OffsetModel::Evaluate, is the
+/// reference the tests check it against.
 /// Requires Ceres (thermal_models links it privately; tests link it themselves).
 
 #include <ceres/ceres.h>
 
+#include <cstddef>
+
+#include "thermal_models/fit_data.h"
 #include "thermal_models/offset_model.h"
 
 namespace thermocal::models {
@@ -43,6 +48,52 @@ struct OffsetResidual {
  private:
   const OffsetModel* model_;
   const double temp_c_, dtdt_c_per_s_, time_s_, value_, sqrt_weight_;
+};
+
+/// r_i = sqrt(w_i) * (y_i - offset(T_i, Tdot_i, t_i; p)) for the observations [begin, end) of
+/// `data`, as one residual block, with the analytic Jacobian (OffsetModel::ValueAndGradient at p):
+/// the fit's cost (offset_solve.cc). Mathematically OffsetResidual's residuals and derivatives (the
+/// test checks both against it and against central differences), without the per-observation
+/// blocks and dual numbers: the Jacobian of 824 observations and 15 parameters costs ~50 us
+/// instead of ~5 ms. Without a robust loss the fit makes one block of all observations; a loss
+/// acts on a block's squared norm, so with one each observation is its own block (end = begin+1).
+class OffsetResiduals final : public ceres::CostFunction {
+ public:
+  /// `model` (its layout, scale and time origin), `data` and `sqrt_weight` (data.size() values)
+  /// must outlive the cost function.
+  OffsetResiduals(const OffsetModel* model, const FitData* data, const double* sqrt_weight,
+                  std::size_t begin, std::size_t end)
+      : model_(model), data_(data), sqrt_weight_(sqrt_weight), begin_(begin), end_(end) {
+    mutable_parameter_block_sizes()->push_back(model->layout().size());
+    set_num_residuals(static_cast<int>(end - begin));
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const double* p = parameters[0];
+    const std::size_t np = static_cast<std::size_t>(model_->layout().size());
+    double* jac = jacobians != nullptr ? jacobians[0] : nullptr;
+    const FitData& d = *data_;
+    for (std::size_t i = begin_, k = 0; i < end_; ++i, ++k) {
+      const double sw = sqrt_weight_[i];
+      if (jac == nullptr) {
+        residuals[k] =
+            sw * (d.value[i] - model_->Evaluate(p, d.temp_c[i], d.dtdt_c_per_s[i], d.time_s[i]));
+        continue;
+      }
+      double* row = jac + k * np;
+      residuals[k] = sw * (d.value[i] - model_->ValueAndGradient(p, d.temp_c[i], d.dtdt_c_per_s[i],
+                                                                 d.time_s[i], row));
+      for (std::size_t j = 0; j < np; ++j) row[j] *= -sw;
+    }
+    return true;
+  }
+
+ private:
+  const OffsetModel* model_;
+  const FitData* data_;
+  const double* sqrt_weight_;
+  std::size_t begin_, end_;
 };
 
 /// Ridge prior on the RBF weights: r_i = sqrt(lambda) * w_i, one residual per RBF. Keeps an RBF
