@@ -19,8 +19,11 @@
 #include "batch.h"
 #include "batch_manifest.h"
 #include "chamber/output_file.h"
+#include "chamber/output_guard.h"
+#include "command_line.h"
 #include "commands.h"
 #include "fleet_html.h"
+#include "fleet_prior.h"
 #include "progress.h"
 
 namespace thermocal::cli {
@@ -30,7 +33,10 @@ struct BatchArgs {
   std::string manifest, out, spec;
   int jobs = 0;  // 0: the machine's cores
   bool force = false, merge = false;
-  std::string shard;  // "K/N"
+  std::string shard;      // "K/N"
+  std::string prior_out;  // "": no prior
+  int prior_order = 3;
+  std::string prior_dtdt_order = "0";
 };
 
 // --shard K/N (1 <= K <= N) as 0-based index and count.
@@ -94,12 +100,28 @@ std::string WriteFleet(const Manifest& manifest, const BatchOptions& o, const Ba
   return out + "/fleet.json";
 }
 
+// --prior-out: the population prior of the units in DIR, exactly what `thermocal fleet DIR`
+// learns (fleet_prior.h; only the command line in its provenance differs).
+void WritePrior(const BatchArgs& a, const FleetOptions& options) {
+  if (a.prior_out.empty()) return;
+  const FleetPrior learned = LearnFleetPrior({a.out}, options);
+  std::vector<chamber::RolePath> ins;
+  for (const FleetUnit& u : learned.units) ins.push_back({"model", u.path});
+  chamber::RefuseOutputsOverInputs(ins, {{"--prior-out", a.prior_out}});
+  PriorFile prior = learned.prior;
+  prior.command_line = InvocationCommandLine("thermocal batch");
+  WritePriorFile(a.prior_out, prior);
+  fmt::print("{}", FleetPriorSummary(learned, a.prior_out));
+}
+
 // --merge: fleet.json and fleet.html from the units' unit.json files (shards run into one
 // directory).
-int Merge(const Manifest& manifest, const BatchOptions& o, const BatchArgs& a) {
+int Merge(const Manifest& manifest, const BatchOptions& o, const BatchArgs& a,
+          const FleetOptions& prior) {
   const BatchResult r = MergeBatch(manifest, o);
   FleetFamily family;
   PrintCounts(r, WriteFleet(manifest, o, r, a.out, &family), &family);
+  WritePrior(a, prior);
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }
 
@@ -114,9 +136,16 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
   o.thermocal = SelfPath();
   if (!a.shard.empty()) std::tie(o.shard_index, o.shard_count) = ParseShard(a.shard);
   if (a.merge && !a.shard.empty()) throw std::invalid_argument("--merge takes no --shard");
+  if (!a.prior_out.empty() && o.shard_count > 1)
+    throw std::invalid_argument(
+        "--prior-out needs every unit: give it to the --merge after the shards, not to a shard");
   std::string why;
   if (!o.IsValid(&why)) throw std::invalid_argument(why);
-  if (a.merge) return Merge(manifest, o, a);
+  FleetOptions prior;
+  prior.poly_order = a.prior_order;
+  prior.dtdt_order = ParsePriorDtdtOrder(a.prior_dtdt_order, "--prior-dtdt-order");
+  if (!prior.IsValid(&why)) throw std::invalid_argument(why);
+  if (a.merge) return Merge(manifest, o, a, prior);
   progress.Step("batch: {} units from {}, {} at a time, into {}", manifest.units.size(), a.manifest,
                 o.jobs, a.out);
   struct sigaction sa {};
@@ -145,6 +174,7 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
   if (o.shard_count > 1) fmt::print("shard {}/{}: ", o.shard_index + 1, o.shard_count);
   PrintCounts(r, fleet, o.shard_count == 1 ? &family : nullptr);
   if (r.interrupted) return kExitError;
+  WritePrior(a, prior);
   return r.Count("pass") == r.units.size() ? kExitOk : kExitValidationFailed;
 }
 
@@ -174,6 +204,15 @@ void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& tab
   sub->add_flag("--merge", args->merge,
                 "Run nothing: write DIR/fleet.json and DIR/fleet.html from the units' unit.json "
                 "files (after the shards)");
+  sub->add_option("--prior-out", args->prior_out,
+                  "Also learn the population prior of the units (as thermocal fleet DIR does) "
+                  "into this file (prior.json; docs/prior.md); with --merge after shards");
+  sub->add_option("--prior-order", args->prior_order,
+                  "--prior-out: Chebyshev order of the common steady-state basis (default 3)")
+      ->capture_default_str();
+  sub->add_option("--prior-dtdt-order", args->prior_dtdt_order,
+                  "--prior-out: order of the common dT/dt basis: 0, 1, 2 or off (default 0)")
+      ->capture_default_str();
   table.emplace_back(sub, [args, &global] { return RunBatchCommand(*args, global); });
 }
 

@@ -7,30 +7,21 @@
 // Exit 0 on success, 2 on bad input (no file written).
 #include <fmt/core.h>
 
-#include <algorithm>
-#include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <memory>
-#include <set>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "chamber/file_text.h"
-#include "chamber/input_error.h"
 #include "chamber/output_file.h"
 #include "chamber/output_guard.h"
 #include "command_line.h"
 #include "commands.h"
-#include "model_io.h"
-#include "prior_io.h"
+#include "fleet_prior.h"
 #include "progress.h"
 
 namespace thermocal::cli {
 namespace {
-
-namespace fs = std::filesystem;
-using chamber::InputError;
 
 struct FleetArgs {
   std::vector<std::string> inputs;
@@ -39,116 +30,24 @@ struct FleetArgs {
   std::string dtdt_order = "0";
 };
 
-struct ModelPath {
-  std::string name, path;
-};
-
-// The last component of directory `p` ("fleet/unit01/" -> "unit01").
-std::string DirectoryName(const fs::path& p) {
-  fs::path a = fs::absolute(p).lexically_normal();
-  if (a.filename().empty()) a = a.parent_path();
-  return a.filename().string();
-}
-
-// The model files the arguments name (see the file comment); `skipped` receives the batch
-// subdirectories without a model.json.
-std::vector<ModelPath> ModelPaths(const std::vector<std::string>& inputs,
-                                  std::vector<std::string>* skipped) {
-  std::vector<ModelPath> out;
-  for (const std::string& in : inputs) {
-    std::error_code ec;
-    const fs::path p(in);
-    if (fs::is_directory(p, ec)) {
-      if (fs::is_regular_file(p / "model.json", ec)) {
-        out.push_back({DirectoryName(p), (p / "model.json").string()});
-        continue;
-      }
-      std::vector<fs::path> subs;
-      std::error_code list_ec;
-      for (const auto& e : fs::directory_iterator(p, list_ec)) {
-        std::error_code entry_ec;
-        if (e.is_directory(entry_ec) && e.path().filename().string().front() != '.')
-          subs.push_back(e.path());  // hidden ones are a batch's temporaries, not units
-      }
-      if (list_ec) throw InputError(in, "cannot list the directory: " + list_ec.message());
-      std::sort(subs.begin(), subs.end());
-      for (const fs::path& s : subs) {
-        if (fs::is_regular_file(s / "model.json", ec))
-          out.push_back({s.filename().string(), (s / "model.json").string()});
-        else
-          skipped->push_back(s.string());
-      }
-      if (subs.empty()) throw InputError(in, "neither model.json nor unit directories in it");
-    } else if (fs::is_regular_file(p, ec)) {
-      const std::string name = p.filename() == "model.json"
-                                   ? DirectoryName(fs::absolute(p).parent_path())
-                                   : chamber::FileStem(in);
-      out.push_back({name, in});
-    } else {
-      throw InputError(in, "no such file or directory");
-    }
-  }
-  std::set<std::string> names;
-  for (const ModelPath& m : out)
-    if (!names.insert(m.name).second)
-      throw InputError(m.path, fmt::format("a second unit named \"{}\": unit names must be unique "
-                                           "(give the model files of distinct units)",
-                                           m.name));
-  return out;
-}
-
-int ParseDtdtOrder(const std::string& s) {
-  if (s == "off") return -1;
-  if (s == "0" || s == "1" || s == "2") return s[0] - '0';
-  throw std::invalid_argument("--dtdt-order " + s + ": expected 0, 1, 2 or off");
-}
-
 int RunFleet(const FleetArgs& a, const GlobalOptions& global) {
   const Progress progress(global);
   FleetOptions o;
   o.poly_order = a.order;
-  o.dtdt_order = ParseDtdtOrder(a.dtdt_order);
-  std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument(why);
-  std::vector<std::string> skipped;
-  const std::vector<ModelPath> paths = ModelPaths(a.inputs, &skipped);
+  o.dtdt_order = ParsePriorDtdtOrder(a.dtdt_order, "--dtdt-order");
+  const FleetPrior learned = LearnFleetPrior(a.inputs, o);
   std::vector<chamber::RolePath> ins;
-  for (const ModelPath& m : paths) ins.push_back({"model", m.path});
+  for (const FleetUnit& u : learned.units) ins.push_back({"model", u.path});
   chamber::RefuseOutputsOverInputs(ins, {{"--out", a.out}});
-  for (const std::string& s : skipped)
+  for (const std::string& s : learned.skipped)
     progress.Step("skipped {}: no model.json (a failed or unfinished unit)", s);
-  std::vector<FleetUnit> units;
-  for (const ModelPath& m : paths) {
-    FleetUnit u;
-    u.name = m.name;
-    u.path = m.path;
-    u.model = ReadModelFile(m.path, &u.sha256);
-    units.push_back(std::move(u));
-  }
-  progress.Step("learning the prior of {} units ({} skipped)", units.size(), skipped.size());
-  PriorFile prior = LearnPrior(units, o);
+  progress.Step("learned the prior of {} units ({} skipped)", learned.units.size(),
+                learned.skipped.size());
+  PriorFile prior = learned.prior;
   prior.command_line = InvocationCommandLine("thermocal fleet");
   WritePriorFile(a.out, prior);
   FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;
-  fmt::print(
-      summary,
-      "prior of {} units ({}), range [{:.2f}, {:.2f}] degC, {} on Chebyshev "
-      "order {}{}\n",
-      units.size(), prior.sensor_type.Describe(), prior.range.t_min_c, prior.range.t_max_c,
-      prior.channels.size() == 1 ? "1 channel" : fmt::format("{} channels", prior.channels.size()),
-      prior.poly_order,
-      prior.dtdt_order >= 0 ? fmt::format(", dT/dt order {}", prior.dtdt_order) : "");
-  if (!skipped.empty())
-    fmt::print(summary, "  {} directories without model.json skipped (named on stderr)\n",
-               skipped.size());
-  for (const PriorChannel& c : prior.channels) {
-    std::string sd;
-    for (Eigen::Index k = 0; k < c.prior.covariance.rows(); ++k)
-      sd += fmt::format(" {:.3g}", std::sqrt(c.prior.covariance(k, k)));
-    fmt::print(summary, "  {}: shrinkage {:.2f}, standard deviations{}\n",
-               chamber::ColumnName(c.channel), c.prior.shrinkage, sd);
-  }
-  fmt::print(summary, "prior written to {}\n", a.out);
+  fmt::print(summary, "{}", FleetPriorSummary(learned, a.out));
   return kExitOk;
 }
 
