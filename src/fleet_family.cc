@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace thermocal::cli {
 namespace {
@@ -33,49 +34,103 @@ std::pair<double, double> RateCoefficient(const models::OffsetModel& m,
   return {mean, var >= 0 ? std::sqrt(var) : kNaN};
 }
 
-// One channel's input over the units that fitted it; false (and a note) when their calibrated
-// ranges overlap too little.
+// The triad's offset parameter of accelerometer channel `c` (kOffsetX, Y, Z).
+models::TriadParameter TriadOffset(chamber::Column c) {
+  return static_cast<models::TriadParameter>(
+      static_cast<int>(models::TriadParameter::kOffsetX) +
+      (static_cast<int>(c) - static_cast<int>(chamber::Column::kAccelX)));
+}
+
+bool IsAccel(chamber::Column c) {
+  return c == chamber::Column::kAccelX || c == chamber::Column::kAccelY ||
+         c == chamber::Column::kAccelZ;
+}
+
+// Which units channel `c` is assessed over: those that fitted it as a channel, or, for an
+// accelerometer channel, those calibrated by the triad (a turned unit: model.json "triad", whose
+// b(T) is its offset; triad_io.h). The two are not comparable (a single-orientation unit's
+// accelerometer offset holds its share of gravity, the triad's b(T) does not): the larger group
+// is assessed (ties: the channel fits) and a note names the other. *triad: the triad group.
+std::vector<std::size_t> ChannelUnits(chamber::Column c,
+                                      const std::vector<std::optional<ModelFile>>& models,
+                                      bool* triad, std::string* note) {
+  std::vector<std::size_t> fitted, turned;
+  for (std::size_t u = 0; u < models.size(); ++u) {
+    if (!models[u]) continue;
+    if (models[u]->Find(c))
+      fitted.push_back(u);
+    else if (IsAccel(c) && models[u]->accel_triad)
+      turned.push_back(u);
+  }
+  *triad = turned.size() > fitted.size();
+  if (!fitted.empty() && !turned.empty())
+    *note = fmt::format(
+        "{}: {} units calibrated by the accelerometer triad (offset b(T)) and {} fitted per "
+        "channel in one orientation (offset with its share of gravity) are not comparable; "
+        "assessed over the {} only",
+        chamber::ColumnName(c), turned.size(), fitted.size(),
+        *triad ? "triad units" : "single-orientation units");
+  return *triad ? turned : fitted;
+}
+
+// Unit `m`'s curve, its standard error, rate and residual on the grid: its channel model, or the
+// triad's b(T) with its standard error, no dT/dt term, and the triad's norm residual RMS.
+void AddUnit(const ModelFile& mf, chamber::Column c, bool triad, models::FleetChannelInput* in) {
+  std::vector<double> curve;
+  double e2 = 0;
+  for (double t : in->grid_c) {
+    double e = 0;
+    if (triad) {
+      curve.push_back(mf.accel_triad->model.ParameterAt(TriadOffset(c), t));
+      e = mf.accel_triad->ParameterSigma(TriadOffset(c), t);
+    } else {
+      curve.push_back(mf.Find(c)->model.SteadyState(t));
+      e = mf.Find(c)->model.SteadyStateStdDev(t);
+    }
+    e2 += std::isfinite(e) ? e * e : 0.0;
+  }
+  in->curves.push_back(std::move(curve));
+  in->curve_sigma.push_back(std::sqrt(e2 / static_cast<double>(kFleetGridPoints)));
+  const auto [r, f] =
+      triad ? std::pair{kNaN, kNaN} : RateCoefficient(mf.Find(c)->model, in->grid_c);
+  in->rate.push_back(r);
+  in->rate_sigma.push_back(f);
+  in->residual_rms.push_back(triad ? mf.accel_triad->residual_rms_m_s2 : mf.Find(c)->residual_rms);
+}
+
+// One channel's input over its units (ChannelUnits); false (and a note) when they are too few or
+// their calibrated ranges overlap too little.
 bool ChannelInput(chamber::Column c, const std::vector<std::optional<ModelFile>>& models,
                   FleetFamilyChannel* out, std::string* note) {
   double lo = -std::numeric_limits<double>::infinity(), hi = -lo;
-  for (std::size_t u = 0; u < models.size(); ++u) {
-    const ChannelModel* m = models[u] ? models[u]->Find(c) : nullptr;
-    if (!m) continue;
-    out->units.push_back(u);
-    lo = std::max(lo, m->model.scale().t_min_c);
-    hi = std::min(hi, m->model.scale().t_max_c);
+  bool triad = false;
+  std::string mixed;
+  out->units = ChannelUnits(c, models, &triad, &mixed);
+  for (std::size_t u : out->units) {
+    const models::TemperatureScale& sc =
+        triad ? models[u]->accel_triad->model.scale : models[u]->Find(c)->model.scale();
+    lo = std::max(lo, sc.t_min_c);
+    hi = std::min(hi, sc.t_max_c);
   }
+  *note = mixed;
   if (out->units.size() < models::kMinFleetUnits) {
-    *note = fmt::format("{}: fitted in {} units, at least {} needed", chamber::ColumnName(c),
-                        out->units.size(), models::kMinFleetUnits);
+    *note += (note->empty() ? "" : "; ") + fmt::format("{}: fitted in {} units, at least {} needed",
+                                                       chamber::ColumnName(c), out->units.size(),
+                                                       models::kMinFleetUnits);
     return false;
   }
   if (!(hi - lo >= kMinCommonSpanC)) {
-    *note = fmt::format(
-        "{}: the units' calibrated ranges overlap over {:.1f} degC only (at least "
-        "{} needed)",
-        chamber::ColumnName(c), std::max(hi - lo, 0.0), kMinCommonSpanC);
+    *note += (note->empty() ? "" : "; ") +
+             fmt::format(
+                 "{}: the units' calibrated ranges overlap over {:.1f} degC only (at least "
+                 "{} needed)",
+                 chamber::ColumnName(c), std::max(hi - lo, 0.0), kMinCommonSpanC);
     return false;
   }
   models::FleetChannelInput& in = out->input;
   for (std::size_t k = 0; k < kFleetGridPoints; ++k)
     in.grid_c.push_back(lo + (hi - lo) * static_cast<double>(k) / (kFleetGridPoints - 1));
-  for (std::size_t u : out->units) {
-    const ChannelModel& m = *models[u]->Find(c);
-    std::vector<double> curve;
-    double e2 = 0;
-    for (double t : in.grid_c) {
-      curve.push_back(m.model.SteadyState(t));
-      const double e = m.model.SteadyStateStdDev(t);
-      e2 += std::isfinite(e) ? e * e : 0.0;
-    }
-    in.curves.push_back(std::move(curve));
-    in.curve_sigma.push_back(std::sqrt(e2 / static_cast<double>(kFleetGridPoints)));
-    const auto [r, f] = RateCoefficient(m.model, in.grid_c);
-    in.rate.push_back(r);
-    in.rate_sigma.push_back(f);
-    in.residual_rms.push_back(m.residual_rms);
-  }
+  for (std::size_t u : out->units) AddUnit(*models[u], c, triad, &in);
   return true;
 }
 
@@ -130,10 +185,9 @@ FleetFamily AssessFamily(const std::vector<std::string>& units,
     FleetFamilyChannel ch;
     ch.channel = chamber::SensorChannel(i);
     std::string note;
-    if (!ChannelInput(ch.channel, models, &ch, &note)) {
-      if (!note.empty()) fam.channel_notes.push_back(note);
-      continue;
-    }
+    const bool assessed = ChannelInput(ch.channel, models, &ch, &note);
+    if (!note.empty()) fam.channel_notes.push_back(note);
+    if (!assessed) continue;
     ch.result = models::AnalyseFleetChannel(ch.input);
     for (const models::FleetFeature& f : ch.result.features)
       for (std::size_t j = 0; j < ch.units.size(); ++j) {

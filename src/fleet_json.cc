@@ -52,6 +52,16 @@ void AddReport(const nlohmann::json& report, nlohmann::json* unit) {
     }
   }
   (*unit)["channels"] = channels;
+  // A turned unit's accelerometer is calibrated by the triad (no per-channel accelerometer rows):
+  // its key metrics.
+  if (report.contains("accelerometer_triad") && report["accelerometer_triad"].is_object()) {
+    const nlohmann::json& t = report["accelerometer_triad"];
+    nlohmann::json row = nlohmann::json::object();
+    for (const char* key : {"norm_error_rms_m_s2", "norm_error_max_m_s2", "angle_error_rms_mrad",
+                            "angle_error_max_mrad", "noise_floor_rms_m_s2", "floor_ratio"})
+      if (t.contains(key)) row[key] = t[key];
+    (*unit)["accelerometer_triad"] = row;
+  }
 }
 
 }  // namespace
