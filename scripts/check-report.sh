@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
-# Opens a thermocal report (DIR/report.html) in headless Chromium and checks that it renders its
-# plots: the rendered DOM (--dump-dom) holds at least MIN_SVG <svg> elements with drawn paths, and
-# a screenshot (--screenshot) is a non-trivial PNG.
+# Opens a thermocal report (DIR/report.html, or PAGE) in headless Chromium and checks that it
+# renders its plots: the rendered DOM (--dump-dom) holds at least MIN_SVG <svg> elements with drawn
+# paths and the page's MARKER, and a screenshot (--screenshot) is a non-trivial PNG.
 #
 # Usage: scripts/check-report.sh REPORT_DIR [MIN_SVG] [SCREENSHOT.png]
 #   MIN_SVG     default 1
 #   SCREENSHOT  where to keep the screenshot (default: a temporary file, removed)
-# Environment: CHROMIUM (default: chromium, else chromium-browser).
+# Environment: CHROMIUM (default: chromium, else chromium-browser); PAGE (default report.html;
+# fleet.html for a batch's fleet summary); MARKER (default id="overall-verdict", the report's
+# verdict; id="yield" for fleet.html).
 # Exit 0 ok, 1 check failed, 2 usage error, 77 Chromium not installed (ctest/gtest: skipped).
 set -euo pipefail
 
@@ -16,7 +18,9 @@ if [ $# -lt 1 ] || [ $# -gt 3 ]; then
 fi
 dir=$1
 min_svg=${2:-1}
-html="$dir/report.html"
+page=${PAGE:-report.html}
+marker=${MARKER:-id=\"overall-verdict\"}
+html="$dir/$page"
 if [ ! -f "$html" ]; then
   echo "check-report: $html: no such file" >&2
   exit 2
@@ -52,8 +56,8 @@ if [ "$n_path" -lt "$n_svg" ]; then
   echo "check-report: the rendered DOM has only $n_path <path> elements for $n_svg plots" >&2
   exit 1
 fi
-if ! grep -q 'id="overall-verdict"' "$work/dom.html"; then
-  echo "check-report: the rendered DOM has no overall verdict" >&2
+if ! grep -qF "$marker" "$work/dom.html"; then
+  echo "check-report: the rendered DOM has no $marker" >&2
   exit 1
 fi
 

@@ -1,12 +1,15 @@
 // Out of family through the whole pipeline: simulated fleets (simulate --fleet, 8 units of the
 // bundled sensor type, 3 with a planted defect: a bump, a 5x dT/dt term, an offset step) run
 // through `thermocal batch`; the planted units are flagged out of family and no others, over
-// three seeds; merged shards give the same flags as one run; fleet.html is self-contained and
-// names every unit.
+// four seeds (seed 6: the 5x dT/dt unit is one of the few whose accel_y model keeps a dT/dt term,
+// so its coefficient is scored on the units' own standard errors; it was missed, z = 11.7 against
+// the small-fleet 13.7, before that case got the plain threshold 5); merged shards give the same
+// flags as one run; fleet.html is self-contained, names every unit and renders in headless
+// Chromium; batch --prior-out writes the prior `thermocal fleet` learns from the same directory.
 //
 // Expected false positives (docs/batch.md): at most 1e-4 per feature, 30 features per unit, so
-// <= 3e-3 per good unit; the 15 good units here would see one false flag with probability
-// <= 4.5 %. The seeds are fixed, so the test is deterministic; the count is asserted to be 0 and
+// <= 3e-3 per good unit; the 20 good units here would see one false flag with probability
+// <= 6 %. The seeds are fixed, so the test is deterministic; the count is asserted to be 0 and
 // printed. The planted defects are 10 (bump) or 25 (step) curve spreads, or 5x (dT/dt, ~27
 // spreads of that coefficient); threshold 13.7 for 8 units.
 #include <gtest/gtest.h>
@@ -18,6 +21,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <utility>
 
 #include "cli_test_util.h"
 
@@ -31,7 +35,7 @@ using thermocal::testing::Slurp;
 using thermocal::testing::TempDir;
 
 // 25 degC, down to -10 and up to 50 at 2 degC/min with soaks: 1.25 h; at 0.5 Hz, 2250 rows per
-// unit, so that the 24 units run through the pipeline in about half a minute on two idle cores.
+// unit, so that the 32 units run through the pipeline in well under a minute on two idle cores.
 constexpr const char* kProfile = R"({"format": "thermocal.profile", "version": 1, "name": "quick",
   "start_c": 25.0, "steps": [{"soak": 5}, {"ramp": -10.0, "rate_c_per_min": 2.0}, {"soak": 10},
   {"ramp": 50.0, "rate_c_per_min": 2.0}, {"soak": 10}]})";
@@ -66,7 +70,7 @@ std::map<std::string, nlohmann::json> Flags(const nlohmann::json& fleet) {
 
 TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
   std::size_t false_positives = 0, missed = 0, good = 0;
-  for (int seed : {1, 2, 3}) {
+  for (int seed : {1, 2, 3, 6}) {
     const std::string sim = Simulate(seed), out = dir_ / ("out-" + std::to_string(seed));
     const RunResult r = Batch(sim + "/manifest.csv", out);
     ASSERT_NE(r.exit_code, 2) << r.err;
@@ -120,6 +124,17 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
          at = html.find("50 % and 95 % envelopes, every unit</title>", at + 1))
       ++envelopes;
     EXPECT_EQ(envelopes, 6u);
+    // It renders in headless Chromium (scripts/check-report.sh, as report.html is checked by
+    // report_render_test): 5 plots per channel (envelopes and 4 histograms) with drawn paths, the
+    // yield table, a non-blank screenshot. Skipped (exit 77) without Chromium.
+    const std::string check =
+        "PAGE=fleet.html MARKER='id=\"yield\"' " THERMOCAL_SOURCE_DIR "/scripts/check-report.sh " +
+        out + " 30 " + (dir_ / "fleet.png") + " > " + (dir_ / "check.out") + " 2>&1";
+    const int rendered = thermocal::testing::ShellExitCode(check);
+    if (rendered != 77)
+      EXPECT_EQ(rendered, 0) << Slurp(dir_ / "check.out");
+    else
+      std::cout << "fleet.html not rendered: Chromium not installed\n";
 
     // Merged shards: the statistics are computed at merge time from all units' files. A copy of
     // the run's directory (the logs are the same, so both shards skip every unit as unchanged)
@@ -141,10 +156,36 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
       EXPECT_EQ(merged.at("units").at(i).at("out_of_family_reasons"),
                 fleet.at("units").at(i).at("out_of_family_reasons"));
     EXPECT_TRUE(fs::exists(sharded + "/fleet.html"));
+
+    // --prior-out: the prior `thermocal fleet DIR` learns from the batch's units (the same file
+    // apart from its provenance), from a run (every unit skipped as unchanged) and from --merge;
+    // a shard refuses it, having only its share of the units.
+    const auto prior_of = [&](const std::string& path) {
+      nlohmann::json j = nlohmann::json::parse(Slurp(path));
+      j.erase("provenance");
+      return j;
+    };
+    const std::string batch_prior = dir_ / "batch-prior.json", merged_prior = dir_ / "merged.json";
+    const RunResult again = Batch(sim + "/manifest.csv", out, " --prior-out " + batch_prior);
+    ASSERT_NE(again.exit_code, 2) << again.err;
+    for (const auto& [d, file] : {std::pair{out, std::string(dir_ / "fleet-prior.json")},
+                                  std::pair{sharded, std::string(dir_ / "fleet-prior-2.json")}}) {
+      const RunResult f = RunThermocal("-q fleet " + d + " --out " + file, dir_);
+      ASSERT_EQ(f.exit_code, 0) << f.err;
+    }
+    EXPECT_EQ(prior_of(batch_prior).at("units").size(), 8u);
+    EXPECT_EQ(prior_of(batch_prior), prior_of(dir_ / "fleet-prior.json"));
+    ASSERT_NE(
+        Batch(sim + "/manifest.csv", sharded, " --merge --prior-out " + merged_prior).exit_code, 2);
+    EXPECT_EQ(prior_of(merged_prior), prior_of(dir_ / "fleet-prior-2.json"));
+    const RunResult shard =
+        Batch(sim + "/manifest.csv", sharded, " --shard 1/2 --prior-out " + merged_prior);
+    EXPECT_EQ(shard.exit_code, 2);
+    EXPECT_NE(shard.err.find("--prior-out needs every unit"), std::string::npos) << shard.err;
   }
   std::cout << "good units " << good << ", false positives " << false_positives
             << ", planted units missed " << missed << "\n";
-  EXPECT_EQ(good, 15u);
+  EXPECT_EQ(good, 20u);
 }
 
 }  // namespace
