@@ -103,8 +103,7 @@ TEST(FleetOutliers, CurveFeaturesOfKnownCurves) {
 }
 
 // dT/dt: units without the term (NaN) are not scored. With most units having it, the centre is
-// their median; with fewer than half, 0 (and with fewer than 5 the floor is the scale, and the
-// threshold kMinOutlierZ).
+// their median; with fewer than half, 0 (and with fewer than 5 the floor is the scale).
 TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
   FleetChannelInput in;
   in.grid_c = {0, 10, 20};
@@ -133,17 +132,6 @@ TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
   EXPECT_DOUBLE_EQ(r.features[3].z[2], 0.5 / std::hypot(0.01, 0.01));
   EXPECT_TRUE(r.features[3].Flags(2));
   EXPECT_FALSE(r.features[3].Flags(0));
-  // With the floor alone as the scale (fewer than 5 units have the term) the threshold is the
-  // plain kMinOutlierZ, not the small-fleet q(10) = 10.6 (which allows for the uncertainty of a
-  // MAD of 10 units): z = 0.12 / hypot(0.01, 0.01) = 8.5 is out of family. Seven units with the
-  // term: their MAD is the scale, and q(10) applies.
-  EXPECT_DOUBLE_EQ(r.features[3].threshold, kMinOutlierZ);
-  in.rate[2] = 0.12;
-  r = AnalyseFleetChannel(in);
-  EXPECT_NEAR(r.features[3].z[2], 8.49, 0.01);
-  EXPECT_TRUE(r.features[3].Flags(2));
-  in.rate = {0.10, 0.11, 0.09, 0.105, 0.095, 0.10, 0.6, kNaN, kNaN, kNaN};
-  EXPECT_DOUBLE_EQ(AnalyseFleetChannel(in).features[3].threshold, OutlierThreshold(n));
 }
 
 TEST(FleetOutliers, RefusesInconsistentInput) {

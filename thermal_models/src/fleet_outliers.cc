@@ -40,10 +40,7 @@ double WithOwn(double scale, double own) {
 // The dT/dt coefficient (see the header): only units whose model has the term are scored, against
 // the median of those when at least half the units have it (else against 0: most of the fleet's
 // data need no dT/dt term), on the MAD of those when at least kMinFleetUnits have it, never below
-// the floor. The threshold is that of all n units when the scale is such a MAD; when fewer than
-// kMinFleetUnits have the term the scale is the floor alone (the units' own standard errors, not
-// a spread estimated from a few units), so the small-fleet allowance for the MAD's uncertainty
-// does not apply and the threshold is kMinOutlierZ.
+// the floor; the threshold is that of all n units.
 FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<double>& sigma,
                          double floor) {
   FleetFeature f;
@@ -53,10 +50,9 @@ FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<doub
   for (double x : rate)
     if (std::isfinite(x)) known.push_back(x);
   f.scored = known.size();
-  const bool mad = known.size() >= kMinFleetUnits;
-  f.threshold = rate.size() < kMinFleetUnits || mad ? OutlierThreshold(rate.size()) : kMinOutlierZ;
+  f.threshold = OutlierThreshold(rate.size());
   f.median = 2 * known.size() >= rate.size() ? Median(known) : 0.0;
-  f.scale = std::max(mad ? MadSigma(known) : 0.0, floor);
+  f.scale = std::max(known.size() >= kMinFleetUnits ? MadSigma(known) : 0.0, floor);
   f.z.assign(rate.size(), kNaN);
   if (f.scale > 0.0)
     for (std::size_t u = 0; u < rate.size(); ++u)

@@ -39,11 +39,7 @@
 /// (The curve features use the floor only: a curve's standard error is not that of its shape.)
 /// `shape` and `residual` are one-sided (only larger than the fleet is out of family; z < 0 is 0).
 /// A unit is out of family when any |z| exceeds OutlierThreshold(n) for the n units of the
-/// channel; for `rate` scored on the floor alone (fewer than kMinFleetUnits units have the term,
-/// so no MAD is estimated), kMinOutlierZ: the allowance of OutlierThreshold for the uncertainty of
-/// a MAD of n units does not apply to a scale made of the units' own standard errors. (This is the
-/// case where most units' model selection leaves the term out and a unit with a 5x dT/dt effect
-/// keeps it: it scored z ~ 10-12 against 13.7 in 8-unit fleets and was missed.)
+/// channel.
 ///
 /// ## Threshold
 /// OutlierThreshold(n) = max(5, q(n)) where q(n) is the |z| that a unit of a Gaussian population
