@@ -2,18 +2,9 @@
 
 #include <fmt/core.h>
 
+#include "c_literal.h"
+
 namespace thermocal::cli {
-namespace {
-
-// A C float literal that reads back to the nearest float of v ("1.5e-03f", "0.0f": a literal
-// without a point or exponent would be an integer, which the f suffix does not accept).
-std::string Float(double v) {
-  std::string s = fmt::format("{:.9g}", v);
-  if (s.find_first_of(".e") == std::string::npos) s += ".0";
-  return s + "f";
-}
-
-}  // namespace
 
 GyroGLut MakeGyroGLut(const GyroGRecord& g, double gravity_m_s2) {
   GyroGLut lut;
@@ -73,14 +64,14 @@ void AppendGyroGCHeader(const GyroGLut& lut, const std::string& p, std::string* 
       lut.worst_case_rad_s);
   o += fmt::format("static const float {}_gyro_g[3][3] = {{", p);
   for (int r = 0; r < 3; ++r)
-    o += fmt::format("{}{{{}, {}, {}}}", r ? ", " : "", Float(lut.g(r, 0)), Float(lut.g(r, 1)),
-                     Float(lut.g(r, 2)));
+    o += fmt::format("{}{{{}, {}, {}}}", r ? ", " : "", CFloatLiteral(lut.g(r, 0)),
+                     CFloatLiteral(lut.g(r, 1)), CFloatLiteral(lut.g(r, 2)));
   o += "};\n";
   if (lut.quadratic) {
     o += fmt::format("static const float {}_gyro_g_quadratic[3][5] = {{", p);
     for (std::size_t r = 0; r < 3; ++r) {
       o += r ? ", {" : "{";
-      for (std::size_t k = 0; k < 5; ++k) o += (k ? ", " : "") + Float(lut.q[r][k]);
+      for (std::size_t k = 0; k < 5; ++k) o += (k ? ", " : "") + CFloatLiteral(lut.q[r][k]);
       o += "}";
     }
     o += "};\n";
@@ -94,7 +85,7 @@ void AppendGyroGCHeader(const GyroGLut& lut, const std::string& p, std::string* 
   o += "  const float norm =\n      sqrtf(accel[0] * accel[0] + accel[1] * accel[1] + accel[2] * "
        "accel[2]);\n";
   o += "  int i;\n";
-  o += fmt::format("  if (!(norm > {})) {{\n", Float(lut.min_norm_m_s2));
+  o += fmt::format("  if (!(norm > {})) {{\n", CFloatLiteral(lut.min_norm_m_s2));
   o += "    out[0] = out[1] = out[2] = 0.0f;\n    return;\n  }\n";
   o += "  {\n    const float n[3] = {accel[0] / norm, accel[1] / norm, accel[2] / norm};\n";
   if (lut.quadratic)

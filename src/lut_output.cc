@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "c_literal.h"
 #include "chamber/input_error.h"
 #include "chamber/text_encoding.h"
 #include "channel_select.h"
@@ -40,12 +41,6 @@ bool IsCIdentifier(const std::string& s) {
   return std::all_of(s.begin(), s.end(), [](char ch) {
     return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_';
   });
-}
-
-std::string FloatLiteral(double v) {
-  std::string s = fmt::format("{:.9g}", static_cast<double>(static_cast<float>(v)));
-  if (s.find_first_of(".eE") == std::string::npos) s += ".0";
-  return s + "f";
 }
 
 /// Node ranges "0..3, 78..80" of a mask.
@@ -498,7 +493,7 @@ void AppendArray(const CHeaderParts& h, const std::string& name, const std::vect
     if (q) {
       o += fmt::format("{}", q->codes[i]);
     } else {
-      o += FloatLiteral(values[i]);
+      o += CFloatLiteral(values[i]);
     }
     if (i + 1 < values.size()) o += ",";
   }

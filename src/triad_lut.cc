@@ -6,6 +6,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "c_literal.h"
 #include "chamber/input_error.h"
 #include "lut_output.h"
 #include "thermal_models/lut.h"
@@ -17,8 +18,6 @@ using models::kNumTriadParameters;
 using models::TriadParameter;
 
 // A C float literal that reads back to the nearest float of v ("1.00213456f").
-std::string Float(double v) { return fmt::format("{:.9g}f", v); }
-
 }  // namespace
 
 std::string TriadLutColumn(int parameter) {
@@ -81,7 +80,7 @@ void AppendTriadCHeader(const TriadLut& lut, const std::string& p, const std::st
     o += fmt::format("static const float {}_{}[{}_N] = {{", p, TriadLutColumn(q), P);
     for (std::size_t i = 0; i < v.size(); ++i) {
       o += i % 6 == 0 ? "\n    " : " ";
-      o += Float(v[i]);
+      o += CFloatLiteral(v[i]);
       if (i + 1 < v.size()) o += ",";
     }
     o += "};\n";
