@@ -9,7 +9,6 @@
 
 #include <cmath>
 #include <filesystem>
-#include <numbers>
 #include <string>
 #include <vector>
 
@@ -26,7 +25,6 @@
 namespace thermocal::cli {
 namespace {
 
-constexpr double kDeg = std::numbers::pi / 180.0;
 
 chamber::SimulationResult SimulateRateRun(const std::vector<double>& soaks, std::uint64_t seed) {
   chamber::SimulationOptions o;
