@@ -487,6 +487,35 @@ int RunFit(const FitArgs& a, const GlobalOptions& global) {
   return kExitOk;
 }
 
+// The options of a turned unit: local gravity for the triad, the gyro g-sensitivity, the rate
+// table's rates.
+void AddTurnedUnitOptions(CLI::App* sub, FitArgs* args) {
+  sub->add_option("--gravity-m-s2", args->gravity_m_s2,
+                  "Local gravity for the accelerometer triad, m/s^2 (9.7 .. 9.9; a local g off by "
+                  "e reads as every scale factor off by e)")
+      ->capture_default_str();
+  AddEnumOption(
+      sub, "--gyro-g-sensitivity", &args->gyro_g,
+      "Gyro g-sensitivity with the accelerometer triad (docs/triad.md): auto (default: linear when "
+      "the triad is fitted; positions that do not span for G leave it out, and say so), linear "
+      "(b(T) + G n; refused with the reason, exit 2), quadratic (also the g^2 terms) or off",
+      EnumNames<GyroGMode>{GyroGMode::kAuto, GyroGMode::kLinear, GyroGMode::kQuadratic,
+                           GyroGMode::kOff});
+  sub->add_option("--latitude-deg", args->latitude_deg,
+                  "Latitude of the chamber, deg (-90 .. 90): the vertical Earth rate is taken off "
+                  "the gyros before G is fitted; without it G's diagonal holds it (up to 7.3e-5 "
+                  "rad/s) and the Earth-rate floor is 4.2e-5 rad/s per axis");
+  sub->add_option("--rate-table-dps", args->rate_table_dps,
+                  "The rate table's rate magnitudes, deg/s, comma-separated (e.g. 50,100,200): "
+                  "fit the gyro scale factors and misalignment against T from the log's "
+                  "constant-rate steps (each matched to the nearest listed rate, refused beyond "
+                  "--rate-tolerance); docs/triad.md")
+      ->delimiter(',');
+  sub->add_option("--rate-tolerance", args->rate_tolerance,
+                  "Relative distance a step's measured rate may have from the listed rate")
+      ->capture_default_str();
+}
+
 }  // namespace
 
 void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
@@ -552,30 +581,7 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
       "positions in the orientation with the most static data, and say so)",
       EnumNames<OrientationPolicy>{OrientationPolicy::kAuto, OrientationPolicy::kTriad,
                                    OrientationPolicy::kSingle, OrientationPolicy::kDominant});
-  sub->add_option("--gravity-m-s2", args->gravity_m_s2,
-                  "Local gravity for the accelerometer triad, m/s^2 (9.7 .. 9.9; a local g off by "
-                  "e reads as every scale factor off by e)")
-      ->capture_default_str();
-  AddEnumOption(
-      sub, "--gyro-g-sensitivity", &args->gyro_g,
-      "Gyro g-sensitivity with the accelerometer triad (docs/triad.md): auto (default: linear when "
-      "the triad is fitted; positions that do not span for G leave it out, and say so), linear "
-      "(b(T) + G n; refused with the reason, exit 2), quadratic (also the g^2 terms) or off",
-      EnumNames<GyroGMode>{GyroGMode::kAuto, GyroGMode::kLinear, GyroGMode::kQuadratic,
-                           GyroGMode::kOff});
-  sub->add_option("--latitude-deg", args->latitude_deg,
-                  "Latitude of the chamber, deg (-90 .. 90): the vertical Earth rate is taken off "
-                  "the gyros before G is fitted; without it G's diagonal holds it (up to 7.3e-5 "
-                  "rad/s) and the Earth-rate floor is 4.2e-5 rad/s per axis");
-  sub->add_option("--rate-table-dps", args->rate_table_dps,
-                  "The rate table's rate magnitudes, deg/s, comma-separated (e.g. 50,100,200): "
-                  "fit the gyro scale factors and misalignment against T from the log's "
-                  "constant-rate steps (each matched to the nearest listed rate, refused beyond "
-                  "--rate-tolerance); docs/triad.md")
-      ->delimiter(',');
-  sub->add_option("--rate-tolerance", args->rate_tolerance,
-                  "Relative distance a step's measured rate may have from the listed rate")
-      ->capture_default_str();
+  AddTurnedUnitOptions(sub, args.get());
   AddPositionOptions(sub, &args->positions);
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunFit(*args, global); });

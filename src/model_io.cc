@@ -308,6 +308,18 @@ ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
   return c;
 }
 
+// model.json's "triad" block (version 2): the accelerometer triad, the gyro g-sensitivity and
+// its note, the gyro scale; each optional except that a block without "gyro_scale" must hold the
+// accelerometer (files written before the g-sensitivity existed have neither of its keys).
+void ReadTriadBlock(const JsonField& t, ModelFile* m) {
+  if (t.Has("accelerometer") || !t.Has("gyro_scale"))
+    m->accel_triad = TriadRecordFromJson(t["accelerometer"]);
+  if (const auto g = t.Find("gyro_g_sensitivity"); g && !g->IsNull())
+    m->gyro_g = GyroGRecordFromJson(*g);
+  if (const auto note = t.Find("gyro_g_sensitivity_note")) m->gyro_g_note = note->String();
+  if (const auto g = t.Find("gyro_scale")) m->gyro_scale = GyroScaleRecordFromJson(*g);
+}
+
 }  // namespace
 
 ModelFile ModelFileFromJson(const JsonField& root) {
@@ -350,15 +362,7 @@ ModelFile ModelFileFromJson(const JsonField& root) {
   const JsonField channels = root["channels"];
   if (!channels.IsObject()) channels.Fail("expected an object keyed by channel name");
   if (!old_version)
-    if (const auto t = root.Find("triad"); t && !t->IsNull()) {
-      if (t->Has("accelerometer") || !t->Has("gyro_scale"))
-        m.accel_triad = TriadRecordFromJson((*t)["accelerometer"]);
-      // Optional (files written before the g-sensitivity existed have neither key).
-      if (const auto g = t->Find("gyro_g_sensitivity"); g && !g->IsNull())
-        m.gyro_g = GyroGRecordFromJson(*g);
-      if (const auto note = t->Find("gyro_g_sensitivity_note")) m.gyro_g_note = note->String();
-      if (const auto g = t->Find("gyro_scale")) m.gyro_scale = GyroScaleRecordFromJson(*g);
-    }
+    if (const auto t = root.Find("triad"); t && !t->IsNull()) ReadTriadBlock(*t, &m);
   if (channels.Keys().empty() && !m.accel_triad) channels.Fail("no fitted channel");
   for (const std::string& key : channels.Keys()) {
     const auto col = chamber::ColumnFromName(key);
