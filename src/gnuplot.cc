@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
@@ -185,10 +186,15 @@ std::vector<std::string> PlotBatch::ReadSvgs() const {
   std::vector<std::string> out;
   for (std::size_t i = 0; i < plots_.size(); ++i) {
     const fs::path p = dir_->path() / fmt::format("p{}.svg", i);
-    std::ifstream in(p);
-    std::string svg((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // One sized read (an istreambuf_iterator copy of the ~60 kB files cost 4 % of a fleet unit's
+    // validate).
+    std::ifstream in(p, std::ios::binary | std::ios::ate);
+    if (!in) throw std::runtime_error("gnuplot wrote no " + p.string());
+    std::string svg(static_cast<std::size_t>(std::max<std::streamoff>(0, in.tellg())), '\0');
+    in.seekg(0);
+    in.read(svg.data(), static_cast<std::streamsize>(svg.size()));
+    if (!in && !svg.empty()) throw std::runtime_error("gnuplot output " + p.string() + " unreadable");
     const auto start = svg.find("<svg");
-    if (!in.good() && svg.empty()) throw std::runtime_error("gnuplot wrote no " + p.string());
     if (start == std::string::npos)
       throw std::runtime_error("gnuplot output " + p.string() + " is not SVG");
     svg.erase(0, start);  // the XML prolog (and any DOCTYPE) is not allowed inline

@@ -45,6 +45,55 @@ double UpperEndToFloat(double v) {
   return static_cast<double>(f);
 }
 
+// Lawson's iteration (see MinimaxMonomialFit) on the Chebyshev values `a` (n per point) of the
+// curve `y`: weights w <- w |e| / sum(w |e|) drive weighted least squares towards minimax. Each
+// iteration accumulates the n x n normal equations sum_g w_g a_g a_g^T c = sum_g w_g y_g a_g in
+// one pass (no point-by-n temporaries: an export's twelve fits took 80 ms as matrix products).
+// N is n when known at compile time (the exports' cubics: N = 4, loops unrolled), else 0.
+template <int N>
+std::vector<double> LawsonFit(const std::vector<double>& a, const std::vector<double>& y, int n,
+                              double negligible) {
+  constexpr int kMaxN = kMaxPolyOrder + 1;
+  using Small = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxN, kMaxN>;
+  using SmallVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxN, 1>;
+  const int nn = N > 0 ? N : n;
+  const std::size_t points = y.size();
+  std::vector<double> w(points, 1.0 / static_cast<double>(points)), e(points);
+  SmallVector best;
+  double best_err = std::numeric_limits<double>::infinity();
+  for (int it = 0; it < kLawsonIterations; ++it) {
+    Small normal = Small::Zero(nn, nn);
+    SmallVector rhs = SmallVector::Zero(nn);
+    for (std::size_t g = 0; g < points; ++g) {
+      const double* ag = &a[g * nn];
+      for (int k = 0; k < nn; ++k) {
+        const double wa = w[g] * ag[k];
+        rhs[k] += wa * y[g];
+        for (int j = 0; j <= k; ++j) normal(k, j) += wa * ag[j];
+      }
+    }
+    const SmallVector c = normal.template selfadjointView<Eigen::Lower>().ldlt().solve(rhs);
+    double err = 0.0, sum = 0.0;
+    for (std::size_t g = 0; g < points; ++g) {
+      const double* ag = &a[g * nn];
+      double p = 0.0;
+      for (int k = 0; k < nn; ++k) p += ag[k] * c[k];
+      e[g] = std::abs(p - y[g]);
+      if (!(e[g] <= err)) err = e[g];  // a NaN sticks: the loop then stops
+      sum += w[g] * e[g];
+    }
+    if (!std::isfinite(err)) break;
+    if (err < best_err) {
+      best_err = err;
+      best = c;
+    }
+    if (err <= negligible) break;
+    if (!(sum > 0.0)) break;
+    for (std::size_t g = 0; g < points; ++g) w[g] = w[g] * e[g] / sum;
+  }
+  return std::vector<double>(best.data(), best.data() + best.size());
+}
+
 }  // namespace
 
 std::vector<double> MinimaxMonomialFit(const OffsetModel& model, int degree, double lo_c,
@@ -57,42 +106,21 @@ std::vector<double> MinimaxMonomialFit(const OffsetModel& model, int degree, dou
         fmt::format("MinimaxMonomialFit: empty range {} .. {} degC", lo_c, hi_c));
   const TemperatureScale scale{lo_c, hi_c};
   const int n = degree + 1;
-  Eigen::MatrixXd a(kFitPoints, n);
-  Eigen::VectorXd y(kFitPoints);
+  // The Chebyshev values row by row (n per point) and the curve.
+  std::vector<double> a(static_cast<std::size_t>(kFitPoints) * n);
+  std::vector<double> y(kFitPoints);
   double y_max = 0.0;
   for (int g = 0; g < kFitPoints; ++g) {
     const double t = UniformPoint(lo_c, hi_c, kFitPoints, g);
-    double v[kMaxPolyOrder + 1];
-    ChebyshevValues(scale.ToX(t), n, v);
-    for (int k = 0; k < n; ++k) a(g, k) = v[k];
+    ChebyshevValues(scale.ToX(t), n, &a[static_cast<std::size_t>(g) * n]);
     y[g] = ClampedSteadyState(model, t);
     y_max = std::max(y_max, std::abs(y[g]));
   }
-  // Lawson: weights w <- w |e| / sum(w |e|) drive weighted least squares towards minimax.
-  Eigen::VectorXd w = Eigen::VectorXd::Constant(kFitPoints, 1.0 / kFitPoints);
-  Eigen::VectorXd best;
-  double best_err = std::numeric_limits<double>::infinity();
   const double negligible = 1e-15 * std::max(y_max, std::numeric_limits<double>::min());
-  for (int it = 0; it < kLawsonIterations; ++it) {
-    const Eigen::MatrixXd aw = w.asDiagonal() * a;
-    const Eigen::MatrixXd normal = a.transpose() * aw;
-    const Eigen::VectorXd c = normal.ldlt().solve(aw.transpose() * y);
-    const Eigen::VectorXd e = (a * c - y).cwiseAbs();
-    const double err = e.maxCoeff();
-    if (!std::isfinite(err)) break;
-    if (err < best_err) {
-      best_err = err;
-      best = c;
-    }
-    if (err <= negligible) break;
-    const Eigen::VectorXd we = w.cwiseProduct(e);
-    const double sum = we.sum();
-    if (!(sum > 0.0)) break;
-    w = we / sum;
-  }
-  if (best.size() != n)
+  const std::vector<double> cheb =
+      n == 4 ? LawsonFit<4>(a, y, n, negligible) : LawsonFit<0>(a, y, n, negligible);
+  if (static_cast<int>(cheb.size()) != n)
     throw FirmwareExportError("polynomial fit failed: the steady-state curve is not finite");
-  std::vector<double> cheb(best.data(), best.data() + n);
   std::vector<double> mono = ChebyshevToMonomial(cheb, scale, ref_c);
   if (max_abs_error) {
     double worst = 0.0;
