@@ -151,12 +151,16 @@ PlotBatch::~PlotBatch() = default;
 
 std::string PlotBatch::Data(const std::vector<std::vector<double>>& rows) {
   const fs::path p = dir_->path() / fmt::format("d{}.dat", files_++);
-  std::ofstream out(p);
+  fmt::memory_buffer text;  // formatted in place: no string per number
   for (const auto& r : rows) {
-    for (std::size_t i = 0; i < r.size(); ++i)
-      out << (i ? " " : "") << fmt::format("{:.10g}", r[i]);
-    out << '\n';
+    for (std::size_t i = 0; i < r.size(); ++i) {
+      if (i > 0) text.push_back(' ');
+      fmt::format_to(fmt::appender(text), "{:.10g}", r[i]);
+    }
+    text.push_back('\n');
   }
+  std::ofstream out(p, std::ios::binary);
+  out.write(text.data(), static_cast<std::streamsize>(text.size()));
   out.close();
   if (!out) throw std::runtime_error("cannot write plot data file " + p.string());
   return p.string();
@@ -193,7 +197,8 @@ std::vector<std::string> PlotBatch::ReadSvgs() const {
     std::string svg(static_cast<std::size_t>(std::max<std::streamoff>(0, in.tellg())), '\0');
     in.seekg(0);
     in.read(svg.data(), static_cast<std::streamsize>(svg.size()));
-    if (!in && !svg.empty()) throw std::runtime_error("gnuplot output " + p.string() + " unreadable");
+    if (!in && !svg.empty())
+      throw std::runtime_error("gnuplot output " + p.string() + " unreadable");
     const auto start = svg.find("<svg");
     if (start == std::string::npos)
       throw std::runtime_error("gnuplot output " + p.string() + " is not SVG");

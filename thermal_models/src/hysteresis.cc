@@ -153,43 +153,46 @@ double ExpectedMaxAbsNormal(std::span<const double> scales) {
   double smax = 0.0;
   for (double s : scales) smax = std::max(smax, s);
   if (smax <= 0.0) return 0.0;
-  // E[M] = int_0^inf (1 - F(x)) dx, F = prod erf(x / (s_b sqrt 2)). 1 - F < 1e-16 beyond
-  // x = smax * (sqrt(2 ln(2 B)) + 9). The integrand is smooth: Simpson's rule on nested grids
-  // (trapezoid sums halved each level, only the new midpoints evaluated; Simpson = (4 T_2n - T_n)
-  // / 3), stopped when two successive Simpson values agree to 1e-12 relative (at least 256
-  // intervals, at most 16384). Each point costs B erf and log calls, so the nesting matters:
-  // 125 bins converge at 512 intervals instead of the fixed 4000 used before (same value to
-  // 1e-12; tests/hysteresis_test.cc checks the analytic one- and two-scale cases).
-  const double b = static_cast<double>(scales.size());
-  const double upper = smax * (std::sqrt(2.0 * std::log(2.0 * b + 1.0)) + 9.0);
+  // E[M] = int_0^inf (1 - F(x)) dx, F = prod erf(x / (s_b sqrt 2)), an integrand that falls
+  // smoothly from 1 to 0. Below x0, where log F < -40, it is exactly 1 in double (F < 5e-18):
+  // that part is x0 (found by bisection on log F, which grows with x). Beyond x1 = z1 sqrt 2 smax,
+  // z1 the smallest z with erf(z) == 1, every erf is exactly 1 and the integrand exactly 0. On
+  // [x0, x1]: Simpson's rule on nested grids (trapezoid sums halved each level, only the new
+  // midpoints evaluated; Simpson = (4 T_2n - T_n) / 3), stopped when two successive values of the
+  // whole integral agree to 1e-12 relative (at least 128 intervals, at most 16384). Each point
+  // costs B erf and log calls: 125 bins take ~4x fewer than the fixed 4000 intervals on [0, 12
+  // smax] used before, for the same value to 1e-13 (tests/hysteresis_test.cc checks the
+  // analytic one- and two-scale cases).
+  static const double kErfOne = ErfSaturation();
+  constexpr double kLogCdfOne = -40.0;
+  const double x1 = kErfOne * std::numbers::sqrt2 * smax;
+  double x0 = 0.0, hi = x1;  // log F(0) = -inf, log F(x1) = 0
+  for (int it = 0; it < 60 && hi - x0 > 1e-3 * smax; ++it) {
+    const double mid = 0.5 * (x0 + hi);
+    (LogCdfMax(scales, mid) < kLogCdfOne ? x0 : hi) = mid;
+  }
   auto integrand = [&](double x) { return 1.0 - std::exp(LogCdfMax(scales, x)); };
-  constexpr int kFirstIntervals = 256, kMaxIntervals = 16384;
+  constexpr int kFirstIntervals = 128, kMaxIntervals = 16384;
   constexpr double kRelTol = 1e-12;
   int n = kFirstIntervals;
-  double h = upper / n;
-  double trap = 0.5 * (integrand(0.0) + integrand(upper));
-  for (int i = 1; i < n; ++i) trap += integrand(i * h);
+  double h = (x1 - x0) / n;
+  double trap = 0.5 * (integrand(x0) + integrand(x1));
+  for (int i = 1; i < n; ++i) trap += integrand(x0 + i * h);
   trap *= h;  // T_n
   double simpson = std::numeric_limits<double>::quiet_NaN();
   while (n < kMaxIntervals) {
-    // T_2n = T_n / 2 + h/2 * sum f(new midpoints). The integrand falls with x and is exactly 0
-    // once every erf is exactly 1: the sum stops there.
-    double mid = 0.0;
-    for (int i = 0; i < n; ++i) {
-      const double f = integrand((i + 0.5) * h);
-      if (f == 0.0) break;
-      mid += f;
-    }
+    double mid = 0.0;  // T_2n = T_n / 2 + h/2 * sum f(new midpoints)
+    for (int i = 0; i < n; ++i) mid += integrand(x0 + (i + 0.5) * h);
     const double trap2 = 0.5 * trap + 0.5 * h * mid;
     const double next = (4.0 * trap2 - trap) / 3.0;
     n *= 2;
     h *= 0.5;
     trap = trap2;
-    const bool converged = std::abs(next - simpson) <= kRelTol * std::abs(next);
+    const bool converged = std::abs(next - simpson) <= kRelTol * (x0 + std::abs(next));
     simpson = next;
     if (converged) break;
   }
-  return simpson;
+  return x0 + simpson;
 }
 
 double QuantileMaxAbsNormal(std::span<const double> scales, double q) {
@@ -209,6 +212,20 @@ double QuantileMaxAbsNormal(std::span<const double> scales, double q) {
 }
 
 namespace {
+
+// QuantileMaxAbsNormal of `count` unit scales: P(max |X_b| <= x) = erf(x / sqrt 2)^count, so the
+// q point solves erf(x / sqrt 2) = q^(1/count); bisection on one erf per step (the general
+// function costs `count` erf and log calls per step).
+double QuantileMaxAbsStandardNormal(std::size_t count, double q) {
+  const double target = std::pow(q, 1.0 / static_cast<double>(count));
+  double lo = 0.0, hi = 1.0;
+  while (std::erf(hi / std::numbers::sqrt2) < target) hi *= 2.0;
+  for (int it = 0; it < 100 && hi - lo > 1e-12 * hi; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (std::erf(mid / std::numbers::sqrt2) < target ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
 
 void CheckInputs(std::span<const double> residual, std::span<const double> temp_c,
                  std::span<const Branch> branch, std::span<const double> time_s) {
@@ -306,8 +323,8 @@ void HysteresisMetrics(const std::vector<double>& hyst_scales, const HysteresisO
     fl.hysteresis_max = fl.hysteresis_max_p95 = fl.hysteresis_rms = kNaN;
   } else {
     // z_c: the (1 - level) point of the maximum of B_h standard half-normals.
-    const std::vector<double> unit(hyst_scales.size(), 1.0);
-    out.significance_threshold = QuantileMaxAbsNormal(unit, 1.0 - options.significance_level);
+    out.significance_threshold =
+        QuantileMaxAbsStandardNormal(hyst_scales.size(), 1.0 - options.significance_level);
     double sum2 = 0.0, scale2 = 0.0;
     m.hysteresis_max = -1.0;
     m.hysteresis_max_significant = 0.0;
