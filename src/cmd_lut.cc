@@ -69,19 +69,8 @@ std::vector<Column> SelectModelChannels(const ModelFile& mf, const std::vector<s
   return out;
 }
 
-int RunLut(const LutArgs& args, const GlobalOptions& global) {
-  chamber::RefuseOutputsOverInputs({{"model", args.model}}, {{"--out", args.out}});
-  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // the table on stdout
-  if (args.format != LutFormat::kCHeader && args.c_type != CType::kFloat)
-    throw InputError("--c-type", "applies to --format c-header only");
-
-  std::string sha;
-  const ModelFile mf = ReadModelFile(args.model, &sha);
-  const std::vector<Column> channels = SelectModelChannels(mf, args.channels, args.model);
-  if (mf.gyro_scale)
-    fmt::print(stderr, "thermocal: warning: {}\n",
-               GyroScaleNotCarriedWarning(*mf.gyro_scale, "the lookup tables"));
-
+// The table's options from the command line; InputError for a bad --step-c or range.
+models::LutOptions LutOptionsOf(const LutArgs& args) {
   models::LutOptions opt;
   if (args.from_c) opt.from_c = *args.from_c;
   if (args.to_c) opt.to_c = *args.to_c;
@@ -95,20 +84,12 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
   }
   std::string why;
   if (!opt.IsValid(&why)) throw InputError("thermocal lut", why);
+  return opt;
+}
 
-  // The triad (an accelerometer with a triad model) unless --channels names no accelerometer.
-  bool triad = args.channels.empty();
-  for (Column c : CanonicalOrder(ParseChannelNames(args.channels, "--channels")))
-    triad = triad || !chamber::IsGyro(c);
-  const LutDocument doc =
-      MakeLutDocument(mf, args.model, sha, channels, opt, args.max_interp_error, triad);
-  CHeaderOptions h;
-  h.type = args.c_type;
-  h.prefix = args.c_name;
-  const LutText out = RenderLut(doc, args.format, h);
-  chamber::WriteOutputFile(args.out, out.text);
-
-  const models::LutTable& t = doc.table;
+// The nodes and each channel's interpolation (and for a C header storage) error.
+void PrintTableSummary(FILE* summary, const LutArgs& args, const std::vector<Column>& channels,
+                       const models::LutTable& t, const LutText& out) {
   fmt::print(summary, "{} -> {} ({}): {} nodes, {:.12g} .. {:.12g} degC, step {:.12g} degC ({})\n",
              args.model, args.out, ToString(args.format), t.n, t.t0_c, t.to_c(), t.step_c,
              t.automatic_step ? "automatic" : "fixed");
@@ -128,6 +109,12 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
     }
     fmt::print(summary, "{}\n", line);
   }
+}
+
+// What the table leaves to the firmware or carries beside it: the structure-lag filter, the
+// accelerometer triad's entries, the gyro g-sensitivity constants.
+void PrintCarriedNotes(FILE* summary, const LutArgs& args, const ModelFile& mf,
+                       const std::vector<Column>& channels, const LutDocument& doc) {
   for (Column col : channels)
     if (const ChannelModel* c = mf.Find(col); c && c->structure_tau_s > 0)
       fmt::print(summary,
@@ -152,6 +139,36 @@ int RunLut(const LutArgs& args, const GlobalOptions& global) {
         "rad/s at 1 g){}\n",
         doc.gyro_g->quadratic ? " and its quadratic terms" : "", doc.gyro_g->worst_case_rad_s,
         args.format == LutFormat::kCHeader ? "; <prefix>_gyro_g_correction(accel, out)" : "");
+}
+
+int RunLut(const LutArgs& args, const GlobalOptions& global) {
+  chamber::RefuseOutputsOverInputs({{"model", args.model}}, {{"--out", args.out}});
+  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // the table on stdout
+  if (args.format != LutFormat::kCHeader && args.c_type != CType::kFloat)
+    throw InputError("--c-type", "applies to --format c-header only");
+
+  std::string sha;
+  const ModelFile mf = ReadModelFile(args.model, &sha);
+  const std::vector<Column> channels = SelectModelChannels(mf, args.channels, args.model);
+  if (mf.gyro_scale)
+    fmt::print(stderr, "thermocal: warning: {}\n",
+               GyroScaleNotCarriedWarning(*mf.gyro_scale, "the lookup tables"));
+  const models::LutOptions opt = LutOptionsOf(args);
+
+  // The triad (an accelerometer with a triad model) unless --channels names no accelerometer.
+  bool triad = args.channels.empty();
+  for (Column c : CanonicalOrder(ParseChannelNames(args.channels, "--channels")))
+    triad = triad || !chamber::IsGyro(c);
+  const LutDocument doc =
+      MakeLutDocument(mf, args.model, sha, channels, opt, args.max_interp_error, triad);
+  CHeaderOptions h;
+  h.type = args.c_type;
+  h.prefix = args.c_name;
+  const LutText out = RenderLut(doc, args.format, h);
+  chamber::WriteOutputFile(args.out, out.text);
+
+  PrintTableSummary(summary, args, channels, doc.table, out);
+  PrintCarriedNotes(summary, args, mf, channels, doc);
   (void)global;
   return kExitOk;
 }
