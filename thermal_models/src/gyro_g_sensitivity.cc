@@ -9,6 +9,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "thermal_models/internal/order_rule.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/triad_fit.h"
 
@@ -78,15 +79,10 @@ void CheckInputs(std::span<const GyroPositionObservation> obs) {
   }
 }
 
-// Distinct temperatures: sorted, a gap above `gap` starts a new one.
 int CountTemperatures(std::span<const GyroPositionObservation> obs, double gap) {
   std::vector<double> t;
   for (const auto& o : obs) t.push_back(o.temp_c);
-  std::sort(t.begin(), t.end());
-  int count = t.empty() ? 0 : 1;
-  for (std::size_t k = 1; k < t.size(); ++k)
-    if (t[k] - t[k - 1] > gap) ++count;
-  return count;
+  return internal::CountTemperatureLevels(std::move(t), gap);
 }
 
 // One order's fit of all three axes: coefficients, covariances, chi².
@@ -167,7 +163,7 @@ OrderFit ChooseOrder(std::span<const GyroPositionObservation> obs,
     }
     OrderFit f = FitOrder(obs, rates, res.earth_rate_floor_rad_s, m);
     res.order_chi2.push_back({f.chi2[0], f.chi2[1], f.chi2[2]});
-    const double limit = dof + options.order_chi2_sigmas * std::sqrt(2.0 * dof);
+    const double limit = internal::ChiSquaredNoiseLimit(dof, options.order_chi2_sigmas);
     chosen = std::move(f);
     for (int a = 0; a < 3; ++a) res.dof[a] = dof;
     if (std::all_of(chosen.chi2.begin(), chosen.chi2.end(), [&](double c) { return c <= limit; })) {

@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "thermal_models/internal/order_rule.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/triad_fit.h"
 
@@ -90,11 +91,7 @@ void CheckInputs(std::span<const GyroRateObservation> obs) {
 int CountTemperatures(std::span<const GyroRateObservation> obs, double gap) {
   std::vector<double> t;
   for (const auto& o : obs) t.push_back(o.temp_c);
-  std::sort(t.begin(), t.end());
-  int count = t.empty() ? 0 : 1;
-  for (std::size_t k = 1; k < t.size(); ++k)
-    if (t[k] - t[k - 1] > gap) ++count;
-  return count;
+  return internal::CountTemperatureLevels(std::move(t), gap);
 }
 
 struct Layout {
@@ -192,7 +189,7 @@ OrderFit ChooseOrders(std::span<const GyroRateObservation> obs, const Temperatur
     }
     OrderFit f = FitOrder(obs, scale, l);
     res->orders_tried.push_back({l.ns, l.nb});
-    const double limit = dof + o.order_chi2_sigmas * std::sqrt(2.0 * dof);
+    const double limit = internal::ChiSquaredNoiseLimit(dof, o.order_chi2_sigmas);
     chosen = std::move(f);
     any = true;
     for (int a = 0; a < 3; ++a) res->dof[a] = dof;

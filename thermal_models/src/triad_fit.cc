@@ -10,6 +10,7 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "thermal_models/internal/order_rule.h"
 #include "triad_solve.h"
 
 namespace thermocal::models {
@@ -213,13 +214,12 @@ TriadLayout SelectLayout(const std::vector<TriadSoak>& soaks, const TemperatureS
       const double dof = static_cast<double>(used.size()) - n - 1;
       choice.chi2.push_back(PolynomialChi2(x, y, sigma, n));
       choice.dof.push_back(dof);
-      if (choice.chi2.back() <= dof + o.order_chi2_sigmas * std::sqrt(2.0 * dof)) {
+      if (choice.chi2.back() <= internal::ChiSquaredNoiseLimit(dof, o.order_chi2_sigmas)) {
         choice.order = n;
         break;
       }
     }
-    if (choice.chi2.back() >
-        choice.dof.back() + o.order_chi2_sigmas * std::sqrt(2.0 * choice.dof.back()))
+    if (choice.chi2.back() > internal::ChiSquaredNoiseLimit(choice.dof.back(), o.order_chi2_sigmas))
       summary->notes.push_back(fmt::format(
           "{}: no order up to {} describes the per-soak estimates within their noise (chi2 {:.3g} "
           "for {} dof); order {} used",
