@@ -30,28 +30,23 @@ void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
   const std::vector<double>& temp = inputs->Smoothed(t.temperature_source).temp_c;
   const std::array<Column, 3> cols = {Column::kAccelX, Column::kAccelY, Column::kAccelZ};
   const std::size_t n = log.rows();
-  std::array<std::vector<double>, 3> corrected, offset;
+  std::array<std::vector<double>, 3> corrected;
   for (auto& v : corrected) v.resize(n);
-  for (auto& v : offset) v.resize(n);
   const double lo = t.model.scale.t_min_c, hi = t.model.scale.t_max_c;
   for (std::size_t r = 0; r < n; ++r) {
     const Eigen::Vector3d raw(log[cols[0]][r], log[cols[1]][r], log[cols[2]][r]);
     const Eigen::Vector3d f = t.model.Correct(temp[r], raw);  // clamps T to [lo, hi]
-    for (int i = 0; i < 3; ++i) {
-      corrected[static_cast<std::size_t>(i)][r] = f[i];
-      offset[static_cast<std::size_t>(i)][r] = raw[i] - f[i];
-    }
+    for (int i = 0; i < 3; ++i) corrected[static_cast<std::size_t>(i)][r] = f[i];
     if (!(temp[r] >= lo && temp[r] <= hi)) out->clamped[r] = 1;
   }
   for (std::size_t i = 0; i < 3; ++i) {
     out->corrected[cols[i]] = std::move(corrected[i]);
     out->compensated.push_back(cols[i]);
-    out->offsets.push_back(std::move(offset[i]));
   }
 }
 
 // The gyro's g-sensitivity (gyro_g_pipeline.h): C(n(row)) subtracted from each compensated gyro
-// channel, n from the calibrated accelerometer of the row; the offset reported grows by C.
+// channel, n from the calibrated accelerometer of the row.
 void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log,
                      const CompensateOptions& options, LogModelInputs* inputs,
                      CompensationResult* out) {
@@ -69,37 +64,28 @@ void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log,
     for (std::size_t i = 0; i < 3; ++i) {
       if (out->compensated[k] != gyros[i]) continue;
       std::vector<double>& v = out->corrected[gyros[i]];
-      for (std::size_t r = 0; r < v.size(); ++r) {
-        v[r] -= c.rad_s[i][r];
-        out->offsets[k][r] += c.rad_s[i][r];
-      }
+      for (std::size_t r = 0; r < v.size(); ++r) v[r] -= c.rad_s[i][r];
     }
 }
 
 // The gyro scale factors and misalignment, at the end of the gyro correction: corrected =
 // S(T)⁻¹ (gyro − offset [− G n]) on the gyro channels already corrected, T the scale's temperature
-// source smoothed as for the offsets, clamped to its range (rows outside marked); the per-channel
-// "offset" becomes raw − corrected.
+// source smoothed as for the offsets, clamped to its range (rows outside marked).
 void CompensateGyroScale(const GyroScaleRecord& g, const chamber::ChamberLog& log,
                          LogModelInputs* inputs, CompensationResult* out) {
   using chamber::Column;
   const std::array<Column, 3> cols = {Column::kGyroX, Column::kGyroY, Column::kGyroZ};
-  std::array<std::size_t, 3> index{};
-  for (std::size_t i = 0; i < 3; ++i) {
-    const auto it = std::find(out->compensated.begin(), out->compensated.end(), cols[i]);
-    if (it == out->compensated.end()) return;  // not in the log: listed in not_in_log
-    index[i] = static_cast<std::size_t>(it - out->compensated.begin());
-  }
+  for (Column c : cols)  // not in the log: listed in not_in_log
+    if (std::find(out->compensated.begin(), out->compensated.end(), c) == out->compensated.end())
+      return;
   const std::vector<double>& temp = inputs->Smoothed(g.temperature_source).temp_c;
   const double lo = g.model.scale.t_min_c, hi = g.model.scale.t_max_c;
   for (std::size_t r = 0; r < log.rows(); ++r) {
     const Eigen::Vector3d w(out->corrected[cols[0]][r], out->corrected[cols[1]][r],
                             out->corrected[cols[2]][r]);
     const Eigen::Vector3d c = g.model.Correct(temp[r], w);  // clamps T to [lo, hi]
-    for (std::size_t i = 0; i < 3; ++i) {
+    for (std::size_t i = 0; i < 3; ++i)
       out->corrected[cols[i]][r] = c[static_cast<Eigen::Index>(i)];
-      out->offsets[index[i]][r] = log[cols[i]][r] - c[static_cast<Eigen::Index>(i)];
-    }
     if (!(temp[r] >= lo && temp[r] <= hi)) out->clamped[r] = 1;
   }
 }
@@ -109,7 +95,15 @@ void CompensateGyroScale(const GyroScaleRecord& g, const chamber::ChamberLog& lo
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
                               const CompensateOptions& options) {
   CompensationResult out;
-  out.corrected = log;
+  if (options.sensor_channels_only) {  // validate: no copy of the temperature columns
+    out.corrected.columns[static_cast<int>(chamber::Column::kTime)] = log.time();
+    for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+      if (!model.Find(chamber::SensorChannel(i)))  // fitted ones are replaced below
+        out.corrected[chamber::SensorChannel(i)] = log[chamber::SensorChannel(i)];
+    out.corrected.report = log.report;
+  } else {
+    out.corrected = log;
+  }
   const std::size_t n = log.rows();
   out.clamped.assign(n, 0);
   for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
@@ -135,7 +129,6 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     out.corrected[c.channel] = std::move(cc.corrected);
     for (std::size_t r = 0; r < n; ++r) out.clamped[r] |= cc.clamped[r];
     out.compensated.push_back(c.channel);
-    out.offsets.push_back(std::move(cc.offset));
   }
   if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
   if (model.accel_triad && model.gyro_g) CompensateGyroG(model, log, options, &inputs, &out);

@@ -37,6 +37,10 @@ struct CompensateOptions {
   /// (lag_io.h ModelLagTemperature computes it from model.json's lag block). Required for such
   /// channels.
   std::optional<std::vector<double>> lag_temperature_c;
+  /// `corrected` holds the time and the six sensor channels (compensated, or as read when not
+  /// fitted) only, not a copy of the temperature columns: what validate needs (a 24 h log at
+  /// 100 Hz: 207 MB less).
+  bool sensor_channels_only = false;
 };
 
 struct CompensationResult {
@@ -47,9 +51,6 @@ struct CompensationResult {
   /// Per row: 1 when any compensated channel's temperature was clamped to its calibrated range.
   std::vector<uint8_t> clamped;
   std::size_t rows_clamped = 0;
-  /// Per compensated channel (same order as `compensated`): offset subtracted per row (triad:
-  /// raw − corrected, the whole correction).
-  std::vector<std::vector<double>> offsets;
   /// With the gyro g-sensitivity: rows whose calibrated accelerometer gives no up direction (not
   /// finite, below 0.1 g): their gyros got the offset only (gyro_g_pipeline.h).
   std::size_t rows_without_up = 0;

@@ -276,6 +276,7 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
   // Compensate. Channels on the lag-predicted temperature: predict it from model.json's lag
   // block, exactly as `compensate` does (lag_io.h), unless the caller supplied it.
   CompensateOptions copt = options_.compensate;
+  copt.sensor_channels_only = true;  // the analyses read the corrected sensor channels only
   if (!copt.lag_temperature_c)
     copt.lag_temperature_c = ModelLagTemperature(model_, "model.json", log);
   const CompensationResult comp = Compensate(model_, log, copt);

@@ -222,7 +222,8 @@ TEST_F(Cli, CompensateClampsOutsideTheCalibratedRangeAndMarksTheRows) {
       const double expect =
           mm.Offset(std::clamp(in.temp_c[i], mm.scale().t_min_c, mm.scale().t_max_c),
                     in.dtdt_c_per_s[i], mm.time_origin_s());
-      ASSERT_NEAR(r.offsets[0][i], expect, 1e-15);
+      // offset = raw - corrected, to the rounding of raw (|raw| ~ 1e-2 rad/s: ulp ~ 2e-18).
+      ASSERT_NEAR(b.log[Column::kGyroX][i] - r.corrected[Column::kGyroX][i], expect, 1e-15);
     }
   }
   // The CSV carries the marks in the extra column.
