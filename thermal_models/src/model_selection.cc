@@ -11,42 +11,68 @@
 namespace thermocal::models {
 namespace internal {
 
-FoldGrams BuildGrams(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const Eigen::VectorXd& w,
-                     const std::vector<int>& fold, int k) {
+std::vector<FoldRows> SplitFolds(const Eigen::MatrixXd& x, const Eigen::VectorXd& w,
+                                 const std::vector<int>& fold, int k) {
+  std::vector<FoldRows> folds(static_cast<std::size_t>(k));
+  for (int q = 0; q < k; ++q) {
+    FoldRows& f = folds[static_cast<std::size_t>(q)];
+    for (std::size_t i = 0; i < fold.size(); ++i)
+      if (fold[i] == q) f.rows.push_back(static_cast<Eigen::Index>(i));
+    f.xs.resize(static_cast<Eigen::Index>(f.rows.size()), x.cols());
+    f.ws.resize(f.xs.rows());
+    for (std::size_t i = 0; i < f.rows.size(); ++i) {
+      const Eigen::Index ii = static_cast<Eigen::Index>(i);
+      f.xs.row(ii) = x.row(f.rows[i]);
+      f.ws[ii] = w[f.rows[i]];
+    }
+    f.xw = f.ws.asDiagonal() * f.xs;
+  }
+  return folds;
+}
+
+FoldGrams DesignGrams(const std::vector<FoldRows>& folds, Eigen::Index columns) {
   FoldGrams f;
-  const Eigen::Index nc = x.cols();
-  f.g.assign(k, Eigen::MatrixXd::Zero(nc, nc));
-  f.b.assign(k, Eigen::VectorXd::Zero(nc));
+  const std::size_t k = folds.size();
+  f.g.assign(k, Eigen::MatrixXd::Zero(columns, columns));
+  f.b.assign(k, Eigen::VectorXd::Zero(columns));
   f.c.assign(k, 0.0);
   f.sw.assign(k, 0.0);
   f.n.assign(k, 0);
-  for (int q = 0; q < k; ++q) {
-    std::vector<Eigen::Index> rows;
-    for (std::size_t i = 0; i < fold.size(); ++i)
-      if (fold[i] == q) rows.push_back(static_cast<Eigen::Index>(i));
-    Eigen::MatrixXd xs(static_cast<Eigen::Index>(rows.size()), nc);
-    Eigen::VectorXd ys(static_cast<Eigen::Index>(rows.size())), ws(xs.rows());
-    for (std::size_t i = 0; i < rows.size(); ++i) {
-      const Eigen::Index ii = static_cast<Eigen::Index>(i);
-      xs.row(ii) = x.row(rows[i]);
-      ys[ii] = y[rows[i]];
-      ws[ii] = w[rows[i]];
-    }
-    const Eigen::MatrixXd xw = ws.asDiagonal() * xs;
-    f.g[q] = xs.transpose() * xw;
-    f.b[q] = xw.transpose() * ys;
-    f.c[q] = ys.cwiseProduct(ys).dot(ws);
-    f.sw[q] = ws.sum();
-    f.n[q] = rows.size();
+  for (std::size_t q = 0; q < k; ++q) {
+    f.g[q] = folds[q].xs.transpose() * folds[q].xw;
+    f.sw[q] = folds[q].ws.sum();
+    f.n[q] = folds[q].rows.size();
   }
-  f.g_all = Eigen::MatrixXd::Zero(nc, nc);
-  f.b_all = Eigen::VectorXd::Zero(nc);
-  for (int q = 0; q < k; ++q) {
+  f.g_all = Eigen::MatrixXd::Zero(columns, columns);
+  f.b_all = Eigen::VectorXd::Zero(columns);
+  for (std::size_t q = 0; q < k; ++q) {
     f.g_all += f.g[q];
-    f.b_all += f.b[q];
-    f.c_all += f.c[q];
     f.sw_all += f.sw[q];
   }
+  return f;
+}
+
+void AddValues(const std::vector<FoldRows>& folds, const Eigen::VectorXd& y, FoldGrams* f) {
+  f->b_all.setZero();
+  f->c_all = 0;
+  for (std::size_t q = 0; q < folds.size(); ++q) {
+    const FoldRows& r = folds[q];
+    Eigen::VectorXd ys(static_cast<Eigen::Index>(r.rows.size()));
+    for (std::size_t i = 0; i < r.rows.size(); ++i) ys[static_cast<Eigen::Index>(i)] = y[r.rows[i]];
+    f->b[q] = r.xw.transpose() * ys;
+    f->c[q] = ys.cwiseProduct(ys).dot(r.ws);
+  }
+  for (std::size_t q = 0; q < folds.size(); ++q) {
+    f->b_all += f->b[q];
+    f->c_all += f->c[q];
+  }
+}
+
+FoldGrams BuildGrams(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const Eigen::VectorXd& w,
+                     const std::vector<int>& fold, int k) {
+  const std::vector<FoldRows> folds = SplitFolds(x, w, fold, k);
+  FoldGrams f = DesignGrams(folds, x.cols());
+  AddValues(folds, y, &f);
   return f;
 }
 
@@ -71,25 +97,44 @@ double GramCondition(const Eigen::MatrixXd& g) {
   return std::sqrt(lmax / lmin);
 }
 
-double CvScore(const FoldGrams& f, const std::vector<int>& idx, std::vector<double>* fold_sse) {
+CvFactors FactorCv(const FoldGrams& f, const std::vector<int>& idx) {
+  CvFactors t;
+  t.dg.resize(f.g.size());
+  t.ldlt.resize(f.g.size());
+  t.gh.resize(f.g.size());
+  for (std::size_t q = 0; q < f.g.size(); ++q) {
+    if (f.n[q] == 0) continue;
+    const Eigen::MatrixXd gt = Sub(f.g_all, idx) - Sub(f.g[q], idx);
+    const Eigen::VectorXd dg =
+        gt.diagonal().cwiseMax(std::numeric_limits<double>::min()).cwiseSqrt();
+    const Eigen::MatrixXd ge = dg.cwiseInverse().asDiagonal() * gt * dg.cwiseInverse().asDiagonal();
+    t.dg[q] = dg;
+    t.ldlt[q] = ge.ldlt();
+    t.gh[q] = Sub(f.g[q], idx);
+  }
+  return t;
+}
+
+double CvScore(const FoldGrams& f, const CvFactors& t, const std::vector<int>& idx,
+               std::vector<double>* fold_sse) {
   double sse = 0, sw = 0;
   fold_sse->assign(f.g.size(), 0.0);
   for (std::size_t q = 0; q < f.g.size(); ++q) {
     if (f.n[q] == 0) continue;
-    const Eigen::MatrixXd gt = Sub(f.g_all, idx) - Sub(f.g[q], idx);
     const Eigen::VectorXd bt = Sub(f.b_all, idx) - Sub(f.b[q], idx);
-    const Eigen::VectorXd dg =
-        gt.diagonal().cwiseMax(std::numeric_limits<double>::min()).cwiseSqrt();
-    const Eigen::MatrixXd ge = dg.cwiseInverse().asDiagonal() * gt * dg.cwiseInverse().asDiagonal();
+    const Eigen::VectorXd& dg = t.dg[q];
     const Eigen::VectorXd beta =
-        dg.cwiseInverse().asDiagonal() * ge.ldlt().solve(dg.cwiseInverse().asDiagonal() * bt);
-    const Eigen::MatrixXd gh = Sub(f.g[q], idx);
-    const double e = f.c[q] - 2.0 * beta.dot(Sub(f.b[q], idx)) + beta.dot(gh * beta);
+        dg.cwiseInverse().asDiagonal() * t.ldlt[q].solve(dg.cwiseInverse().asDiagonal() * bt);
+    const double e = f.c[q] - 2.0 * beta.dot(Sub(f.b[q], idx)) + beta.dot(t.gh[q] * beta);
     sse += std::max(e, 0.0);
     (*fold_sse)[q] = std::max(e, 0.0);
     sw += f.sw[q];
   }
   return std::sqrt(sse / sw);
+}
+
+double CvScore(const FoldGrams& f, const std::vector<int>& idx, std::vector<double>* fold_sse) {
+  return CvScore(f, FactorCv(f, idx), idx, fold_sse);
 }
 
 std::vector<int> AssignFolds(const FitData& d, int k, int* used_k) {

@@ -4,6 +4,7 @@
 /// Gram matrices of one superset design (a candidate is a subset of its columns), the blocked
 /// fold assignment, and the choice rule of offset_fit.h (5.).
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 
 #include <cstddef>
@@ -26,9 +27,25 @@ struct FoldGrams {
   double c_all = 0, sw_all = 0;
 };
 
-/// The Gram matrices of design `x` (rows = observations) for the `k` folds of `fold`.
+/// The Gram matrices of design `x` (rows = observations) for the `k` folds of `fold`: SplitFolds,
+/// DesignGrams, AddValues. The parts that do not depend on the values (the first two) can be
+/// computed once for channels that share their inputs (linear_scores.h); the results are the same
+/// to the bit.
 FoldGrams BuildGrams(const Eigen::MatrixXd& x, const Eigen::VectorXd& y, const Eigen::VectorXd& w,
                      const std::vector<int>& fold, int k);
+
+/// The rows of one fold: their indices, the design rows, their weights and W times the rows.
+struct FoldRows {
+  std::vector<Eigen::Index> rows;
+  Eigen::MatrixXd xs, xw;
+  Eigen::VectorXd ws;
+};
+std::vector<FoldRows> SplitFolds(const Eigen::MatrixXd& x, const Eigen::VectorXd& w,
+                                 const std::vector<int>& fold, int k);
+/// X^T W X, sum w and the counts of every fold and their sums; b, c zero.
+FoldGrams DesignGrams(const std::vector<FoldRows>& folds, Eigen::Index columns);
+/// X^T W y and y^T W y of every fold, and their sums, into *f (from DesignGrams of `folds`).
+void AddValues(const std::vector<FoldRows>& folds, const Eigen::VectorXd& y, FoldGrams* f);
 
 /// The rows and columns `idx` of `g`; the entries `idx` of `b`.
 Eigen::MatrixXd Sub(const Eigen::MatrixXd& g, const std::vector<int>& idx);
@@ -39,8 +56,21 @@ double GramCondition(const Eigen::MatrixXd& g);
 
 /// Held-out weighted RMS of the candidate made of columns `idx`: every fold predicted by the fit
 /// on the others (column-equilibrated LDLT of the training Gram matrix); per-fold SSE in
-/// *fold_sse.
+/// *fold_sse. The same as CvScore(f, FactorCv(f, idx), idx, fold_sse).
 double CvScore(const FoldGrams& f, const std::vector<int>& idx, std::vector<double>* fold_sse);
+
+/// What CvScore factorises per fold for the columns `idx` (from X^T W X alone, so the same for
+/// channels that share their design): the square roots of the training Gram's diagonal, the LDLT
+/// of the equilibrated training Gram, and the fold's own Gram block. Empty for empty folds.
+struct CvFactors {
+  std::vector<Eigen::VectorXd> dg;
+  std::vector<Eigen::LDLT<Eigen::MatrixXd>> ldlt;
+  std::vector<Eigen::MatrixXd> gh;
+};
+CvFactors FactorCv(const FoldGrams& f, const std::vector<int>& idx);
+/// CvScore with the factors of FactorCv(g, idx) for any `g` with the same X^T W X as `f`.
+double CvScore(const FoldGrams& f, const CvFactors& factors, const std::vector<int>& idx,
+               std::vector<double>* fold_sse);
 
 /// Deals the CV blocks (by increasing id) to min(k, blocks) folds; the count used in *used_k.
 std::vector<int> AssignFolds(const FitData& d, int k, int* used_k);

@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "linear_scores.h"
 #include "thermal_models/parallel.h"
 
 namespace thermocal::models {
@@ -27,28 +28,37 @@ struct Score {
   std::string terms;
 };
 
-// `search`: the score of the tau search, without the dT/dt term unless the user fixed it. A lag
+// `search`: the options of the tau search, without the dT/dt term unless the user fixed it. A lag
 // is to first order a dT/dt coefficient (b(T - tau Tdot) ~ b(T) - tau b'(T) Tdot), so with the
 // term free the score is nearly flat in tau and the lag poorly located; without it the lag
 // explains what it can and the decision (with every term free) tells whether it helps.
-Score ScoreOf(const FitData& d, const OffsetFitOptions& fit, bool search = false) {
-  Score s;
+OffsetFitOptions ScoreOptions(const OffsetFitOptions& fit, bool search) {
   OffsetFitOptions o = fit;
   if (search && !o.terms.dtdt_order) o.terms.dtdt_order = 0;
   o.max_rbf_count = 0;  // the search is over linear candidates; RBFs in the final fit only
   if (o.terms.rbf_count && *o.terms.rbf_count > 0) o.terms.rbf_count.reset();
-  try {
-    const OffsetFitResult r = FitOffset(d, o);
-    for (const auto& c : r.summary.candidates)
-      if (std::isfinite(c.cv_rms) && !(c.cv_rms >= s.cv_rms)) {
-        s.cv_rms = c.cv_rms;
-        s.fold_sse = c.fold_sse;
-        s.terms = c.terms.Label();
-      }
-  } catch (const FitError&) {
-    // not scorable at this tau: NaN
-  }
+  return o;
+}
+
+// The best-scoring candidate of a selection (none: NaN).
+Score BestOf(const std::vector<SelectionCandidate>& candidates) {
+  Score s;
+  for (const auto& c : candidates)
+    if (std::isfinite(c.cv_rms) && !(c.cv_rms >= s.cv_rms)) {
+      s.cv_rms = c.cv_rms;
+      s.fold_sse = c.fold_sse;
+      s.terms = c.terms.Label();
+    }
   return s;
+}
+
+// The score of one channel by its own FitOffset (a refusal: NaN).
+Score ScoreOf(const FitData& d, const OffsetFitOptions& o) {
+  try {
+    return BestOf(FitOffset(d, o).summary.candidates);
+  } catch (const FitError&) {
+    return Score{};  // not scorable at this tau: NaN
+  }
 }
 
 // The non-empty observation ranges [lo, hi) of the records starting at `records` (0 implied).
@@ -140,15 +150,30 @@ class ChannelScorer {
                 unsigned threads, std::vector<StructureLagFit>* out)
       : channels_(channels), records_(records), fit_(fit), threads_(threads), out_(out) {}
 
+  // The channels share their inputs (as ReduceRows gives them), so their value-free work is done
+  // once (internal::ScoreLinearCandidates: the same scores as each channel's FitOffset);
+  // channels that do not are scored one by one.
   std::vector<Score> ScoreAll(double tau, bool search) const {
     const std::size_t nc = channels_.size();
+    const OffsetFitOptions o = ScoreOptions(fit_, search);
+    std::vector<FitData> lagged;
+    std::vector<const FitData*> data = channels_;
+    if (tau != 0.0) {
+      lagged.reserve(nc);
+      for (std::size_t c = 0; c < nc; ++c) {
+        lagged.push_back(WithStructureLag(*channels_[c], records_, tau));
+        data[c] = &lagged.back();
+      }
+    }
     std::vector<Score> sc(nc);
-    auto work = [&](std::size_t c) {
-      const FitData& d = *channels_[c];
-      sc[c] = tau == 0.0 ? ScoreOf(d, fit_, search)
-                         : ScoreOf(WithStructureLag(d, records_, tau), fit_, search);
-    };
-    ParallelFor(nc, std::max(1u, threads_), work);  // a worker's exception reaches the caller
+    if (internal::CanScoreTogether(data, o)) {
+      const auto cands = internal::ScoreLinearCandidates(data, o, std::max(1u, threads_));
+      for (std::size_t c = 0; c < nc; ++c)
+        if (cands[c]) sc[c] = BestOf(*cands[c]);
+    } else {
+      // a worker's exception reaches the caller
+      ParallelFor(nc, std::max(1u, threads_), [&](std::size_t c) { sc[c] = ScoreOf(*data[c], o); });
+    }
     if (search)
       for (std::size_t c = 0; c < nc; ++c)
         (*out_)[c].trials.push_back({tau, sc[c].cv_rms, sc[c].terms});
