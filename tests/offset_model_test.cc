@@ -298,5 +298,53 @@ TEST(OffsetCosts, BlockOfObservationsMatchesAutodiffResidual) {
   EXPECT_TRUE(checker.Probe(blocks, 1e-8, &results)) << results.error_log;
 }
 
+// OffsetResiduals keeps its last Jacobian evaluations: evaluating again at the same parameters
+// (after others, more than the cache holds, and at a point one ulp away) gives exactly what a
+// fresh cost function computes there, residuals and Jacobian bit for bit (the cache must not
+// change a single iteration of the fit).
+TEST(OffsetCosts, CachedJacobianIsTheComputedOne) {
+  const OffsetModel m = RandomModel(kFull, 41);
+  FitData d;
+  std::vector<double> sqrt_w;
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int i = 0; i < 30; ++i) {
+    d.Push(100.0 + 10.0 * i, 5.0 + 30.0 * u(rng), 0.04 * (u(rng) - 0.5), u(rng) - 0.5, 10, 0.0, 0,
+           i / 10, Branch::kCooling);
+    sqrt_w.push_back(0.5 + u(rng));
+  }
+  const std::size_t np = static_cast<std::size_t>(m.layout().size()), n = d.size();
+  std::vector<std::vector<double>> points;
+  for (int k = 0; k < 7; ++k) points.push_back(RandomModel(kFull, 50 + k).parameters());
+  points.push_back(points[0]);
+  const std::size_t width = static_cast<std::size_t>(m.layout().RbfWidth(0));
+  points.back()[width] = std::nextafter(points[0][width], 1e300);  // one ulp from points[0]
+  auto evaluate = [&](const OffsetResiduals& cost, const std::vector<double>& p,
+                      std::vector<double>* r, std::vector<double>* j) {
+    const double* blocks[] = {p.data()};
+    r->assign(n, 0.0);
+    j->assign(n * np, 0.0);
+    double* jacs[] = {j->data()};
+    ASSERT_TRUE(cost.Evaluate(blocks, r->data(), jacs));
+  };
+  OffsetResiduals cached(&m, &d, sqrt_w.data(), 0, n);
+  // Order: 0 1 0 (a hit), 2..6 (0 leaves the cache), 0 (computed again), 7 (one ulp away), 7.
+  const std::vector<std::size_t> order = {0, 1, 0, 2, 3, 4, 5, 6, 0, 7, 7, 1};
+  for (std::size_t k : order) {
+    std::vector<double> r, j, r_ref, j_ref;
+    evaluate(cached, points[k], &r, &j);
+    const OffsetResiduals fresh(&m, &d, sqrt_w.data(), 0, n);
+    evaluate(fresh, points[k], &r_ref, &j_ref);
+    EXPECT_EQ(r, r_ref) << "point " << k;
+    EXPECT_EQ(j, j_ref) << "point " << k;
+  }
+  // The two points one ulp apart have different Jacobians (so a hit on the wrong one would show).
+  std::vector<double> r0, j0, r7, j7;
+  const OffsetResiduals fresh(&m, &d, sqrt_w.data(), 0, n);
+  evaluate(fresh, points[0], &r0, &j0);
+  evaluate(fresh, points[7], &r7, &j7);
+  EXPECT_NE(j0, j7);
+}
+
 }  // namespace
 }  // namespace thermocal::models

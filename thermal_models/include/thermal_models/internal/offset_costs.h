@@ -10,7 +10,11 @@
 
 #include <ceres/ceres.h>
 
+#include <algorithm>
+#include <array>
 #include <cstddef>
+#include <cstring>
+#include <vector>
 
 #include "thermal_models/fit_data.h"
 #include "thermal_models/offset_model.h"
@@ -57,6 +61,16 @@ struct OffsetResidual {
 /// blocks and dual numbers: the Jacobian of 824 observations and 15 parameters costs ~50 us
 /// instead of ~5 ms. Without a robust loss the fit makes one block of all observations; a loss
 /// acts on a block's squared norm, so with one each observation is its own block (end = begin+1).
+///
+/// Ceres evaluates the Jacobian at the same point more than once: with bounds, every trust-region
+/// step is followed by a projected line search that evaluates the Jacobian at the trial point
+/// (the cubic interpolation uses the gradient), and an accepted point's Jacobian is evaluated again
+/// at the next iteration. The last kCached Jacobian evaluations are therefore kept with their
+/// parameters, and a Jacobian evaluation at bit-identical parameters copies them instead of
+/// recomputing: the same numbers, so the same iterations (a fleet unit's RBF fits: 29 % fewer
+/// Jacobians computed). Residual-only evaluations are always computed (by Evaluate, whose value
+/// may differ from ValueAndGradient's in the last bit where the compiler fuses multiply-adds).
+/// Not thread-safe: one Ceres problem evaluated by one thread (Solver::Options::num_threads = 1).
 class OffsetResiduals final : public ceres::CostFunction {
  public:
   /// `model` (its layout, scale and time origin), `data` and `sqrt_weight` (data.size() values)
@@ -72,7 +86,13 @@ class OffsetResiduals final : public ceres::CostFunction {
                 double** jacobians) const override {
     const double* p = parameters[0];
     const std::size_t np = static_cast<std::size_t>(model_->layout().size());
+    const std::size_t nr = end_ - begin_;
     double* jac = jacobians != nullptr ? jacobians[0] : nullptr;
+    if (const Cached* c = jac != nullptr ? Find(p, np) : nullptr) {
+      std::copy(c->residuals.begin(), c->residuals.end(), residuals);
+      std::copy(c->jacobian.begin(), c->jacobian.end(), jac);
+      return true;
+    }
     const FitData& d = *data_;
     for (std::size_t i = begin_, k = 0; i < end_; ++i, ++k) {
       const double sw = sqrt_weight_[i];
@@ -86,14 +106,36 @@ class OffsetResiduals final : public ceres::CostFunction {
                                                                  d.time_s[i], row));
       for (std::size_t j = 0; j < np; ++j) row[j] *= -sw;
     }
+    if (jac != nullptr) {
+      Cached& c = cache_[next_];
+      next_ = (next_ + 1) % kCached;
+      c.parameters.assign(p, p + np);
+      c.residuals.assign(residuals, residuals + nr);
+      c.jacobian.assign(jac, jac + nr * np);
+    }
     return true;
   }
 
  private:
+  static constexpr std::size_t kCached = 4;
+  struct Cached {
+    std::vector<double> parameters, residuals, jacobian;  ///< parameters empty: unused
+  };
+  // The cached evaluation at exactly `p` (bitwise: -0 and 0 differ, as they may in the result).
+  const Cached* Find(const double* p, std::size_t np) const {
+    for (const Cached& c : cache_)
+      if (c.parameters.size() == np &&
+          std::memcmp(c.parameters.data(), p, np * sizeof(double)) == 0)
+        return &c;
+    return nullptr;
+  }
+
   const OffsetModel* model_;
   const FitData* data_;
   const double* sqrt_weight_;
   std::size_t begin_, end_;
+  mutable std::array<Cached, kCached> cache_;
+  mutable std::size_t next_ = 0;
 };
 
 /// Ridge prior on the RBF weights: r_i = sqrt(lambda) * w_i, one residual per RBF. Keeps an RBF
