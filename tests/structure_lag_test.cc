@@ -9,7 +9,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "fit_test_util.h"
@@ -144,6 +146,45 @@ TEST(StructureLag, OneChannelRecoversTauOverSeeds) {
     const auto l = FitStructureLag({&a}, {0}, o, {}, 2);
     EXPECT_TRUE(l[0].kept) << seed << ": " << l[0].reason;
     EXPECT_NEAR(l[0].tau_s, 300, 30) << seed << ": " << l[0].reason;
+  }
+}
+
+// The search's score of every trial tau is each channel's own FitOffset's best linear score (with
+// the search's options: dT/dt off, no RBF), to the bit: channels sharing their inputs (the same
+// windows, as here) are scored together (value-free work once per tau), a robust loss scores
+// them one by one; both must give what FitOffset gives.
+TEST(StructureLag, TrialScoresAreEachChannelsFitOffset) {
+  const FitData a = Reduce(LaggedRun(300, 21), 30.0), b = Reduce(LaggedRun(300, 22), 30.0);
+  ASSERT_EQ(a.temp_c, b.temp_c);  // the same windows: scored together
+  for (const bool robust : {false, true}) {
+    OffsetFitOptions o;  // RBF counts up to 3: left out of the search
+    StructureLagOptions so;
+    if (robust) {  // one by one (a few trials: each final fit is a Ceres fit)
+      o.loss = RobustLoss::kHuber;
+      so.grid_points = 3;
+      so.refine_iterations = 1;
+    }
+    const std::vector<StructureLagFit> lag = FitStructureLag({&a, &b}, {0}, o, so, 2);
+    OffsetFitOptions search = o;
+    search.terms.dtdt_order = 0;
+    search.max_rbf_count = 0;
+    for (std::size_t c = 0; c < 2; ++c) {
+      const FitData& d = c == 0 ? a : b;
+      ASSERT_GE(lag[c].trials.size(), 5u);
+      for (const StructureLagTrial& t : lag[c].trials) {
+        const OffsetFitResult r =
+            FitOffset(t.tau_s == 0.0 ? d : WithStructureLag(d, {0}, t.tau_s), search);
+        double best = std::numeric_limits<double>::quiet_NaN();
+        std::string label;
+        for (const SelectionCandidate& k : r.summary.candidates)
+          if (std::isfinite(k.cv_rms) && !(k.cv_rms >= best)) {
+            best = k.cv_rms;
+            label = k.terms.Label();
+          }
+        EXPECT_EQ(t.cv_rms, best) << "robust " << robust << " channel " << c << " tau " << t.tau_s;
+        EXPECT_EQ(t.terms, label) << "robust " << robust << " channel " << c << " tau " << t.tau_s;
+      }
+    }
   }
 }
 
