@@ -80,8 +80,16 @@ ByteSource::ByteSource(const std::string& path) : path_(path) {
   }
 }
 
+ByteSource::ByteSource(const ByteSource& file, std::size_t begin, std::size_t end)
+    : path_(file.path_),
+      fd_(file.fd_),
+      owns_fd_(false),
+      regular_(true),
+      size_(std::min(end, file.size_)),
+      pos_(std::min(begin, size_)) {}
+
 ByteSource::~ByteSource() {
-  if (fd_ >= 0) ::close(fd_);
+  if (fd_ >= 0 && owns_fd_) ::close(fd_);
 }
 
 std::size_t ByteSource::Read(char* out, std::size_t n) {
@@ -89,6 +97,11 @@ std::size_t ByteSource::Read(char* out, std::size_t n) {
   // SHA-256 covers (a log still being written gains lines the hash would not match).
   if (regular_) n = std::min(n, size_ - std::min(size_, pos_));
   if (n == 0) return 0;
+  if (!owns_fd_) {  // a range view: pread, the descriptor's position is shared
+    const std::size_t got = ReadAt(pos_, out, n);
+    pos_ += got;
+    return got;
+  }
   while (true) {
     const ssize_t r = ::read(fd_, out, n);
     if (r >= 0) {
@@ -282,6 +295,22 @@ std::string_view LineReader::Lookahead(std::size_t max_bytes) {
   return {buf_.get() + begin_, stop - begin_};
 }
 
+std::size_t LineStart(const ByteSource& file, std::size_t begin, std::size_t pos) {
+  const std::size_t size = file.size();
+  if (pos <= begin) return begin;
+  if (pos >= size) return size;
+  constexpr std::size_t kBlock = std::size_t{64} << 10;
+  const auto buf = std::make_unique_for_overwrite<char[]>(kBlock);
+  for (std::size_t at = pos - 1; at < size;) {
+    const std::size_t n = file.ReadAt(at, buf.get(), std::min(kBlock, size - at));
+    if (n == 0) break;  // the file shrank
+    if (const void* nl = std::memchr(buf.get(), '\n', n))
+      return at + static_cast<std::size_t>(static_cast<const char*>(nl) - buf.get()) + 1;
+    at += n;
+  }
+  return size;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Binary files
 
@@ -296,9 +325,10 @@ std::optional<std::string> SniffBinary(std::string_view head) {
     return fmt::format("binary file, not a text log: {} ({}; {})", what, kText, hint);
   };
   if (head.size() >= 2 && byte(0) == 0xA3 && byte(1) == 0x95)
-    return named("an ArduPilot DataFlash message header (A3 95) without the FMT message a "
-                 "DataFlash log starts with",
-                 "the start of the log is damaged or cut off");
+    return named(
+        "an ArduPilot DataFlash message header (A3 95) without the FMT message a "
+        "DataFlash log starts with",
+        "the start of the log is damaged or cut off");
   if (head.size() >= 2 && byte(0) == 0x1F && byte(1) == 0x8B)
     return named("a gzip-compressed file", "decompress it first (gunzip)");
   if (head.substr(0, 4) == std::string_view("PK\x03\x04", 4))

@@ -3,7 +3,9 @@
 //
 // ByteSource reads a file: regular files with pread (so the SHA-256 can be computed on a second
 // thread from the same descriptor), anything else (pipes, devices, /dev/stdin) with read, hashed
-// as it is read. LineReader cuts the bytes into lines through one buffer of `window` bytes,
+// as it is read. A range view of a regular file (the parallel parse, row_parser.h) reads one
+// byte range of it with pread, sharing the descriptor; LineStart finds the line boundaries the
+// ranges are cut at. LineReader cuts the bytes into lines through one buffer of `window` bytes,
 // carrying a started line over to the next read; a line longer than the window grows the
 // buffer, up to the line limit the caller gives (a longer line is returned cut, marked overlong,
 // and the rest of it is read and dropped: memory stays bounded whatever the file holds). The
@@ -28,6 +30,9 @@ class ByteSource {
  public:
   /// Opens `path`; InputError when it cannot be opened or is a directory.
   explicit ByteSource(const std::string& path);
+  /// A view of the bytes [begin, end) of the regular file `file` (which must outlive it): Read
+  /// returns them in order (pread, so views can be read on several threads at once).
+  ByteSource(const ByteSource& file, std::size_t begin, std::size_t end);
   ~ByteSource();
   ByteSource(const ByteSource&) = delete;
   ByteSource& operator=(const ByteSource&) = delete;
@@ -46,6 +51,7 @@ class ByteSource {
  private:
   std::string path_;
   int fd_ = -1;
+  bool owns_fd_ = true;  ///< false for a range view
   bool regular_ = false;
   std::size_t size_ = 0;
   std::size_t pos_ = 0;
@@ -129,6 +135,14 @@ class LineReader {
   std::size_t line_no_ = 0;
   bool has_newline_ = true;
 };
+
+/// The offset of the first line that starts at or after `pos` in the regular file `file`, where
+/// lines are counted from `begin` (the first line starts there): `begin` for pos <= begin, the
+/// file size for pos >= it, else the byte after the first '\n' at or after pos - 1 (the file
+/// size when there is none). Deterministic, so two threads cutting neighbouring ranges at the
+/// same nominal offset agree on the boundary. Reads in blocks of 64 KiB (memory stays bounded
+/// on a line of any length).
+std::size_t LineStart(const ByteSource& file, std::size_t begin, std::size_t pos);
 
 /// "binary file, not a text log (...)" when the first bytes (`head`, up to 1 KiB) are not text;
 /// nullopt for text. Names the format when it is recognised.

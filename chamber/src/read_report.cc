@@ -48,6 +48,9 @@ bool ReadOptions::IsValid(std::string* why) const {
                             kMinLineLimit, kMaxLineLimit));
   if (!in(window_bytes, 1, kMaxWindowBytes))
     return fail(fmt::format("window_bytes = {} must be in [1, {}]", window_bytes, kMaxWindowBytes));
+  if (range_bytes > kMaxLineLimit)
+    return fail(fmt::format("range_bytes = {} must be at most {} (0: the default)", range_bytes,
+                            kMaxLineLimit));
   return true;
 }
 

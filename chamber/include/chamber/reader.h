@@ -7,8 +7,9 @@
 /// temperature and one sensor channel), then one row per sample. Unknown columns are ignored and
 /// listed in ReadReport::unknown_columns. Other layouts are read through a ColumnMap.
 ///
-/// The file is read through one reusable window (ReadOptions::window_bytes), so the resident
-/// memory is ~ the columns, not the text; pipes and devices are read the same way. The first KiB
+/// The file is read through one reusable window (ReadOptions::window_bytes; one per thread of the
+/// parallel parse, at most a range long), so the resident memory is ~ the columns, not the text;
+/// pipes and devices are read the same way. The first KiB
 /// is looked at first: a binary file (PX4 ULog, ArduPilot DataFlash, NUL bytes, ...) is refused
 /// at once. Lines are limited in length (max_header_bytes, max_line_bytes). Header names and
 /// metadata are decoded to UTF-8 (ReadOptions::encoding). Only the used columns are parsed and
@@ -26,6 +27,16 @@
 /// time of the log is 1 s later than its Unix time, so time stays strictly increasing.
 ///
 /// Gaps (dt > gap_factor * median dt) are recorded in ReadReport::gaps; nothing is interpolated.
+///
+/// Parallel parse: the data lines of a regular file with a number time column are cut into byte
+/// ranges of about range_bytes at line boundaries and parsed on up to `threads` threads, then
+/// appended in file order; the ChamberLog (every column, the metadata, the report: counts, the
+/// first skipped lines and warnings, gaps) is identical to the serial parse's, and an error is
+/// the one the serial parse throws (the first in file order, with its file, line and column).
+/// The SHA-256 still runs on its own thread over the whole file. Streams (pipes, devices,
+/// /dev/stdin), clock-time columns (the midnights and leap seconds carry from row to row) and
+/// times from a sample rate (the row's ordinal) are parsed serially; flight logs have their own
+/// reader.
 
 #include <optional>
 #include <string>
@@ -54,6 +65,9 @@ inline constexpr std::size_t kDefaultMaxHeaderBytes = std::size_t{1} << 20;
 inline constexpr std::size_t kDefaultMaxLineBytes = std::size_t{64} << 10;
 /// The reader's window: bytes read per system call, and the buffer's starting size.
 inline constexpr std::size_t kDefaultWindowBytes = std::size_t{4} << 20;
+/// The parallel parse's byte ranges (ReadOptions::range_bytes): 1 MiB, about 10 000 lines of a
+/// typical log, so that a few ranges parsed ahead of the one being appended cost a few MB.
+inline constexpr std::size_t kDefaultRangeBytes = std::size_t{1} << 20;
 /// Allowed ranges of the limits (a limit above 4 GiB is allowed: offsets are size_t).
 inline constexpr std::size_t kMinLineLimit = 64;
 inline constexpr std::size_t kMaxLineLimit = std::size_t{1} << 40;
@@ -106,14 +120,22 @@ struct ReadOptions {
   /// Parse plain numeric lines on the fast path. false: every line takes the general path (the
   /// reference; same results), for tests and fuzzers.
   bool fast_path = true;
+  /// Threads parsing the data lines (0: models::DefaultThreads(), thermal_models/parallel.h). The
+  /// result never depends on it (see the file comment, "Parallel parse").
+  unsigned threads = 0;
+  /// Bytes per range of the parallel parse; 0: kDefaultRangeBytes, used only with more than one
+  /// thread. Non-zero: ranges of that size even on one thread; tests and fuzzers use small
+  /// ranges so that range boundaries fall between every kind of line.
+  std::size_t range_bytes = 0;
 
   /// False (with `why` naming the field, its value and the rule) when an option is out of range.
   bool IsValid(std::string* why) const;
 };
 
 /// Reads a chamber log: a PX4 ULog or ArduPilot DataFlash file (recognised by its magic bytes,
-/// whatever its name) through ReadFlightLog (flight_log.h), anything else as text. Throws InputError for every problem (see the file comment), and
-/// std::invalid_argument when `options` is not IsValid.
+/// whatever its name) through ReadFlightLog (flight_log.h), anything else as text. Throws
+/// InputError for every problem (see the file comment), and std::invalid_argument when `options` is
+/// not IsValid.
 ChamberLog ReadLog(const std::string& path, const ReadOptions& options);
 
 /// One line: "<path>: N rows, M skipped lines (first at L:C: reason), G gaps (largest X s)".
