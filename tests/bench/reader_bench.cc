@@ -1,6 +1,7 @@
 // ReadLog throughput on a 10-million-row canonical log (9 columns, ~0.9 GB), written once to a
-// temporary file. Reports rows/s (items) and MB/s (bytes), with and without the SHA-256.
-// THERMOCAL_BENCH_ROWS overrides the row count.
+// temporary file. Reports rows/s (items) and MB/s (bytes), with and without the SHA-256, with the
+// data lines parsed on 1 thread (threads:1, the serial parse) or in byte ranges on 2 (threads:2,
+// ReadOptions::threads). THERMOCAL_BENCH_ROWS overrides the row count.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -73,6 +74,7 @@ void Read(benchmark::State& state, bool hash) {
   const BenchLog& log = Log();
   thermocal::chamber::ReadOptions o;
   o.compute_hash = hash;
+  o.threads = static_cast<unsigned>(state.range(0));
   for (auto _ : state) {
     auto result = thermocal::chamber::ReadLog(log.path(), o);
     if (result.rows() != log.rows()) state.SkipWithError("row count mismatch");
@@ -87,7 +89,19 @@ void Read(benchmark::State& state, bool hash) {
 void BM_ReadLogCanonical(benchmark::State& state) { Read(state, false); }
 void BM_ReadLogCanonicalWithSha256(benchmark::State& state) { Read(state, true); }
 
-BENCHMARK(BM_ReadLogCanonical)->Unit(benchmark::kMillisecond)->Iterations(3);
-BENCHMARK(BM_ReadLogCanonicalWithSha256)->Unit(benchmark::kMillisecond)->Iterations(3);
+BENCHMARK(BM_ReadLogCanonical)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->UseRealTime();
+BENCHMARK(BM_ReadLogCanonicalWithSha256)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->UseRealTime();
 
 }  // namespace

@@ -153,14 +153,19 @@ inline ReadOutcome Read(const std::string& path, const chamber::ReadOptions& o) 
   return r;
 }
 
-/// Reads `path` twice: fast path with one window size, general path with a 61-byte window. Both
-/// must agree exactly (the same error, or bit-identical logs and reports).
+/// Reads `path` twice: serially on the fast path with one window size, and on the general path
+/// with a 61-byte window in 37-byte ranges on 2 threads (the parallel parse, chamber/reader.h).
+/// Both must agree exactly (the same error, or bit-identical logs and reports).
 inline void CheckReads(const std::string& path, const chamber::ReadOptions& o) {
   chamber::ReadOptions fast = o, slow = o;
   fast.window_bytes = 4096;
   fast.fast_path = true;
+  fast.threads = 1;
+  fast.range_bytes = 0;
   slow.window_bytes = 61;
   slow.fast_path = false;
+  slow.threads = 2;
+  slow.range_bytes = 37;
   const ReadOutcome a = Read(path, fast), b = Read(path, slow);
   FUZZ_CHECK(a.log.has_value() == b.log.has_value(), "fast: '{}' / general: '{}'", a.error,
              b.error);
