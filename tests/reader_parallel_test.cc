@@ -302,12 +302,18 @@ TEST_F(Parallel, NoHeaderAndClockTimesAreTheSame) {
   EXPECT_EQ(log.report.lines_skipped, 1u);
 
   std::string c = kHeader;
-  for (int i = 0; i < 200; ++i)
-    c += fmt::format("23:59:{:02d}.{:d},20,0.001\n", 40 + i / 10, i % 10);  // past midnight
+  for (int i = 0; i < 200; ++i) {          // 23:59:50.0 to 00:00:09.9: midnight after 100 rows
+    const int ds = (863900 + i) % 864000;  // tenths of a second since midnight
+    c += fmt::format("{:02d}:{:02d}:{:02d}.{:d},20,0.001\n", ds / 36000, ds / 600 % 60,
+                     ds / 10 % 60, ds % 10);
+  }
   ReadOptions clock;
   clock.time_unit = Unit::kTimeOfDay;
   clock.on_bad_line = BadLinePolicy::kSkip;
-  ExpectRangesMatchSerial(Write("clock.csv", c), clock, {7, 500});
+  const ChamberLog clocked = ExpectRangesMatchSerial(Write("clock.csv", c), clock, {7, 500});
+  ASSERT_EQ(clocked.rows(), 200u);
+  // One midnight counted: 0.1 s steps throughout (to the rounding of 86 400 + 0.1 k).
+  EXPECT_NEAR(clocked.time().back() - clocked.time().front(), 19.9, 1e-9);
 }
 
 TEST_F(Parallel, PipesAreReadSeriallyWithTheSameResult) {
