@@ -273,10 +273,9 @@ Validator::Validator(const ModelFile& model, const ValidateOptions& options)
 void Validator::AddLog(const chamber::ChamberLog& log) {
   const std::string& path = log.report.path;
   if (log.rows() < 2) throw InputError(path, "at least 2 rows are needed to validate");
-  // Compensate. Channels on the lag-predicted temperature: predict it from model.json's lag
-  // block, exactly as `compensate` does (lag_io.h), unless the caller supplied it.
+  // Compensate the sensor channels (lag temperature from model.json unless given: lag_io.h).
   CompensateOptions copt = options_.compensate;
-  copt.sensor_channels_only = true;  // the analyses read the corrected sensor channels only
+  copt.sensor_channels_only = true;
   if (!copt.lag_temperature_c)
     copt.lag_temperature_c = ModelLagTemperature(model_, "model.json", log);
   const CompensationResult comp = Compensate(model_, log, copt);
