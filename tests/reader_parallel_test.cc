@@ -28,7 +28,9 @@
 namespace thermocal::chamber {
 namespace {
 
+using testing::ExpectSameLog;
 using testing::kHeader;
+using testing::ReadThroughFifo;
 
 class Parallel : public testing::ReaderTest {};
 
@@ -41,42 +43,6 @@ ReadOptions Serial(ReadOptions o) {
   o.threads = 1;
   o.range_bytes = 0;  // one thread and no range size: the serial parse
   return o;
-}
-
-/// Everything a read produces, bit for bit: columns, metadata and where it was, the report.
-void ExpectSameLog(const ChamberLog& a, const ChamberLog& b, const std::string& what) {
-  for (int c = 0; c < kNumColumns; ++c) {
-    ASSERT_EQ(a.columns[c].size(), b.columns[c].size()) << what << " column " << c;
-    for (std::size_t i = 0; i < a.columns[c].size(); ++i)
-      ASSERT_EQ(std::memcmp(&a.columns[c][i], &b.columns[c][i], sizeof(double)), 0)
-          << what << " column " << c << " row " << i;
-  }
-  EXPECT_EQ(a.metadata, b.metadata) << what;
-  EXPECT_EQ(a.metadata_at, b.metadata_at) << what;
-  EXPECT_EQ(ToJson(a.report).dump(), ToJson(b.report).dump()) << what;
-  EXPECT_EQ(a.report.lines_total, b.report.lines_total) << what;
-  EXPECT_EQ(a.report.comment_lines, b.report.comment_lines) << what;
-  EXPECT_EQ(a.report.blank_lines, b.report.blank_lines) << what;
-  EXPECT_EQ(a.report.warning_count, b.report.warning_count) << what;
-  ASSERT_EQ(a.report.warnings.size(), b.report.warnings.size()) << what;
-  for (std::size_t i = 0; i < a.report.warnings.size(); ++i) {
-    EXPECT_EQ(a.report.warnings[i].line, b.report.warnings[i].line) << what;
-    EXPECT_EQ(a.report.warnings[i].column, b.report.warnings[i].column) << what;
-    EXPECT_EQ(a.report.warnings[i].message, b.report.warnings[i].message) << what;
-  }
-  ASSERT_EQ(a.report.skipped.size(), b.report.skipped.size()) << what;
-  for (std::size_t i = 0; i < a.report.skipped.size(); ++i) {
-    EXPECT_EQ(a.report.skipped[i].line, b.report.skipped[i].line) << what;
-    EXPECT_EQ(a.report.skipped[i].column, b.report.skipped[i].column) << what;
-    EXPECT_EQ(a.report.skipped[i].reason, b.report.skipped[i].reason) << what;
-  }
-  ASSERT_EQ(a.report.gaps.size(), b.report.gaps.size()) << what;
-  for (std::size_t i = 0; i < a.report.gaps.size(); ++i) {
-    EXPECT_EQ(a.report.gaps[i].row, b.report.gaps[i].row) << what;
-    EXPECT_EQ(a.report.gaps[i].line, b.report.gaps[i].line) << what;
-  }
-  EXPECT_EQ(a.report.sha256, b.report.sha256) << what;
-  EXPECT_EQ(a.report.encoding, b.report.encoding) << what;
 }
 
 /// Reads `path` serially, then in ranges of every size of kRangeBytes on every thread count,
@@ -320,19 +286,10 @@ TEST_F(Parallel, PipesAreReadSeriallyWithTheSameResult) {
   const std::string p = Write("odd.csv", OddLog());
   const ChamberLog base = ReadLog(p, Serial(OddOptions()));
   const std::string fifo = (dir_ / "fifo").string();
-  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  const pid_t child = ::fork();
-  if (child == 0) {
-    std::ifstream in(p, std::ios::binary);
-    std::ofstream out(fifo, std::ios::binary);
-    out << in.rdbuf();
-    ::_exit(0);
-  }
   ReadOptions o = OddOptions();
   o.range_bytes = 7;
   o.threads = 2;
-  const ChamberLog piped = ReadLog(fifo, o);
-  ::waitpid(child, nullptr, 0);
+  const ChamberLog piped = ReadThroughFifo(p, fifo, o);
   ChamberLog expect = base;
   expect.report.path = fifo;
   ExpectSameLog(piped, expect, "fifo");

@@ -31,6 +31,8 @@ namespace thermocal::chamber {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::ExpectSameLog;
+using testing::ReadThroughFifo;
 
 // The shared reader fixture (reader_test_util.h): a directory per test, Write, ErrorOf, ExpectHas.
 class Robust : public testing::ReaderTest {};
@@ -40,18 +42,6 @@ std::size_t PeakRss() {
   struct rusage u {};
   ::getrusage(RUSAGE_SELF, &u);
   return static_cast<std::size_t>(u.ru_maxrss) * 1024;
-}
-
-/// Everything a read produces, for exact comparisons between reads.
-void ExpectSameLog(const ChamberLog& a, const ChamberLog& b, const std::string& what) {
-  for (int c = 0; c < kNumColumns; ++c) {
-    ASSERT_EQ(a.columns[c].size(), b.columns[c].size()) << what << " column " << c;
-    for (std::size_t i = 0; i < a.columns[c].size(); ++i)
-      ASSERT_EQ(std::memcmp(&a.columns[c][i], &b.columns[c][i], sizeof(double)), 0)
-          << what << " column " << c << " row " << i;
-  }
-  EXPECT_EQ(a.metadata, b.metadata) << what;
-  EXPECT_EQ(ToJson(a.report).dump(), ToJson(b.report).dump()) << what;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -100,18 +90,9 @@ TEST_F(Robust, WindowSizesAndTheFastPathGiveIdenticalLogs) {
   }
   // The same through a pipe (read sequentially, hashed as it is read).
   const std::string fifo = (dir_ / "fifo").string();
-  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
-  const pid_t child = ::fork();
-  if (child == 0) {
-    std::ifstream in(p, std::ios::binary);
-    std::ofstream out(fifo, std::ios::binary);
-    out << in.rdbuf();
-    ::_exit(0);
-  }
   ReadOptions o = ref;
   o.window_bytes = 100;
-  const ChamberLog piped = ReadLog(fifo, o);
-  ::waitpid(child, nullptr, 0);
+  const ChamberLog piped = ReadThroughFifo(p, fifo, o);
   ChamberLog expect = base;
   expect.report.path = fifo;
   ExpectSameLog(piped, expect, "fifo");

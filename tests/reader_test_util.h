@@ -1,12 +1,18 @@
 #pragma once
 /// \file reader_test_util.h
 /// \brief ReaderTest, the fixture of the reader's tests (reader_test, reader_units_test,
-/// reader_bmi270_test, reader_robustness_test): a temporary directory per test, files written into
-/// it, and the checks of an InputError's file:line:column and message.
+/// reader_bmi270_test, reader_robustness_test, reader_parallel_test): a temporary directory per
+/// test, files written into it, the checks of an InputError's file:line:column and message, the
+/// exact comparison of two reads (ExpectSameLog) and a read through a pipe (ReadThroughFifo).
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 
 #include "chamber/input_error.h"
@@ -72,5 +78,59 @@ class ReaderTest : public ::testing::Test {
   TempDir tmp_{"reader"};
   const std::filesystem::path dir_ = tmp_.path();  ///< the test's directory, removed after it
 };
+
+/// Everything a read produces, bit for bit: columns, metadata and where it was, the report.
+inline void ExpectSameLog(const chamber::ChamberLog& a, const chamber::ChamberLog& b,
+                          const std::string& what) {
+  for (int c = 0; c < chamber::kNumColumns; ++c) {
+    ASSERT_EQ(a.columns[c].size(), b.columns[c].size()) << what << " column " << c;
+    for (std::size_t i = 0; i < a.columns[c].size(); ++i)
+      ASSERT_EQ(std::memcmp(&a.columns[c][i], &b.columns[c][i], sizeof(double)), 0)
+          << what << " column " << c << " row " << i;
+  }
+  EXPECT_EQ(a.metadata, b.metadata) << what;
+  EXPECT_EQ(a.metadata_at, b.metadata_at) << what;
+  EXPECT_EQ(chamber::ToJson(a.report).dump(), chamber::ToJson(b.report).dump()) << what;
+  EXPECT_EQ(a.report.lines_total, b.report.lines_total) << what;
+  EXPECT_EQ(a.report.comment_lines, b.report.comment_lines) << what;
+  EXPECT_EQ(a.report.blank_lines, b.report.blank_lines) << what;
+  EXPECT_EQ(a.report.warning_count, b.report.warning_count) << what;
+  ASSERT_EQ(a.report.warnings.size(), b.report.warnings.size()) << what;
+  for (std::size_t i = 0; i < a.report.warnings.size(); ++i) {
+    EXPECT_EQ(a.report.warnings[i].line, b.report.warnings[i].line) << what;
+    EXPECT_EQ(a.report.warnings[i].column, b.report.warnings[i].column) << what;
+    EXPECT_EQ(a.report.warnings[i].message, b.report.warnings[i].message) << what;
+  }
+  ASSERT_EQ(a.report.skipped.size(), b.report.skipped.size()) << what;
+  for (std::size_t i = 0; i < a.report.skipped.size(); ++i) {
+    EXPECT_EQ(a.report.skipped[i].line, b.report.skipped[i].line) << what;
+    EXPECT_EQ(a.report.skipped[i].column, b.report.skipped[i].column) << what;
+    EXPECT_EQ(a.report.skipped[i].reason, b.report.skipped[i].reason) << what;
+  }
+  ASSERT_EQ(a.report.gaps.size(), b.report.gaps.size()) << what;
+  for (std::size_t i = 0; i < a.report.gaps.size(); ++i) {
+    EXPECT_EQ(a.report.gaps[i].row, b.report.gaps[i].row) << what;
+    EXPECT_EQ(a.report.gaps[i].line, b.report.gaps[i].line) << what;
+  }
+  EXPECT_EQ(a.report.sha256, b.report.sha256) << what;
+  EXPECT_EQ(a.report.encoding, b.report.encoding) << what;
+}
+
+/// `path` read through the named pipe `fifo` (created here), written by a child process: the
+/// reader's path for pipes and stdin.
+inline chamber::ChamberLog ReadThroughFifo(const std::string& path, const std::string& fifo,
+                                           const chamber::ReadOptions& o) {
+  if (::mkfifo(fifo.c_str(), 0600) != 0) throw std::runtime_error("mkfifo " + fifo);
+  const pid_t child = ::fork();
+  if (child == 0) {
+    std::ifstream in(path, std::ios::binary);
+    std::ofstream out(fifo, std::ios::binary);
+    out << in.rdbuf();
+    ::_exit(0);
+  }
+  chamber::ChamberLog log = chamber::ReadLog(fifo, o);
+  ::waitpid(child, nullptr, 0);
+  return log;
+}
 
 }  // namespace thermocal::testing
