@@ -295,20 +295,24 @@ std::string_view LineReader::Lookahead(std::size_t max_bytes) {
   return {buf_.get() + begin_, stop - begin_};
 }
 
-std::size_t LineStart(const ByteSource& file, std::size_t begin, std::size_t pos) {
+std::optional<std::size_t> LineStart(const ByteSource& file, std::size_t begin, std::size_t pos,
+                                     std::size_t max_scan) {
   const std::size_t size = file.size();
   if (pos <= begin) return begin;
   if (pos >= size) return size;
-  constexpr std::size_t kBlock = std::size_t{64} << 10;
-  const auto buf = std::make_unique_for_overwrite<char[]>(kBlock);
-  for (std::size_t at = pos - 1; at < size;) {
-    const std::size_t n = file.ReadAt(at, buf.get(), std::min(kBlock, size - at));
-    if (n == 0) break;  // the file shrank
-    if (const void* nl = std::memchr(buf.get(), '\n', n))
-      return at + static_cast<std::size_t>(static_cast<const char*>(nl) - buf.get()) + 1;
+  constexpr std::size_t kBlock = std::size_t{4} << 10;
+  char buf[kBlock];
+  const std::size_t from = pos - 1;
+  const std::size_t until = from + std::min(max_scan, size - from);
+  for (std::size_t at = from; at < until;) {
+    const std::size_t n = file.ReadAt(at, buf, std::min(kBlock, until - at));
+    if (n == 0) return size;  // the file shrank
+    if (const void* nl = std::memchr(buf, '\n', n))
+      return at + static_cast<std::size_t>(static_cast<const char*>(nl) - buf) + 1;
     at += n;
   }
-  return size;
+  if (until == size) return size;
+  return std::nullopt;
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -138,11 +138,13 @@ class LineReader {
 
 /// The offset of the first line that starts at or after `pos` in the regular file `file`, where
 /// lines are counted from `begin` (the first line starts there): `begin` for pos <= begin, the
-/// file size for pos >= it, else the byte after the first '\n' at or after pos - 1 (the file
-/// size when there is none). Deterministic, so two threads cutting neighbouring ranges at the
-/// same nominal offset agree on the boundary. Reads in blocks of 64 KiB (memory stays bounded
-/// on a line of any length).
-std::size_t LineStart(const ByteSource& file, std::size_t begin, std::size_t pos);
+/// file size for pos >= it, else the byte after the first '\n' at or after pos - 1, when there is
+/// one within `max_scan` bytes from pos - 1 (the file size when the file ends before). nullopt
+/// when the scan finds no '\n' in `max_scan` bytes: a line longer than that (an error for a data
+/// line, an overlong comment, or a tail of NULs) covers pos. Deterministic, so two cuts at the
+/// same nominal offset agree on the boundary. Reads in blocks of 4 KiB, at most max_scan bytes.
+std::optional<std::size_t> LineStart(const ByteSource& file, std::size_t begin, std::size_t pos,
+                                     std::size_t max_scan);
 
 /// "binary file, not a text log (...)" when the first bytes (`head`, up to 1 KiB) are not text;
 /// nullopt for text. Names the format when it is recognised.

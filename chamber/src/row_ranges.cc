@@ -8,6 +8,8 @@
 #include <memory>
 #include <mutex>
 #include <new>
+#include <optional>
+#include <vector>
 
 #include "column_binding.h"
 #include "row_parser.h"
@@ -102,17 +104,36 @@ bool Follows(const RangeRows& r, const RowCarry& carry) {
   return t.empty() || !carry.any_row || t.front() > carry.last_t;
 }
 
+/// The ranges' boundaries, bounds[0] = begin .. bounds.back() = the file size: the line starts
+/// at or after begin + i * range_bytes. Where the line covering a nominal offset is longer than a
+/// data line may be (so no '\n' follows within max_line_bytes: an error, an overlong comment or
+/// a tail of NULs), there is no boundary: that range runs on to the next one found, and the
+/// bytes in between are never scanned here (its parse meets the long line and the line limit).
+std::vector<std::size_t> RangeBounds(const ByteSource& file, std::size_t begin,
+                                     const RowLayout& layout, const RangeOptions& options) {
+  const std::size_t size = file.size();
+  const std::size_t step = std::max<std::size_t>(options.range_bytes, 1);
+  const std::size_t max_scan = layout.options->max_line_bytes + 3;  // the line, "\r\n", pos - 1
+  if (begin >= size) return {begin};  // no ranges
+  std::vector<std::size_t> bounds{begin};
+  for (std::size_t pos = begin + step; pos < size && pos > begin; pos += step) {
+    if (pos <= bounds.back()) continue;
+    const std::optional<std::size_t> at = LineStart(file, begin, pos, max_scan);
+    if (at && *at > bounds.back() && *at < size) bounds.push_back(*at);
+  }
+  bounds.push_back(size);
+  return bounds;
+}
+
 }  // namespace
 
 void ParseRowRanges(const ByteSource& file, std::size_t begin, const RowLayout& layout,
                     const RangeOptions& options, const RowOutput& out, RowCarry* carry) {
-  const std::size_t size = file.size();
-  const std::size_t step = std::max<std::size_t>(options.range_bytes, 1);
-  const std::size_t n = begin < size ? (size - begin - 1) / step + 1 : 0;
-  const auto range_begin = [&](std::size_t i) {
-    return i >= n ? size : LineStart(file, begin, begin + i * step);
-  };
+  const std::vector<std::size_t> bounds = RangeBounds(file, begin, layout, options);
+  const std::size_t n = bounds.size() - 1;
+  const auto range_begin = [&](std::size_t i) { return bounds[i]; };
   const std::size_t window = layout.options->window_bytes;
+  const std::size_t step = std::max<std::size_t>(options.range_bytes, 1);
   const unsigned threads = models::ParallelWorkers(n, options.threads);
   const std::size_t ahead = kAheadPerThread * threads;
 
@@ -132,7 +153,8 @@ void ParseRowRanges(const ByteSource& file, std::size_t begin, const RowLayout& 
     try {
       const std::size_t b = range_begin(i), e = range_begin(i + 1);
       RangeLines in(file, b, e, window);
-      ReserveRows(layout, options.approx_line_bytes, e - b, &r->log);
+      // A hint for a range of about `step` bytes; a longer one (it holds an overlong line) grows.
+      ReserveRows(layout, options.approx_line_bytes, std::min(e - b, 2 * step), &r->log);
       RowParser(layout, RowOutput{&r->log, &r->row_lines, &r->decoded_1252})
           .Run(&in.lines, 0, nullptr, false, &r->end);
     } catch (...) {
