@@ -116,10 +116,9 @@ inline void ExpectSameLog(const chamber::ChamberLog& a, const chamber::ChamberLo
   EXPECT_EQ(a.report.encoding, b.report.encoding) << what;
 }
 
-/// `path` read through the named pipe `fifo` (created here), written by a child process: the
-/// reader's path for pipes and stdin.
-inline chamber::ChamberLog ReadThroughFifo(const std::string& path, const std::string& fifo,
-                                           const chamber::ReadOptions& o) {
+/// `read(fifo)` while a child process writes `path` into the named pipe `fifo` (created here).
+template <typename Read>
+chamber::ChamberLog ThroughFifo(const std::string& path, const std::string& fifo, Read read) {
   if (::mkfifo(fifo.c_str(), 0600) != 0) throw std::runtime_error("mkfifo " + fifo);
   const pid_t child = ::fork();
   if (child == 0) {
@@ -128,9 +127,16 @@ inline chamber::ChamberLog ReadThroughFifo(const std::string& path, const std::s
     out << in.rdbuf();
     ::_exit(0);
   }
-  chamber::ChamberLog log = chamber::ReadLog(fifo, o);
+  chamber::ChamberLog log = read(fifo);
   ::waitpid(child, nullptr, 0);
   return log;
+}
+
+/// `path` read through the named pipe `fifo` (created here), written by a child process: the
+/// reader's path for pipes and stdin.
+inline chamber::ChamberLog ReadThroughFifo(const std::string& path, const std::string& fifo,
+                                           const chamber::ReadOptions& o) {
+  return ThroughFifo(path, fifo, [&](const std::string& f) { return chamber::ReadLog(f, o); });
 }
 
 }  // namespace thermocal::testing

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <functional>
 #include <map>
 #include <new>
 #include <stdexcept>
@@ -20,6 +21,7 @@
 #include "log_text.h"
 #include "row_parser.h"
 #include "thermal_models/parallel.h"
+#include "time_steps.h"
 
 // The reader is one class (LogParser) in steps: open and sniff, the lines up to the header, the
 // layout, the column targets, the data lines, the report. The byte/line layer is line_reader.*,
@@ -51,10 +53,11 @@ constexpr std::size_t kProbeBytes = std::size_t{4} << 20;       // ... within th
 constexpr std::size_t kSniffBytes = 1024;                       // bytes looked at for binary files
 constexpr std::size_t kMaxReservedRows = std::size_t{1} << 25;  // 33 M rows: a day at 380 Hz
 
-/// One read of one log (see ReadLog). Each step is a method; they share the state below.
+/// One read of one log (see ReadLog and StreamLog). Each step is a method; they share the state
+/// below. With a consumer the rows are handed on in chunks (Flush), else kept in log_.
 class LogParser {
  public:
-  LogParser(const std::string& path, const ReadOptions& options);
+  LogParser(const std::string& path, const ReadOptions& options, RowConsumer* consumer);
   ChamberLog Run();
 
  private:
@@ -65,12 +68,16 @@ class LogParser {
   void MapColumns();
   void Reserve();
   void DataLines(const std::string* first);
+  void Flush();
   void Finish();
 
   [[noreturn]] void Fail(std::size_t line, std::size_t column, const std::string& what) const {
     throw InputError(path_, line, column, what);
   }
-  RowOutput Output() { return RowOutput{&log_, &row_lines_, &decoded_1252_}; }
+  RowOutput Output() {
+    return RowOutput{&log_, &row_lines_, &decoded_1252_, consumer_ ? &flush_ : nullptr,
+                     kStreamChunkRows};
+  }
 
   const std::string& path_;
   const ReadOptions& opt_;
@@ -94,15 +101,20 @@ class LogParser {
   double approx_line_bytes_ = 0.0;  // from the first data lines (Reserve); 0 for streams
   RowLines row_lines_;
   RowCarry carry_;
+  RowConsumer* consumer_;  // null: keep the rows
+  std::function<void()> flush_ = [this] { Flush(); };
+  detail::TimeSteps steps_;
 };
 
-LogParser::LogParser(const std::string& path, const ReadOptions& options)
+LogParser::LogParser(const std::string& path, const ReadOptions& options, RowConsumer* consumer)
     : path_(path),
       opt_(options),
       map_(options.column_map ? &*options.column_map : nullptr),
       rep_(log_.report),
       src_(path),
-      lines_(&src_, options.window_bytes) {
+      lines_(&src_, options.window_bytes),
+      consumer_(consumer),
+      steps_(options.gap_factor) {
   layout_.path = &path_;
   layout_.options = &opt_;
   layout_.delim = opt_.delimiter              ? *opt_.delimiter
@@ -132,6 +144,7 @@ ChamberLog LogParser::Run() {
   MapColumns();
   Reserve();
   DataLines(has_header_ ? nullptr : &first);
+  if (consumer_) Flush();
   Finish();
   return std::move(log_);
 }
@@ -256,6 +269,14 @@ void LogParser::Reserve() {
   const double approx_len = approx_line_bytes_ =
       probed > 0 ? std::max(1.0, static_cast<double>(probe.pos()) / static_cast<double>(probed))
                  : 1.0;
+  if (consumer_) {  // streaming: a chunk of the serial parse (the parallel one hands on ranges)
+    const std::size_t rows = std::min<std::size_t>(
+        kStreamChunkRows + 1,
+        static_cast<std::size_t>(static_cast<double>(src_.size()) / approx_len) + 16);
+    for (const auto& t : layout_.targets) log_[t.column].reserve(rows);
+    if (!layout_.has_time) log_[Column::kTime].reserve(rows);
+    return;
+  }
   const std::size_t left = src_.size() - std::min(src_.size(), lines_.offset());
   // At most kMaxReservedRows: a sparse file of NULs after a few short lines would otherwise
   // reserve (untouched, but virtual) memory for billions of rows; beyond, the vectors grow.
@@ -292,9 +313,22 @@ void LogParser::DataLines(const std::string* first) {
                  &carry_);
 }
 
+/// Hands the rows read since the last flush to the consumer (after the report's time steps have
+/// seen them), then empties the columns; keeps only the last row_lines_ pair (it may cover later
+/// rows).
+void LogParser::Flush() {
+  const std::size_t n = log_.rows();
+  if (n == 0) return;
+  const std::size_t first_row = carry_.rows - n;
+  steps_.Add(log_.time(), first_row, row_lines_);
+  consumer_->Rows(log_, first_row);
+  for (auto& c : log_.columns) c.clear();
+  if (row_lines_.size() > 1) row_lines_.erase(row_lines_.begin(), row_lines_.end() - 1);
+}
+
 void LogParser::Finish() {
   rep_.lines_total = carry_.lines;
-  rep_.rows_read = log_[Column::kTime].size();
+  rep_.rows_read = carry_.rows;
   rep_.data_lines = carry_.data_lines;
   const TextEncoding encoding = layout_.encoding;
   rep_.encoding = encoding == TextEncoding::kAuto ? (decoded_1252_ ? "windows-1252" : "utf-8")
@@ -318,25 +352,15 @@ void LogParser::Finish() {
            fmt::format("no data rows: all {} data lines were bad", rep_.lines_skipped));
     Fail(first_line_no_, 1, "header only: no data rows after the header");
   }
-  // Median period and gaps.
-  const std::vector<double>& t = log_[Column::kTime];
-  if (t.size() >= 2) {
-    std::vector<double> dt(t.size() - 1);
-    for (std::size_t i = 1; i < t.size(); ++i) dt[i - 1] = t[i] - t[i - 1];
-    const auto mid = dt.begin() + static_cast<std::ptrdiff_t>(dt.size() / 2);
-    std::nth_element(dt.begin(), mid, dt.end());
-    double median = *mid;
-    if (dt.size() % 2 == 0) median = 0.5 * (median + *std::max_element(dt.begin(), mid));
-    rep_.median_dt_s = median;
-    const double limit = opt_.gap_factor * median;
-    auto line_of = [&](std::size_t row) {
-      auto it = std::upper_bound(row_lines_.begin(), row_lines_.end(), row,
-                                 [](std::size_t r, const auto& p) { return r < p.first; });
-      --it;  // row_lines_[0] is row 0
-      return it->second + (row - it->first);
-    };
-    for (std::size_t i = 1; i < t.size(); ++i)
-      if (t[i] - t[i - 1] > limit) rep_.gaps.push_back({t[i - 1], t[i], i, line_of(i)});
+  // Median period and gaps: from the time column, or from the steps seen by Flush.
+  if (!consumer_) {
+    detail::GapsFromTimes(log_[Column::kTime], row_lines_, opt_.gap_factor, &rep_);
+  } else if (!steps_.Finish(&rep_)) {
+    Fail(first_line_no_, 1,
+         fmt::format("the first rows are sampled more than {} (--gap-factor) times slower than "
+                     "the median period: a streamed read cannot list the gaps; read the log "
+                     "whole",
+                     opt_.gap_factor));
   }
   if (sha_)
     rep_.sha256 = sha_->Get();  // waits for the hasher
@@ -352,7 +376,19 @@ ChamberLog ReadLog(const std::string& path, const ReadOptions& options) {
   // PX4 ULog and ArduPilot DataFlash files are recognised by their magic bytes, whatever their
   // name, before the text reader's check that names binary files it cannot read.
   if (DetectFlightLogFile(path)) return ReadFlightLog(path, options);
-  return LogParser(path, options).Run();
+  return LogParser(path, options, nullptr).Run();
+}
+
+ChamberLog StreamLog(const std::string& path, const ReadOptions& options, RowConsumer& consumer) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("ReadOptions: " + why);
+  if (DetectFlightLogFile(path)) {  // read whole (flight logs are small), handed on as one chunk
+    ChamberLog log = ReadFlightLog(path, options);
+    consumer.Rows(log, 0);
+    for (auto& c : log.columns) std::vector<double>().swap(c);
+    return log;
+  }
+  return LogParser(path, options, &consumer).Run();
 }
 
 }  // namespace thermocal::chamber

@@ -123,7 +123,10 @@ void RowParser::Run(LineReader* lines, std::size_t line_base, const std::string*
     } else {
       ++carry_->data_lines;
     }
-    if (Finite(line, line_no, cut_off)) StoreRow(line, line_no, leap);
+    if (Finite(line, line_no, cut_off)) {
+      StoreRow(line, line_no, leap);
+      if (out_.flush && out_.log->rows() >= out_.flush_rows) (*out_.flush)();
+    }
   }
   carry_->lines = line_base + lines->line_no();
 }
@@ -223,7 +226,7 @@ void RowParser::StoreRow(std::string_view line, std::size_t line_no, bool leap) 
                        ColumnName(t.column), v, opt.temp_min_c, opt.temp_max_c));
   }
   ChamberLog& log = *out_.log;
-  const std::size_t row = log[Column::kTime].size();
+  const std::size_t row = c.rows++;
   if (row == 0 || line_no != c.last_line + 1) out_.row_lines->emplace_back(row, line_no);
   for (const Target& t : lay_.targets) log[t.column].push_back(values_[static_cast<int>(t.column)]);
   if (!has_time) log[Column::kTime].push_back(t_s);

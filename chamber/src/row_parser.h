@@ -23,6 +23,7 @@
 
 #include <array>
 #include <cstddef>
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -71,6 +72,7 @@ struct RowLayout {
 struct RowCarry {
   std::size_t lines = 0;       ///< lines before (the number of the last line read)
   std::size_t data_lines = 0;  ///< data lines before (kept or skipped)
+  std::size_t rows = 0;        ///< rows kept before
   bool any_row = false;        ///< a row was kept before
   double last_t = 0.0;         ///< the last kept row's time, s
   std::size_t last_line = 0;   ///< ... and its line
@@ -84,6 +86,11 @@ struct RowOutput {
   ChamberLog* log = nullptr;  ///< columns, metadata, report counters
   RowLines* row_lines = nullptr;
   bool* decoded_1252 = nullptr;
+  /// Streaming (reader.h StreamLog): called when the log's columns hold flush_rows rows (serial
+  /// parse) and after each appended range; it hands them on and empties them. Null: the rows
+  /// stay in the log.
+  const std::function<void()>* flush = nullptr;
+  std::size_t flush_rows = 0;
 };
 
 /// Counts a comment line in `out` and keeps its metadata ('# key: value', decoded with

@@ -61,11 +61,15 @@ void AppendKept(std::vector<T>* to, const std::vector<T>& from, std::size_t line
 /// Appends a range parsed from a zero carry to `out`, as if parsed from `carry`, and advances it.
 void Append(RangeRows* r, const RowOutput& out, RowCarry* carry) {
   ChamberLog& log = *out.log;
-  const std::size_t row0 = log.rows();
+  const std::size_t row0 = carry->rows;
   const std::size_t base = carry->lines;
   for (std::size_t c = 0; c < kNumColumns; ++c) {
     std::vector<double>& from = r->log.columns[c];
-    log.columns[c].insert(log.columns[c].end(), from.begin(), from.end());
+    if (out.flush && log.columns[c].empty()) {  // streaming: the rows were handed on
+      log.columns[c].swap(from);
+    } else {
+      log.columns[c].insert(log.columns[c].end(), from.begin(), from.end());
+    }
     std::vector<double>().swap(from);  // free it now
   }
   for (const auto& [row, line] : r->row_lines) {
@@ -89,6 +93,7 @@ void Append(RangeRows* r, const RowOutput& out, RowCarry* carry) {
   *out.decoded_1252 = *out.decoded_1252 || r->decoded_1252;
   carry->lines = base + r->end.lines;
   carry->data_lines += r->end.data_lines;
+  carry->rows += r->end.rows;
   if (r->end.any_row) {
     carry->any_row = true;
     carry->last_t = r->end.last_t;
@@ -172,6 +177,7 @@ void ParseRowRanges(const ByteSource& file, std::size_t begin, const RowLayout& 
         RangeLines in(file, range_begin(i), range_begin(i + 1), window);
         RowParser(layout, out).Run(&in.lines, carry->lines, nullptr, false, carry);
       }
+      if (out.flush) (*out.flush)();
     } catch (...) {
       {
         const std::lock_guard<std::mutex> lock(mutex);

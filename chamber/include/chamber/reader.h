@@ -132,11 +132,42 @@ struct ReadOptions {
   bool IsValid(std::string* why) const;
 };
 
-/// Reads a chamber log: a PX4 ULog or ArduPilot DataFlash file (recognised by its magic bytes,
-/// whatever its name) through ReadFlightLog (flight_log.h), anything else as text. Throws
-/// InputError for every problem (see the file comment), and std::invalid_argument when `options` is
-/// not IsValid.
+/// Reads a chamber log whole: StreamLog's parse with the rows kept in one chunk. A PX4 ULog or
+/// ArduPilot DataFlash file (recognised by its magic bytes, whatever its name) through
+/// ReadFlightLog (flight_log.h), anything else as text. Throws InputError for every problem (see
+/// the file comment), and std::invalid_argument when `options` is not IsValid.
 ChamberLog ReadLog(const std::string& path, const ReadOptions& options);
+
+/// What a streamed read (StreamLog) hands its rows to.
+class RowConsumer {
+ public:
+  virtual ~RowConsumer() = default;
+  /// The next rows, in file order: `chunk` holds the columns of rows [first_row, first_row +
+  /// chunk.rows()) (the log's columns; the others empty), the metadata read so far and the report
+  /// so far (counts up to these rows; not the final one). The consumer may take the columns
+  /// (move or swap them out); the reader empties them afterwards.
+  virtual void Rows(ChamberLog& chunk, std::size_t first_row) = 0;
+};
+
+/// Rows per chunk of the serial parse of StreamLog; the parallel parse hands on each range
+/// (ReadOptions::range_bytes, about 10 000 rows of a typical log).
+inline constexpr std::size_t kStreamChunkRows = std::size_t{1} << 16;
+
+/// Reads a log as ReadLog does (the same parser, rows, errors and report), handing the rows to
+/// `consumer` in chunks as they are read instead of keeping them: the memory is the chunks, the
+/// parse ahead of them (a few ranges per thread) and the report, not the columns. Returns the log
+/// without rows: the metadata and the final report. The report's median dt and gaps are computed
+/// from the steps as they pass (chamber/src/time_steps.h: exact, the same as ReadLog's); a log
+/// whose first rows are sampled more than gap_factor times slower than its median period cannot
+/// have its gaps listed so, and is an InputError naming this (read it with ReadLog).
+/// Flight logs (ULog, DataFlash) are read whole and handed on as one chunk.
+///
+/// Errors are ReadLog's, thrown when met (the first in file order) — but the bad-line rule
+/// (max_bad_fraction) and the checks of the whole log (no rows) are applied at the end, so a
+/// read can fail after the consumer received rows: a consumer must treat its output as
+/// provisional and discard it when StreamLog throws (outputs go to a temporary file renamed only
+/// on success: chamber/output_file.h).
+ChamberLog StreamLog(const std::string& path, const ReadOptions& options, RowConsumer& consumer);
 
 /// One line: "<path>: N rows, M skipped lines (first at L:C: reason), G gaps (largest X s)".
 std::string BriefReport(const ReadReport& report);
