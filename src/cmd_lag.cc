@@ -6,8 +6,10 @@
 #include <fmt/core.h>
 
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include "chamber/input_error.h"
@@ -18,9 +20,11 @@
 #include "commands.h"
 #include "enum_option.h"
 #include "lag_io.h"
+#include "lag_log_rows.h"
 #include "log_options.h"
 #include "progress.h"
 #include "thermal_models/lag_fit.h"
+#include "thermal_models/lag_rows.h"
 
 namespace thermocal::cli {
 namespace {
@@ -67,16 +71,34 @@ int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& 
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("lag: " + why);
 
-  std::vector<chamber::ChamberLog> logs;
+  // Regular files are streamed (lag_log_rows.h: read once for the report, then once for the
+  // block means and once for the prediction at every row; nothing grows with the rows). Pipes,
+  // and a fit without decimation (it integrates every row), read the logs whole.
+  bool stream = args.decimate_s > 0.0;
+  for (const std::string& path : args.logs) {
+    std::error_code ec;
+    stream = stream && std::filesystem::is_regular_file(path, ec);
+  }
+  std::vector<chamber::ChamberLog> logs;  // whole, or (streamed) without rows
+  std::vector<std::unique_ptr<LogLagRows>> streamed;
   for (const std::string& path : args.logs) {
     progress.Step("reading {}", path);
-    logs.push_back(LoadLog(path, args.read, global));
+    if (stream) {
+      streamed.push_back(std::make_unique<LogLagRows>(path, MakeReadOptions(args.read)));
+      PrintReadNotes(streamed.back()->log(), global);
+      logs.push_back(streamed.back()->log());
+    } else {
+      logs.push_back(LoadLog(path, args.read, global));
+    }
   }
+  const auto has = [&](std::size_t l, chamber::Column c) {
+    return stream ? streamed[l]->Has(c) : logs[l].Has(c);
+  };
   // Drive: as given, else case when every log has it, else chamber.
   chamber::Column drive = chamber::Column::kCaseTemp;
   if (args.drive == "auto") {
-    for (const auto& log : logs)
-      if (!log.Has(chamber::Column::kCaseTemp)) drive = chamber::Column::kChamberTemp;
+    for (std::size_t l = 0; l < logs.size(); ++l)
+      if (!has(l, chamber::Column::kCaseTemp)) drive = chamber::Column::kChamberTemp;
   } else {
     const auto d = LagDriveFromString(args.drive);
     if (!d)
@@ -84,14 +106,23 @@ int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& 
     drive = *d;
   }
   std::vector<models::LagSeries> series;
-  for (const auto& log : logs) series.push_back(LagSeriesFromLog(log, drive, true));
-  for (std::size_t l = 0; l < series.size(); ++l)
+  std::vector<const models::LagRows*> rows;
+  for (std::size_t l = 0; l < logs.size(); ++l) {
+    if (stream) {
+      streamed[l]->SetDrive(drive);
+      rows.push_back(streamed[l].get());
+      continue;
+    }
+    series.push_back(LagSeriesFromLog(logs[l], drive, true));
     if (!series[l].IsValid(&why, true)) throw chamber::InputError(logs[l].report.path, why);
+  }
 
-  progress.Step("fitting {} node{} from {} to {} on {} s blocks", options.num_nodes,
+  progress.Step("fitting {} node{} from {} to {} on {} s blocks{}", options.num_nodes,
                 options.num_nodes == 1 ? "" : "s", chamber::ColumnName(drive),
-                chamber::ColumnName(chamber::Column::kSensorTemp), options.decimate_s);
-  const models::LagFitResult fit = models::FitLag(series, options);
+                chamber::ColumnName(chamber::Column::kSensorTemp), options.decimate_s,
+                stream ? " (streamed: the logs are read twice more)" : "");
+  const models::LagFitResult fit =
+      stream ? models::FitLag(rows, options) : models::FitLag(series, options);
   if (global.verbose) progress.Step("{}", fit.summary.BriefReport());
   if (!fit.summary.IsUsable()) {
     const std::string files = [&] {
@@ -129,7 +160,8 @@ void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table
       ->check(CLI::Range(1, 2))
       ->capture_default_str();
   sub->add_option("--decimate-s", args->decimate_s,
-                  "Block-average length the fit runs on [s] (0 = every row)")
+                  "Block-average length the fit runs on [s] (0 = every row: the logs are then "
+                  "read whole into memory; else the block means are built as the logs are read)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   AddEnumOption(sub, "--initial-state", &args->initial_state,

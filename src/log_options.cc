@@ -140,6 +140,11 @@ void AppendReadInputs(const LogReadArgs& args, std::vector<chamber::RolePath>* i
 chamber::ChamberLog LoadLog(const std::string& path, const chamber::ReadOptions& options,
                             const GlobalOptions& global) {
   chamber::ChamberLog log = chamber::ReadLog(path, options);
+  PrintReadNotes(log, global);
+  return log;
+}
+
+void PrintReadNotes(const chamber::ChamberLog& log, const GlobalOptions& global) {
   const chamber::ReadReport& r = log.report;
   if (r.lines_skipped > 0 || !r.gaps.empty() || r.warning_count > 0 || r.flight_log ||
       global.verbose)
@@ -171,7 +176,6 @@ chamber::ChamberLog LoadLog(const std::string& path, const chamber::ReadOptions&
       fmt::print(stderr, "[thermocal] {}:{}: gap in time: {} s -> {} s ({} s)\n", r.path, g.line,
                  g.start_s, g.end_s, g.end_s - g.start_s);
   }
-  return log;
 }
 
 chamber::ChamberLog LoadLog(const std::string& path, const LogReadArgs& args,

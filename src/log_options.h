@@ -78,4 +78,8 @@ chamber::ChamberLog LoadLog(const std::string& path, const chamber::ReadOptions&
 chamber::ChamberLog LoadLog(const std::string& path, const LogReadArgs& args,
                             const GlobalOptions& global);
 
+/// LoadLog's messages about a log read (the report and the metadata; the rows are not used), for
+/// a log read with chamber::StreamLog.
+void PrintReadNotes(const chamber::ChamberLog& log, const GlobalOptions& global);
+
 }  // namespace thermocal::cli

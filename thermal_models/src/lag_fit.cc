@@ -5,11 +5,14 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <span>
 #include <stdexcept>
 #include <utility>
 
 #include "lag_fit_stages.h"
 #include "lag_internal.h"
+#include "thermal_models/lag_rows.h"
 
 // FitLag (lag_fit.h) as its list of stages, and the stages about the data and the refusals after
 // the fit: CheckAndDecimate, RefuseUnobservedTau, PredictionRms. The other stages are in
@@ -20,18 +23,41 @@ namespace thermocal::models {
 
 namespace detail {
 
-std::optional<LagRefusal> CheckAndDecimate(const std::vector<LagSeries>& logs,
-                                           const LagFitOptions& options, LagFitResult* result,
-                                           LagFitProblem* problem) {
+/// The log's blocks in one visit of its rows: the fitted ones (decimate_s), the grid search's (at
+/// most ~2000 per log: only when coarser than the fitted ones) and the coarse stage's (6x
+/// longer, at least 6 s).
+void DecimateLog(const LagRows& log, const LagFitOptions& options, std::size_t l,
+                 LagFitProblem* problem) {
+  const double h = options.decimate_s;
+  const double grid_s = std::max(h, (log.last_time_s() - log.first_time_s()) / 2000.0);
+  Decimator fine(h, log.break_rows(), true), coarse(6.0 * std::max(h, 1.0), log.break_rows(), true);
+  std::optional<Decimator> grid;
+  if (grid_s > h) grid.emplace(grid_s, log.break_rows(), true);
+  log.Visit([&](const LagChunk& c) {
+    fine.Add(c);
+    coarse.Add(c);
+    if (grid) grid->Add(c);
+  });
+  problem->blocks[l] = fine.Finish();
+  problem->data[l] = problem->blocks[l].series;
+  problem->coarse[l] = coarse.Finish().series;
+  if (grid) problem->grid[l] = grid->Finish().series;
+}
+
+std::optional<LagRefusal> CheckAndDecimate(const LagLogs& logs, const LagFitOptions& options,
+                                           LagFitResult* result, LagFitProblem* problem) {
   const std::size_t num_logs = logs.size();
   problem->data.resize(num_logs);
+  problem->blocks.resize(num_logs);
+  problem->grid.resize(num_logs);
+  problem->coarse.resize(num_logs);
   double drive_min = std::numeric_limits<double>::infinity(), drive_max = -drive_min;
   for (std::size_t l = 0; l < num_logs; ++l) {
-    problem->data[l] = Decimate(logs[l], options.decimate_s).series;
+    DecimateLog(*logs[l], options, l, problem);
     LagLogFit& lf = result->logs[l];
-    lf.rows = logs[l].time_s.size();
+    lf.rows = logs[l]->rows();
     lf.blocks = problem->data[l].time_s.size();
-    lf.duration_s = logs[l].time_s.back() - logs[l].time_s.front();
+    lf.duration_s = logs[l]->last_time_s() - logs[l]->first_time_s();
     const auto [lo, hi] =
         std::minmax_element(problem->data[l].drive_c.begin(), problem->data[l].drive_c.end());
     lf.drive_span_c = *hi - *lo;
@@ -95,22 +121,26 @@ std::optional<LagRefusal> RefuseUnobservedTau(const LagFitProblem& problem,
 }
 
 /// The prediction (PredictLag-style) over every raw row: each log's row RMS and the RMS over all.
-std::optional<LagRefusal> PredictionRms(const std::vector<LagSeries>& logs,
+/// (A second visit of each log's rows.)
+std::optional<LagRefusal> PredictionRms(const LagLogs& logs, const LagFitProblem& problem,
                                         const LagFitOptions& options, LagFitResult* result) {
   double ss_rows = 0.0;
   std::size_t rows_total = 0;
   try {
     for (std::size_t l = 0; l < logs.size(); ++l) {
-      const std::vector<double> pred =
-          PredictLagRows(result->model, logs[l], result->logs[l].initial_c, options.chain, nullptr);
       double ss = 0.0;
-      for (std::size_t j = 0; j < pred.size(); ++j) {
-        const double e = pred[j] - logs[l].sensor_c[j];
-        ss += e * e;
-      }
-      result->logs[l].row_rms_c = std::sqrt(ss / static_cast<double>(pred.size()));
+      std::size_t n = 0;
+      PredictRows(result->model, *logs[l], &problem.blocks[l], result->logs[l].initial_c,
+                  options.chain, nullptr, [&](const LagChunk& c, std::span<const double> pred) {
+                    for (std::size_t k = 0; k < pred.size(); ++k) {
+                      const double e = pred[k] - c.sensor_c[k];
+                      ss += e * e;
+                    }
+                    n += pred.size();
+                  });
+      result->logs[l].row_rms_c = std::sqrt(ss / static_cast<double>(n));
       ss_rows += ss;
-      rows_total += pred.size();
+      rows_total += n;
     }
   } catch (const std::exception& e) {
     return LagRefusal{LagFitStatus::kIntegrationFailed,
@@ -132,13 +162,20 @@ void MarkConverged(const LagFitOptions& options, LagFitResult* result) {
         tau_min, options.decimate_s);
 }
 
-void CheckInputs(const std::vector<LagSeries>& logs, const LagFitOptions& options) {
+void CheckInputs(const LagLogs& logs, const LagFitOptions& options) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("lag fit options: " + why);
   if (logs.empty()) throw std::invalid_argument("lag fit: no logs");
-  for (std::size_t l = 0; l < logs.size(); ++l)
-    if (!logs[l].IsValid(&why, true))
+  for (std::size_t l = 0; l < logs.size(); ++l) {
+    if (logs[l]->series() && !logs[l]->series()->IsValid(&why, true))
       throw std::invalid_argument(fmt::format("lag fit: log {}: {}", l + 1, why));
+    if (logs[l]->rows() < 2)
+      throw std::invalid_argument(
+          fmt::format("lag fit: log {}: {} rows, need >= 2", l + 1, logs[l]->rows()));
+    if (options.decimate_s == 0.0 && !logs[l]->series())
+      throw std::invalid_argument(
+          fmt::format("lag fit: log {}: a fit without decimation needs the rows", l + 1));
+  }
 }
 
 LagFitResult Refuse(LagFitResult result, LagRefusal refusal) {
@@ -153,6 +190,15 @@ LagFitResult Refuse(LagFitResult result, LagRefusal refusal) {
 // Start -> coarse-to-fine solve -> Jacobian and covariance at the solution -> refusals ->
 // prediction over the raw rows. Each refusal returns the result as filled up to that stage.
 LagFitResult FitLag(const std::vector<LagSeries>& logs, const LagFitOptions& options) {
+  std::vector<SeriesRows> rows;
+  rows.reserve(logs.size());
+  for (const LagSeries& s : logs) rows.emplace_back(s);
+  detail::LagLogs ptrs;
+  for (const SeriesRows& r : rows) ptrs.push_back(&r);
+  return FitLag(ptrs, options);
+}
+
+LagFitResult FitLag(const std::vector<const LagRows*>& logs, const LagFitOptions& options) {
   using namespace detail;
   CheckInputs(logs, options);
   LagFitResult result;
@@ -165,7 +211,7 @@ LagFitResult FitLag(const std::vector<LagSeries>& logs, const LagFitOptions& opt
   if (auto r = CheckAndDecimate(logs, options, &result, &problem))
     return Refuse(std::move(result), std::move(*r));
   LagParameters params;
-  if (auto r = StartingPoint(logs, problem, options, result.logs, &params))
+  if (auto r = StartingPoint(logs, problem, options, &params))
     return Refuse(std::move(result), std::move(*r));
   const LagSolve solve = SolveCoarseToFine(logs, problem, options, &params);
   if (auto r = RecordSolve(solve, &result.summary)) return Refuse(std::move(result), std::move(*r));
@@ -177,7 +223,7 @@ LagFitResult FitLag(const std::vector<LagSeries>& logs, const LagFitOptions& opt
   SortTwoNodes(problem, &result);
   if (auto r = RefuseUnobservedTau(problem, options, result))
     return Refuse(std::move(result), std::move(*r));
-  if (auto r = PredictionRms(logs, options, &result))
+  if (auto r = PredictionRms(logs, problem, options, &result))
     return Refuse(std::move(result), std::move(*r));
   MarkConverged(options, &result);
   return result;

@@ -71,17 +71,16 @@ void SolveOnce(const std::vector<LagSeries>& series, const LagFitProblem& proble
 
 }  // namespace
 
-LagSolve SolveCoarseToFine(const std::vector<LagSeries>& logs, const LagFitProblem& problem,
+LagSolve SolveCoarseToFine(const LagLogs& logs, const LagFitProblem& problem,
                            const LagFitOptions& options, LagParameters* params) {
   // Coarse to fine: on a long log most iterations run on 6x longer blocks (6x cheaper); the fit on
   // the requested blocks then starts next to its optimum. A coarse stage that fails is ignored
   // (the fine stage starts from the grid point instead).
   LagSolve solve;
-  const double coarse_s = 6.0 * std::max(options.decimate_s, 1.0);
-  std::vector<LagSeries> coarse(logs.size());
+  std::vector<LagSeries> coarse(logs.size());  // 6 x max(decimate_s, 1 s): CheckAndDecimate
   bool worthwhile = true;
   for (std::size_t l = 0; l < logs.size() && worthwhile; ++l) {
-    coarse[l] = Decimate(logs[l], coarse_s).series;
+    coarse[l] = problem.coarse[l];
     worthwhile = coarse[l].time_s.size() >= 300 &&
                  coarse[l].time_s.size() * 3 < problem.data[l].time_s.size();
   }

@@ -15,6 +15,7 @@
 
 #include "thermal_models/internal/lag_cost.h"
 #include "thermal_models/lag_fit.h"
+#include "thermal_models/lag_rows.h"
 
 namespace thermocal::models::detail {
 
@@ -29,11 +30,14 @@ struct LagFitProblem {
   explicit LagFitProblem(const LagParameterLayout& l) : layout(l) {}
 
   LagParameterLayout layout;
-  std::vector<LagSeries> data;  ///< each log decimated to options.decimate_s
-  std::size_t num_blocks = 0;   ///< samples fitted, summed over the logs (m)
-  double longest_s = 0.0;       ///< duration of the longest log
-  double tau_lo_s = 0.0;        ///< options.min_tau_s
-  double tau_hi_s = 0.0;        ///< options.max_tau_factor x longest_s
+  std::vector<LagSeries> data;          ///< each log decimated to options.decimate_s
+  std::vector<DecimatedSeries> blocks;  ///< the same with its rows and stretches (prediction)
+  std::vector<LagSeries> grid;          ///< the grid search's blocks (GridSeries); empty: `data`
+  std::vector<LagSeries> coarse;        ///< the coarse stage's (SolveCoarseToFine)
+  std::size_t num_blocks = 0;           ///< samples fitted, summed over the logs (m)
+  double longest_s = 0.0;               ///< duration of the longest log
+  double tau_lo_s = 0.0;                ///< options.min_tau_s
+  double tau_hi_s = 0.0;                ///< options.max_tau_factor x longest_s
 };
 
 /// The parameter blocks Ceres works on (LagParameterLayout): the shared block and, with
@@ -59,23 +63,24 @@ struct LagJacobian {
   Eigen::VectorXd r;
 };
 
-/// Decimates every log, fills result->logs' sizes, durations and drive spans, and refuses a log
-/// too short, too few samples for the parameters, or a drive that never changes.
-std::optional<LagRefusal> CheckAndDecimate(const std::vector<LagSeries>& logs,
-                                           const LagFitOptions& options, LagFitResult* result,
-                                           LagFitProblem* problem);
+/// The logs of the fit.
+using LagLogs = std::vector<const LagRows*>;
+
+/// Decimates every log (one visit of its rows: the fitted blocks, the grid search's and the
+/// coarse stage's), fills result->logs' sizes, durations and drive spans, and refuses a log too
+/// short, too few samples for the parameters, or a drive that never changes.
+std::optional<LagRefusal> CheckAndDecimate(const LagLogs& logs, const LagFitOptions& options,
+                                           LagFitResult* result, LagFitProblem* problem);
 
 /// The starting parameters: given taus (q from the 1-node response with their sum) or a 1-node
 /// grid search over tau with q in closed form, clamped inside the bounds. Refuses when the
 /// starting-point integrations fail.
-std::optional<LagRefusal> StartingPoint(const std::vector<LagSeries>& logs,
-                                        const LagFitProblem& problem, const LagFitOptions& options,
-                                        const std::vector<LagLogFit>& log_fits,
-                                        LagParameters* start);
+std::optional<LagRefusal> StartingPoint(const LagLogs& logs, const LagFitProblem& problem,
+                                        const LagFitOptions& options, LagParameters* start);
 
 /// On a long log a first solve on 6x longer blocks (kept only if it converged to finite values),
 /// then the solve on the requested blocks from there. `params` holds the solution.
-LagSolve SolveCoarseToFine(const std::vector<LagSeries>& logs, const LagFitProblem& problem,
+LagSolve SolveCoarseToFine(const LagLogs& logs, const LagFitProblem& problem,
                            const LagFitOptions& options, LagParameters* params);
 
 /// The solver's figures into `summary`; refuses a solve that did not converge or failed.

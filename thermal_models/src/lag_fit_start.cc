@@ -26,14 +26,11 @@ std::vector<double> OneNodeResponse(const LagSeries& s, double tau_s,
 }
 
 /// The series of the grid search: at most ~2000 blocks per log (the fitted blocks if coarser).
-std::vector<LagSeries> GridSeries(const std::vector<LagSeries>& logs, const LagFitProblem& problem,
-                                  const LagFitOptions& options,
-                                  const std::vector<LagLogFit>& log_fits) {
+/// (CheckAndDecimate made them: GridBlockS.)
+std::vector<LagSeries> GridSeries(const LagLogs& logs, const LagFitProblem& problem) {
   std::vector<LagSeries> coarse(logs.size());
   for (std::size_t l = 0; l < logs.size(); ++l) {
-    const double coarse_s = std::max(options.decimate_s, log_fits[l].duration_s / 2000.0);
-    coarse[l] =
-        coarse_s > options.decimate_s ? Decimate(logs[l], coarse_s).series : problem.data[l];
+    coarse[l] = !problem.grid[l].time_s.empty() ? problem.grid[l] : problem.data[l];
     if (coarse[l].time_s.size() < 2) coarse[l] = problem.data[l];
   }
   return coarse;
@@ -98,14 +95,12 @@ std::optional<LagRefusal> SearchGrid(const std::vector<LagSeries>& coarse,
 
 }  // namespace
 
-std::optional<LagRefusal> StartingPoint(const std::vector<LagSeries>& logs,
-                                        const LagFitProblem& problem, const LagFitOptions& options,
-                                        const std::vector<LagLogFit>& log_fits,
-                                        LagParameters* start) {
+std::optional<LagRefusal> StartingPoint(const LagLogs& logs, const LagFitProblem& problem,
+                                        const LagFitOptions& options, LagParameters* start) {
   const LagParameterLayout& layout = problem.layout;
   double q0 = 0.0;
   std::vector<double> tau0 = options.initial_tau_s;
-  const std::vector<LagSeries> coarse = GridSeries(logs, problem, options, log_fits);
+  const std::vector<LagSeries> coarse = GridSeries(logs, problem);
   if (tau0.empty()) {
     if (auto refusal = SearchGrid(coarse, problem, options, &tau0, &q0)) return refusal;
   } else if (options.fit_self_heating) {

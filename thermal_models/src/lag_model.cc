@@ -2,12 +2,15 @@
 
 #include "lag_internal.h"
 #include "thermal_models/check.h"
+#include "thermal_models/lag_rows.h"
 
 #include <fmt/core.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <span>
 #include <stdexcept>
 
 // The lag model without the fit (no Ceres here): names, series checks, decimation, the model's
@@ -82,59 +85,9 @@ bool LagSeries::IsValid(std::string* why, bool need_sensor) const {
 DecimatedSeries Decimate(const LagSeries& in, double block_s) {
   std::string why;
   if (!in.IsValid(&why, false)) throw std::invalid_argument(why);
-  if (!(block_s >= 0.0 && std::isfinite(block_s)))
-    throw std::invalid_argument(
-        fmt::format("decimation block {} s must be finite and >= 0", block_s));
-  const std::size_t n = in.time_s.size();
-  const bool with_sensor = !in.sensor_c.empty();
-  DecimatedSeries out;
-  if (block_s == 0.0) {
-    out.series = in;
-    out.first_row.resize(n + 1);
-    for (std::size_t j = 0; j <= n; ++j) out.first_row[j] = j;
-    return out;
-  }
-  LagSeries& s = out.series;
-  std::size_t next_break = 0;
-  double stretch_t0 = in.time_s[0];
-  // Block numbers stay doubles: a long stretch over a short block must not overflow an integer
-  // cast (block_s is range-checked too: kMinDecimateS).
-  double block = -1.0;
-  double sum_t = 0.0, sum_d = 0.0, sum_y = 0.0;
-  std::size_t count = 0;
-  auto flush = [&] {
-    if (count == 0) return;
-    const double c = static_cast<double>(count);
-    // Sums relative to the stretch start keep long absolute times (epochs) exact enough.
-    s.time_s.push_back(stretch_t0 + sum_t / c);
-    s.drive_c.push_back(sum_d / c);
-    if (with_sensor) s.sensor_c.push_back(sum_y / c);
-    sum_t = sum_d = sum_y = 0.0;
-    count = 0;
-  };
-  for (std::size_t j = 0; j < n; ++j) {
-    const bool is_break = next_break < in.break_rows.size() && in.break_rows[next_break] == j;
-    if (is_break) {
-      flush();
-      ++next_break;
-      stretch_t0 = in.time_s[j];
-      block = -1.0;
-      s.break_rows.push_back(s.time_s.size());
-    }
-    const double b = std::floor((in.time_s[j] - stretch_t0) / block_s);
-    if (b != block) {
-      flush();
-      block = b;
-      out.first_row.push_back(j);
-    }
-    sum_t += in.time_s[j] - stretch_t0;
-    sum_d += in.drive_c[j];
-    if (with_sensor) sum_y += in.sensor_c[j];
-    ++count;
-  }
-  flush();
-  out.first_row.push_back(n);
-  return out;
+  Decimator d(block_s, in.break_rows, !in.sensor_c.empty());
+  d.Add(LagChunk{in.time_s, in.drive_c, in.sensor_c, 0});
+  return d.Finish();
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -189,115 +142,157 @@ struct BlockKnots {
   std::vector<std::size_t> stretch_begin;  ///< first knot of each stretch (+ one past the end)
 };
 
-BlockKnots KnotsFromBlocks(const LagSeries& in, const LagSeries& blocks,
-                           const std::vector<std::pair<std::size_t, std::size_t>>& row_stretches) {
+BlockKnots KnotsFromBlocks(const DecimatedSeries& dec) {
   BlockKnots knots;
   DriveSignal& drive = knots.drive;
+  const LagSeries& blocks = dec.series;
   const auto block_stretches = Stretches(blocks.time_s.size(), blocks.break_rows);
-  THERMOCAL_CHECK(row_stretches.size() == block_stretches.size(), "{} row stretches, {} blocks",
-                  row_stretches.size(), block_stretches.size());
+  THERMOCAL_CHECK(dec.stretch_first_s.size() == block_stretches.size(),
+                  "{} row stretches, {} blocks", dec.stretch_first_s.size(),
+                  block_stretches.size());
   auto extrapolate = [&](std::size_t a, std::size_t b, double t) {
     if (a == b) return blocks.drive_c[a];
     const double slope =
         (blocks.drive_c[b] - blocks.drive_c[a]) / (blocks.time_s[b] - blocks.time_s[a]);
     return blocks.drive_c[a] + slope * (t - blocks.time_s[a]);
   };
-  for (std::size_t s = 0; s < row_stretches.size(); ++s) {
+  for (std::size_t s = 0; s < block_stretches.size(); ++s) {
     const auto [b0, b1] = block_stretches[s];
-    const auto [r0, r1] = row_stretches[s];
+    const double first_s = dec.stretch_first_s[s], last_s = dec.stretch_last_s[s];
     knots.stretch_begin.push_back(drive.time_s.size());
     if (s > 0) drive.break_rows.push_back(drive.time_s.size());
     const std::size_t b_second = std::min(b0 + 1, b1 - 1);
-    if (in.time_s[r0] < blocks.time_s[b0]) {
-      drive.time_s.push_back(in.time_s[r0]);
-      drive.temp_c.push_back(extrapolate(b0, b_second, in.time_s[r0]));
+    if (first_s < blocks.time_s[b0]) {
+      drive.time_s.push_back(first_s);
+      drive.temp_c.push_back(extrapolate(b0, b_second, first_s));
     }
     for (std::size_t b = b0; b < b1; ++b) {
       drive.time_s.push_back(blocks.time_s[b]);
       drive.temp_c.push_back(blocks.drive_c[b]);
     }
     const std::size_t b_last = b1 - 1, b_prev = b1 >= b0 + 2 ? b1 - 2 : b1 - 1;
-    if (in.time_s[r1 - 1] > blocks.time_s[b_last]) {
-      drive.time_s.push_back(in.time_s[r1 - 1]);
-      drive.temp_c.push_back(extrapolate(b_last, b_prev, in.time_s[r1 - 1]));
+    if (last_s > blocks.time_s[b_last]) {
+      drive.time_s.push_back(last_s);
+      drive.temp_c.push_back(extrapolate(b_last, b_prev, last_s));
     }
   }
   knots.stretch_begin.push_back(drive.time_s.size());
   return knots;
 }
 
-/// The prediction at the knots (`temp_c` column `last`) interpolated linearly to every row of
-/// `in`, stretch by stretch (a stretch of one knot: that knot's value).
-void InterpolateToRows(const LagSeries& in, const BlockKnots& knots,
-                       const std::vector<std::pair<std::size_t, std::size_t>>& row_stretches,
-                       const Eigen::MatrixXd& temp_c, int last, std::vector<double>* out) {
-  const std::vector<double>& knot_s = knots.drive.time_s;
-  for (std::size_t s = 0; s < row_stretches.size(); ++s) {
-    const auto [r0, r1] = row_stretches[s];
-    const std::size_t k0 = knots.stretch_begin[s], k1 = knots.stretch_begin[s + 1];
-    std::size_t k = k0;
-    for (std::size_t j = r0; j < r1; ++j) {
-      const double t = in.time_s[j];
-      while (k + 2 < k1 && knot_s[k + 1] < t) ++k;
-      if (k + 1 >= k1) {  // single knot in this stretch
-        (*out)[j] = temp_c(static_cast<Eigen::Index>(k), last);
-        continue;
+/// The prediction at the knots (`temp_c` column `last`) interpolated linearly to the rows, fed
+/// in order, stretch by stretch (a stretch of one knot: that knot's value).
+class RowInterpolator {
+ public:
+  RowInterpolator(const BlockKnots& knots, const std::vector<std::size_t>& break_rows,
+                  const Eigen::MatrixXd& temp_c, int last)
+      : knots_(knots), breaks_(break_rows), temp_c_(temp_c), last_(last) {}
+
+  /// The prediction at row j (rows in order from 0) at time t.
+  double At(std::size_t j, double t) {
+    if (j == 0 || (next_break_ < breaks_.size() && breaks_[next_break_] == j)) {
+      if (j > 0) {
+        ++next_break_;
+        ++stretch_;
       }
-      const double ta = knot_s[k], tb = knot_s[k + 1];
-      const double w = std::clamp((t - ta) / (tb - ta), 0.0, 1.0);
-      (*out)[j] = (1.0 - w) * temp_c(static_cast<Eigen::Index>(k), last) +
-                  w * temp_c(static_cast<Eigen::Index>(k + 1), last);
+      k_ = knots_.stretch_begin[stretch_];
+      k1_ = knots_.stretch_begin[stretch_ + 1];
     }
+    const std::vector<double>& knot_s = knots_.drive.time_s;
+    while (k_ + 2 < k1_ && knot_s[k_ + 1] < t) ++k_;
+    if (k_ + 1 >= k1_) return temp_c_(static_cast<Eigen::Index>(k_), last_);  // single knot
+    const double ta = knot_s[k_], tb = knot_s[k_ + 1];
+    const double w = std::clamp((t - ta) / (tb - ta), 0.0, 1.0);
+    return (1.0 - w) * temp_c_(static_cast<Eigen::Index>(k_), last_) +
+           w * temp_c_(static_cast<Eigen::Index>(k_ + 1), last_);
   }
-}
+
+ private:
+  const BlockKnots& knots_;
+  const std::vector<std::size_t>& breaks_;
+  const Eigen::MatrixXd& temp_c_;
+  int last_;
+  std::size_t next_break_ = 0, stretch_ = 0, k_ = 0, k1_ = 0;
+};
 
 }  // namespace
 
 namespace detail {
 
-/// Prediction at every row of `in` with an explicit initial state (empty: steady state): the
-/// chain at every row (decimate_s = 0), or on the block-mean knots interpolated to the rows.
-std::vector<double> PredictLagRows(const LagModel& model, const LagSeries& in,
-                                   std::vector<double> initial_c, const ThermalChainOptions& chain,
-                                   ThermalChainSummary* summary) {
+void PredictRows(const LagModel& model, const LagRows& rows, const DecimatedSeries* blocks,
+                 std::vector<double> initial_c, const ThermalChainOptions& chain,
+                 ThermalChainSummary* summary, const RowPredictions& f) {
   std::string why;
   if (!model.IsValid(&why)) throw std::invalid_argument(why);
-  if (!in.IsValid(&why, false)) throw std::invalid_argument(why);
   const ThermalChainParams params = model.ChainParams(std::move(initial_c));
   if (!params.IsValid(&why)) throw std::invalid_argument(why);
   ThermalChainOptions options = chain;
   options.sensitivities = false;
   options.gap_policy = model.gap_policy;
   const int last = model.num_nodes() - 1;
-  const std::size_t n = in.time_s.size();
-  std::vector<double> out(n);
-
+  const auto check = [](const LagChunk& c, std::span<const double> pred) {
+    for (std::size_t k = 0; k < pred.size(); ++k)
+      if (!std::isfinite(pred[k]))
+        throw std::runtime_error(
+            fmt::format("lag prediction: non-finite temperature at row {} (t = {} s)",
+                        c.first_row + k, c.time_s[k]));
+  };
+  std::vector<double> pred;
   if (model.decimate_s == 0.0) {
-    DriveSignal drive{in.time_s, in.drive_c, in.break_rows};
-    const ThermalChainResult r = SimulateThermalChain(drive, params, in.time_s, options);
-    for (std::size_t j = 0; j < n; ++j) out[j] = r.temp_c(static_cast<Eigen::Index>(j), last);
+    const LagSeries* in = rows.series();
+    if (!in) throw std::invalid_argument("lag prediction without decimation needs the rows");
+    DriveSignal drive{in->time_s, in->drive_c, in->break_rows};
+    const ThermalChainResult r = SimulateThermalChain(drive, params, in->time_s, options);
+    pred.resize(in->time_s.size());
+    for (std::size_t j = 0; j < pred.size(); ++j)
+      pred[j] = r.temp_c(static_cast<Eigen::Index>(j), last);
     if (summary) *summary = r.summary;
-  } else {
-    const DecimatedSeries dec = Decimate(in, model.decimate_s);
-    const auto row_stretches = Stretches(n, in.break_rows);
-    const BlockKnots knots = KnotsFromBlocks(in, dec.series, row_stretches);
-    if (knots.drive.time_s.size() < 2) {
-      // A single row: the steady state (or the given initial state) is the prediction.
-      for (std::size_t j = 0; j < n; ++j)
-        out[j] = params.initial_c.empty() ? params.SteadyState(in.drive_c[0])[last]
-                                          : params.initial_c[last];
-      return out;
-    }
-    // A break at a knot index that is out of range cannot happen: every stretch has >= 1 knot.
-    const ThermalChainResult r =
-        SimulateThermalChain(knots.drive, params, knots.drive.time_s, options);
-    if (summary) *summary = r.summary;
-    InterpolateToRows(in, knots, row_stretches, r.temp_c, last, &out);
+    const LagChunk all{in->time_s, in->drive_c, in->sensor_c, 0};
+    check(all, pred);
+    f(all, pred);
+    return;
   }
-  for (std::size_t j = 0; j < n; ++j)
-    if (!std::isfinite(out[j]))
-      throw std::runtime_error(fmt::format(
-          "lag prediction: non-finite temperature at row {} (t = {} s)", j, in.time_s[j]));
+  const BlockKnots knots = KnotsFromBlocks(*blocks);
+  if (knots.drive.time_s.size() < 2) {
+    // A single row: the steady state (or the given initial state) is the prediction.
+    std::optional<double> value;  // from the first row's drive
+    rows.Visit([&](const LagChunk& c) {
+      if (!value && !c.time_s.empty())
+        value = params.initial_c.empty() ? params.SteadyState(c.drive_c[0])[last]
+                                         : params.initial_c[last];
+      pred.assign(c.time_s.size(), value.value_or(0.0));
+      f(c, pred);
+    });
+    return;
+  }
+  // A break at a knot index that is out of range cannot happen: every stretch has >= 1 knot.
+  const ThermalChainResult r =
+      SimulateThermalChain(knots.drive, params, knots.drive.time_s, options);
+  if (summary) *summary = r.summary;
+  RowInterpolator at(knots, rows.break_rows(), r.temp_c, last);
+  rows.Visit([&](const LagChunk& c) {
+    pred.resize(c.time_s.size());
+    for (std::size_t k = 0; k < pred.size(); ++k) pred[k] = at.At(c.first_row + k, c.time_s[k]);
+    check(c, pred);
+    f(c, pred);
+  });
+}
+
+std::vector<double> PredictLagRows(const LagModel& model, const LagSeries& in,
+                                   std::vector<double> initial_c, const ThermalChainOptions& chain,
+                                   ThermalChainSummary* summary) {
+  std::string why;
+  if (!model.IsValid(&why)) throw std::invalid_argument(why);
+  if (!in.IsValid(&why, false)) throw std::invalid_argument(why);
+  const SeriesRows rows(in);
+  std::optional<DecimatedSeries> blocks;
+  if (model.decimate_s > 0.0) blocks = Decimate(in, model.decimate_s);
+  std::vector<double> out;
+  out.reserve(in.time_s.size());
+  PredictRows(model, rows, blocks ? &*blocks : nullptr, std::move(initial_c), chain, summary,
+              [&](const LagChunk&, std::span<const double> pred) {
+                out.insert(out.end(), pred.begin(), pred.end());
+              });
   return out;
 }
 

@@ -85,8 +85,10 @@ struct LagSeries {
 /// stretch, never crossing a break. Each block gives the mean time, mean drive and mean sensor
 /// temperature of its rows. `block_s == 0`: no decimation (the series itself).
 struct DecimatedSeries {
-  LagSeries series;                    ///< one row per block; break_rows in block indices
-  std::vector<std::size_t> first_row;  ///< first input row of each block (+ one past the end)
+  LagSeries series;                     ///< one row per block; break_rows in block indices
+  std::vector<std::size_t> first_row;   ///< first input row of each block (+ one past the end)
+  std::vector<double> stretch_first_s;  ///< time of the first input row of each stretch
+  std::vector<double> stretch_last_s;   ///< ... and of its last row
 };
 DecimatedSeries Decimate(const LagSeries& in, double block_s);
 

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Issue 14's streamed commands on one long log: `thermocal lag` of a regular file (streamed: the
+# block means built as the log is read; docs/lag-format.md "Memory") beside the same command on
+# the same bytes through a pipe (`cat LOG | thermocal lag /dev/stdin`: read whole, as before), each
+# run by GNU time: wall time, CPU (user + sys) and peak RSS (of the thermocal process; `cat` is
+# a few MB), then the median wall time of RUNS runs (default 3). A benchmark, not a test: it
+# asserts nothing about the times.
+#
+# Usage: scripts/bench-stream.sh LOG [RUNS] [BIN]
+#   LOG: a CSV with case_temp_c and sensor_temp_c (e.g. fit_bench's 24 h 100 Hz log, see
+#        scripts/bench-24h.sh)
+#   BIN: the thermocal binary (default build/src/thermocal)
+# Exit 0 ok, 2 usage error or a failed run.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+log=${1:-}
+runs=${2:-3}
+bin=${3:-$root/build/src/thermocal}
+if [ ! -f "$log" ] || ! [[ "$runs" =~ ^[1-9][0-9]*$ ]] || [ ! -x /usr/bin/time ] || [ ! -x "$bin" ]; then
+  echo "usage: $0 LOG [RUNS] [BIN]   (LOG a file, BIN and /usr/bin/time executable)" >&2
+  exit 2
+fi
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+echo "bench-stream: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores"
+
+# One timed command: "<label> wall" appended to $work/times.txt.
+run() {
+  local label=$1
+  shift
+  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >"$work/out.txt" 2>"$work/err.txt" || {
+    echo "bench-stream: $label failed ($?):" >&2
+    cat "$work/err.txt" >&2
+    exit 2
+  }
+  read -r wall user sys rss <"$work/time.txt"
+  printf '%-22s wall %6.2f s  CPU %6.2f s  peak RSS %5d MiB  (load %s)\n' "$label" "$wall" \
+    "$(awk -v u="$user" -v s="$sys" 'BEGIN {print u + s}')" $((rss / 1024)) "$(cut -d' ' -f1 /proc/loadavg)"
+  echo "$label $wall" >>"$work/times.txt"
+}
+
+: >"$work/times.txt"
+for ((i = 1; i <= runs; i++)); do
+  run "lag streamed" "$bin" -q lag "$log" --drive case --out "$work/lag-streamed.json"
+  # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
+  run "lag whole (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' _ \
+    "$log" "$bin" "$work/lag-whole.json"
+done
+echo "median wall of $runs runs:"
+for step in "lag streamed" "lag whole (pipe)"; do
+  grep "^$step " "$work/times.txt" | awk '{print $NF}' | sort -g |
+    awk -v s="$step" '{a[NR]=$1} END {printf "  %-18s %.2f s\n", s, a[int((NR+1)/2)]}'
+done
