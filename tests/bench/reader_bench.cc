@@ -1,7 +1,8 @@
 // ReadLog throughput on a 10-million-row canonical log (9 columns, ~0.9 GB), written once to a
 // temporary file. Reports rows/s (items) and MB/s (bytes), with and without the SHA-256, with the
 // data lines parsed on 1 thread (threads:1, the serial parse) or in byte ranges on 2 (threads:2,
-// ReadOptions::threads). THERMOCAL_BENCH_ROWS overrides the row count.
+// ReadOptions::threads), and StreamLog of the same file (BM_StreamLogCanonical: the rows handed to
+// a consumer in chunks, not kept). THERMOCAL_BENCH_ROWS overrides the row count.
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -86,10 +87,46 @@ void Read(benchmark::State& state, bool hash) {
   state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
 }
 
+/// StreamLog (chamber/reader.h) into a consumer that only sums the sensor temperature: the
+/// streamed parse, without the columns.
+class SumSensor : public thermocal::chamber::RowConsumer {
+ public:
+  void Rows(thermocal::chamber::ChamberLog& chunk, std::size_t) override {
+    for (double v : chunk[thermocal::chamber::Column::kSensorTemp]) sum += v;
+    rows += chunk.rows();
+  }
+  double sum = 0.0;
+  std::size_t rows = 0;
+};
+
+void BM_StreamLogCanonical(benchmark::State& state) {
+  const BenchLog& log = Log();
+  thermocal::chamber::ReadOptions o;
+  o.compute_hash = false;
+  o.threads = static_cast<unsigned>(state.range(0));
+  for (auto _ : state) {
+    SumSensor sink;
+    thermocal::chamber::StreamLog(log.path(), o, sink);
+    if (sink.rows != log.rows()) state.SkipWithError("row count mismatch");
+    benchmark::DoNotOptimize(sink.sum);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * log.rows()));
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * log.bytes()));
+  state.counters["rows"] = static_cast<double>(log.rows());
+  state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
+}
+
 void BM_ReadLogCanonical(benchmark::State& state) { Read(state, false); }
 void BM_ReadLogCanonicalWithSha256(benchmark::State& state) { Read(state, true); }
 
 BENCHMARK(BM_ReadLogCanonical)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->UseRealTime();
+BENCHMARK(BM_StreamLogCanonical)
     ->ArgName("threads")
     ->Arg(1)
     ->Arg(2)
