@@ -51,13 +51,7 @@ std::string CommandLine(const LagArgs& a) {
   return InvocationCommandLine(s + " --out " + a.out);
 }
 
-int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {
-  std::vector<chamber::RolePath> inputs;
-  for (const std::string& l : args.logs) inputs.push_back({"log", l});
-  AppendReadInputs(args.read, &inputs);
-  chamber::RefuseOutputsOverInputs(inputs, {{"--out", args.out}});
-  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // lag.json on stdout
-  const Progress progress(global);
+models::LagFitOptions FitOptions(const LagArgs& args) {
   models::LagFitOptions options;
   options.num_nodes = args.nodes;
   options.decimate_s = args.decimate_s;
@@ -70,59 +64,81 @@ int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& 
   options.max_iterations = args.max_iterations;
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("lag: " + why);
+  return options;
+}
 
-  // Regular files are streamed (lag_log_rows.h: read once for the report, then once for the
-  // block means and once for the prediction at every row; nothing grows with the rows). Pipes,
-  // and a fit without decimation (it integrates every row), read the logs whole.
-  bool stream = args.decimate_s > 0.0;
+/// The logs of the fit: whole (series), or streamed (rows: regular files, lag_log_rows.h: read
+/// once for the report, then once for the block means and once for the prediction at every row;
+/// nothing grows with the rows). Pipes, and a fit without decimation (it integrates every row),
+/// read the logs whole.
+struct LagInputs {
+  bool stream = false;
+  std::vector<chamber::ChamberLog> logs;  ///< whole, or (streamed) without rows
+  std::vector<std::unique_ptr<LogLagRows>> streamed;
+  std::vector<models::LagSeries> series;
+  std::vector<const models::LagRows*> rows;
+  chamber::Column drive = chamber::Column::kCaseTemp;
+};
+
+LagInputs ReadLagInputs(const LagArgs& args, const GlobalOptions& global,
+                        const Progress& progress) {
+  LagInputs in;
+  in.stream = args.decimate_s > 0.0;
   for (const std::string& path : args.logs) {
     std::error_code ec;
-    stream = stream && std::filesystem::is_regular_file(path, ec);
+    in.stream = in.stream && std::filesystem::is_regular_file(path, ec);
   }
-  std::vector<chamber::ChamberLog> logs;  // whole, or (streamed) without rows
-  std::vector<std::unique_ptr<LogLagRows>> streamed;
   for (const std::string& path : args.logs) {
     progress.Step("reading {}", path);
-    if (stream) {
-      streamed.push_back(std::make_unique<LogLagRows>(path, MakeReadOptions(args.read)));
-      PrintReadNotes(streamed.back()->log(), global);
-      logs.push_back(streamed.back()->log());
+    if (in.stream) {
+      in.streamed.push_back(std::make_unique<LogLagRows>(path, MakeReadOptions(args.read)));
+      PrintReadNotes(in.streamed.back()->log(), global);
+      in.logs.push_back(in.streamed.back()->log());
     } else {
-      logs.push_back(LoadLog(path, args.read, global));
+      in.logs.push_back(LoadLog(path, args.read, global));
     }
   }
-  const auto has = [&](std::size_t l, chamber::Column c) {
-    return stream ? streamed[l]->Has(c) : logs[l].Has(c);
-  };
   // Drive: as given, else case when every log has it, else chamber.
-  chamber::Column drive = chamber::Column::kCaseTemp;
   if (args.drive == "auto") {
-    for (std::size_t l = 0; l < logs.size(); ++l)
-      if (!has(l, chamber::Column::kCaseTemp)) drive = chamber::Column::kChamberTemp;
+    for (std::size_t l = 0; l < in.logs.size(); ++l)
+      if (!(in.stream ? in.streamed[l]->Has(chamber::Column::kCaseTemp)
+                      : in.logs[l].Has(chamber::Column::kCaseTemp)))
+        in.drive = chamber::Column::kChamberTemp;
   } else {
     const auto d = LagDriveFromString(args.drive);
     if (!d)
       throw std::invalid_argument("--drive " + args.drive + ": expected case, chamber or auto");
-    drive = *d;
+    in.drive = *d;
   }
-  std::vector<models::LagSeries> series;
-  std::vector<const models::LagRows*> rows;
-  for (std::size_t l = 0; l < logs.size(); ++l) {
-    if (stream) {
-      streamed[l]->SetDrive(drive);
-      rows.push_back(streamed[l].get());
+  std::string why;
+  for (std::size_t l = 0; l < in.logs.size(); ++l) {
+    if (in.stream) {
+      in.streamed[l]->SetDrive(in.drive);
+      in.rows.push_back(in.streamed[l].get());
       continue;
     }
-    series.push_back(LagSeriesFromLog(logs[l], drive, true));
-    if (!series[l].IsValid(&why, true)) throw chamber::InputError(logs[l].report.path, why);
+    in.series.push_back(LagSeriesFromLog(in.logs[l], in.drive, true));
+    if (!in.series[l].IsValid(&why, true)) throw chamber::InputError(in.logs[l].report.path, why);
   }
+  return in;
+}
 
+int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {
+  std::vector<chamber::RolePath> inputs;
+  for (const std::string& l : args.logs) inputs.push_back({"log", l});
+  AppendReadInputs(args.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", args.out}});
+  FILE* summary = chamber::IsStandardOutput(args.out) ? stderr : stdout;  // lag.json on stdout
+  const Progress progress(global);
+  const models::LagFitOptions options = FitOptions(args);
+  const LagInputs in = ReadLagInputs(args, global, progress);
+  const chamber::Column drive = in.drive;
   progress.Step("fitting {} node{} from {} to {} on {} s blocks{}", options.num_nodes,
                 options.num_nodes == 1 ? "" : "s", chamber::ColumnName(drive),
                 chamber::ColumnName(chamber::Column::kSensorTemp), options.decimate_s,
-                stream ? " (streamed: the logs are read twice more)" : "");
+                in.stream ? " (streamed: the logs are read twice more)" : "");
   const models::LagFitResult fit =
-      stream ? models::FitLag(rows, options) : models::FitLag(series, options);
+      in.stream ? models::FitLag(in.rows, options) : models::FitLag(in.series, options);
   if (global.verbose) progress.Step("{}", fit.summary.BriefReport());
   if (!fit.summary.IsUsable()) {
     const std::string files = [&] {
@@ -134,7 +150,7 @@ int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& 
         files, fmt::format("lag fit refused ({}): {}", models::ToString(fit.summary.status),
                            fit.summary.message));
   }
-  const LagDocument doc = MakeLagDocument(fit, options, drive, logs, command_line);
+  const LagDocument doc = MakeLagDocument(fit, options, drive, in.logs, command_line);
   WriteLagFile(args.out, doc);
   fmt::print(summary, "{}", LagSummaryText(doc));
   progress.Step("wrote {}", args.out);
