@@ -80,24 +80,22 @@ struct LagInputs {
   chamber::Column drive = chamber::Column::kCaseTemp;
 };
 
-LagInputs ReadLagInputs(const LagArgs& args, const GlobalOptions& global,
-                        const Progress& progress) {
+/// The logs read whole or streamed, the drive chosen, the series or rows made.
+LagInputs ReadLogs(const LagArgs& args, const GlobalOptions& global, const Progress& progress,
+                   bool stream) {
   LagInputs in;
-  in.stream = args.decimate_s > 0.0;
-  for (const std::string& path : args.logs) {
-    std::error_code ec;
-    in.stream = in.stream && std::filesystem::is_regular_file(path, ec);
-  }
+  in.stream = stream;
   for (const std::string& path : args.logs) {
     progress.Step("reading {}", path);
     if (in.stream) {
       in.streamed.push_back(std::make_unique<LogLagRows>(path, MakeReadOptions(args.read)));
-      PrintReadNotes(in.streamed.back()->log(), global);
       in.logs.push_back(in.streamed.back()->log());
     } else {
       in.logs.push_back(LoadLog(path, args.read, global));
     }
   }
+  if (in.stream)  // once every log is read (a log that cannot stream reads them all again)
+    for (const chamber::ChamberLog& log : in.logs) PrintReadNotes(log, global);
   // Drive: as given, else case when every log has it, else chamber.
   if (args.drive == "auto") {
     for (std::size_t l = 0; l < in.logs.size(); ++l)
@@ -121,6 +119,26 @@ LagInputs ReadLagInputs(const LagArgs& args, const GlobalOptions& global,
     if (!in.series[l].IsValid(&why, true)) throw chamber::InputError(in.logs[l].report.path, why);
   }
   return in;
+}
+
+/// Streamed when every log is a regular file and the fit decimates; a log whose gaps a streamed
+/// read cannot list (chamber::UnlistedGapsError: its first rows are sampled much slower than its
+/// median) makes every log be read whole.
+LagInputs ReadLagInputs(const LagArgs& args, const GlobalOptions& global,
+                        const Progress& progress) {
+  bool stream = args.decimate_s > 0.0;
+  for (const std::string& path : args.logs) {
+    std::error_code ec;
+    stream = stream && std::filesystem::is_regular_file(path, ec);
+  }
+  if (stream) {
+    try {
+      return ReadLogs(args, global, progress, true);
+    } catch (const chamber::UnlistedGapsError& e) {
+      progress.Step("{}; reading the logs whole", e.what());
+    }
+  }
+  return ReadLogs(args, global, progress, false);
 }
 
 int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {

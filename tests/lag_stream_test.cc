@@ -7,6 +7,7 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -192,6 +193,36 @@ TEST(LagStream, LagOfAFileIsTheLagOfTheSameBytesReadWhole) {
     const auto b = nlohmann::json::parse(testing::Slurp(whole));
     EXPECT_EQ(Numbers(a), Numbers(b)) << log;
   }
+}
+
+TEST(LagStream, ALogThatCannotStreamIsReadWhole) {
+  // The first 200 rows of a 1 Hz log thinned to one in 10: 20 steps of 10 s, gaps (> 5 x the
+  // 1 s median) that a streamed read cannot list (chamber::UnlistedGapsError): lag reads the
+  // log whole instead, and writes what it writes from a pipe.
+  testing::TempDir dir("lag-slow-start");
+  const std::string full = dir / "full.csv", slow = dir / "slow.csv";
+  chamber::WriteCanonicalCsvFile(full, Simulate("mixed-rates.json", 1.0, 10).log);
+  {
+    std::ifstream in(full);
+    std::ofstream out(slow);
+    std::string line;
+    for (long data = -1; std::getline(in, line);) {
+      const bool is_data =
+          !line.empty() && line[0] != '#' && data >= -1 && line.find("time_s") == std::string::npos;
+      if (is_data) ++data;
+      if (!is_data || data >= 200 || data % 10 == 0) out << line << "\n";
+    }
+  }
+  EXPECT_EQ(chamber::ReadLog(slow, {}).report.gaps.size(), 20u);
+  const std::string bin = THERMOCAL_BINARY;
+  const std::string streamed = dir / "streamed.json", whole = dir / "whole.json";
+  ASSERT_EQ(
+      testing::ShellExitCode(bin + " --quiet lag " + slow + " --drive case --out " + streamed), 0);
+  ASSERT_EQ(testing::ShellExitCode("cat " + slow + " | " + bin +
+                                   " --quiet lag /dev/stdin --drive case --out " + whole),
+            0);
+  EXPECT_EQ(Numbers(nlohmann::json::parse(testing::Slurp(streamed))),
+            Numbers(nlohmann::json::parse(testing::Slurp(whole))));
 }
 
 }  // namespace

@@ -356,11 +356,12 @@ void LogParser::Finish() {
   if (!consumer_) {
     detail::GapsFromTimes(log_[Column::kTime], row_lines_, opt_.gap_factor, &rep_);
   } else if (!steps_.Finish(&rep_)) {
-    Fail(first_line_no_, 1,
-         fmt::format("the first rows are sampled more than {} (--gap-factor) times slower than "
-                     "the median period: a streamed read cannot list the gaps; read the log "
-                     "whole",
-                     opt_.gap_factor));
+    throw UnlistedGapsError(
+        path_, first_line_no_, 1,
+        fmt::format("the first rows are sampled more than {} (--gap-factor) times slower than "
+                    "the median period: a streamed read cannot list the gaps; read the log "
+                    "whole",
+                    opt_.gap_factor));
   }
   if (sha_)
     rep_.sha256 = sha_->Get();  // waits for the hasher

@@ -46,6 +46,7 @@
 #include "chamber/column_map.h"
 #include "chamber/file_text.h"
 #include "chamber/flight_log.h"
+#include "chamber/input_error.h"
 #include "chamber/log.h"
 
 namespace thermocal::chamber {
@@ -149,6 +150,13 @@ class RowConsumer {
   virtual void Rows(ChamberLog& chunk, std::size_t first_row) = 0;
 };
 
+/// StreamLog's error for a log whose gaps cannot be listed without its times (see StreamLog); a
+/// caller that can keep the rows reads the log with ReadLog instead.
+class UnlistedGapsError : public InputError {
+ public:
+  using InputError::InputError;
+};
+
 /// Rows per chunk of the serial parse of StreamLog; the parallel parse hands on each range
 /// (ReadOptions::range_bytes, about 10 000 rows of a typical log).
 inline constexpr std::size_t kStreamChunkRows = std::size_t{1} << 16;
@@ -159,7 +167,7 @@ inline constexpr std::size_t kStreamChunkRows = std::size_t{1} << 16;
 /// without rows: the metadata and the final report. The report's median dt and gaps are computed
 /// from the steps as they pass (chamber/src/time_steps.h: exact, the same as ReadLog's); a log
 /// whose first rows are sampled more than gap_factor times slower than its median period cannot
-/// have its gaps listed so, and is an InputError naming this (read it with ReadLog).
+/// have its gaps listed so, and is an UnlistedGapsError naming this (read it with ReadLog).
 /// Flight logs (ULog, DataFlash) are read whole and handed on as one chunk.
 ///
 /// Errors are ReadLog's, thrown when met (the first in file order) — but the bad-line rule
