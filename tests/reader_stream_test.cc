@@ -231,7 +231,20 @@ class BlockMeans : public RowConsumer {
   std::size_t count_ = 0;
 };
 
+// AddressSanitizer keeps freed memory in quarantine (256 MB by default): the chunks freed as the
+// rows stream past stay resident, so the peak RSS measures the quarantine, not the reader.
+#if defined(__SANITIZE_ADDRESS__)
+#define THERMOCAL_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define THERMOCAL_ASAN 1
+#endif
+#endif
+
 TEST_F(Stream, MemoryDoesNotGrowWithTheRows) {
+#ifdef THERMOCAL_ASAN
+  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
+#endif
   // 2.5 M rows of 7 columns at 100 Hz (7 h, ~150 MB of CSV): as columns, 140 MB of doubles.
   constexpr std::size_t kRows = 2'500'000;
   const std::string p = (dir_ / "long.csv").string();
@@ -266,7 +279,7 @@ TEST_F(Stream, MemoryDoesNotGrowWithTheRows) {
   EXPECT_EQ(rest.report.gaps.size(), 0u);
   const std::size_t columns = kRows * 7 * sizeof(double);
   // The stream's memory: a few ranges of 1 MiB per thread, the 4 MiB window, the hasher's: 16 MB
-  // measured (Release), against 133 MB of columns; half of them leaves room for a sanitizer.
+  // measured, against 133 MB of columns.
   EXPECT_LT(growth, columns / 2) << growth << " bytes of peak RSS growth";
 }
 
