@@ -1,8 +1,10 @@
 #include "batch.h"
 
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/file.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -147,17 +149,29 @@ ChildResult RunChild(const std::string& binary, const Step& step, const fs::path
   }
   ChildResult r;
   int status = 0;
+  // The child's pidfd becomes readable when it exits, so the wait ends at once instead of at the
+  // next 20 ms poll (a unit runs 7 steps); `stop` is still looked at every 20 ms. Without pidfds
+  // (Linux < 5.3), a 20 ms sleep.
+  const int pidfd = static_cast<int>(::syscall(SYS_pidfd_open, pid, 0));
   while (true) {
     const pid_t w = ::waitpid(pid, &status, WNOHANG);
     if (w == pid) break;
-    if (w < 0 && errno != EINTR)
+    if (w < 0 && errno != EINTR) {
+      if (pidfd >= 0) ::close(pidfd);
       throw std::runtime_error(fmt::format("waitpid failed: {}", std::strerror(errno)));
+    }
     if (stop && stop->load() && !r.stopped) {
       ::kill(pid, SIGTERM);
       r.stopped = true;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (pidfd >= 0) {
+      pollfd p{pidfd, POLLIN, 0};
+      ::poll(&p, 1, 20);  // EINTR or a timeout: look again
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
   }
+  if (pidfd >= 0) ::close(pidfd);
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
   return r;
 }

@@ -114,7 +114,7 @@ std::vector<std::size_t> RangeBounds(const ByteSource& file, std::size_t begin,
   const std::size_t size = file.size();
   const std::size_t step = std::max<std::size_t>(options.range_bytes, 1);
   const std::size_t max_scan = layout.options->max_line_bytes + 3;  // the line, "\r\n", pos - 1
-  if (begin >= size) return {begin};  // no ranges
+  if (begin >= size) return {begin};                                // no ranges
   std::vector<std::size_t> bounds{begin};
   for (std::size_t pos = begin + step; pos < size && pos > begin; pos += step) {
     if (pos <= bounds.back()) continue;
