@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "smooth_stretch.h"
 #include "thermal_models/parallel.h"
 #include "thermal_models/robust_stats.h"
 
@@ -108,6 +109,10 @@ std::vector<std::size_t> RebuildRows(std::span<const double> t, std::size_t begi
   return rows;
 }
 
+}  // namespace
+
+namespace detail {
+
 // Smooths rows [from, to) of the gap-free stretch [begin, end). `from` is `begin` or a row where
 // the run over the whole stretch re-anchors (RebuildRows): its state there (window [lo, hi),
 // anchor, sums computed from scratch) depends on t and y only, so the pieces between such rows
@@ -189,7 +194,7 @@ void SmoothStretch(std::span<const double> t, std::span<const double> y, std::si
   }
 }
 
-}  // namespace
+}  // namespace detail
 
 bool DerivativeOptions::IsValid(std::string* why) const {
   auto fail = [why](std::string s) {
@@ -251,7 +256,7 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
     pieces.push_back({b, e, from, e});
   }
   auto smooth = [&](const Piece& p) {
-    SmoothStretch(time_s, value, p.begin, p.end, p.from, p.to, h, options.poly_order, out);
+    detail::SmoothStretch(time_s, value, p.begin, p.end, p.from, p.to, h, options.poly_order, out);
   };
   models::ParallelFor(pieces.size(), static_cast<unsigned>(workers),
                       [&](std::size_t i) { smooth(pieces[i]); });
@@ -259,9 +264,12 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
 }
 
 std::vector<std::size_t> BreakRows(const ChamberLog& log) {
+  return BreakRows(log.report, log.rows());
+}
+
+std::vector<std::size_t> BreakRows(const ReadReport& report, std::size_t n) {
   std::vector<std::size_t> rows;
-  const std::size_t n = log.rows();
-  for (const TimeGap& g : log.report.gaps)
+  for (const TimeGap& g : report.gaps)
     if (g.row > 0 && g.row < n) rows.push_back(g.row);
   std::sort(rows.begin(), rows.end());
   rows.erase(std::unique(rows.begin(), rows.end()), rows.end());

@@ -77,37 +77,53 @@ std::vector<std::pair<std::size_t, std::size_t>> RecordRanges(
 
 }  // namespace
 
+StructureLagFilter::StructureLagFilter(double tau_s, double initial_rate_c_per_s)
+    : tau_s_(tau_s), initial_rate_(initial_rate_c_per_s) {
+  if (!(tau_s > 0) || !std::isfinite(tau_s))
+    throw std::invalid_argument(fmt::format("StructureLagResponse: tau_s = {} must be > 0", tau_s));
+  if (!std::isfinite(initial_rate_c_per_s))
+    throw std::invalid_argument("StructureLagResponse: the initial rate is not finite");
+}
+
+void StructureLagFilter::Run(std::span<const double> time_s, std::span<const double> temp_c,
+                             std::span<double> structure_c,
+                             std::span<double> structure_rate_c_per_s) {
+  const std::size_t n = time_s.size();
+  if (temp_c.size() != n || structure_c.size() != n || structure_rate_c_per_s.size() != n)
+    throw std::invalid_argument("StructureLagResponse: arrays of different lengths");
+  const double tau_s = tau_s_;
+  for (std::size_t k = 0; k < n; ++k, ++row_) {
+    if (row_ == 0) {
+      ts_ = temp_c[0] - tau_s * initial_rate_;
+    } else {
+      const double dt = time_s[k] - last_time_;
+      if (!(dt >= 0) || !std::isfinite(temp_c[k]))
+        throw std::invalid_argument(
+            fmt::format("StructureLagResponse: time decreases or value not finite at {}", row_));
+      if (dt > 0) {
+        if (dt != last_dt_) {  // regular sampling: one exp per record
+          decay_ = std::exp(-dt / tau_s);
+          last_dt_ = dt;
+        }
+        const double slope = (temp_c[k] - last_temp_) / dt;
+        ts_ = temp_c[k] - tau_s * slope + (ts_ - last_temp_ + tau_s * slope) * decay_;
+      }
+    }
+    last_time_ = time_s[k];
+    last_temp_ = temp_c[k];
+    structure_c[k] = ts_;
+    structure_rate_c_per_s[k] = (temp_c[k] - ts_) / tau_s;
+  }
+}
+
 void StructureLagResponse(std::span<const double> time_s, std::span<const double> temp_c,
                           double initial_rate_c_per_s, double tau_s, std::span<double> structure_c,
                           std::span<double> structure_rate_c_per_s) {
   const std::size_t n = time_s.size();
   if (temp_c.size() != n || structure_c.size() != n || structure_rate_c_per_s.size() != n)
     throw std::invalid_argument("StructureLagResponse: arrays of different lengths");
-  if (!(tau_s > 0) || !std::isfinite(tau_s))
-    throw std::invalid_argument(fmt::format("StructureLagResponse: tau_s = {} must be > 0", tau_s));
-  if (!std::isfinite(initial_rate_c_per_s))
-    throw std::invalid_argument("StructureLagResponse: the initial rate is not finite");
-  if (n == 0) return;
-  double ts = temp_c[0] - tau_s * initial_rate_c_per_s;
-  double last_dt = kNaN, decay = 0;
-  structure_c[0] = ts;
-  structure_rate_c_per_s[0] = (temp_c[0] - ts) / tau_s;
-  for (std::size_t k = 1; k < n; ++k) {
-    const double dt = time_s[k] - time_s[k - 1];
-    if (!(dt >= 0) || !std::isfinite(temp_c[k]))
-      throw std::invalid_argument(
-          fmt::format("StructureLagResponse: time decreases or value not finite at {}", k));
-    if (dt > 0) {
-      if (dt != last_dt) {  // regular sampling: one exp per record
-        decay = std::exp(-dt / tau_s);
-        last_dt = dt;
-      }
-      const double slope = (temp_c[k] - temp_c[k - 1]) / dt;
-      ts = temp_c[k] - tau_s * slope + (ts - temp_c[k - 1] + tau_s * slope) * decay;
-    }
-    structure_c[k] = ts;
-    structure_rate_c_per_s[k] = (temp_c[k] - ts) / tau_s;
-  }
+  StructureLagFilter f(tau_s, initial_rate_c_per_s);
+  f.Run(time_s, temp_c, structure_c, structure_rate_c_per_s);
 }
 
 bool StructureLagOptions::IsValid(std::string* why) const {

@@ -73,6 +73,47 @@ SmoothedSignal SmoothDerivative(std::span<const double> time_s, std::span<const 
 
 /// Break rows of a log (the first row after each recorded gap), sorted and unique.
 std::vector<std::size_t> BreakRows(const ChamberLog& log);
+/// The same from a read report of a log of `rows` rows (a streamed read: chamber/reader.h
+/// StreamLog).
+std::vector<std::size_t> BreakRows(const ReadReport& report, std::size_t rows);
+
+/// SmoothDerivative of a signal handed in pieces, in order: bit for bit the same values. The rows
+/// are smoothed between the rows where one run re-anchors its sums (see the file comment), each
+/// piece as soon as the window of its last row is complete (or its gap-free stretch has ended),
+/// so the memory is about one window of rows and the last piece handed in, not the signal.
+class SmoothDerivativeStream {
+ public:
+  /// `rows`: the signal's length (the break rows are counted in it); `options` as for
+  /// SmoothDerivative. Throws std::invalid_argument for invalid options.
+  SmoothDerivativeStream(std::size_t rows, const DerivativeOptions& options);
+  /// The next samples. Throws std::invalid_argument as SmoothDerivative (non-finite time or value,
+  /// time decreasing), or for more rows than announced.
+  void Add(std::span<const double> time_s, std::span<const double> value);
+  /// Rows smoothed and not yet taken (all remaining ones once every row was added).
+  std::size_t available() const { return value_.size(); }
+  /// Moves the next `count` (<= available()) smoothed rows into *out (replacing its contents).
+  void Take(std::size_t count, SmoothedSignal* out);
+
+ private:
+  void Advance();
+  void Smooth(std::size_t begin, std::size_t end, std::size_t to);
+  void Trim();
+  std::size_t StretchBegin(std::size_t row) const;
+  std::size_t StretchEnd(std::size_t row) const;
+
+  std::size_t rows_;
+  double h_;
+  int order_;
+  std::vector<std::size_t> breaks_;  // sorted, unique, in (0, rows)
+  std::vector<double> t_, y_;        // rows [base_, base_ + t_.size())
+  std::size_t base_ = 0, from_ = 0;  // from_: the next row to smooth
+  std::size_t next_break_ = 0;       // index in breaks_ of the next break to arrive
+  double anchor_ = 0.0;              // the run's anchor time at the last row added
+  double last_t_ = 0.0;              // the time of the last row added
+  std::vector<std::size_t> rebuilds_;  // re-anchoring rows > from_ (arrival order)
+  std::vector<double> value_, derivative_;  // smoothed rows not yet taken
+  SmoothedSignal scratch_;
+};
 
 /// The shortest smoothing window for the model's T and dT/dt that this thermometer allows.
 ///

@@ -23,6 +23,8 @@
 /// one, whose transients at the ends of the ramps no dT/dt term follows, needs the extra
 /// parameter.
 
+#include <cstddef>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -37,6 +39,23 @@ namespace thermocal::models {
 void StructureLagResponse(std::span<const double> time_s, std::span<const double> temp_c,
                           double initial_rate_c_per_s, double tau_s, std::span<double> structure_c,
                           std::span<double> structure_rate_c_per_s);
+
+/// StructureLagResponse over a record handed in pieces, in order (compensate's streamed pass):
+/// the same recursion, so the same values as one call over the whole record. Throws as
+/// StructureLagResponse (the row of an error counts from the record's first sample).
+class StructureLagFilter {
+ public:
+  StructureLagFilter(double tau_s, double initial_rate_c_per_s);
+  /// The next samples of the record; the spans of one call have the same length.
+  void Run(std::span<const double> time_s, std::span<const double> temp_c,
+           std::span<double> structure_c, std::span<double> structure_rate_c_per_s);
+
+ private:
+  double tau_s_, initial_rate_;
+  std::size_t row_ = 0;
+  double ts_ = 0.0, last_time_ = 0.0, last_temp_ = 0.0;
+  double last_dt_ = std::numeric_limits<double>::quiet_NaN(), decay_ = 0.0;
+};
 
 struct StructureLagOptions {
   double min_tau_s = 5.0;     ///< search range of tau_s [s]
