@@ -1,11 +1,15 @@
 // thermocal compensate model.json LOG --out corrected.csv: the canonical columns of LOG with each
 // fitted channel replaced by raw - offset(T, dT/dt); temperatures outside the calibrated range are
 // clamped (never extrapolated) and those rows marked in the extra column temp_clamped (1/0).
-// Exit 0 ok, 2 on error (bad model file, unreadable log, missing temperature column).
+// A regular file is read in two streamed passes and written as it is read (bounded memory:
+// compensate_stream.h); pipes, models on the lag-predicted temperature and outputs that are not
+// regular files take the whole log. Exit 0 ok, 2 on error (bad model file, unreadable log,
+// missing temperature column); nothing is written on error.
 #include <fmt/core.h>
 
-#include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <optional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -14,9 +18,9 @@
 #include "chamber/log.h"
 #include "chamber/output_file.h"
 #include "chamber/output_guard.h"
-#include "chamber/writer.h"
 #include "commands.h"
 #include "compensate.h"
+#include "compensate_stream.h"
 #include "lag_io.h"
 #include "log_options.h"
 #include "model_io.h"
@@ -31,46 +35,13 @@ struct CompensateArgs {
   LogReadArgs read;
 };
 
-double Rms(const std::vector<double>& v) {
-  if (v.empty()) return 0.0;
-  double m = 0;
-  for (double x : v) m += x;
-  m /= static_cast<double>(v.size());
-  double s = 0;
-  for (double x : v) s += (x - m) * (x - m);
-  return std::sqrt(s / static_cast<double>(v.size()));
-}
-
-int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
-  std::vector<chamber::RolePath> inputs = {{"model", a.model}, {"log", a.log}};
-  AppendReadInputs(a.read, &inputs);
-  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
-  // With the corrected log on standard output, the summary goes to stderr.
-  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;
-  const Progress progress(global);
-  progress.Step("reading model {}", a.model);
-  const ModelFile model = ReadModelFile(a.model);
-  progress.Step("reading {}", a.log);
-  const chamber::ChamberLog log = LoadLog(a.log, a.read, global);
-  CompensateOptions o;
-  o.apply_drift = a.apply_drift;
-  o.lag_temperature_c = ModelLagTemperature(model, a.model, log);
-  if (o.lag_temperature_c) progress.Step("predicted the sensor temperature from the lag model");
-  const CompensationResult r = Compensate(model, log, o);
-  if (r.compensated.empty())
-    throw chamber::InputError(a.log, "the log has none of the channels the model fits");
-  chamber::CsvWriteOptions w;
-  chamber::ExtraColumn mark{kClampedColumn,
-                            std::vector<double>(r.clamped.begin(), r.clamped.end())};
-  w.extra_columns.push_back(std::move(mark));
-  w.value_digits = 10;
-  progress.Step("writing {}", a.out);
-  chamber::WriteCanonicalCsvFile(a.out, r.corrected, w);
+void PrintSummary(FILE* summary, const CompensateArgs& a, const ModelFile& model,
+                  const CompensateSummary& r) {
   fmt::print(summary, "{}: {} rows, {} with the temperature clamped to the calibrated range\n",
-             a.log, log.rows(), r.rows_clamped);
-  for (chamber::Column c : r.compensated)
-    fmt::print(summary, "  {}: sigma {:.6g} -> {:.6g}\n", chamber::ColumnName(c), Rms(log[c]),
-               Rms(r.corrected[c]));
+             a.log, r.rows, r.rows_clamped);
+  for (std::size_t k = 0; k < r.compensated.size(); ++k)
+    fmt::print(summary, "  {}: sigma {:.6g} -> {:.6g}\n", chamber::ColumnName(r.compensated[k]),
+               r.raw[k].Sigma(), r.corrected[k].Sigma());
   for (chamber::Column c : r.not_in_log)
     fmt::print(summary, "  {}: fitted in the model but not in the log\n", chamber::ColumnName(c));
   for (chamber::Column c : r.not_fitted)
@@ -82,6 +53,55 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
                "finite) got the offset only\n",
                r.rows_without_up);
   fmt::print(summary, "corrected log written to {}\n", a.out);
+}
+
+/// Streamed (compensate_stream.h) when the log is a regular file, the model has no stage on the
+/// lag-predicted temperature and the output is a file renamed into place (a pipe or standard
+/// output would receive rows before the read is known to succeed).
+bool StreamsCompensation(const CompensateArgs& a, const ModelFile& model) {
+  std::error_code ec;
+  const bool out_file = !chamber::IsStandardOutput(a.out) &&
+                        (std::filesystem::is_regular_file(a.out, ec) ||
+                         !std::filesystem::exists(a.out, ec));
+  return CanStreamCompensation(model) && out_file && std::filesystem::is_regular_file(a.log, ec);
+}
+
+CompensateSummary CompensateWhole(const CompensateArgs& a, const ModelFile& model,
+                                  const GlobalOptions& global, const Progress& progress) {
+  progress.Step("reading {}", a.log);
+  const chamber::ChamberLog log = LoadLog(a.log, a.read, global);
+  CompensateOptions o;
+  o.apply_drift = a.apply_drift;
+  o.lag_temperature_c = ModelLagTemperature(model, a.model, log);
+  if (o.lag_temperature_c) progress.Step("predicted the sensor temperature from the lag model");
+  progress.Step("compensating and writing {}", a.out);
+  return CompensateWholeLog(model, log, o, a.out);
+}
+
+int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
+  std::vector<chamber::RolePath> inputs = {{"model", a.model}, {"log", a.log}};
+  AppendReadInputs(a.read, &inputs);
+  chamber::RefuseOutputsOverInputs(inputs, {{"--out", a.out}});
+  // With the corrected log on standard output, the summary goes to stderr.
+  FILE* summary = chamber::IsStandardOutput(a.out) ? stderr : stdout;
+  const Progress progress(global);
+  progress.Step("reading model {}", a.model);
+  const ModelFile model = ReadModelFile(a.model);
+  std::optional<CompensateSummary> r;
+  if (StreamsCompensation(a, model)) {
+    try {
+      progress.Step("compensating {} into {} as it is read (two passes)", a.log, a.out);
+      CompensateOptions o;
+      o.apply_drift = a.apply_drift;
+      chamber::ChamberLog read;
+      r = CompensateFileStreamed(model, a.log, MakeReadOptions(a.read), o, a.out, &read);
+      PrintReadNotes(read, global);
+    } catch (const chamber::UnlistedGapsError& e) {
+      progress.Step("{}; reading the log whole", e.what());
+    }
+  }
+  if (!r) r = CompensateWhole(a, model, global, progress);
+  PrintSummary(summary, a, model, *r);
   return kExitOk;
 }
 

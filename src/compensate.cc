@@ -94,6 +94,13 @@ void CompensateGyroScale(const GyroScaleRecord& g, const chamber::ChamberLog& lo
 
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
                               const CompensateOptions& options) {
+  LogModelInputs inputs(log, model.derivative_window_s, model.derivative_poly_order,
+                        options.lag_temperature_c ? &*options.lag_temperature_c : nullptr);
+  return Compensate(model, log, options, inputs);
+}
+
+CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
+                              const CompensateOptions& options, LogModelInputs& inputs) {
   CompensationResult out;
   if (options.sensor_channels_only) {  // validate: no copy of the temperature columns
     out.corrected.columns[static_cast<int>(chamber::Column::kTime)] = log.time();
@@ -112,8 +119,6 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     if (fitted && !log.Has(col)) out.not_in_log.push_back(col);
     if (!fitted && log.Has(col)) out.not_fitted.push_back(col);
   }
-  LogModelInputs inputs(log, model.derivative_window_s, model.derivative_poly_order,
-                        options.lag_temperature_c ? &*options.lag_temperature_c : nullptr);
   models::CompensationOptions co;
   co.apply_drift = options.apply_drift;
   for (const ChannelModel& c : model.channels) {

@@ -59,6 +59,10 @@ struct CompensationResult {
 /// Throws chamber::InputError (missing temperature column, lag source without lag temperature).
 CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
                               const CompensateOptions& options = {});
+/// The same with the model inputs of `log` (constructed on `log` with the model's window and
+/// order; some handed in with LogModelInputs::Provide, the rest computed from `log`).
+CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog& log,
+                              const CompensateOptions& options, LogModelInputs& inputs);
 
 /// Name of the extra CSV column marking clamped rows.
 inline constexpr const char* kClampedColumn = "temp_clamped";

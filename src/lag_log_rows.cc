@@ -2,26 +2,10 @@
 
 #include <fmt/core.h>
 
-#include <algorithm>
-
 #include "chamber/input_error.h"
 
 namespace thermocal::cli {
 namespace {
-
-/// The columns present and the first and last time.
-class Survey : public chamber::RowConsumer {
- public:
-  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    if (first_row == 0) {
-      first_s = chunk.time().front();
-      for (int c = 0; c < chamber::kNumColumns; ++c) has[c] = !chunk.columns[c].empty();
-    }
-    last_s = chunk.time().back();
-  }
-  std::array<bool, chamber::kNumColumns> has{};
-  double first_s = 0.0, last_s = 0.0;
-};
 
 /// Hands the time, drive and sensor columns of each chunk on.
 class Forward : public chamber::RowConsumer {
@@ -41,21 +25,10 @@ class Forward : public chamber::RowConsumer {
 }  // namespace
 
 LogLagRows::LogLagRows(const std::string& path, const chamber::ReadOptions& options)
-    : path_(path), options_(options) {
-  Survey survey;
-  log_ = chamber::StreamLog(path, options, survey);
-  has_ = survey.has;
-  first_s_ = survey.first_s;
-  last_s_ = survey.last_s;
-  // chamber::BreakRows of the whole log: the first row after each gap, inside the log.
-  for (const chamber::TimeGap& g : log_.report.gaps)
-    if (g.row > 0 && g.row < rows()) breaks_.push_back(g.row);
-  std::sort(breaks_.begin(), breaks_.end());
-  breaks_.erase(std::unique(breaks_.begin(), breaks_.end()), breaks_.end());
-}
+    : path_(path), options_(options), survey_(SurveyLog(path, options)) {}
 
 void LogLagRows::SetDrive(chamber::Column drive) {
-  const std::string& path = log_.report.path;
+  const std::string& path = survey_.log.report.path;
   if (!Has(drive))
     throw chamber::InputError(path, fmt::format("the lag model is driven by {} but the log has "
                                                 "no such column",
@@ -70,11 +43,7 @@ void LogLagRows::SetDrive(chamber::Column drive) {
 
 void LogLagRows::Visit(const std::function<void(const models::LagChunk&)>& chunk) const {
   Forward forward(drive_, chunk);
-  const chamber::ChamberLog again = chamber::StreamLog(path_, options_, forward);
-  if (again.report.sha256 != log_.report.sha256 || again.report.rows_read != rows())
-    throw chamber::InputError(path_,
-                              "the file changed while it was being read (the lag fit "
-                              "reads it more than once)");
+  StreamLogAgain(survey_, path_, options_, forward, "the lag fit reads it more than once");
 }
 
 }  // namespace thermocal::cli

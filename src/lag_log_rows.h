@@ -11,6 +11,7 @@
 
 #include "chamber/log.h"
 #include "chamber/reader.h"
+#include "log_passes.h"
 #include "thermal_models/lag_rows.h"
 
 namespace thermocal::cli {
@@ -25,22 +26,19 @@ class LogLagRows : public models::LagRows {
   void SetDrive(chamber::Column drive);
 
   /// Metadata and report; no rows.
-  const chamber::ChamberLog& log() const { return log_; }
-  bool Has(chamber::Column c) const { return has_[static_cast<int>(c)]; }
+  const chamber::ChamberLog& log() const { return survey_.log; }
+  bool Has(chamber::Column c) const { return survey_.Has(c); }
 
-  std::size_t rows() const override { return log_.report.rows_read; }
-  double first_time_s() const override { return first_s_; }
-  double last_time_s() const override { return last_s_; }
-  const std::vector<std::size_t>& break_rows() const override { return breaks_; }
+  std::size_t rows() const override { return survey_.rows(); }
+  double first_time_s() const override { return survey_.first_s; }
+  double last_time_s() const override { return survey_.last_s; }
+  const std::vector<std::size_t>& break_rows() const override { return survey_.breaks; }
   void Visit(const std::function<void(const models::LagChunk&)>& chunk) const override;
 
  private:
   std::string path_;
   chamber::ReadOptions options_;
-  chamber::ChamberLog log_;
-  std::array<bool, chamber::kNumColumns> has_{};
-  double first_s_ = 0.0, last_s_ = 0.0;
-  std::vector<std::size_t> breaks_;
+  LogSurvey survey_;
   chamber::Column drive_ = chamber::Column::kCaseTemp;
 };
 

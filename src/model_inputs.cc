@@ -2,6 +2,7 @@
 
 #include <fmt/core.h>
 
+#include <stdexcept>
 #include <utility>
 
 #include "chamber/input_error.h"
@@ -108,6 +109,23 @@ const ModelInputs& LogModelInputs::ForChannel(const ChannelModel& channel) {
   if (it == lagged_.end())
     it = lagged_.emplace(key, WithStructureLag(src, log_.time(), channel.structure_tau_s)).first;
   return it->second;
+}
+
+namespace {
+void RequireRows(const ModelInputs& in, std::size_t rows) {
+  if (in.temp_c.size() != rows || in.dtdt_c_per_s.size() != rows)
+    throw std::invalid_argument("LogModelInputs: model inputs of a different length than the log");
+}
+}  // namespace
+
+void LogModelInputs::Provide(TemperatureSource source, ModelInputs smoothed) {
+  RequireRows(smoothed, log_.rows());
+  smoothed_.insert_or_assign(source, std::move(smoothed));
+}
+
+void LogModelInputs::ProvideLagged(TemperatureSource source, double tau_s, ModelInputs lagged) {
+  RequireRows(lagged, log_.rows());
+  lagged_.insert_or_assign(std::make_pair(source, tau_s), std::move(lagged));
 }
 
 }  // namespace thermocal::cli

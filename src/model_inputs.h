@@ -114,6 +114,13 @@ class LogModelInputs {
   /// one (structure_tau_s > 0).
   const ModelInputs& ForChannel(const ChannelModel& channel);
 
+  /// Hands in what Smoothed(source) (and ForChannel for a structure lag `tau_s`) returns instead
+  /// of computing it from the log: the same values computed elsewhere, e.g. by the streamed
+  /// compensate pass (compensate_stream.h) for the rows of this log, which is a piece of a longer
+  /// one. Sizes must be the log's rows (std::invalid_argument otherwise).
+  void Provide(TemperatureSource source, ModelInputs smoothed);
+  void ProvideLagged(TemperatureSource source, double tau_s, ModelInputs lagged);
+
  private:
   const chamber::ChamberLog& log_;
   double window_s_;

@@ -2,6 +2,7 @@
 
 #include <fmt/core.h>
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <ostream>
@@ -67,72 +68,90 @@ void AppendTime(std::string& buf, double t, int decimals) {
 
 }  // namespace
 
-void WriteCanonicalCsv(std::ostream& out, const ChamberLog& log, const CsvWriteOptions& options) {
+CanonicalCsvWriter::CanonicalCsvWriter(std::ostream& out, const ChamberLog& layout,
+                                       const CsvWriteOptions& options)
+    : out_(out),
+      value_digits_(options.value_digits),
+      time_decimals_(options.time_decimals),
+      extras_(options.extra_columns.size()) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("csv writer: " + why);
-  if (!log.Has(Column::kTime))
+  if (!layout.Has(Column::kTime))
     throw std::invalid_argument("csv writer: the log has no time column");
+  for (int c = 0; c < kNumColumns; ++c)
+    if (layout.Has(static_cast<Column>(c))) cols_.push_back(static_cast<Column>(c));
+  buf_.reserve(1 << 20);
+  for (const auto& [key, value] : layout.metadata) {
+    buf_ += "# ";
+    buf_ += OneLine(key);
+    buf_ += ": ";
+    buf_ += OneLine(value);
+    buf_ += '\n';
+  }
+  for (std::size_t i = 0; i < cols_.size(); ++i) {
+    if (i > 0) buf_ += ',';
+    buf_ += ColumnName(cols_[i]);
+  }
+  for (const ExtraColumn& e : options.extra_columns) {
+    buf_ += ',';
+    buf_ += e.name;
+  }
+  buf_ += '\n';
+}
+
+void CanonicalCsvWriter::Write(const ChamberLog& log, const std::vector<ExtraColumn>& extra) {
   const std::size_t rows = log.rows();
-  std::vector<Column> cols;
-  for (int c = 0; c < kNumColumns; ++c) {
-    const Column col = static_cast<Column>(c);
-    if (!log.Has(col)) continue;
+  for (Column col : cols_)
     if (log[col].size() != rows)
       throw std::invalid_argument(fmt::format("csv writer: column {} has {} rows, time has {}",
                                               ColumnName(col), log[col].size(), rows));
-    cols.push_back(col);
-  }
-  for (const ExtraColumn& e : options.extra_columns)
+  for (int c = 0; c < kNumColumns; ++c)
+    if (log.Has(static_cast<Column>(c)) &&
+        std::find(cols_.begin(), cols_.end(), static_cast<Column>(c)) == cols_.end())
+      throw std::invalid_argument(fmt::format("csv writer: column {} is not in the header",
+                                              ColumnName(static_cast<Column>(c))));
+  if (extra.size() != extras_)
+    throw std::invalid_argument("csv writer: extra columns differ from the header's");
+  for (const ExtraColumn& e : extra)
     if (e.values.size() != rows)
       throw std::invalid_argument(fmt::format(
           "csv writer: extra column {} has {} rows, time has {}", e.name, e.values.size(), rows));
-
-  std::string buf;
-  buf.reserve(1 << 20);
-  for (const auto& [key, value] : log.metadata) {
-    buf += "# ";
-    buf += OneLine(key);
-    buf += ": ";
-    buf += OneLine(value);
-    buf += '\n';
-  }
-  for (std::size_t i = 0; i < cols.size(); ++i) {
-    if (i > 0) buf += ',';
-    buf += ColumnName(cols[i]);
-  }
-  for (const ExtraColumn& e : options.extra_columns) {
-    buf += ',';
-    buf += e.name;
-  }
-  buf += '\n';
-
   for (std::size_t r = 0; r < rows; ++r) {
-    for (std::size_t i = 0; i < cols.size(); ++i) {
-      const double v = log[cols[i]][r];
+    const std::size_t line = rows_written_ + r + 1;
+    for (std::size_t i = 0; i < cols_.size(); ++i) {
+      const double v = log[cols_[i]][r];
       if (!std::isfinite(v))
         throw std::invalid_argument(fmt::format("csv writer: row {} column {} is not finite ({})",
-                                                r + 1, ColumnName(cols[i]), v));
-      if (i > 0) buf += ',';
-      if (cols[i] == Column::kTime)
-        AppendTime(buf, v, options.time_decimals);
+                                                line, ColumnName(cols_[i]), v));
+      if (i > 0) buf_ += ',';
+      if (cols_[i] == Column::kTime)
+        AppendTime(buf_, v, time_decimals_);
       else
-        AppendValue(buf, v, options.value_digits);
+        AppendValue(buf_, v, value_digits_);
     }
-    for (const ExtraColumn& e : options.extra_columns) {
+    for (const ExtraColumn& e : extra) {
       const double v = e.values[r];
       if (!std::isfinite(v))
         throw std::invalid_argument(
-            fmt::format("csv writer: row {} column {} is not finite ({})", r + 1, e.name, v));
-      buf += ',';
-      AppendValue(buf, v, options.value_digits);
+            fmt::format("csv writer: row {} column {} is not finite ({})", line, e.name, v));
+      buf_ += ',';
+      AppendValue(buf_, v, value_digits_);
     }
-    buf += '\n';
-    if (buf.size() > (1u << 20) - 4096) {
-      out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
-      buf.clear();
-    }
+    buf_ += '\n';
+    if (buf_.size() > (1u << 20) - 4096) Flush();
   }
-  out.write(buf.data(), static_cast<std::streamsize>(buf.size()));
+  rows_written_ += rows;
+}
+
+void CanonicalCsvWriter::Flush() {
+  out_.write(buf_.data(), static_cast<std::streamsize>(buf_.size()));
+  buf_.clear();
+}
+
+void WriteCanonicalCsv(std::ostream& out, const ChamberLog& log, const CsvWriteOptions& options) {
+  CanonicalCsvWriter writer(out, log, options);
+  writer.Write(log, options.extra_columns);
+  writer.Flush();
 }
 
 void WriteCanonicalCsvFile(const std::string& path, const ChamberLog& log,

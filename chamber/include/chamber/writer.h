@@ -36,6 +36,29 @@ struct CsvWriteOptions {
 /// and column).
 void WriteCanonicalCsv(std::ostream& out, const ChamberLog& log,
                        const CsvWriteOptions& options = {});
+/// The same CSV written in pieces of rows (a streamed pass: compensate): the bytes of
+/// WriteCanonicalCsv of the whole log. The metadata and header are written first.
+class CanonicalCsvWriter {
+ public:
+  /// The metadata of `layout` and the header: its columns (its rows are not written), then the
+  /// names of options.extra_columns (their values are not used). Throws as WriteCanonicalCsv.
+  CanonicalCsvWriter(std::ostream& out, const ChamberLog& layout, const CsvWriteOptions& options);
+  /// The next rows: `log` with the layout's columns, `extra` the extra columns' values for them
+  /// (in the options' order). Throws std::invalid_argument as WriteCanonicalCsv (rows counted
+  /// from the first one written).
+  void Write(const ChamberLog& log, const std::vector<ExtraColumn>& extra);
+  /// Writes what is buffered to the stream (after the last rows).
+  void Flush();
+
+ private:
+  std::ostream& out_;
+  int value_digits_, time_decimals_;
+  std::size_t extras_;
+  std::vector<Column> cols_;
+  std::string buf_;
+  std::size_t rows_written_ = 0;
+};
+
 /// Writes atomically to `path` (OutputFile); InputError if the file cannot be written.
 void WriteCanonicalCsvFile(const std::string& path, const ChamberLog& log,
                            const CsvWriteOptions& options = {});

@@ -1,0 +1,249 @@
+#include "compensate_stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <optional>
+#include <string_view>
+#include <utility>
+
+#include "chamber/derivative.h"
+#include "chamber/input_error.h"
+#include "chamber/output_file.h"
+#include "log_passes.h"
+#include "model_inputs.h"
+#include "thermal_models/structure_lag.h"
+
+namespace thermocal::cli {
+namespace {
+
+constexpr std::string_view kTwice = "compensate reads it twice";
+
+void RequireSomeChannel(const CompensationResult& r, const std::string& path) {
+  if (r.compensated.empty())
+    throw chamber::InputError(path, "the log has none of the channels the model fits");
+}
+
+chamber::ExtraColumn ClampedColumn(const CompensationResult& r) {
+  return {kClampedColumn, std::vector<double>(r.clamped.begin(), r.clamped.end())};
+}
+
+/// The smoothed sources and structure lags Compensate asks LogModelInputs for on a log with the
+/// survey's columns (a source whose column is absent is left to Compensate: it throws the error).
+struct NeededInputs {
+  std::vector<TemperatureSource> sources;
+  std::vector<std::pair<TemperatureSource, double>> lags;  ///< (source, structure tau)
+};
+
+NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
+  NeededInputs n;
+  auto has_source = [&](TemperatureSource src) {
+    const std::optional<chamber::Column> c = TemperatureColumn(src);
+    return c && s.Has(*c);
+  };
+  auto add = [&](TemperatureSource src) {
+    if (has_source(src) && std::find(n.sources.begin(), n.sources.end(), src) == n.sources.end())
+      n.sources.push_back(src);
+  };
+  for (const ChannelModel& c : model.channels) {
+    if (!s.Has(c.channel)) continue;
+    add(c.temperature_source);
+    const auto key = std::make_pair(c.temperature_source, c.structure_tau_s);
+    if (c.structure_tau_s > 0 && has_source(c.temperature_source) &&
+        std::find(n.lags.begin(), n.lags.end(), key) == n.lags.end())
+      n.lags.push_back(key);
+  }
+  using chamber::Column;
+  const bool accel = s.Has(Column::kAccelX) && s.Has(Column::kAccelY) && s.Has(Column::kAccelZ);
+  if (model.accel_triad && (accel || model.gyro_g)) add(model.accel_triad->temperature_source);
+  if (model.gyro_scale) {
+    bool gyros = true;
+    for (Column g : {Column::kGyroX, Column::kGyroY, Column::kGyroZ})
+      gyros = gyros && model.Find(g) && s.Has(g);
+    if (gyros) add(model.gyro_scale->temperature_source);
+  }
+  return n;
+}
+
+/// Pass 2: the rows to the smoothings, the rows whose inputs are complete compensated and
+/// written.
+class CompensatePass : public chamber::RowConsumer {
+ public:
+  CompensatePass(const ModelFile& model, const CompensateOptions& options, const LogSurvey& survey,
+                 chamber::CanonicalCsvWriter& writer, CompensateSummary& summary)
+      : model_(model), options_(options), survey_(survey), writer_(writer), summary_(summary) {
+    needs_ = FindNeededInputs(model, survey);
+    chamber::DerivativeOptions d;
+    d.window_s = model.derivative_window_s;
+    d.poly_order = model.derivative_poly_order;
+    d.break_rows = survey.breaks;
+    for (std::size_t i = 0; i < needs_.sources.size(); ++i)
+      smoothers_.emplace_back(survey.rows(), d);
+    lags_.resize(needs_.lags.size());
+  }
+
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (first_row + chunk.rows() > survey_.rows()) Changed();
+    for (int c = 0; c < chamber::kNumColumns; ++c) {
+      if (chunk.columns[c].empty() != !survey_.has[c]) Changed();
+      std::vector<double>& p = pending_.columns[c];
+      p.insert(p.end(), chunk.columns[c].begin(), chunk.columns[c].end());
+    }
+    for (std::size_t i = 0; i < smoothers_.size(); ++i)
+      smoothers_[i].Add(chunk.time(), chunk[*TemperatureColumn(needs_.sources[i])]);
+    Process();
+  }
+
+  /// After the read: the last rows (every smoothing is complete).
+  void Finish() {
+    Process();
+    if (summary_.rows != survey_.rows() || pending_.rows() != 0) Changed();
+  }
+
+ private:
+  [[noreturn]] void Changed() const {
+    throw chamber::InputError(survey_.log.report.path,
+                              std::string("the file changed while it was being read (") +
+                                  std::string(kTwice) + ")");
+  }
+
+  // The first `rows` pending rows, moved out.
+  chamber::ChamberLog TakeRows(std::size_t rows) {
+    chamber::ChamberLog block;
+    block.report.path = survey_.log.report.path;
+    for (int c = 0; c < chamber::kNumColumns; ++c) {
+      std::vector<double>& p = pending_.columns[c];
+      if (p.empty()) continue;
+      const auto n = static_cast<std::ptrdiff_t>(rows);
+      block.columns[c].assign(p.begin(), p.begin() + n);
+      p.erase(p.begin(), p.begin() + n);
+    }
+    return block;
+  }
+
+  void Process() {
+    std::size_t ready = pending_.rows();
+    for (const chamber::SmoothDerivativeStream& s : smoothers_) ready = std::min(ready, s.available());
+    if (ready == 0) return;
+    const chamber::ChamberLog block = TakeRows(ready);
+    LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
+    for (std::size_t i = 0; i < smoothers_.size(); ++i) {
+      chamber::SmoothedSignal s;
+      smoothers_[i].Take(ready, &s);
+      inputs.Provide(needs_.sources[i], ModelInputsFromSmoothed(needs_.sources[i], std::move(s)));
+    }
+    for (std::size_t i = 0; i < lags_.size(); ++i) {
+      const auto [source, tau] = needs_.lags[i];
+      const ModelInputs& in = inputs.Smoothed(source);
+      // model_inputs.h WithStructureLag over the whole log, in pieces.
+      if (!lags_[i]) lags_[i] = std::make_unique<models::StructureLagFilter>(tau, in.dtdt_c_per_s[0]);
+      ModelInputs out;
+      out.source = source;
+      out.temp_c.resize(ready);
+      out.dtdt_c_per_s.resize(ready);
+      lags_[i]->Run(block.time(), in.temp_c, out.temp_c, out.dtdt_c_per_s);
+      inputs.ProvideLagged(source, tau, std::move(out));
+    }
+    const CompensationResult r = Compensate(model_, block, options_, inputs);
+    RequireSomeChannel(r, survey_.log.report.path);
+    summary_.Add(block, r);
+    writer_.Write(r.corrected, {ClampedColumn(r)});
+  }
+
+  const ModelFile& model_;
+  const CompensateOptions& options_;
+  const LogSurvey& survey_;
+  chamber::CanonicalCsvWriter& writer_;
+  CompensateSummary& summary_;
+  NeededInputs needs_;
+  std::vector<chamber::SmoothDerivativeStream> smoothers_;  // one per needs_.sources
+  std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
+  chamber::ChamberLog pending_;  // rows read, not yet compensated
+};
+
+}  // namespace
+
+void SigmaSum::Add(std::span<const double> x) {
+  for (double v : x) {
+    if (n_ == 0) x0_ = v;
+    const double d = v - x0_;
+    s1_ += d;
+    s2_ += d * d;
+    ++n_;
+  }
+}
+
+double SigmaSum::Sigma() const {
+  if (n_ == 0) return 0.0;
+  const double n = static_cast<double>(n_), m = s1_ / n;
+  return std::sqrt(std::max(0.0, s2_ / n - m * m));
+}
+
+void CompensateSummary::Add(const chamber::ChamberLog& raw_rows, const CompensationResult& r) {
+  if (rows == 0) {
+    compensated = r.compensated;
+    not_in_log = r.not_in_log;
+    not_fitted = r.not_fitted;
+    raw.resize(compensated.size());
+    corrected.resize(compensated.size());
+  }
+  rows += raw_rows.rows();
+  rows_clamped += r.rows_clamped;
+  rows_without_up += r.rows_without_up;
+  for (std::size_t k = 0; k < compensated.size(); ++k) {
+    raw[k].Add(raw_rows[compensated[k]]);
+    corrected[k].Add(r.corrected[compensated[k]]);
+  }
+}
+
+chamber::CsvWriteOptions CompensatedCsvOptions() {
+  chamber::CsvWriteOptions w;
+  w.extra_columns.push_back({kClampedColumn, {}});
+  w.value_digits = 10;
+  return w;
+}
+
+bool CanStreamCompensation(const ModelFile& model) {
+  for (const ChannelModel& c : model.channels)
+    if (c.temperature_source == TemperatureSource::kLag) return false;
+  if (model.accel_triad && model.accel_triad->temperature_source == TemperatureSource::kLag)
+    return false;
+  return !(model.gyro_scale && model.gyro_scale->temperature_source == TemperatureSource::kLag);
+}
+
+CompensateSummary CompensateWholeLog(const ModelFile& model, const chamber::ChamberLog& log,
+                                     const CompensateOptions& options,
+                                     const std::string& out_path) {
+  const CompensationResult r = Compensate(model, log, options);
+  RequireSomeChannel(r, log.report.path);
+  CompensateSummary summary;
+  summary.Add(log, r);
+  chamber::CsvWriteOptions w = CompensatedCsvOptions();
+  w.extra_columns[0] = ClampedColumn(r);
+  chamber::WriteCanonicalCsvFile(out_path, r.corrected, w);
+  return summary;
+}
+
+CompensateSummary CompensateFileStreamed(const ModelFile& model, const std::string& path,
+                                         const chamber::ReadOptions& read,
+                                         const CompensateOptions& options,
+                                         const std::string& out_path,
+                                         chamber::ChamberLog* read_log) {
+  const LogSurvey survey = SurveyLog(path, read);
+  if (read_log) *read_log = survey.log;
+  chamber::ChamberLog layout;  // the header: the log's metadata and columns
+  layout.metadata = survey.log.metadata;
+  for (int c = 0; c < chamber::kNumColumns; ++c)
+    if (survey.has[c]) layout.columns[c] = {0.0};
+  chamber::OutputFile file(out_path);
+  chamber::CanonicalCsvWriter writer(file.stream(), layout, CompensatedCsvOptions());
+  CompensateSummary summary;
+  CompensatePass pass(model, options, survey, writer, summary);
+  StreamLogAgain(survey, path, read, pass, kTwice);
+  pass.Finish();
+  writer.Flush();
+  file.Commit();
+  return summary;
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,85 @@
+#pragma once
+/// \file compensate_stream.h
+/// \brief `thermocal compensate` of a whole log, or of a regular file in two streamed passes
+/// that write the corrected rows as they are read (issue 14): the same CSV, byte for byte, and the
+/// same summary.
+///
+/// The streamed path (CompensateFileStreamed): pass 1 (log_passes.h SurveyLog) keeps only the
+/// report (the gaps: the smoothing windows stop at them), the columns and the metadata; pass 2
+/// hands each chunk of rows to the smoothing of every temperature source the model uses
+/// (chamber::SmoothDerivativeStream: the values of chamber::SmoothDerivative, bit for bit) and,
+/// for the channels with a structure lag, to models::StructureLagFilter; the rows whose inputs
+/// are complete are compensated by Compensate (compensate.h, the same per-row code, the inputs
+/// handed in through LogModelInputs::Provide) and written (chamber::CanonicalCsvWriter) to the
+/// temporary of a chamber::OutputFile, renamed onto the target only when the read succeeded and
+/// the file kept its SHA-256 and rows. Memory: about one smoothing window of rows
+/// (model.json derivative_window_s) and a chunk, whatever the length of the log.
+///
+/// Models with a stage on the lag-predicted temperature (temperature_source "lag": the prediction
+/// integrates the lag model over the whole log) are compensated whole (CanStreamCompensation),
+/// as are pipes and standard input, and logs whose gaps a streamed read cannot list
+/// (chamber::UnlistedGapsError).
+///
+/// The summary's sigma (population standard deviation of each compensated channel before and
+/// after) is accumulated in one pass on both paths (SigmaSum: sums about the first value).
+
+#include <cstddef>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "chamber/log.h"
+#include "chamber/reader.h"
+#include "chamber/writer.h"
+#include "compensate.h"
+#include "model_io.h"
+
+namespace thermocal::cli {
+
+/// The population standard deviation of values added in pieces: sums of (x - x0) and (x - x0)^2
+/// about the first value x0 (no cancellation for a signal whose spread is small against its
+/// level), in row order: the same double for the same rows however they are cut.
+class SigmaSum {
+ public:
+  void Add(std::span<const double> x);
+  double Sigma() const;  ///< 0 for no values
+
+ private:
+  std::size_t n_ = 0;
+  double x0_ = 0.0, s1_ = 0.0, s2_ = 0.0;
+};
+
+/// What `thermocal compensate` prints about a log.
+struct CompensateSummary {
+  std::size_t rows = 0, rows_clamped = 0, rows_without_up = 0;
+  std::vector<chamber::Column> compensated, not_in_log, not_fitted;  ///< as CompensationResult
+  std::vector<SigmaSum> raw, corrected;  ///< per compensated channel, before and after
+  /// Accumulates the compensation `r` of the rows `raw_rows` (the next rows of the log).
+  void Add(const chamber::ChamberLog& raw_rows, const CompensationResult& r);
+};
+
+/// The output CSV's options: 10 significant digits and the temp_clamped column (no values).
+chamber::CsvWriteOptions CompensatedCsvOptions();
+
+/// False when a stage of `model` uses the lag-predicted temperature (see the file comment).
+bool CanStreamCompensation(const ModelFile& model);
+
+/// Compensates a log read whole and writes the CSV to `out_path` (chamber::OutputFile).
+/// Throws chamber::InputError as Compensate, and when the log has none of the model's channels
+/// (nothing is written then).
+CompensateSummary CompensateWholeLog(const ModelFile& model, const chamber::ChamberLog& log,
+                                     const CompensateOptions& options,
+                                     const std::string& out_path);
+
+/// The same for the regular file `path` read in two streamed passes (see the file comment);
+/// `model` must CanStreamCompensation and `options` have no lag temperature. `read_log`, when
+/// given, receives the log without rows (metadata, report) for the read notes. Throws
+/// chamber::InputError as ReadLog and CompensateWholeLog (nothing is written then), and
+/// chamber::UnlistedGapsError when the gaps cannot be listed from a streamed read.
+CompensateSummary CompensateFileStreamed(const ModelFile& model, const std::string& path,
+                                         const chamber::ReadOptions& read,
+                                         const CompensateOptions& options,
+                                         const std::string& out_path,
+                                         chamber::ChamberLog* read_log = nullptr);
+
+}  // namespace thermocal::cli

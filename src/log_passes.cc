@@ -1,0 +1,46 @@
+#include "log_passes.h"
+
+#include <fmt/core.h>
+
+#include "chamber/derivative.h"
+#include "chamber/input_error.h"
+
+namespace thermocal::cli {
+namespace {
+
+/// The columns present and the first and last time.
+class Survey : public chamber::RowConsumer {
+ public:
+  explicit Survey(LogSurvey* out) : out_(out) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (first_row == 0) {
+      out_->first_s = chunk.time().front();
+      for (int c = 0; c < chamber::kNumColumns; ++c) out_->has[c] = !chunk.columns[c].empty();
+    }
+    out_->last_s = chunk.time().back();
+  }
+
+ private:
+  LogSurvey* out_;
+};
+
+}  // namespace
+
+LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options) {
+  LogSurvey s;
+  Survey survey(&s);
+  s.log = chamber::StreamLog(path, options, survey);
+  s.breaks = chamber::BreakRows(s.log.report, s.rows());
+  return s;
+}
+
+void StreamLogAgain(const LogSurvey& survey, const std::string& path,
+                    const chamber::ReadOptions& options, chamber::RowConsumer& consumer,
+                    std::string_view why) {
+  const chamber::ChamberLog again = chamber::StreamLog(path, options, consumer);
+  if (again.report.sha256 != survey.log.report.sha256 || again.report.rows_read != survey.rows())
+    throw chamber::InputError(path,
+                              fmt::format("the file changed while it was being read ({})", why));
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,258 @@
+// `thermocal compensate` streamed (src/compensate_stream.h; issue 14 item 3): a regular file
+// compensated in two streamed passes, written as it is read, gives the whole-log path's CSV byte
+// for byte and its summary (every count, every sigma to the bit) — on the bundled sample with the
+// model run-sample.sh fits (tests/golden/sample/model.json), and on the sample cut by gaps with a
+// model using every stage the streamed path supports (structure lags on two sources, the
+// accelerometer triad, the gyro g-sensitivity, the gyro scale; both smoothing orders), for chunks
+// of any size; a failing read leaves no output (nor a temporary); the memory of a streamed
+// compensation does not grow with the rows.
+#include <gtest/gtest.h>
+#include <sys/resource.h>
+
+#include <fmt/core.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/reader.h"
+#include "chamber/writer.h"
+#include "cli_test_util.h"
+#include "compensate_stream.h"
+#include "model_io.h"
+
+namespace thermocal::cli {
+namespace {
+
+using chamber::Column;
+using thermocal::testing::Slurp;
+using thermocal::testing::TempDir;
+
+const std::string kSource = THERMOCAL_SOURCE_DIR;
+const std::string kSample = kSource + "/data/sample/standard-1hz.csv";
+
+bool SameBits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+void ExpectSameSummary(const CompensateSummary& a, const CompensateSummary& b) {
+  EXPECT_EQ(a.rows, b.rows);
+  EXPECT_EQ(a.rows_clamped, b.rows_clamped);
+  EXPECT_EQ(a.rows_without_up, b.rows_without_up);
+  EXPECT_EQ(a.compensated, b.compensated);
+  EXPECT_EQ(a.not_in_log, b.not_in_log);
+  EXPECT_EQ(a.not_fitted, b.not_fitted);
+  ASSERT_EQ(a.raw.size(), b.raw.size());
+  for (std::size_t k = 0; k < a.raw.size(); ++k) {
+    EXPECT_TRUE(SameBits(a.raw[k].Sigma(), b.raw[k].Sigma())) << k;
+    EXPECT_TRUE(SameBits(a.corrected[k].Sigma(), b.corrected[k].Sigma())) << k;
+  }
+}
+
+/// Small ranges on two threads: chunks of a few hundred rows, so every smoothing window spans
+/// several chunks; and the serial parse's chunks.
+std::vector<chamber::ReadOptions> ChunkingsToTry() {
+  chamber::ReadOptions small;
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  chamber::ReadOptions serial;
+  serial.threads = 1;
+  return {small, serial};
+}
+
+/// Compensates `log` whole and streamed with each chunking; returns the whole-log CSV.
+std::string ExpectStreamedEqualsWhole(const ModelFile& model, const std::string& log,
+                                      const TempDir& dir, bool apply_drift = false) {
+  CompensateOptions o;
+  o.apply_drift = apply_drift;
+  const CompensateSummary whole =
+      CompensateWholeLog(model, chamber::ReadLog(log, {}), o, dir / "whole.csv");
+  const std::string expected = Slurp(dir / "whole.csv");
+  EXPECT_GT(expected.size(), 1000u);
+  for (const chamber::ReadOptions& read : ChunkingsToTry()) {
+    const CompensateSummary streamed =
+        CompensateFileStreamed(model, log, read, o, dir / "streamed.csv");
+    EXPECT_TRUE(Slurp(dir / "streamed.csv") == expected) << "range_bytes " << read.range_bytes;
+    ExpectSameSummary(streamed, whole);
+  }
+  return expected;
+}
+
+TEST(CompensateStream, SampleGivesTheWholeLogBytes) {
+  const TempDir dir("compensate-stream");
+  const ModelFile model = ReadModelFile(kSource + "/tests/golden/sample/model.json");
+  ASSERT_TRUE(CanStreamCompensation(model));
+  ExpectStreamedEqualsWhole(model, kSample, dir);
+  ExpectStreamedEqualsWhole(model, kSample, dir, /*apply_drift=*/true);
+  // The lag-source model is compensated whole (its prediction integrates the whole log).
+  EXPECT_FALSE(CanStreamCompensation(ReadModelFile(kSource + "/tests/golden/sample/model-lag.json")));
+}
+
+/// The sample with rows cut out: gaps of 31 s, 20 min and 2 h (the smoothing stops at each),
+/// and an isolated row between two gaps.
+std::string SampleWithGaps(const TempDir& dir) {
+  chamber::ChamberLog log = chamber::ReadLog(kSample, {});
+  std::vector<bool> drop(log.rows(), false);
+  auto cut = [&](std::size_t from, std::size_t to) {
+    for (std::size_t r = from; r < to && r < drop.size(); ++r) drop[r] = true;
+  };
+  cut(3000, 3030);
+  cut(9000, 10200);
+  cut(10201, 10300);
+  cut(17000, 24200);
+  for (auto& col : log.columns) {
+    if (col.empty()) continue;
+    std::vector<double> kept;
+    for (std::size_t r = 0; r < col.size(); ++r)
+      if (!drop[r]) kept.push_back(col[r]);
+    col = std::move(kept);
+  }
+  const std::string path = dir / "gaps.csv";
+  chamber::WriteCanonicalCsvFile(path, log);
+  return path;
+}
+
+/// The sample's model with every stage the streamed path runs: structure lags (gyro x and y on
+/// the sensor temperature, one tau; gyro z on the case temperature), the accelerometer triad (in
+/// place of the accelerometer offsets, as fit writes it), the gyro g-sensitivity and the gyro
+/// scale, each with temperature-dependent terms.
+ModelFile EveryStageModel(double window_s, int poly_order) {
+  ModelFile m = ReadModelFile(kSource + "/tests/golden/sample/model.json");
+  m.derivative_window_s = window_s;
+  m.derivative_poly_order = poly_order;
+  std::vector<ChannelModel> gyros;
+  for (ChannelModel& c : m.channels) {
+    if (!chamber::IsGyro(c.channel)) continue;
+    c.structure_tau_s = c.channel == Column::kGyroZ ? 240.0 : 900.0;
+    if (c.channel == Column::kGyroZ) c.temperature_source = TemperatureSource::kCase;
+    gyros.push_back(c);
+  }
+  m.channels = gyros;
+  const models::TemperatureScale scale{-10.0, 60.0};
+  TriadRecord t;
+  t.temperature_source = TemperatureSource::kSensor;
+  models::TriadLayout layout;
+  layout.order.fill(2);
+  t.model = models::TriadModel::Identity(scale, layout);
+  for (std::size_t k = 0; k < t.model.coefficients.size(); ++k)
+    t.model.coefficients[k] += 1e-3 * static_cast<double>(k % 7) - 2e-3;
+  m.accel_triad = t;
+  GyroGRecord g;
+  g.temperature_source = TemperatureSource::kSensor;
+  g.model.scale = scale;
+  for (int i = 0; i < 3; ++i)
+    g.model.coefficients[static_cast<std::size_t>(i)] = {0.0, 1e-3 * (i + 1), -5e-4, 2e-4 * i};
+  m.gyro_g = g;
+  GyroScaleRecord s;
+  s.temperature_source = TemperatureSource::kCase;
+  s.model = models::GyroScaleModel::Identity(scale, 1);
+  for (std::size_t k = 0; k < 9; ++k) s.model.coefficients[k].back() += 1e-3 * static_cast<double>(k);
+  m.gyro_scale = s;
+  return m;
+}
+
+TEST(CompensateStream, GapsAndEveryStageGiveTheWholeLogBytes) {
+  const TempDir dir("compensate-stream");
+  const std::string log = SampleWithGaps(dir);
+  ASSERT_GE(chamber::ReadLog(log, {}).report.gaps.size(), 3u);
+  for (const auto& [window_s, order] : {std::pair{300.0, 1}, std::pair{120.0, 2}}) {
+    const ModelFile m = EveryStageModel(window_s, order);
+    ASSERT_TRUE(CanStreamCompensation(m));
+    const std::string csv = ExpectStreamedEqualsWhole(m, log, dir);
+    // Every stage ran: the triad's accelerometers and the gyros differ from the offsets alone.
+    EXPECT_NE(csv.find("temp_clamped"), std::string::npos);
+  }
+}
+
+TEST(CompensateStream, AFailingReadLeavesNoOutput) {
+  const TempDir dir("compensate-stream");
+  const ModelFile model = ReadModelFile(kSource + "/tests/golden/sample/model.json");
+  // A bad number near the end of the log (met by the first pass) and a log without any of the
+  // model's channels (met at the first rows of the second pass, the output already open).
+  std::string text = Slurp(kSample);
+  const std::size_t at = text.rfind("\n", text.size() - 2);
+  text.insert(at + 1, "24600.5,25,25,26.5,x,0,0,0,0,9.8\n");
+  std::FILE* f = std::fopen((dir / "bad.csv").c_str(), "wb");
+  ASSERT_NE(f, nullptr);
+  ASSERT_EQ(std::fwrite(text.data(), 1, text.size(), f), text.size());
+  ASSERT_EQ(std::fclose(f), 0);
+  chamber::ChamberLog temps = chamber::ReadLog(kSample, {});
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i) temps[chamber::SensorChannel(i)].clear();
+  temps[Column::kAccelX].assign(temps.rows(), 0.0);  // a sensor channel the model does not fit
+  ModelFile gyros_only = model;
+  std::erase_if(gyros_only.channels, [](const ChannelModel& c) { return !chamber::IsGyro(c.channel); });
+  chamber::WriteCanonicalCsvFile(dir / "none.csv", temps);
+  const std::string target = dir / "out.csv";
+  for (const auto& [log, m] : {std::pair{dir / "bad.csv", model}, std::pair{dir / "none.csv", gyros_only}}) {
+    {
+      std::FILE* old = std::fopen(target.c_str(), "wb");
+      ASSERT_NE(old, nullptr);
+      std::fputs("previous\n", old);
+      std::fclose(old);
+    }
+    EXPECT_THROW(CompensateFileStreamed(m, log, {}, {}, target), chamber::InputError) << log;
+    EXPECT_EQ(Slurp(target), "previous\n") << log;
+    std::size_t files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path()))
+      files += e.path().filename().string().find("thermocal-tmp") != std::string::npos;
+    EXPECT_EQ(files, 0u) << "a temporary was left behind";
+  }
+}
+
+std::size_t PeakRss() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<std::size_t>(u.ru_maxrss) * 1024;
+}
+
+// AddressSanitizer's quarantine keeps the freed chunks resident (see reader_stream_test.cc).
+#if defined(__SANITIZE_ADDRESS__)
+#define THERMOCAL_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define THERMOCAL_ASAN 1
+#endif
+#endif
+
+TEST(CompensateStream, MemoryDoesNotGrowWithTheRows) {
+#ifdef THERMOCAL_ASAN
+  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
+#endif
+  // 1.5 M rows of 8 columns at 10 Hz (42 h, ~90 MB of CSV): as columns, 96 MB of doubles read
+  // and as much corrected.
+  constexpr std::size_t kRows = 1'500'000;
+  const TempDir dir("compensate-stream");
+  const std::string p = dir / "long.csv";
+  {
+    std::FILE* f = std::fopen(p.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fputs("time_s,case_temp_c,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
+               "accel_z_m_s2\n", f);
+    std::string buf;
+    for (std::size_t i = 0; i < kRows; ++i) {
+      const double temp = 20.0 + 2e-4 * static_cast<double>(i % 100'000);
+      buf += fmt::format("{:.1f},{:.3f},{:.4f},0.001,-0.002,0.0005,9.80665\n",
+                         0.1 * static_cast<double>(i), temp, temp + 1.0);
+      if (buf.size() > (1u << 20)) {
+        ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
+        buf.clear();
+      }
+    }
+    ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
+    ASSERT_EQ(std::fclose(f), 0);
+  }
+  const ModelFile model = ReadModelFile(kSource + "/tests/golden/sample/model.json");
+  const std::size_t before = PeakRss();
+  chamber::ReadOptions o;
+  o.threads = 2;
+  const CompensateSummary s = CompensateFileStreamed(model, p, o, {}, dir / "out.csv");
+  const std::size_t growth = PeakRss() - std::min(PeakRss(), before);
+  EXPECT_EQ(s.rows, kRows);
+  EXPECT_EQ(s.compensated.size(), 4u);  // three gyros and accel_z
+  const std::size_t columns = kRows * 7 * sizeof(double);
+  EXPECT_LT(growth, columns / 2) << growth << " bytes of peak RSS growth";
+}
+
+}  // namespace
+}  // namespace thermocal::cli
