@@ -3,13 +3,18 @@
 # block means built as the log is read; docs/lag-format.md "Memory") beside the same command on
 # the same bytes through a pipe (`cat LOG | thermocal lag /dev/stdin`: read whole, as before), each
 # run by GNU time: wall time, CPU (user + sys) and peak RSS (of the thermocal process; `cat` is
-# a few MB), then the median wall time of RUNS runs (default 3). A benchmark, not a test: it
-# asserts nothing about the times.
+# a few MB), then the median wall time of RUNS runs (default 3). With MODEL set (a model.json),
+# also `thermocal compensate` of the regular file (streamed: two reads, the rows written as they
+# are read; compensate_stream.h) beside the same through a pipe (read whole). A benchmark, not a
+# test: it asserts nothing about the times.
 #
 # Usage: scripts/bench-stream.sh LOG [RUNS] [BIN]
 #   LOG: a CSV with case_temp_c and sensor_temp_c (e.g. fit_bench's 24 h 100 Hz log, see
 #        scripts/bench-24h.sh)
 #   BIN: the thermocal binary (default build/src/thermocal)
+# Environment: MODEL = a model.json for LOG (e.g. `thermocal fit LOG --out model.json`): adds the
+#   compensate pair; STEPS = "lag", "compensate" or "lag compensate" (default: both when MODEL
+#   is set, else lag).
 # Exit 0 ok, 2 usage error or a failed run.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -22,7 +27,17 @@ if [ ! -f "$log" ] || ! [[ "$runs" =~ ^[1-9][0-9]*$ ]] || [ ! -x /usr/bin/time ]
 fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-echo "bench-stream: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores"
+model=${MODEL:-}
+if [ -n "$model" ] && [ ! -f "$model" ]; then
+  echo "bench-stream: MODEL=$model is not a file" >&2
+  exit 2
+fi
+steps=${STEPS:-lag${model:+ compensate}}
+if [[ "$steps" == *compensate* ]] && [ -z "$model" ]; then
+  echo "bench-stream: the compensate steps need MODEL" >&2
+  exit 2
+fi
+echo "bench-stream: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores; steps: $steps"
 
 # One timed command: "<label> wall" appended to $work/times.txt.
 run() {
@@ -40,14 +55,30 @@ run() {
 }
 
 : >"$work/times.txt"
+labels=()
+[[ "$steps" == *lag* ]] && labels+=("lag streamed" "lag whole (pipe)")
+[[ "$steps" == *compensate* ]] && labels+=("compensate streamed" "compensate whole (pipe)")
 for ((i = 1; i <= runs; i++)); do
-  run "lag streamed" "$bin" -q lag "$log" --drive case --out "$work/lag-streamed.json"
-  # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
-  run "lag whole (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' _ \
-    "$log" "$bin" "$work/lag-whole.json"
+  if [[ "$steps" == *lag* ]]; then
+    run "lag streamed" "$bin" -q lag "$log" --drive case --out "$work/lag-streamed.json"
+    # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
+    run "lag whole (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' _ \
+      "$log" "$bin" "$work/lag-whole.json"
+  fi
+  if [[ "$steps" == *compensate* ]]; then
+    run "compensate streamed" "$bin" -q compensate "$model" "$log" --out "$work/c-streamed.csv"
+    run "compensate whole (pipe)" bash -c \
+      'cat "$1" | "$2" -q compensate "$3" /dev/stdin --out "$4"' _ "$log" "$bin" "$model" \
+      "$work/c-whole.csv"
+    cmp -s "$work/c-streamed.csv" "$work/c-whole.csv" || {
+      echo "bench-stream: the streamed and whole compensated CSVs differ" >&2
+      exit 2
+    }
+    rm -f "$work/c-streamed.csv" "$work/c-whole.csv"
+  fi
 done
 echo "median wall of $runs runs:"
-for step in "lag streamed" "lag whole (pipe)"; do
+for step in "${labels[@]}"; do
   grep "^$step " "$work/times.txt" | awk '{print $NF}' | sort -g |
-    awk -v s="$step" '{a[NR]=$1} END {printf "  %-18s %.2f s\n", s, a[int((NR+1)/2)]}'
+    awk -v s="$step" '{a[NR]=$1} END {printf "  %-24s %.2f s\n", s, a[int((NR+1)/2)]}'
 done

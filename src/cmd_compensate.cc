@@ -110,7 +110,11 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
 void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
   auto args = std::make_shared<CompensateArgs>();
   CLI::App* sub = app.add_subcommand(
-      "compensate", "Apply model.json to a log: each fitted channel becomes raw - offset");
+      "compensate",
+      "Apply model.json to a log: each fitted channel becomes raw - offset. A regular file is "
+      "read twice and written as it is read (memory bounded by the smoothing window, not the "
+      "log); a pipe, a model on the lag-predicted temperature or an output that is not a "
+      "regular file (-, a FIFO, a device) take the log whole");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
   sub->add_option("LOG", args->log, "Chamber log to compensate")->required();
   sub->add_option("--out,-o", args->out,
