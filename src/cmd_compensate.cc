@@ -9,8 +9,8 @@
 
 #include <cstdio>
 #include <filesystem>
-#include <optional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -60,9 +60,9 @@ void PrintSummary(FILE* summary, const CompensateArgs& a, const ModelFile& model
 /// output would receive rows before the read is known to succeed).
 bool StreamsCompensation(const CompensateArgs& a, const ModelFile& model) {
   std::error_code ec;
-  const bool out_file = !chamber::IsStandardOutput(a.out) &&
-                        (std::filesystem::is_regular_file(a.out, ec) ||
-                         !std::filesystem::exists(a.out, ec));
+  const bool out_file =
+      !chamber::IsStandardOutput(a.out) &&
+      (std::filesystem::is_regular_file(a.out, ec) || !std::filesystem::exists(a.out, ec));
   return CanStreamCompensation(model) && out_file && std::filesystem::is_regular_file(a.log, ec);
 }
 

@@ -102,9 +102,9 @@ class CompensatePass : public chamber::RowConsumer {
 
  private:
   [[noreturn]] void Changed() const {
-    throw chamber::InputError(survey_.log.report.path,
-                              std::string("the file changed while it was being read (") +
-                                  std::string(kTwice) + ")");
+    throw chamber::InputError(
+        survey_.log.report.path,
+        std::string("the file changed while it was being read (") + std::string(kTwice) + ")");
   }
 
   // The first `rows` pending rows, moved out.
@@ -123,7 +123,8 @@ class CompensatePass : public chamber::RowConsumer {
 
   void Process() {
     std::size_t ready = pending_.rows();
-    for (const chamber::SmoothDerivativeStream& s : smoothers_) ready = std::min(ready, s.available());
+    for (const chamber::SmoothDerivativeStream& s : smoothers_)
+      ready = std::min(ready, s.available());
     if (ready == 0) return;
     const chamber::ChamberLog block = TakeRows(ready);
     LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
@@ -136,7 +137,8 @@ class CompensatePass : public chamber::RowConsumer {
       const auto [source, tau] = needs_.lags[i];
       const ModelInputs& in = inputs.Smoothed(source);
       // model_inputs.h WithStructureLag over the whole log, in pieces.
-      if (!lags_[i]) lags_[i] = std::make_unique<models::StructureLagFilter>(tau, in.dtdt_c_per_s[0]);
+      if (!lags_[i])
+        lags_[i] = std::make_unique<models::StructureLagFilter>(tau, in.dtdt_c_per_s[0]);
       ModelInputs out;
       out.source = source;
       out.temp_c.resize(ready);
@@ -156,9 +158,9 @@ class CompensatePass : public chamber::RowConsumer {
   chamber::CanonicalCsvWriter& writer_;
   CompensateSummary& summary_;
   NeededInputs needs_;
-  std::vector<chamber::SmoothDerivativeStream> smoothers_;  // one per needs_.sources
+  std::vector<chamber::SmoothDerivativeStream> smoothers_;         // one per needs_.sources
   std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
-  chamber::ChamberLog pending_;  // rows read, not yet compensated
+  chamber::ChamberLog pending_;                                    // rows read, not yet compensated
 };
 
 }  // namespace

@@ -68,8 +68,7 @@ bool CanStreamCompensation(const ModelFile& model);
 /// Throws chamber::InputError as Compensate, and when the log has none of the model's channels
 /// (nothing is written then).
 CompensateSummary CompensateWholeLog(const ModelFile& model, const chamber::ChamberLog& log,
-                                     const CompensateOptions& options,
-                                     const std::string& out_path);
+                                     const CompensateOptions& options, const std::string& out_path);
 
 /// The same for the regular file `path` read in two streamed passes (see the file comment);
 /// `model` must CanStreamCompensation and `options` have no lag temperature. `read_log`, when

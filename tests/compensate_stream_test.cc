@@ -86,7 +86,8 @@ TEST(CompensateStream, SampleGivesTheWholeLogBytes) {
   ExpectStreamedEqualsWhole(model, kSample, dir);
   ExpectStreamedEqualsWhole(model, kSample, dir, /*apply_drift=*/true);
   // The lag-source model is compensated whole (its prediction integrates the whole log).
-  EXPECT_FALSE(CanStreamCompensation(ReadModelFile(kSource + "/tests/golden/sample/model-lag.json")));
+  EXPECT_FALSE(
+      CanStreamCompensation(ReadModelFile(kSource + "/tests/golden/sample/model-lag.json")));
 }
 
 /// The sample with rows cut out: gaps of 31 s, 20 min and 2 h (the smoothing stops at each),
@@ -147,7 +148,8 @@ ModelFile EveryStageModel(double window_s, int poly_order) {
   GyroScaleRecord s;
   s.temperature_source = TemperatureSource::kCase;
   s.model = models::GyroScaleModel::Identity(scale, 1);
-  for (std::size_t k = 0; k < 9; ++k) s.model.coefficients[k].back() += 1e-3 * static_cast<double>(k);
+  for (std::size_t k = 0; k < 9; ++k)
+    s.model.coefficients[k].back() += 1e-3 * static_cast<double>(k);
   m.gyro_scale = s;
   return m;
 }
@@ -181,10 +183,12 @@ TEST(CompensateStream, AFailingReadLeavesNoOutput) {
   for (int i = 0; i < chamber::kNumSensorChannels; ++i) temps[chamber::SensorChannel(i)].clear();
   temps[Column::kAccelX].assign(temps.rows(), 0.0);  // a sensor channel the model does not fit
   ModelFile gyros_only = model;
-  std::erase_if(gyros_only.channels, [](const ChannelModel& c) { return !chamber::IsGyro(c.channel); });
+  std::erase_if(gyros_only.channels,
+                [](const ChannelModel& c) { return !chamber::IsGyro(c.channel); });
   chamber::WriteCanonicalCsvFile(dir / "none.csv", temps);
   const std::string target = dir / "out.csv";
-  for (const auto& [log, m] : {std::pair{dir / "bad.csv", model}, std::pair{dir / "none.csv", gyros_only}}) {
+  for (const auto& [log, m] :
+       {std::pair{dir / "bad.csv", model}, std::pair{dir / "none.csv", gyros_only}}) {
     {
       std::FILE* old = std::fopen(target.c_str(), "wb");
       ASSERT_NE(old, nullptr);
@@ -198,6 +202,31 @@ TEST(CompensateStream, AFailingReadLeavesNoOutput) {
       files += e.path().filename().string().find("thermocal-tmp") != std::string::npos;
     EXPECT_EQ(files, 0u) << "a temporary was left behind";
   }
+}
+
+// The CLI: a regular file is streamed (said on stderr), the same bytes through a pipe are read
+// whole; the CSVs are the same bytes and the summaries the same but for the log's name.
+TEST(CompensateStreamCli, FileAndPipeGiveTheSameBytesAndSummary) {
+  const TempDir dir("compensate-stream-cli");
+  const std::string model = kSource + "/tests/golden/sample/model.json";
+  const testing::RunResult file = testing::RunThermocal(
+      "compensate " + model + " " + kSample + " --out " + (dir / "file.csv"), dir);
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  EXPECT_NE(file.err.find("as it is read (two passes)"), std::string::npos) << file.err;
+  testing::RunResult pipe;
+  pipe.exit_code = testing::ShellExitCode(
+      "cat " + kSample + " | " + THERMOCAL_BINARY + " compensate " + model + " /dev/stdin --out " +
+      (dir / "pipe.csv") + " > " + (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
+  pipe.out = Slurp(dir / "pipe.out");
+  pipe.err = Slurp(dir / "pipe.err");
+  ASSERT_EQ(pipe.exit_code, 0) << pipe.err;
+  EXPECT_EQ(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
+  EXPECT_TRUE(Slurp(dir / "file.csv") == Slurp(dir / "pipe.csv"));
+  auto body = [](std::string out) {  // without the first line's log name and the last line
+    out = out.substr(out.find(':'));
+    return out.substr(0, out.find("corrected log written"));
+  };
+  EXPECT_EQ(body(file.out), body(pipe.out)) << file.out << pipe.out;
 }
 
 std::size_t PeakRss() {
@@ -227,8 +256,10 @@ TEST(CompensateStream, MemoryDoesNotGrowWithTheRows) {
   {
     std::FILE* f = std::fopen(p.c_str(), "wb");
     ASSERT_NE(f, nullptr);
-    std::fputs("time_s,case_temp_c,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
-               "accel_z_m_s2\n", f);
+    std::fputs(
+        "time_s,case_temp_c,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
+        "accel_z_m_s2\n",
+        f);
     std::string buf;
     for (std::size_t i = 0; i < kRows; ++i) {
       const double temp = 20.0 + 2e-4 * static_cast<double>(i % 100'000);

@@ -79,7 +79,8 @@ TEST(SmoothDerivativeStream, SameBitsAsTheWholeSignalForAnyPieces) {
     o.window_s = order == 1 ? 120.0 : 300.0;
     o.poly_order = order;
     o.break_rows = s.breaks;
-    for (std::size_t piece : {std::size_t{1}, std::size_t{7}, std::size_t{1000}, std::size_t{65536}})
+    for (std::size_t piece :
+         {std::size_t{1}, std::size_t{7}, std::size_t{1000}, std::size_t{65536}})
       ExpectStreamedEqualsWhole(s, o, piece);
   }
 }

@@ -45,8 +45,7 @@ void SmoothDerivativeStream::Add(std::span<const double> time_s, std::span<const
       throw std::invalid_argument("SmoothDerivative: non-finite time or value at row " +
                                   std::to_string(row));
     if (row > 0 && t < last_t_)
-      throw std::invalid_argument("SmoothDerivative: time decreases at row " +
-                                  std::to_string(row));
+      throw std::invalid_argument("SmoothDerivative: time decreases at row " + std::to_string(row));
     // The anchor of the run over the stretch (RebuildRows in derivative.cc): it depends on t only.
     if (row == 0 || (next_break_ < breaks_.size() && breaks_[next_break_] == row)) {
       if (row > 0) ++next_break_;
@@ -82,8 +81,7 @@ void SmoothDerivativeStream::Advance() {
     }
     Smooth(begin, end, to);
     from_ = to;
-    rebuilds_.erase(rebuilds_.begin(),
-                    std::upper_bound(rebuilds_.begin(), rebuilds_.end(), from_));
+    rebuilds_.erase(rebuilds_.begin(), std::upper_bound(rebuilds_.begin(), rebuilds_.end(), from_));
     Trim();
   }
 }
@@ -100,7 +98,8 @@ void SmoothDerivativeStream::Smooth(std::size_t begin, std::size_t end, std::siz
   detail::SmoothStretch(t_, y_, b, e, f, l, h_, order_, scratch_);
   value_.insert(value_.end(), scratch_.value.begin() + static_cast<std::ptrdiff_t>(f),
                 scratch_.value.begin() + static_cast<std::ptrdiff_t>(l));
-  derivative_.insert(derivative_.end(), scratch_.derivative.begin() + static_cast<std::ptrdiff_t>(f),
+  derivative_.insert(derivative_.end(),
+                     scratch_.derivative.begin() + static_cast<std::ptrdiff_t>(f),
                      scratch_.derivative.begin() + static_cast<std::ptrdiff_t>(l));
 }
 
@@ -113,8 +112,9 @@ void SmoothDerivativeStream::Trim() {
     const std::size_t begin = std::max(StretchBegin(from_), base_);
     const double tf = t_[from_ - base_];
     const auto first = t_.begin() + static_cast<std::ptrdiff_t>(begin - base_);
-    const auto lo = std::partition_point(first, t_.begin() + static_cast<std::ptrdiff_t>(from_ - base_),
-                                         [&](double tj) { return tf - tj > h_; });
+    const auto lo =
+        std::partition_point(first, t_.begin() + static_cast<std::ptrdiff_t>(from_ - base_),
+                             [&](double tj) { return tf - tj > h_; });
     keep = lo == first ? begin : static_cast<std::size_t>(lo - t_.begin()) + base_ - 1;
   }
   const auto n = static_cast<std::ptrdiff_t>(std::min(keep, added) - base_);

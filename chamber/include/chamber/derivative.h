@@ -104,13 +104,13 @@ class SmoothDerivativeStream {
   std::size_t rows_;
   double h_;
   int order_;
-  std::vector<std::size_t> breaks_;  // sorted, unique, in (0, rows)
-  std::vector<double> t_, y_;        // rows [base_, base_ + t_.size())
-  std::size_t base_ = 0, from_ = 0;  // from_: the next row to smooth
-  std::size_t next_break_ = 0;       // index in breaks_ of the next break to arrive
-  double anchor_ = 0.0;              // the run's anchor time at the last row added
-  double last_t_ = 0.0;              // the time of the last row added
-  std::vector<std::size_t> rebuilds_;  // re-anchoring rows > from_ (arrival order)
+  std::vector<std::size_t> breaks_;         // sorted, unique, in (0, rows)
+  std::vector<double> t_, y_;               // rows [base_, base_ + t_.size())
+  std::size_t base_ = 0, from_ = 0;         // from_: the next row to smooth
+  std::size_t next_break_ = 0;              // index in breaks_ of the next break to arrive
+  double anchor_ = 0.0;                     // the run's anchor time at the last row added
+  double last_t_ = 0.0;                     // the time of the last row added
+  std::vector<std::size_t> rebuilds_;       // re-anchoring rows > from_ (arrival order)
   std::vector<double> value_, derivative_;  // smoothed rows not yet taken
   SmoothedSignal scratch_;
 };
