@@ -7,7 +7,6 @@
 // of any size; a failing read leaves no output (nor a temporary); the memory of a streamed
 // compensation does not grow with the rows.
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include <fmt/core.h>
 
@@ -22,12 +21,14 @@
 #include "chamber/writer.h"
 #include "cli_test_util.h"
 #include "compensate_stream.h"
+#include "memory_test_util.h"
 #include "model_io.h"
 
 namespace thermocal::cli {
 namespace {
 
 using chamber::Column;
+using thermocal::testing::PeakRss;
 using thermocal::testing::Slurp;
 using thermocal::testing::TempDir;
 
@@ -229,21 +230,6 @@ TEST(CompensateStreamCli, FileAndPipeGiveTheSameBytesAndSummary) {
   EXPECT_EQ(body(file.out), body(pipe.out)) << file.out << pipe.out;
 }
 
-std::size_t PeakRss() {
-  rusage u{};
-  getrusage(RUSAGE_SELF, &u);
-  return static_cast<std::size_t>(u.ru_maxrss) * 1024;
-}
-
-// AddressSanitizer's quarantine keeps the freed chunks resident (see reader_stream_test.cc).
-#if defined(__SANITIZE_ADDRESS__)
-#define THERMOCAL_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define THERMOCAL_ASAN 1
-#endif
-#endif
-
 TEST(CompensateStream, MemoryDoesNotGrowWithTheRows) {
 #ifdef THERMOCAL_ASAN
   GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
@@ -253,26 +239,8 @@ TEST(CompensateStream, MemoryDoesNotGrowWithTheRows) {
   constexpr std::size_t kRows = 1'500'000;
   const TempDir dir("compensate-stream");
   const std::string p = dir / "long.csv";
-  {
-    std::FILE* f = std::fopen(p.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    std::fputs(
-        "time_s,case_temp_c,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
-        "accel_z_m_s2\n",
-        f);
-    std::string buf;
-    for (std::size_t i = 0; i < kRows; ++i) {
-      const double temp = 20.0 + 2e-4 * static_cast<double>(i % 100'000);
-      buf += fmt::format("{:.1f},{:.3f},{:.4f},0.001,-0.002,0.0005,9.80665\n",
-                         0.1 * static_cast<double>(i), temp, temp + 1.0);
-      if (buf.size() > (1u << 20)) {
-        ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
-        buf.clear();
-      }
-    }
-    ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
-    ASSERT_EQ(std::fclose(f), 0);
-  }
+  thermocal::testing::WriteLongLog(p, kRows, 0.1, 1, 2e-4);
+  if (HasFatalFailure()) return;
   const ModelFile model = ReadModelFile(kSource + "/tests/golden/sample/model.json");
   const std::size_t before = PeakRss();
   chamber::ReadOptions o;

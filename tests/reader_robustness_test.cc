@@ -5,7 +5,6 @@
 // of 10 million columns, a 100 MB line, /dev/zero) fail fast with bounded memory and a short
 // message. The catalogue is docs/reliability.md.
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -25,6 +24,7 @@
 #include "chamber/input_error.h"
 #include "chamber/reader.h"
 #include "chamber/text_encoding.h"
+#include "memory_test_util.h"
 #include "reader_test_util.h"
 
 namespace thermocal::chamber {
@@ -32,17 +32,11 @@ namespace {
 
 namespace fs = std::filesystem;
 using testing::ExpectSameLog;
+using testing::PeakRss;
 using testing::ReadThroughFifo;
 
 // The shared reader fixture (reader_test_util.h): a directory per test, Write, ErrorOf, ExpectHas.
 class Robust : public testing::ReaderTest {};
-
-/// Peak resident memory of this process so far, bytes.
-std::size_t PeakRss() {
-  struct rusage u {};
-  ::getrusage(RUSAGE_SELF, &u);
-  return static_cast<std::size_t>(u.ru_maxrss) * 1024;
-}
 
 // ---------------------------------------------------------------------------------------------
 // Item 18: the window size and the fast path do not change the log.

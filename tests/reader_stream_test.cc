@@ -4,7 +4,6 @@
 // ReadLog's, serially, in byte ranges of any size on any thread count, and through a pipe. The
 // memory of a streamed read does not grow with the rows (Stream.MemoryDoesNotGrowWithTheRows).
 #include <gtest/gtest.h>
-#include <sys/resource.h>
 
 #include <fmt/core.h>
 
@@ -16,12 +15,14 @@
 
 #include "chamber/input_error.h"
 #include "chamber/reader.h"
+#include "memory_test_util.h"
 #include "reader_test_util.h"
 
 namespace thermocal::chamber {
 namespace {
 
 using testing::ExpectSameLog;
+using testing::PeakRss;
 
 class Stream : public testing::ReaderTest {};
 
@@ -200,12 +201,6 @@ TEST_F(Stream, ASlowStartIsRefusedNotMislisted) {
   EXPECT_EQ(e.line(), 1u);
 }
 
-std::size_t PeakRss() {
-  struct rusage u {};
-  ::getrusage(RUSAGE_SELF, &u);
-  return static_cast<std::size_t>(u.ru_maxrss) * 1024;
-}
-
 /// Block means of two columns over 10 s: what the lag fit keeps (tiny).
 class BlockMeans : public RowConsumer {
  public:
@@ -231,16 +226,6 @@ class BlockMeans : public RowConsumer {
   std::size_t count_ = 0;
 };
 
-// AddressSanitizer keeps freed memory in quarantine (256 MB by default): the chunks freed as the
-// rows stream past stay resident, so the peak RSS measures the quarantine, not the reader.
-#if defined(__SANITIZE_ADDRESS__)
-#define THERMOCAL_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define THERMOCAL_ASAN 1
-#endif
-#endif
-
 TEST_F(Stream, MemoryDoesNotGrowWithTheRows) {
 #ifdef THERMOCAL_ASAN
   GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
@@ -248,26 +233,8 @@ TEST_F(Stream, MemoryDoesNotGrowWithTheRows) {
   // 2.5 M rows of 7 columns at 100 Hz (7 h, ~150 MB of CSV): as columns, 140 MB of doubles.
   constexpr std::size_t kRows = 2'500'000;
   const std::string p = (dir_ / "long.csv").string();
-  {
-    std::FILE* f = std::fopen(p.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    std::fputs(
-        "time_s,case_temp_c,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,"
-        "accel_z_m_s2\n",
-        f);
-    std::string buf;
-    for (std::size_t i = 0; i < kRows; ++i) {
-      const double temp = 20.0 + 1e-5 * static_cast<double>(i % 100'000);
-      buf += fmt::format("{:.2f},{:.3f},{:.4f},0.001,-0.002,0.0005,9.80665\n",
-                         0.01 * static_cast<double>(i), temp, temp + 1.0);
-      if (buf.size() > (1u << 20)) {
-        ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
-        buf.clear();
-      }
-    }
-    ASSERT_EQ(std::fwrite(buf.data(), 1, buf.size(), f), buf.size());
-    ASSERT_EQ(std::fclose(f), 0);
-  }
+  testing::WriteLongLog(p, kRows, 0.01, 2, 1e-5);
+  if (HasFatalFailure()) return;
   const std::size_t before = PeakRss();
   BlockMeans sink;
   ReadOptions o;
