@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdio>
 #include <string>
@@ -28,6 +29,20 @@ inline std::size_t PeakRss() {
   struct rusage u {};
   ::getrusage(RUSAGE_SELF, &u);
   return static_cast<std::size_t>(u.ru_maxrss) * 1024;
+}
+
+/// Expects the peak RSS to have grown by less than `limit` bytes since `before` (a PeakRss()).
+/// Not checked under AddressSanitizer: its quarantine keeps every freed block resident (up to
+/// 256 MB), so there the peak is the sum of what was allocated since, not what was in use; the
+/// Release pass of the same test checks it.
+inline void ExpectPeakGrowthBelow(std::size_t before, std::size_t limit) {
+#ifndef THERMOCAL_ASAN
+  const std::size_t now = PeakRss();
+  EXPECT_LT(now - std::min(now, before), limit) << "bytes of peak RSS growth";
+#else
+  (void)before;
+  (void)limit;
+#endif
 }
 
 /// Writes `rows` rows of time, case and sensor temperature (sensor = case + 1, the case rising by

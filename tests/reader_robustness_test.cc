@@ -321,7 +321,8 @@ TEST_F(Robust, LeapSecondIsTheSixtyFirstSecondOfItsMinute) {
 
 // ---------------------------------------------------------------------------------------------
 // Item 17: hostile sizes. No timing asserts (speed is for benchmarks); memory is checked against
-// the process's peak, and the reads are cheap by construction: each stops within the first MiB.
+// the process's peak (in the Release pass: memory_test_util.h ExpectPeakGrowthBelow), and the
+// reads are cheap by construction: each stops within the first MiB.
 
 TEST_F(Robust, TwoGigabyteSparseFilesFailFast) {
   const std::size_t rss_before = PeakRss();
@@ -339,7 +340,7 @@ TEST_F(Robust, TwoGigabyteSparseFilesFailFast) {
   EXPECT_EQ(e.line(), 202u);
   EXPECT_EQ(e.column(), kDefaultMaxLineBytes + 1);
   ExpectHas(e, "line longer than 64 KiB, the limit for data lines (--max-line-bytes)");
-  EXPECT_LT(PeakRss() - std::min(PeakRss(), rss_before), std::size_t{64} << 20);
+  testing::ExpectPeakGrowthBelow(rss_before, std::size_t{64} << 20);
 }
 
 TEST_F(Robust, HeaderOfTenMillionColumnsFailsAtTheHeaderLimit) {
@@ -363,7 +364,7 @@ TEST_F(Robust, HeaderOfTenMillionColumnsFailsAtTheHeaderLimit) {
   const auto e = ErrorOf(p);
   EXPECT_EQ(e.line(), 1u);
   ExpectHas(e, "line longer than 1 MiB, the limit for the lines up to the header");
-  EXPECT_LT(PeakRss() - std::min(PeakRss(), rss_before), std::size_t{64} << 20);
+  testing::ExpectPeakGrowthBelow(rss_before, std::size_t{64} << 20);
 }
 
 TEST_F(Robust, WideHeaderWithARaisedLimitIsReadAndListedBriefly) {
@@ -415,7 +416,7 @@ TEST_F(Robust, HundredMegabyteLineFailsAtTheLineLimitWithAShortMessage) {
   EXPECT_EQ(log.rows(), 2u);
   EXPECT_EQ(log.report.lines_skipped, 1u);
   EXPECT_EQ(log.report.lines_total, 4u);
-  EXPECT_LT(PeakRss() - std::min(PeakRss(), rss_before), std::size_t{64} << 20);
+  testing::ExpectPeakGrowthBelow(rss_before, std::size_t{64} << 20);
   // With the limit raised, a bad field is quoted with a few dozen bytes and its length (a 1 MB
   // field here: parsing 100 MB of digits would only take longer).
   const std::string q = Write("field.csv", "time_s,sensor_temp_c,gyro_x_rad_s\n0,20,0\n1," +
