@@ -38,24 +38,9 @@ else
 fi
 echo "bench-24h: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores"
 
-# One timed command: "<label> wall cpu rss_mib" appended to $work/times.txt.
-run() {
-  local label=$1
-  shift
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >"$work/out.txt" 2>"$work/err.txt" || {
-    local rc=$?
-    # validate exits 1 when a limit is exceeded: a verdict, not a failure of the run
-    if [ "$rc" -ne 1 ] || [ "$3" != validate ]; then
-      echo "bench-24h: $label failed ($rc):" >&2
-      cat "$work/err.txt" >&2
-      exit 2
-    fi
-  }
-  read -r wall user sys rss <"$work/time.txt"
-  printf '%-28s wall %6.2f s  CPU %6.2f s  peak RSS %5d MiB  (load %s)\n' "$label" "$wall" \
-    "$(awk -v u="$user" -v s="$sys" 'BEGIN {print u + s}')" $((rss / 1024)) "$(cut -d' ' -f1 /proc/loadavg)"
-  echo "$label $wall" >>"$work/times.txt"
-}
+# One timed command (scripts/lib/timed-run.sh).
+. "$(dirname "${BASH_SOURCE[0]}")/lib/timed-run.sh"
+run() { timed_run bench-24h 28 "$@"; }
 
 : >"$work/times.txt"
 for ((i = 1; i <= runs; i++)); do

@@ -39,20 +39,9 @@ if [[ "$steps" == *compensate* ]] && [ -z "$model" ]; then
 fi
 echo "bench-stream: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores; steps: $steps"
 
-# One timed command: "<label> wall" appended to $work/times.txt.
-run() {
-  local label=$1
-  shift
-  /usr/bin/time -f "%e %U %S %M" -o "$work/time.txt" "$@" >"$work/out.txt" 2>"$work/err.txt" || {
-    echo "bench-stream: $label failed ($?):" >&2
-    cat "$work/err.txt" >&2
-    exit 2
-  }
-  read -r wall user sys rss <"$work/time.txt"
-  printf '%-22s wall %6.2f s  CPU %6.2f s  peak RSS %5d MiB  (load %s)\n' "$label" "$wall" \
-    "$(awk -v u="$user" -v s="$sys" 'BEGIN {print u + s}')" $((rss / 1024)) "$(cut -d' ' -f1 /proc/loadavg)"
-  echo "$label $wall" >>"$work/times.txt"
-}
+# One timed command (scripts/lib/timed-run.sh).
+. "$(dirname "${BASH_SOURCE[0]}")/lib/timed-run.sh"
+run() { timed_run bench-stream 22 "$@"; }
 
 : >"$work/times.txt"
 labels=()
