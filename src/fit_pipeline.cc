@@ -12,6 +12,7 @@
 #include "chamber/input_error.h"
 #include "model_inputs.h"
 #include "thermal_models/parallel.h"
+#include "thermal_models/rate_probe.h"
 #include "thermocal_version.h"
 
 namespace thermocal::cli {
@@ -498,6 +499,8 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
   const std::vector<models::FitData>& data = pooled.data;
   std::vector<models::OffsetFitResult> fits(nc);
   std::vector<models::MapFitResult> maps(nc);
+  std::vector<std::optional<models::RateProbe>> probes(nc);
+  std::vector<std::string> probe_notes(nc);
   auto fit_channel = [&](std::size_t c) {  // on a worker thread
     try {
       if (options.prior) {
@@ -513,6 +516,11 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
       throw models::FitError(e.kind(),
                              fmt::format("{}: {}", chamber::ColumnName(channels[c]), e.what()));
     }
+    try {  // a fleet statistic: the channel's model stands without it
+      probes[c] = models::ProbeRate(data[c], fits[c].summary.terms, options.fit);
+    } catch (const models::FitError& e) {
+      probe_notes[c] = fmt::format("no dT/dt rate probe: {}", e.what());
+    }
   };
   auto say_fitting = [&](std::size_t c) {
     say(fmt::format("fitting {} ({} observations)", chamber::ColumnName(channels[c]),
@@ -527,6 +535,8 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
     cm.structure_lag_trials = lags[c].trials;
     cm.loss = options.fit.loss;
     cm.weighting = options.fit.weighting;
+    cm.rate_probe = probes[c];
+    cm.rate_probe_note = probe_notes[c];
     if (options.prior) RecordPrior(*options.prior, options.map, channels[c], maps[c], &cm, result);
     result->model.channels.push_back(std::move(cm));
     result->summaries.push_back(fit.summary);

@@ -30,6 +30,13 @@ json TermsJson(const models::OffsetTerms& t) {
           {"drift", t.drift}};
 }
 
+json RateProbeJson(const std::optional<models::RateProbe>& p) {
+  if (!p) return nullptr;
+  return {{"terms", TermsJson(p->terms)},
+          {"coefficient", Num(p->coefficient)},
+          {"standard_error", Num(p->standard_error)}};
+}
+
 json ChannelJson(const ChannelModel& c) {
   const models::OffsetModel& m = c.model;
   json names = json::array(), values = json::array();
@@ -92,7 +99,9 @@ json ChannelJson(const ChannelModel& c) {
           {"selection", {{"candidates", cands}, {"excluded", c.excluded}}},
           {"trust", std::string(models::ToString(c.trust))},
           {"trust_reasons", c.trust_reasons},
-          {"warnings", c.warnings}};
+          {"warnings", c.warnings},
+          {"rate_probe", RateProbeJson(c.rate_probe)},
+          {"rate_probe_note", c.rate_probe_note}};
 }
 
 json OrientationJson(const std::optional<OrientationRecord>& o) {
@@ -291,6 +300,21 @@ void StructureLagFrom(const JsonField& n, ChannelModel* c) {
   }
 }
 
+// Optional "rate_probe" (thermal_models/rate_probe.h) and its note: files written before the
+// probe existed have neither.
+void RateProbeFrom(const JsonField& n, ChannelModel* c) {
+  c->rate_probe_note = n.StringOr("rate_probe_note", "");
+  const auto p = n.Find("rate_probe");
+  if (!p || p->IsNull()) return;
+  models::RateProbe r;
+  r.terms = TermsFrom((*p)["terms"]);
+  if (r.terms.dtdt_order != 0) (*p)["terms"]["dtdt_order"].Fail("must be 0 (a constant dT/dt coefficient)");
+  r.coefficient = (*p)["coefficient"].Number();
+  r.standard_error = (*p)["standard_error"].Number();
+  if (!(r.standard_error > 0)) (*p)["standard_error"].Fail("must be > 0");
+  c->rate_probe = r;
+}
+
 ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
   ChannelModel c;
   c.channel = col;
@@ -305,6 +329,7 @@ ChannelModel ChannelFrom(const JsonField& n, chamber::Column col) {
   TrustFrom(n, &c);
   if (const auto w = n.Find("warnings")) c.warnings = w->Strings();
   StructureLagFrom(n, &c);
+  RateProbeFrom(n, &c);
   return c;
 }
 

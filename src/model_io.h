@@ -31,7 +31,9 @@
 ///       "fit": { "loss", "weighting", "ceres_termination", "ceres_iterations" },
 ///       "selection": { "candidates": [ { "label", "terms", "cv_rms", "chosen", "note" } ],
 ///                      "excluded": [ "..." ] },
-///       "trust": "good"|"poor", "trust_reasons": [ "..." ], "warnings": [ "..." ] } },
+///       "trust": "good"|"poor", "trust_reasons": [ "..." ], "warnings": [ "..." ],
+///       "rate_probe": { "terms", "coefficient", "standard_error" } | null,  // optional
+///       "rate_probe_note": "..." } },                     // why null (optional)
 ///   "triad": null | { "accelerometer": {...},            // version 2: triad_io.h
 ///                     "gyro_scale": {...} } }           // optional: gyro_rate_io.h
 /// \endcode
@@ -58,6 +60,7 @@
 #include "sensor_identity.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/offset_model.h"
+#include "thermal_models/rate_probe.h"
 #include "thermal_models/structure_lag.h"
 #include "thermal_models/trust.h"
 #include "triad_io.h"
@@ -122,6 +125,10 @@ struct ChannelModel {
   std::vector<std::string> trust_reasons;
   /// Terms fixed by the user that the data hardly support (OffsetFitSummary::warnings).
   std::vector<std::string> warnings;
+  /// The dT/dt rate probe (thermal_models/rate_probe.h), a fleet statistic: nullopt when it
+  /// could not be computed (rate_probe_note says why) or the file predates it (note empty).
+  std::optional<models::RateProbe> rate_probe;
+  std::string rate_probe_note;
 };
 
 struct InputProvenance {

@@ -3,7 +3,7 @@
  * Steady-state offset (dT/dt = 0, no drift) to SUBTRACT from the raw reading:
  *   corrected = raw - offset(T)
  * Model: <OUT>/model.json
- * Model SHA-256: f499284d7984f914379f8ddba922d86ba630f4292084be6e0a1de93a684c07f6
+ * Model SHA-256: c30d6d5a34c7e4fd2efe3f497daab9063883104f8d398b35daabe394b98c9bd4
  * Grid: T_i = THERMOCAL_LUT_T0_C + i * THERMOCAL_LUT_STEP_C, i = 0 .. THERMOCAL_LUT_N - 1 [degC] (-38.5062756148 .. 86.5074282787 degC, 107 nodes).
  * Lookup: linear interpolation between nodes; temperatures beyond the first or last node
  * (and NaN) give the value of that end node. Arithmetic in float.
