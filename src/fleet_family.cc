@@ -74,8 +74,11 @@ std::vector<std::size_t> ChannelUnits(chamber::Column c,
 }
 
 // Unit `m`'s curve, its standard error, rate and residual on the grid: its channel model, or the
-// triad's b(T) with its standard error, no dT/dt term, and the triad's norm residual RMS.
-void AddUnit(const ModelFile& mf, chamber::Column c, bool triad, models::FleetChannelInput* in) {
+// triad's b(T) with its standard error, no dT/dt term, and the triad's norm residual RMS. The
+// rate is the channel's rate probe (thermal_models/rate_probe.h) when `probes` (every unit of
+// the channel has one), else the chosen model's dT/dt coefficient (files from before the probe).
+void AddUnit(const ModelFile& mf, chamber::Column c, bool triad, bool probes,
+             models::FleetChannelInput* in) {
   std::vector<double> curve;
   double e2 = 0;
   for (double t : in->grid_c) {
@@ -91,8 +94,11 @@ void AddUnit(const ModelFile& mf, chamber::Column c, bool triad, models::FleetCh
   }
   in->curves.push_back(std::move(curve));
   in->curve_sigma.push_back(std::sqrt(e2 / static_cast<double>(kFleetGridPoints)));
-  const auto [r, f] =
-      triad ? std::pair{kNaN, kNaN} : RateCoefficient(mf.Find(c)->model, in->grid_c);
+  const ChannelModel* cm = triad ? nullptr : mf.Find(c);
+  const auto [r, f] = triad    ? std::pair{kNaN, kNaN}
+                      : probes ? std::pair{cm->rate_probe->coefficient,
+                                           cm->rate_probe->standard_error}
+                               : RateCoefficient(cm->model, in->grid_c);
   in->rate.push_back(r);
   in->rate_sigma.push_back(f);
   in->residual_rms.push_back(triad ? mf.accel_triad->residual_rms_m_s2 : mf.Find(c)->residual_rms);
@@ -130,7 +136,11 @@ bool ChannelInput(chamber::Column c, const std::vector<std::optional<ModelFile>>
   models::FleetChannelInput& in = out->input;
   for (std::size_t k = 0; k < kFleetGridPoints; ++k)
     in.grid_c.push_back(lo + (hi - lo) * static_cast<double>(k) / (kFleetGridPoints - 1));
-  for (std::size_t u : out->units) AddUnit(*models[u], c, triad, &in);
+  const bool probes =
+      !triad && std::all_of(out->units.begin(), out->units.end(),
+                            [&](std::size_t u) { return models[u]->Find(c)->rate_probe.has_value(); });
+  out->rate_probes = probes;
+  for (std::size_t u : out->units) AddUnit(*models[u], c, triad, probes, &in);
   return true;
 }
 
@@ -146,8 +156,8 @@ std::string Reason(const FleetFamilyChannel& ch, const models::FleetFeature& f, 
     what = fmt::format("curve shape (RMS about a line) {:.3g} {}, fleet median {:.3g}", v, unit,
                        f.median);
   else if (f.name == "rate")
-    what = fmt::format("dT/dt coefficient {:.3g} {} per degC/s, fleet median {:.3g}", v, unit,
-                       f.median);
+    what = fmt::format("dT/dt {} {:.3g} {} per degC/s, fleet median {:.3g}",
+                       ch.rate_probes ? "rate probe" : "coefficient", v, unit, f.median);
   else
     what = fmt::format("fit residual RMS {:.3g} {}, fleet median {:.3g}", v, unit, f.median);
   std::string text =
@@ -209,7 +219,8 @@ nlohmann::json FamilyJson(const FleetFamily& fam) {
       {"rule",
        "robust z = (value - fleet median) / max(1.4826 MAD, floor) of each channel's curve "
        "level, slope and shape (deviation from the fleet median curve on the common range), "
-       "dT/dt coefficient and fit residual RMS; out of family when |z| > threshold "
+       "dT/dt rate probe (or the model's dT/dt coefficient for files without the probe) and "
+       "fit residual RMS; out of family when |z| > threshold "
        "(docs/batch.md)"},
       {"units_assessed", fam.units_assessed},
       {"min_units", models::kMinFleetUnits}};
@@ -234,6 +245,7 @@ nlohmann::json FamilyJson(const FleetFamily& fam) {
     channels[std::string(chamber::ColumnName(ch.channel))] = {
         {"units", ch.units.size()},
         {"common_range_c", {ch.input.grid_c.front(), ch.input.grid_c.back()}},
+        {"rate_from", ch.rate_probes ? "rate_probe" : "model_dtdt_term"},
         {"features", features}};
   }
   j["channels"] = channels;

@@ -25,6 +25,9 @@ struct FleetFamilyChannel {
   chamber::Column channel = chamber::Column::kGyroX;
   std::vector<std::size_t> units;  ///< indices into FleetFamily::units, in order
   models::FleetChannelInput input;
+  /// The rate feature is every unit's dT/dt rate probe (thermal_models/rate_probe.h); false: the
+  /// chosen models' dT/dt coefficients (some unit's model.json predates the probe).
+  bool rate_probes = false;
   models::FleetChannelResult result;
 };
 

@@ -1,5 +1,5 @@
 // fleet.html of `thermocal batch` (fleet_html.h): the plots of each assessed channel (the fleet's
-// curves and envelopes, histograms of the units' level, dT/dt coefficient and residual RMS)
+// curves and envelopes, histograms of the units' level, dT/dt rate probe and residual RMS)
 // rendered in one gnuplot batch, then the page: yield, the units' table, the channels.
 #include "fleet_html.h"
 
@@ -177,7 +177,7 @@ std::string UnitsTable(const json& fleet, const FleetFamily& fam) {
        HtmlEscape(
            fam.assessed
                ? fmt::format("Out of family assessed over {} units: robust z of each channel's "
-                             "curve level, slope and shape, dT/dt coefficient and residual "
+                             "curve level, slope and shape, dT/dt rate probe and residual "
                              "RMS against the fleet's, flagged above {:.1f} (docs/batch.md).",
                              fam.units_assessed, fam.threshold)
                : "Out of family " + fam.note + ".") +
@@ -228,7 +228,9 @@ std::string RenderFleetHtml(const json& fleet, const FleetFamily& fam) {
       else if (feature.name == "slope")
         f.push_back(Histogram(batch, ch, feature, "curve slope against the fleet median", unit));
       else if (feature.name == "rate")
-        f.push_back(Histogram(batch, ch, feature, "dT/dt coefficient", unit + " per °C/s"));
+        f.push_back(Histogram(batch, ch, feature,
+                               ch.rate_probes ? "dT/dt rate probe" : "dT/dt coefficient",
+                               unit + " per °C/s"));
       else if (feature.name == "residual")
         f.push_back(Histogram(batch, ch, feature, "fit residual RMS", unit));
     }

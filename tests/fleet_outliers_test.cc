@@ -3,6 +3,8 @@
 // and the threshold's false-positive rate checked by an independent Monte Carlo.
 #include "thermal_models/fleet_outliers.h"
 
+#include "thermal_models/robust_stats.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -15,14 +17,15 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 TEST(FleetOutliers, RobustZByHand) {
-  // Median (element n/2 of the sorted values) 3; |x - 3| = {2, 1, 0, 1, 97}, their median 1;
-  // scale 1.4826.
+  // Median (element n/2 of the sorted values) 3. Qn: n = 5, h = 3, k = 3: the pairwise
+  // distances sorted are 1, 1, 1, 2, 2, 3, 96, ...: the third is 1, times 2.2219 and c_5 = 0.844.
   double median = 0, scale = 0;
   const std::vector<double> z = RobustZ({1, 2, 3, 4, 100}, 0.0, false, &median, &scale);
+  const double qn = 2.2219 * 0.844;
   EXPECT_EQ(median, 3.0);
-  EXPECT_DOUBLE_EQ(scale, 1.4826);
-  EXPECT_DOUBLE_EQ(z[4], 97 / 1.4826);
-  EXPECT_DOUBLE_EQ(z[0], -2 / 1.4826);
+  EXPECT_DOUBLE_EQ(scale, qn);
+  EXPECT_DOUBLE_EQ(z[4], 97 / qn);
+  EXPECT_DOUBLE_EQ(z[0], -2 / qn);
   // The floor, one-sidedness and NaN values (left out of median and scale, scored NaN).
   const std::vector<double> f = RobustZ({1, 2, 3, 4, 100, kNaN}, 10.0, true);
   EXPECT_DOUBLE_EQ(f[4], 9.7);
@@ -32,11 +35,29 @@ TEST(FleetOutliers, RobustZByHand) {
 
 TEST(FleetOutliers, ThresholdFollowsTheTable) {
   EXPECT_TRUE(std::isinf(OutlierThreshold(4)));
-  EXPECT_DOUBLE_EQ(OutlierThreshold(10), 10.61);
-  EXPECT_DOUBLE_EQ(OutlierThreshold(8), 13.74);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(10), 7.85);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(8), 10.49);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(12), 6.56);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(19), 5.24);
   EXPECT_DOUBLE_EQ(OutlierThreshold(1000), kMinOutlierZ);
-  EXPECT_GE(OutlierThreshold(38), 5.08);  // between 35 and 41, above both (odd entries)
-  EXPECT_LE(OutlierThreshold(38), 5.30);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(38), kMinOutlierZ);  // the table is below 5 from n = 22
+}
+
+// Qn (Rousseeuw and Croux) by hand, its consistency for Gaussian values and its breakdown.
+TEST(FleetOutliers, QnSigmaByHandAndForGaussianValues) {
+  EXPECT_TRUE(std::isnan(QnSigma(std::vector<double>{1.0})));
+  // n = 4, h = 3, k = 3: distances {1, 2, 4, 1, 3, 2} sorted 1, 1, 2, ...: 2 x 2.2219 x 0.512.
+  EXPECT_DOUBLE_EQ(QnSigma(std::vector<double>{0.0, 1.0, 2.0, 4.0}), 2 * 2.2219 * 0.512);
+  // 200 standard normal values: Qn's standard error is about 0.6 / sqrt(200) ~ 0.043 of sigma
+  // (efficiency 82 %): within 0.15 of 1 at 3.5 standard errors. Half of them replaced by 1e6
+  // minus one: Qn still of the Gaussian half's order (it breaks down only beyond half).
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  std::vector<double> v(200);
+  for (double& x : v) x = normal(rng);
+  EXPECT_NEAR(QnSigma(v), 1.0, 0.15);
+  for (std::size_t i = 0; i < 99; ++i) v[i] = 1e6;
+  EXPECT_LT(QnSigma(v), 5.0);
 }
 
 // The table's claim, checked with another generator and seed than the one that made it: a unit
@@ -123,8 +144,8 @@ TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
   EXPECT_TRUE(rate.Flags(6));
   EXPECT_TRUE(std::isnan(rate.z[7]));
   for (std::size_t u = 0; u < 6; ++u) EXPECT_FALSE(rate.Flags(u)) << u;
-  // Three of ten with the term: scored against 0 on the floor 0.01, with each unit's own standard
-  // error 0.01 in quadrature.
+  // Three of ten with the term: scored against 0 on the floor 0.01 (no fleet spread is measured,
+  // so it holds no typical error) with each unit's own standard error 0.01 in quadrature.
   in.rate = {0.03, kNaN, 0.5, kNaN, kNaN, kNaN, -0.02, kNaN, kNaN, kNaN};
   r = AnalyseFleetChannel(in);
   EXPECT_EQ(r.features[3].median, 0.0);
@@ -132,6 +153,29 @@ TEST(FleetOutliers, RateScoredOnUnitsWithTheTerm) {
   EXPECT_DOUBLE_EQ(r.features[3].z[2], 0.5 / std::hypot(0.01, 0.01));
   EXPECT_TRUE(r.features[3].Flags(2));
   EXPECT_FALSE(r.features[3].Flags(0));
+}
+
+// Every unit scored (rate probes): the fleet's spread holds the typical standard error 0.01; a
+// unit's own error replaces it. Unit 8's rate is poorly measured (0.2): its offset 0.5 is not
+// held against it; unit 9's is as well measured as the others' and is flagged.
+TEST(FleetOutliers, RateUnitsOwnErrorReplacesTheTypicalOne) {
+  FleetChannelInput in;
+  in.grid_c = {0, 10, 20};
+  const std::vector<double> rate = {0.10, 0.13, 0.07, 0.115, 0.085, 0.10, 0.12, 0.08, 0.6, 0.6};
+  for (std::size_t u = 0; u < rate.size(); ++u) {
+    in.curves.push_back({0, 0, 0});
+    in.curve_sigma.push_back(0);
+    in.residual_rms.push_back(1);
+    in.rate.push_back(rate[u]);
+    in.rate_sigma.push_back(u == 8 ? 0.2 : 0.01);
+  }
+  const FleetFeature r = AnalyseFleetChannel(in).features[3];
+  const double s = r.scale;
+  ASSERT_GT(s, 0.01);  // the good units' spread, above the floor (the median error 0.01)
+  EXPECT_DOUBLE_EQ(r.z[9], (0.6 - r.median) / s);
+  EXPECT_DOUBLE_EQ(r.z[8], (0.6 - r.median) / std::sqrt(s * s - 0.01 * 0.01 + 0.2 * 0.2));
+  EXPECT_TRUE(r.Flags(9));
+  EXPECT_FALSE(r.Flags(8));
 }
 
 TEST(FleetOutliers, RefusesInconsistentInput) {

@@ -1,4 +1,4 @@
-// Out of family through the whole pipeline: simulated fleets (simulate --fleet, 8 units of the
+// Out of family through the whole pipeline: simulated fleets (simulate --fleet, 12 units of the
 // bundled sensor type, 3 with a planted defect: a bump, a 5x dT/dt term, an offset step) run
 // through `thermocal batch`; the planted units are flagged out of family and no others, over
 // three seeds; merged shards give the same flags as one run; fleet.html is self-contained, names
@@ -6,10 +6,13 @@
 // learns from the same directory.
 //
 // Expected false positives (docs/batch.md): at most 1e-4 per feature, 30 features per unit, so
-// <= 3e-3 per good unit; the 15 good units here would see one false flag with probability
-// <= 4.5 %. The seeds are fixed, so the test is deterministic; the count is asserted to be 0 and
-// printed. The planted defects are 10 (bump) or 25 (step) curve spreads, or 5x (dT/dt, ~27
-// spreads of that coefficient); threshold 13.7 for 8 units.
+// <= 3e-3 per good unit; the 27 good units here would see one false flag with probability
+// <= 8 %. The seeds are fixed, so the test is deterministic; the count is asserted to be 0 and
+// printed. The planted defects are 10 (bump) or 25 (step) curve spreads, or 5x (dT/dt: ~27
+// spreads of the coefficient, but ~13 spreads of the rate probe, whose spread across units also
+// holds the structure lag's tau f'(T) and the probe's noise on this short run); threshold 6.56
+// for 12 units. With 8 units (threshold 10.5) such a dT/dt defect is at the detection limit:
+// docs/batch.md "How well it finds them" has the 12-seed evaluation of both sizes.
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -33,7 +36,7 @@ using thermocal::testing::Slurp;
 using thermocal::testing::TempDir;
 
 // 25 degC, down to -10 and up to 50 at 2 degC/min with soaks: 1.25 h; at 0.5 Hz, 2250 rows per
-// unit, so that the 24 units run through the pipeline in about half a minute on two idle cores.
+// unit, so that the 36 units run through the pipeline in under a minute on two idle cores.
 constexpr const char* kProfile = R"({"format": "thermocal.profile", "version": 1, "name": "quick",
   "start_c": 25.0, "steps": [{"soak": 5}, {"ramp": -10.0, "rate_c_per_min": 2.0}, {"soak": 10},
   {"ramp": 50.0, "rate_c_per_min": 2.0}, {"soak": 10}]})";
@@ -45,7 +48,7 @@ class FleetCli : public ::testing::Test {
   std::string Simulate(int seed) {
     const std::string out = dir_ / ("fleet-" + std::to_string(seed));
     const RunResult r = RunThermocal(
-        "-q simulate --fleet 8 --defects 3 --rate-hz 0.5 --seed " + std::to_string(seed) +
+        "-q simulate --fleet 12 --defects 3 --rate-hz 0.5 --seed " + std::to_string(seed) +
             " --profile " + (dir_ / "quick.json") +
             " --sensor " THERMOCAL_SOURCE_DIR "/data/sensors/consumer-mems.json --out " + out,
         dir_);
@@ -75,8 +78,8 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
     const nlohmann::json fleet = nlohmann::json::parse(Slurp(out + "/fleet.json"));
     const nlohmann::json truth = nlohmann::json::parse(Slurp(sim + "/fleet-truth.json"));
     ASSERT_TRUE(fleet.at("out_of_family").at("assessed")) << fleet.at("out_of_family").dump();
-    EXPECT_DOUBLE_EQ(fleet.at("out_of_family").at("threshold"), 13.74);
-    for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_DOUBLE_EQ(fleet.at("out_of_family").at("threshold"), 6.56);
+    for (std::size_t i = 0; i < 12; ++i) {
       const auto& u = fleet.at("units").at(i);
       const auto& t = truth.at("units").at(i);
       ASSERT_EQ(u.at("unit"), t.at("unit"));
@@ -136,21 +139,21 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
 
     // Merged shards: the statistics are computed at merge time from all units' files. A copy of
     // the run's directory (the logs are the same, so both shards skip every unit as unchanged)
-    // run as two shards, each of which sees 4 units (too few: not assessed), then merged: the
+    // run as three shards, each of which sees 4 units (too few: not assessed), then merged: the
     // same flags, reasons and fleet statistics as the single run.
     const std::string sharded = dir_ / "sharded";
     fs::copy(out, sharded, fs::copy_options::recursive);
     fs::remove(sharded + "/fleet.json");
-    for (const char* k : {"1/2", "2/2"}) {
+    for (const char* k : {"1/3", "2/3", "3/3"}) {
       EXPECT_NE(Batch(sim + "/manifest.csv", sharded, std::string(" --shard ") + k).exit_code, 2);
-      const std::string part = std::string("/fleet-shard-") + k[0] + "-of-2.json";
+      const std::string part = std::string("/fleet-shard-") + k[0] + "-of-3.json";
       EXPECT_FALSE(nlohmann::json::parse(Slurp(sharded + part)).at("out_of_family").at("assessed"));
     }
     ASSERT_NE(Batch(sim + "/manifest.csv", sharded, " --merge").exit_code, 2);
     const nlohmann::json merged = nlohmann::json::parse(Slurp(sharded + "/fleet.json"));
     EXPECT_EQ(Flags(merged), Flags(fleet));
     EXPECT_EQ(merged.at("out_of_family"), fleet.at("out_of_family"));
-    for (std::size_t i = 0; i < 8; ++i)
+    for (std::size_t i = 0; i < 12; ++i)
       EXPECT_EQ(merged.at("units").at(i).at("out_of_family_reasons"),
                 fleet.at("units").at(i).at("out_of_family_reasons"));
     EXPECT_TRUE(fs::exists(sharded + "/fleet.html"));
@@ -171,7 +174,7 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
       const RunResult f = RunThermocal("-q fleet " + d + " --out " + file, dir_);
       ASSERT_EQ(f.exit_code, 0) << f.err;
     }
-    EXPECT_EQ(prior_of(batch_prior).at("units").size(), 8u);
+    EXPECT_EQ(prior_of(batch_prior).at("units").size(), 12u);
     EXPECT_EQ(prior_of(batch_prior), prior_of(dir_ / "fleet-prior.json"));
     ASSERT_NE(
         Batch(sim + "/manifest.csv", sharded, " --merge --prior-out " + merged_prior).exit_code, 2);
@@ -183,7 +186,7 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
   }
   std::cout << "good units " << good << ", false positives " << false_positives
             << ", planted units missed " << missed << "\n";
-  EXPECT_EQ(good, 15u);
+  EXPECT_EQ(good, 27u);
 }
 
 }  // namespace

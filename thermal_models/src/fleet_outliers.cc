@@ -16,30 +16,35 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// q(n): the robust z (this file's statistic: upper median, 1.4826 MAD, no floor) that a unit of
+// q(n): the robust z (this file's statistic: upper median, Qn scale, no floor) that a unit of
 // n standard normal units exceeds with probability 1e-4, from a Monte Carlo of 1e7 scores per n
-// (std::normal_distribution on mt19937_64, seed 1; the 1e-4 quantile from ~1000 exceedances, so
-// to about 3 %). Every n up to 31 (odd n differ from even ones: the median is then one of the
-// values and the MAD has a zero among its terms); beyond, odd n only (the larger of the two
-// parities), interpolated linearly in 1/n towards the Gaussian limit 3.89.
+// (scripts/tools/outlier-thresholds.cc: std::normal_distribution on mt19937_64, seed 1; the 1e-4
+// quantile from ~1000 exceedances, so to about 3 %). Every n up to 31 (odd and even n differ:
+// for odd n the median is one of the values); beyond, a few n, interpolated linearly in 1/n
+// towards the Gaussian limit 3.89.
 constexpr std::array<std::pair<double, double>, 34> kThresholdTable = {{
-    {5, 94.45}, {6, 21.36},  {7, 29.17}, {8, 13.74},  {9, 16.77},  {10, 10.61}, {11, 12.29},
-    {12, 8.89}, {13, 10.09}, {14, 7.74}, {15, 8.58},  {16, 7.16},  {17, 7.76},  {18, 6.70},
-    {19, 7.20}, {20, 6.29},  {21, 6.77}, {22, 5.97},  {23, 6.40},  {24, 5.80},  {25, 6.12},
-    {26, 5.56}, {27, 5.89},  {28, 5.45}, {29, 5.72},  {30, 5.36},  {31, 5.57},  {35, 5.30},
-    {41, 5.08}, {51, 4.80},  {71, 4.50}, {101, 4.33}, {150, 4.14}, {200, 4.08},
+    {5, 64.15}, {6, 17.99}, {7, 18.72}, {8, 10.49}, {9, 10.42}, {10, 7.85}, {11, 7.88},
+    {12, 6.56}, {13, 6.70}, {14, 5.94}, {15, 5.91}, {16, 5.56}, {17, 5.51}, {18, 5.27},
+    {19, 5.24}, {20, 5.05}, {21, 5.05}, {22, 4.87}, {23, 4.87}, {24, 4.81}, {25, 4.73},
+    {26, 4.64}, {27, 4.65}, {28, 4.59}, {29, 4.56}, {30, 4.53}, {31, 4.49}, {35, 4.39},
+    {41, 4.29}, {51, 4.18}, {71, 4.08}, {101, 4.00}, {150, 3.98}, {200, 3.95},
 }};
 constexpr double kGaussianLimit = 3.89;  // two-sided 1e-4 quantile of N(0, 1)
 
-// The scale of a unit's score: the fleet's combined with the unit's own standard error (unknown:
-// the fleet's alone), so that a feature the unit's own fit does not resolve is not held against it.
-double WithOwn(double scale, double own) {
-  return std::isfinite(own) && own > 0 ? std::hypot(scale, own) : scale;
+// The scale of a unit's score: the fleet's spread `scale` holds the units' typical standard
+// error `typical` (the spread of values measured with that error); the unit's own error `own`
+// replaces it, sqrt(scale^2 - typical^2 + own^2), so that a value the unit's own fit does not
+// resolve is not held against it and a well-measured one is not excused by the others' noise.
+// Unknown own error: the fleet's scale alone.
+double WithOwn(double scale, double typical, double own) {
+  if (!(std::isfinite(own) && own > 0)) return scale;
+  const double t = std::isfinite(typical) ? std::min(typical, scale) : 0.0;
+  return std::sqrt(scale * scale - t * t + own * own);
 }
 
 // The dT/dt coefficient (see the header): only units whose model has the term are scored, against
 // the median of those when at least half the units have it (else against 0: most of the fleet's
-// data need no dT/dt term), on the MAD of those when at least kMinFleetUnits have it, never below
+// data need no dT/dt term), on the Qn scale of those when at least kMinFleetUnits have it, never below
 // the floor; the threshold is that of all n units.
 FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<double>& sigma,
                          double floor) {
@@ -52,11 +57,13 @@ FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<doub
   f.scored = known.size();
   f.threshold = OutlierThreshold(rate.size());
   f.median = 2 * known.size() >= rate.size() ? Median(known) : 0.0;
-  f.scale = std::max(known.size() >= kMinFleetUnits ? MadSigma(known) : 0.0, floor);
+  const bool spread = known.size() >= kMinFleetUnits;  // else the floor alone, no fleet spread
+  f.scale = std::max(spread ? QnSigma(known) : 0.0, floor);
   f.z.assign(rate.size(), kNaN);
   if (f.scale > 0.0)
     for (std::size_t u = 0; u < rate.size(); ++u)
-      if (std::isfinite(rate[u])) f.z[u] = (rate[u] - f.median) / WithOwn(f.scale, sigma[u]);
+      if (std::isfinite(rate[u]))
+        f.z[u] = (rate[u] - f.median) / WithOwn(f.scale, spread ? floor : 0.0, sigma[u]);
   return f;
 }
 
@@ -88,7 +95,7 @@ std::vector<double> RobustZ(const std::vector<double>& v, double floor, bool one
   for (double x : v)
     if (std::isfinite(x)) known.push_back(x);
   const double m = Median(known);
-  const double s = std::max(MadSigma(known), floor);
+  const double s = std::max(QnSigma(known), floor);
   std::vector<double> z(v.size(), kNaN);
   for (std::size_t i = 0; i < v.size(); ++i) {
     if (!std::isfinite(v[i]) || !(s > 0.0)) continue;
@@ -124,7 +131,7 @@ FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& in) {
   for (std::size_t k = 0; k < k_count; ++k) {
     for (std::size_t u = 0; u < n; ++u) column[u] = in.curves[u][k];
     r.median[k] = Median(column);
-    r.spread[k] = MadSigma(column);
+    r.spread[k] = QnSigma(column);
   }
   // Level, slope and shape of each unit's deviation from the median curve (a least-squares line
   // in x over the grid; x is not symmetric about 0 for an uneven grid, hence the full 2x2 solve).
@@ -177,7 +184,7 @@ FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& in) {
     f.threshold = OutlierThreshold(n);
     f.z = RobustZ(v, floor, one_sided, &f.median, &f.scale);
     if (own)
-      for (std::size_t u = 0; u < n; ++u) f.z[u] *= f.scale / WithOwn(f.scale, (*own)[u]);
+      for (std::size_t u = 0; u < n; ++u) f.z[u] *= f.scale / WithOwn(f.scale, 0.0, (*own)[u]);
     f.value = std::move(v);
     r.features.push_back(std::move(f));
   };

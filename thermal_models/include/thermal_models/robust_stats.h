@@ -1,7 +1,7 @@
 #pragma once
 /// \file robust_stats.h
 /// \brief Robust statistics used wherever a noise level or a typical value must ignore outliers:
-/// the median and the MAD-based sigma, with ONE convention for even lengths.
+/// the median and the MAD-based sigma, with ONE convention for even lengths, and the Qn scale.
 ///
 /// Median: the element at index n/2 of the sorted values, i.e. for even n the UPPER of the two
 /// middle values (one std::nth_element, no averaging). The exact fast selections of motion
@@ -45,5 +45,27 @@ inline double MadSigmaInPlace(std::span<double> v) {
 
 /// MAD sigma of a copy of `v` (see MadSigmaInPlace).
 inline double MadSigma(std::vector<double> v) { return MadSigmaInPlace(v); }
+
+/// Rousseeuw and Croux's Qn scale (J. Am. Stat. Assoc. 88 (1993) 1273): the k-th smallest of the
+/// n(n-1)/2 distances |x_i - x_j|, i < j, with h = n/2 + 1 and k = h(h-1)/2, times 2.2219 and the
+/// small-sample factor c_n (the paper's: tabulated for n <= 9, then n / (n + 1.4) for odd n and
+/// n / (n + 3.8) for even n), consistent for the standard deviation of Gaussian values. Like the
+/// MAD it ignores up to half the values being outliers, but it is about twice as efficient
+/// (82 % against 37 % for Gaussian values), which matters most for the few values of a small
+/// fleet (thermal_models/fleet_outliers.h). O(n^2) time and memory; NaN for fewer than 2 values.
+inline double QnSigma(std::span<const double> v) {
+  const std::size_t n = v.size();
+  if (n < 2) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> d;
+  d.reserve(n * (n - 1) / 2);
+  for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t j = i + 1; j < n; ++j) d.push_back(std::abs(v[i] - v[j]));
+  const std::size_t h = n / 2 + 1, k = h * (h - 1) / 2;
+  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(k - 1), d.end());
+  constexpr double kSmall[] = {0.399, 0.994, 0.512, 0.844, 0.611, 0.857, 0.669, 0.872};
+  const double x = static_cast<double>(n);
+  const double c = n <= 9 ? kSmall[n - 2] : (n % 2 ? x / (x + 1.4) : x / (x + 3.8));
+  return 2.2219 * c * d[k - 1];
+}
 
 }  // namespace thermocal::models
