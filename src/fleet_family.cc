@@ -217,7 +217,7 @@ nlohmann::json FamilyJson(const FleetFamily& fam) {
   nlohmann::json j = {
       {"assessed", fam.assessed},
       {"rule",
-       "robust z = (value - fleet median) / max(1.4826 MAD, floor) of each channel's curve "
+       "robust z = (value - fleet median) / max(Qn scale, floor) of each channel's curve "
        "level, slope and shape (deviation from the fleet median curve on the common range), "
        "dT/dt rate probe (or the model's dT/dt coefficient for files without the probe) and "
        "fit residual RMS; out of family when |z| > threshold "

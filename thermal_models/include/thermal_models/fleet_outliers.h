@@ -7,17 +7,22 @@
 /// ## Per channel
 /// Input: the units' steady-state curves y_u(T_k) on a common grid T_0 < ... < T_{K-1} (the
 /// overlap of their calibrated ranges), each unit's curve standard error e_u (from its own fit),
-/// its dT/dt coefficient r_u with standard error f_u (NaN: the unit's model has no dT/dt term;
-/// its rate is then not scored: counting it as 0 would mix "term off" with the fitted values and
-/// inflate the fleet's spread, as model selection keeps a weak term in some units and not in
-/// others), and its fit residual RMS q_u.
+/// its dT/dt rate r_u with standard error f_u (src/fleet_family.cc passes every unit's rate probe,
+/// thermal_models/rate_probe.h; for model files from before the probe, the chosen model's dT/dt
+/// coefficient, NaN when its model has no dT/dt term: it is then not scored, since counting it as
+/// 0 would mix "term off" with fitted values), and its fit residual RMS q_u.
 ///
-/// - Fleet median curve m_k = median_u y_u(T_k) and pointwise robust spread
-///   s_k = 1.4826 median_u |y_u(T_k) − m_k| (thermal_models/robust_stats.h); the 50 % and 95 %
-///   envelopes are m_k ± 0.674 s_k and m_k ± 1.960 s_k (the Gaussian bands of the robust
-///   estimates). They describe the fleet (and the reasons say where a unit leaves them); they do
-///   not decide, because a pointwise spread from ~10 units is itself too noisy for a maximum over
-///   the grid to be a test (a Gaussian unit leaves m ± 5 s_k somewhere in several % of cases).
+/// Robust scale: Qn (thermal_models/robust_stats.h QnSigma, Rousseeuw and Croux 1993), not the
+/// MAD: both ignore up to half the values being outliers, but Qn is 82 % efficient for Gaussian
+/// values against the MAD's 37 %, and with a few units the scale's own noise is what sets the
+/// threshold (below).
+///
+/// - Fleet median curve m_k = median_u y_u(T_k) and pointwise robust spread s_k = Qn_u y_u(T_k);
+///   the 50 % and 95 % envelopes are m_k ± 0.674 s_k and m_k ± 1.960 s_k (the Gaussian bands of
+///   the robust estimates). They describe the fleet (and the reasons say where a unit leaves
+///   them); they do not decide, because a pointwise spread from ~10 units is itself too noisy for
+///   a maximum over the grid to be a test (a Gaussian unit leaves m ± 5 s_k somewhere in several
+///   % of cases).
 /// - The deviation d_u(T) = y_u(T) − m(T) is reduced to three features by a least-squares line in
 ///   x = ToX(T) in [−1, 1] over the grid: `level` b0 (its mean) and `slope` b1 (half its change
 ///   over the range) [channel units], and `shape`, the RMS of d_u about that line (bumps, steps,
@@ -25,17 +30,18 @@
 /// - `rate`: r_u; `residual`: q_u.
 ///
 /// ## Scores
-/// For each feature v_u: z_u = (v_u − median v) / max(1.4826 MAD(v), floor) with the floors
+/// For each feature v_u: z_u = (v_u − median v) / max(Qn(v), floor) with the floors
 ///   level, slope, shape: median_u e_u (a difference the units' own fits cannot resolve is not a
-///   difference); rate: median of the f_u known; residual: 5 % of median q (noise estimates of one
-///   sensor type differ by less).
-/// `rate` is scored for the units with a dT/dt term only, against the median of their r_u when at
-/// least half the units have the term, else against 0 (most of the fleet's data need none: a
-/// unit with a large, well-determined dT/dt term is then the odd one); its MAD is taken over
-/// those units when at least kMinFleetUnits have the term (else only the floor).
-/// For `rate` the unit's own standard error f_u is added in quadrature:
-/// z_u = (r_u − median) / √(scale² + f_u²), so that a coefficient the unit's own fit does not
-/// resolve (a model whose dT/dt term trades off against its polynomial) is not held against it.
+///   difference); rate: f̃ = median of the f_u known; residual: 5 % of median q (noise estimates
+///   of one sensor type differ by less).
+/// `rate` is scored on the units with a rate (all of them with probes), against the median of
+/// their r_u when at least half the units have one, else against 0 (most of the fleet's data need
+/// no dT/dt term: a unit with a large, well-determined one is then the odd one); its Qn is taken
+/// over those units when at least kMinFleetUnits have one (else only the floor).
+/// For `rate` the unit's own standard error replaces the typical one that the fleet's spread
+/// holds: z_u = (r_u − median) / √(scale² − f̃² + f_u²) (without a measured fleet spread,
+/// √(scale² + f_u²)), so that a rate the unit's own fit does not resolve is not held against it
+/// and a well-measured one is not excused by the others' noise.
 /// (The curve features use the floor only: a curve's standard error is not that of its shape.)
 /// `shape` and `residual` are one-sided (only larger than the fleet is out of family; z < 0 is 0).
 /// A unit is out of family when any |z| exceeds OutlierThreshold(n) for the n units of the
@@ -44,12 +50,13 @@
 /// ## Threshold
 /// OutlierThreshold(n) = max(5, q(n)) where q(n) is the |z| that a unit of a Gaussian population
 /// of n exceeds with probability 1e-4 per feature (a Monte Carlo of this very statistic,
-/// tabulated in thermal_models/src/fleet_outliers.cc): the MAD of a few units is itself uncertain,
-/// so with the plain Gaussian 5 a good unit of a fleet of 10 would exceed it with
-/// probability 2.6e-3 per feature. q(8) = 13.7, q(10) = 10.6, q(12) = 8.9, q(20) = 6.3, q(n) <= 5
-/// from n ~ 45. With 5 features on 6 channels the expected false-positive rate is then at most 30 x
-/// 1e-4 = 3e-3 per good unit (Gaussian unit-to-unit variation; the floors and the one-sided
-/// features make it lower), i.e. at most ~3 % of fleets of 10 good units have one flagged.
+/// scripts/tools/outlier-thresholds.cc, tabulated in thermal_models/src/fleet_outliers.cc): the
+/// scale of a few units is itself uncertain, so with the plain Gaussian 5 a good unit of a small
+/// fleet would exceed it far more often. q(8) = 10.5, q(10) = 7.9, q(12) = 6.6, q(16) = 5.6,
+/// q(20) = 5.05, q(n) < 5 from n = 22 (with the MAD: 13.7, 10.6, 8.9, 7.2, 6.3). With 5 features
+/// on 6 channels the expected false-positive rate is then at most 30 x 1e-4 = 3e-3 per good unit
+/// (Gaussian unit-to-unit variation; the floors and the one-sided features make it lower), i.e.
+/// at most ~3 % of fleets of 10 good units have one flagged.
 /// Fewer than kMinFleetUnits units: nothing is assessed.
 
 #include <cmath>
@@ -66,7 +73,7 @@ inline constexpr double kMinOutlierZ = 5.0;       ///< the threshold never goes 
 /// comment. n < kMinFleetUnits: +infinity.
 double OutlierThreshold(std::size_t n);
 
-/// (v − median v) / max(1.4826 MAD(v), floor) for every value (one_sided: negative scores 0).
+/// (v − median v) / max(Qn(v), floor) for every value (one_sided: negative scores 0).
 /// NaN values score NaN and do not enter the median; median and scale are returned (optional).
 std::vector<double> RobustZ(const std::vector<double>& v, double floor, bool one_sided,
                             double* median = nullptr, double* scale = nullptr);
@@ -76,7 +83,7 @@ struct FleetChannelInput {
   std::vector<double> grid_c;               ///< K >= 3 increasing temperatures [degC]
   std::vector<std::vector<double>> curves;  ///< [unit][k] steady-state offset [U]
   std::vector<double> curve_sigma;          ///< [unit] e_u, >= 0 (0: unknown)
-  std::vector<double> rate, rate_sigma;     ///< [unit] r_u [U/(degC/s)], f_u (NaN: no term)
+  std::vector<double> rate, rate_sigma;     ///< [unit] r_u [U/(degC/s)], f_u (NaN: no rate)
   std::vector<double> residual_rms;         ///< [unit] q_u [U]
   bool IsValid(std::string* why) const;
 };
@@ -86,7 +93,7 @@ struct FleetFeature {
   std::vector<double> value, z;  ///< [unit]; NaN: not scored
   double median = 0, scale = 0;  ///< of the value; scale after the floor
   bool one_sided = false;
-  std::size_t scored = 0;  ///< units scored (rate: those with a dT/dt term)
+  std::size_t scored = 0;  ///< units scored (rate: those with a rate)
   double threshold = 0;    ///< OutlierThreshold(units of the channel)
   /// True when unit u's |z| exceeds the threshold.
   bool Flags(std::size_t u) const { return std::abs(z[u]) > threshold; }
