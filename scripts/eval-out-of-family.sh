@@ -7,6 +7,7 @@
 #
 # Usage: scripts/eval-out-of-family.sh [UNITS] [FIRST_SEED] [LAST_SEED]   (default 12 1 12)
 # Environment: THERMOCAL (default build/src/thermocal), CXX (default g++), JOBS (default 2),
+# FALSE_ALARM (batch --family-false-alarm, default batch's 1e-4),
 # WORK (default a temporary directory, removed at the end unless given; a WORK that already holds
 # a seed's batch is re-merged, not rerun). Exit 0, 2 on a usage error or a failed step. An
 # evaluation, not a test: it asserts nothing (tests/fleet_test.cc asserts 3 seeds of 12 units).
@@ -42,6 +43,7 @@ for seed in $(seq "$first" "$last"); do
     --profile "$work/quick.json" --sensor "$root/data/sensors/consumer-mems.json" --out "$sim"
   mode=(--jobs "${JOBS:-2}")
   [ -f "$out/fleet.json" ] && mode=(--merge)
+  [ -n "${FALSE_ALARM:-}" ] && mode+=(--family-false-alarm "$FALSE_ALARM")
   # exit 1 = some unit failed its spec or is out of family: expected here; 2 = the batch failed
   rc=0
   "$tc" -q batch "$sim/manifest.csv" --out "$out" "${mode[@]}" > /dev/null || rc=$?
@@ -52,5 +54,5 @@ for seed in $(seq "$first" "$last"); do
   echo "seed $seed done" >&2
   pairs+=("$sim/fleet-truth.json" "$out/fleet.json")
 done
-echo "$units units per fleet, seeds $first..$last"
+echo "$units units per fleet, seeds $first..$last, false-alarm level ${FALSE_ALARM:-1e-4}"
 "$work/out-of-family-count" "${pairs[@]}"

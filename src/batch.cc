@@ -339,6 +339,10 @@ bool BatchOptions::IsValid(std::string* why) const {
   if (shard_count < 1 || shard_index < 0 || shard_index >= shard_count)
     return *why = fmt::format("--shard {}/{}: K must be in 1..N", shard_index + 1, shard_count),
            false;
+  if (!models::IsFalseAlarmLevel(family_false_alarm))
+    return *why = fmt::format("--family-false-alarm {}: must be in [{}, {}]", family_false_alarm,
+                              models::kMinFalseAlarm, models::kMaxFalseAlarm),
+           false;
   return true;
 }
 

@@ -44,6 +44,9 @@ struct BatchOptions {
   /// i % shard_count == shard_index. Shards may share out_dir (each takes its own lock and
   /// touches only its units); MergeBatch then builds the fleet summary of all.
   int shard_index = 0, shard_count = 1;
+  /// Out of family: the probability per feature that a good unit is flagged (the thresholds'
+  /// level, thermal_models/fleet_outliers.h; 1e-5..1e-3). Applied when fleet.json is written.
+  double family_false_alarm = models::kDefaultFalseAlarm;
   bool IsValid(std::string* why) const;
   bool InShard(std::size_t unit_index) const {
     return static_cast<int>(unit_index % static_cast<std::size_t>(shard_count)) == shard_index;

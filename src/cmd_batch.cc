@@ -37,6 +37,7 @@ struct BatchArgs {
   std::string prior_out;  // "": no prior
   int prior_order = 3;
   std::string prior_dtdt_order = "0";
+  double family_false_alarm = models::kDefaultFalseAlarm;
 };
 
 // --shard K/N (1 <= K <= N) as 0-based index and count.
@@ -132,6 +133,7 @@ int RunBatchCommand(const BatchArgs& a, const GlobalOptions& global) {
   o.out_dir = a.out;
   o.spec = a.spec;
   o.force = a.force;
+  o.family_false_alarm = a.family_false_alarm;
   o.jobs = a.jobs > 0 ? a.jobs : std::max(1u, std::thread::hardware_concurrency());
   o.thermocal = SelfPath();
   if (!a.shard.empty()) std::tie(o.shard_index, o.shard_count) = ParseShard(a.shard);
@@ -204,6 +206,13 @@ void RegisterBatch(CLI::App& app, const GlobalOptions& global, CommandTable& tab
   sub->add_flag("--merge", args->merge,
                 "Run nothing: write DIR/fleet.json and DIR/fleet.html from the units' unit.json "
                 "files (after the shards)");
+  sub->add_option("--family-false-alarm", args->family_false_alarm,
+                  "Out of family: probability per feature that a good unit is flagged, 1e-5 to "
+                  "1e-3 (default 1e-4); sets the robust-z threshold, which matters for small "
+                  "fleets (8 units: 18.6 at 1e-5, 10.5 at 1e-4, 5.9 at 1e-3; never below 5; "
+                  "docs/batch.md)")
+      ->check(CLI::Range(models::kMinFalseAlarm, models::kMaxFalseAlarm))
+      ->capture_default_str();
   sub->add_option("--prior-out", args->prior_out,
                   "Also learn the population prior of the units (as thermocal fleet DIR does) "
                   "into this file (prior.json; docs/prior.md); with --merge after shards");

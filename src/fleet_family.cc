@@ -171,8 +171,9 @@ std::string Reason(const FleetFamilyChannel& ch, const models::FleetFeature& f, 
 }  // namespace
 
 FleetFamily AssessFamily(const std::vector<std::string>& units,
-                         const std::vector<std::optional<ModelFile>>& models) {
+                         const std::vector<std::optional<ModelFile>>& models, double false_alarm) {
   FleetFamily fam;
+  fam.false_alarm = false_alarm;
   for (std::size_t u = 0; u < units.size(); ++u) {
     fam.units.push_back({units[u], std::nullopt, {}, nullptr});
     fam.units_assessed += models[u].has_value();
@@ -184,7 +185,7 @@ FleetFamily AssessFamily(const std::vector<std::string>& units,
     return fam;
   }
   fam.assessed = true;
-  fam.threshold = models::OutlierThreshold(fam.units_assessed);
+  fam.threshold = models::OutlierThreshold(fam.units_assessed, false_alarm);
   for (std::size_t u = 0; u < units.size(); ++u) {
     if (models[u])
       fam.units[u].out_of_family = false;
@@ -195,6 +196,7 @@ FleetFamily AssessFamily(const std::vector<std::string>& units,
     FleetFamilyChannel ch;
     ch.channel = chamber::SensorChannel(i);
     std::string note;
+    ch.input.false_alarm = false_alarm;
     const bool assessed = ChannelInput(ch.channel, models, &ch, &note);
     if (!note.empty()) fam.channel_notes.push_back(note);
     if (!assessed) continue;
@@ -223,6 +225,7 @@ nlohmann::json FamilyJson(const FleetFamily& fam) {
        "fit residual RMS; out of family when |z| > threshold "
        "(docs/batch.md)"},
       {"units_assessed", fam.units_assessed},
+      {"false_alarm_per_feature", fam.false_alarm},
       {"min_units", models::kMinFleetUnits}};
   if (!fam.assessed) {
     j["note"] = fam.note;

@@ -44,15 +44,18 @@ struct FleetFamily {
   bool assessed = false;
   std::string note;  ///< why not assessed ("" when assessed)
   std::size_t units_assessed = 0;
-  double threshold = 0;                ///< models::OutlierThreshold(units_assessed)
+  double false_alarm = models::kDefaultFalseAlarm;  ///< per feature (OutlierThreshold's level)
+  double threshold = 0;  ///< models::OutlierThreshold(units_assessed, false_alarm)
   std::vector<FleetFamilyUnit> units;  ///< every unit, in the order given
   std::vector<FleetFamilyChannel> channels;
   std::vector<std::string> channel_notes;  ///< channels not assessed, and why
 };
 
 /// `models[i]` is unit i's model (nullopt: no model, e.g. the unit ended in an error).
+/// `false_alarm`: the thresholds' level (models::OutlierThreshold).
 FleetFamily AssessFamily(const std::vector<std::string>& units,
-                         const std::vector<std::optional<ModelFile>>& models);
+                         const std::vector<std::optional<ModelFile>>& models,
+                         double false_alarm = models::kDefaultFalseAlarm);
 
 /// fleet.json's "out_of_family" object: rule, threshold, units assessed, per channel the common
 /// range and each feature's median and scale.

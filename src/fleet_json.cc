@@ -78,7 +78,7 @@ FleetFamily AssessBatchFamily(const BatchOptions& o, const BatchResult& r) {
     } catch (const chamber::InputError&) {  // a unit without a readable model is not assessed
     }
   }
-  return AssessFamily(names, models);
+  return AssessFamily(names, models, o.family_false_alarm);
 }
 
 nlohmann::json FleetJson(const Manifest& manifest, const BatchOptions& o, const BatchResult& r) {

@@ -60,6 +60,42 @@ TEST(FleetOutliers, QnSigmaByHandAndForGaussianValues) {
   EXPECT_LT(QnSigma(v), 5.0);
 }
 
+// The false-alarm level: the tabulated decades exactly, log-linear between, the floor 5, and a
+// refusal outside [1e-5, 1e-3].
+TEST(FleetOutliers, ThresholdAtOtherFalseAlarmLevels) {
+  EXPECT_DOUBLE_EQ(OutlierThreshold(8, 1e-3), 5.92);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(8, 1e-5), 18.55);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(12, 1e-5), 9.37);
+  EXPECT_DOUBLE_EQ(OutlierThreshold(12, 1e-3), kMinOutlierZ);  // q = 4.48, the floor
+  const double w = -3.0 - std::log10(3e-4);                      // 0.52 of the way to 1e-4
+  EXPECT_NEAR(OutlierThreshold(8, 3e-4), (1 - w) * 5.92 + w * 10.49, 1e-12);
+  EXPECT_THROW(OutlierThreshold(8, 2e-3), std::invalid_argument);
+  EXPECT_THROW(OutlierThreshold(8, 1e-6), std::invalid_argument);
+  FleetChannelInput in;
+  in.grid_c = {0, 1, 2};
+  in.false_alarm = 0.01;
+  std::string why;
+  EXPECT_FALSE(in.IsValid(&why));
+  EXPECT_NE(why.find("false_alarm"), std::string::npos) << why;
+}
+
+// The 1e-3 column's claim with another generator and seed: a unit of a Gaussian fleet of 8
+// exceeds OutlierThreshold(8, 1e-3) = 5.92 with probability 1e-3. 3.2e6 scores: 3200 expected
+// (Poisson sd 57; the table is good to ~3 %): [2850, 3550].
+TEST(FleetOutliers, FalseAlarmRateAtOneInAThousand) {
+  std::mt19937 rng(20261218);
+  std::normal_distribution<double> normal;
+  const double t = OutlierThreshold(8, 1e-3);
+  std::size_t over = 0;
+  std::vector<double> v(8);
+  for (int trial = 0; trial < 400000; ++trial) {
+    for (double& x : v) x = normal(rng);
+    for (double z : RobustZ(v, 0.0, false)) over += std::abs(z) > t;
+  }
+  EXPECT_GE(over, 2850u);
+  EXPECT_LE(over, 3550u);
+}
+
 // The table's claim, checked with another generator and seed than the one that made it: a unit
 // of a Gaussian fleet of 10 exceeds OutlierThreshold(10) with probability 1e-4. 4e6 scores give
 // 400 expected exceedances (Poisson sd 20; and the table is good to ~3 %): [300, 520].

@@ -158,6 +158,25 @@ TEST_F(FleetCli, PlantedDefectsAreOutOfFamilyAndNoOthers) {
                 fleet.at("units").at(i).at("out_of_family_reasons"));
     EXPECT_TRUE(fs::exists(sharded + "/fleet.html"));
 
+    // --family-false-alarm: the merge again at 1e-3 (ten times the false alarms): the level and
+    // its threshold recorded (12 units: q = 4.48, so the floor 5), every unit flagged at 1e-4 is
+    // flagged again; a level outside [1e-5, 1e-3] is refused with exit 2 and fleet.json kept.
+    ASSERT_NE(Batch(sim + "/manifest.csv", sharded, " --merge --family-false-alarm 1e-3").exit_code,
+              2);
+    const nlohmann::json loose = nlohmann::json::parse(Slurp(sharded + "/fleet.json"));
+    EXPECT_DOUBLE_EQ(loose.at("out_of_family").at("false_alarm_per_feature"), 1e-3);
+    EXPECT_DOUBLE_EQ(loose.at("out_of_family").at("threshold"), 5.0);
+    EXPECT_DOUBLE_EQ(fleet.at("out_of_family").at("false_alarm_per_feature"), 1e-4);
+    for (const auto& [unit, flagged] : Flags(fleet)) {
+      if (!flagged.get<bool>()) continue;
+      EXPECT_TRUE(Flags(loose).at(unit).get<bool>()) << unit;
+    }
+    const RunResult refused =
+        Batch(sim + "/manifest.csv", sharded, " --merge --family-false-alarm 0.01");
+    EXPECT_EQ(refused.exit_code, 2);
+    EXPECT_NE(refused.err.find("--family-false-alarm"), std::string::npos) << refused.err;
+    EXPECT_EQ(nlohmann::json::parse(Slurp(sharded + "/fleet.json")), loose);
+
     // --prior-out: the prior `thermocal fleet DIR` learns from the batch's units (the same file
     // apart from its provenance), from a run (every unit skipped as unchanged) and from --merge;
     // a shard refuses it, having only its share of the units.

@@ -1,7 +1,8 @@
 // The Monte Carlo behind models::OutlierThreshold (thermal_models/src/fleet_outliers.cc): for
 // each fleet size n, the robust z |x_u - Median(x)| / QnSigma(x) of n standard normal units
 // (the very statistic of fleet_outliers.cc, from thermal_models/robust_stats.h, without a floor)
-// and the value it exceeds with probability 1e-4 per unit.
+// and the values it exceeds with probability 1e-3, 1e-4 and 1e-5 per unit: the three tables of
+// fleet_outliers.cc (1e-5 from ~100 exceedances at 1e7 scores, so to about 10 %).
 //
 //   g++ -O2 -std=c++20 -I thermal_models/include scripts/tools/outlier-thresholds.cc \
 //       -o /tmp/outlier-thresholds && /tmp/outlier-thresholds [scores per n, default 1e7]
@@ -31,9 +32,13 @@ int main(int argc, char** argv) {
       const double m = thermocal::models::Median(x), s = thermocal::models::QnSigma(x);
       for (double v : x) z.push_back(std::abs(v - m) / s);
     }
-    const auto k = static_cast<std::size_t>((1.0 - 1e-4) * static_cast<double>(z.size()));
-    std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(k), z.end());
-    std::printf("{%d, %.2f},\n", n, z[k]);
+    std::printf("{%d", n);
+    for (double p : {1e-3, 1e-4, 1e-5}) {
+      const auto k = static_cast<std::size_t>((1.0 - p) * static_cast<double>(z.size()));
+      std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(k), z.end());
+      std::printf(", %.2f", z[k]);
+    }
+    std::printf("},\n");
     std::fflush(stdout);
   }
 }

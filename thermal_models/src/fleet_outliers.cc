@@ -16,20 +16,46 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// q(n): the robust z (this file's statistic: upper median, Qn scale, no floor) that a unit of
-// n standard normal units exceeds with probability 1e-4, from a Monte Carlo of 1e7 scores per n
-// (scripts/tools/outlier-thresholds.cc: std::normal_distribution on mt19937_64, seed 1; the 1e-4
-// quantile from ~1000 exceedances, so to about 3 %). Every n up to 31 (odd and even n differ:
-// for odd n the median is one of the values); beyond, a few n, interpolated linearly in 1/n
-// towards the Gaussian limit 3.89.
-constexpr std::array<std::pair<double, double>, 34> kThresholdTable = {{
-    {5, 64.15}, {6, 17.99}, {7, 18.72}, {8, 10.49}, {9, 10.42}, {10, 7.85}, {11, 7.88},
-    {12, 6.56}, {13, 6.70}, {14, 5.94}, {15, 5.91}, {16, 5.56}, {17, 5.51}, {18, 5.27},
-    {19, 5.24}, {20, 5.05}, {21, 5.05}, {22, 4.87}, {23, 4.87}, {24, 4.81}, {25, 4.73},
-    {26, 4.64}, {27, 4.65}, {28, 4.59}, {29, 4.56}, {30, 4.53}, {31, 4.49}, {35, 4.39},
-    {41, 4.29}, {51, 4.18}, {71, 4.08}, {101, 4.00}, {150, 3.98}, {200, 3.95},
+// q_p(n): the robust z (this file's statistic: upper median, Qn scale, no floor) that a unit of
+// n standard normal units exceeds with probability p = 1e-3, 1e-4, 1e-5, from a Monte Carlo of
+// 1e7 scores per n (scripts/tools/outlier-thresholds.cc: std::normal_distribution on
+// mt19937_64, seed 1; the 1e-4 quantile from ~1000 exceedances, so to about 3 %, 1e-5 from ~100,
+// to about 10 %). Every n up to 31 (odd and even n differ: for odd n the median is one of the
+// values); beyond, a few n, interpolated linearly in 1/n towards the Gaussian limits.
+struct ThresholdRow {
+  double n, q[3];  // q for p = 1e-3, 1e-4, 1e-5
+};
+constexpr std::array<ThresholdRow, 34> kThresholdTable = {{
+    {5, 20.06, 64.15, 190.13}, {6, 8.31, 17.99, 36.99}, {7, 8.75, 18.72, 39.49},
+    {8, 5.92, 10.49, 18.55}, {9, 6.02, 10.42, 18.70}, {10, 4.96, 7.85, 12.48},
+    {11, 5.04, 7.88, 12.59}, {12, 4.48, 6.56, 9.37}, {13, 4.54, 6.70, 9.54},
+    {14, 4.23, 5.94, 8.12}, {15, 4.24, 5.91, 8.09}, {16, 4.05, 5.56, 7.47},
+    {17, 4.04, 5.51, 7.37}, {18, 3.92, 5.27, 6.95}, {19, 3.92, 5.24, 6.74},
+    {20, 3.84, 5.05, 6.41}, {21, 3.82, 5.05, 6.52}, {22, 3.76, 4.87, 6.20},
+    {23, 3.74, 4.87, 6.24}, {24, 3.70, 4.81, 5.91}, {25, 3.68, 4.73, 5.84},
+    {26, 3.65, 4.64, 5.77}, {27, 3.64, 4.65, 5.74}, {28, 3.62, 4.59, 5.63},
+    {29, 3.60, 4.56, 5.61}, {30, 3.59, 4.53, 5.57}, {31, 3.56, 4.49, 5.44},
+    {35, 3.52, 4.39, 5.27}, {41, 3.48, 4.29, 5.05}, {51, 3.43, 4.18, 4.92},
+    {71, 3.37, 4.08, 4.75}, {101, 3.35, 4.00, 4.63}, {150, 3.33, 3.98, 4.60},
+    {200, 3.32, 3.95, 4.51},
 }};
-constexpr double kGaussianLimit = 3.89;  // two-sided 1e-4 quantile of N(0, 1)
+constexpr double kLevels[3] = {-3.0, -4.0, -5.0};                // log10 p of the columns
+constexpr double kGaussianLimit[3] = {3.2905, 3.8906, 4.4172};  // two-sided p quantiles of N(0,1)
+
+// Column c of the table at n (interpolated in 1/n; beyond the last row towards the limit).
+double TableQuantile(std::size_t c, double x) {
+  if (x > kThresholdTable.back().n) {
+    const ThresholdRow& r = kThresholdTable.back();
+    return kGaussianLimit[c] + (r.q[c] - kGaussianLimit[c]) * r.n / x;
+  }
+  for (std::size_t i = 0; i + 1 < kThresholdTable.size(); ++i) {
+    const ThresholdRow &r0 = kThresholdTable[i], &r1 = kThresholdTable[i + 1];
+    if (x > r1.n) continue;
+    const double w = (1.0 / r0.n - 1.0 / x) / (1.0 / r0.n - 1.0 / r1.n);
+    return r0.q[c] + w * (r1.q[c] - r0.q[c]);
+  }
+  return kThresholdTable.front().q[c];
+}
 
 // The scale of a unit's score: the fleet's spread `scale` holds the units' typical standard
 // error `typical` (the spread of values measured with that error); the unit's own error `own`
@@ -47,7 +73,7 @@ double WithOwn(double scale, double typical, double own) {
 // data need no dT/dt term), on the Qn scale of those when at least kMinFleetUnits have it, never below
 // the floor; the threshold is that of all n units.
 FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<double>& sigma,
-                         double floor) {
+                         double floor, double false_alarm) {
   FleetFeature f;
   f.name = "rate";
   f.value = rate;
@@ -55,7 +81,7 @@ FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<doub
   for (double x : rate)
     if (std::isfinite(x)) known.push_back(x);
   f.scored = known.size();
-  f.threshold = OutlierThreshold(rate.size());
+  f.threshold = OutlierThreshold(rate.size(), false_alarm);
   f.median = 2 * known.size() >= rate.size() ? Median(known) : 0.0;
   const bool spread = known.size() >= kMinFleetUnits;  // else the floor alone, no fleet spread
   f.scale = std::max(spread ? QnSigma(known) : 0.0, floor);
@@ -69,23 +95,19 @@ FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<doub
 
 }  // namespace
 
-double OutlierThreshold(std::size_t n) {
+bool IsFalseAlarmLevel(double p) { return p >= kMinFalseAlarm && p <= kMaxFalseAlarm; }
+
+double OutlierThreshold(std::size_t n, double false_alarm) {
+  if (!IsFalseAlarmLevel(false_alarm))
+    throw std::invalid_argument(fmt::format("false-alarm level {} is outside [{}, {}]",
+                                            false_alarm, kMinFalseAlarm, kMaxFalseAlarm));
   if (n < kMinFleetUnits) return std::numeric_limits<double>::infinity();
   const double x = static_cast<double>(n);
-  double q = kGaussianLimit;
-  if (x <= kThresholdTable.back().first) {
-    for (std::size_t i = 0; i + 1 < kThresholdTable.size(); ++i) {
-      const auto [n0, q0] = kThresholdTable[i];
-      const auto [n1, q1] = kThresholdTable[i + 1];
-      if (x > n1) continue;
-      const double w = (1.0 / n0 - 1.0 / x) / (1.0 / n0 - 1.0 / n1);
-      q = q0 + w * (q1 - q0);
-      break;
-    }
-  } else {  // between the last entry and the Gaussian limit (1/n -> 0)
-    const auto [n0, q0] = kThresholdTable.back();
-    q = kGaussianLimit + (q0 - kGaussianLimit) * n0 / x;
-  }
+  // Linear in log10 p between the two columns that bracket it (exact at the tabulated levels).
+  const double l = std::log10(false_alarm);
+  const std::size_t c = l >= kLevels[1] ? 0 : 1;
+  const double w = (kLevels[c] - l) / (kLevels[c] - kLevels[c + 1]);
+  const double q = (1.0 - w) * TableQuantile(c, x) + w * TableQuantile(c + 1, x);
   return std::max(kMinOutlierZ, q);
 }
 
@@ -117,6 +139,10 @@ bool FleetChannelInput::IsValid(std::string* why) const {
   if (curve_sigma.size() != n || rate.size() != n || rate_sigma.size() != n ||
       residual_rms.size() != n)
     return *why = fmt::format("{} curves but other per-unit arrays of other sizes", n), false;
+  if (!IsFalseAlarmLevel(false_alarm))
+    return *why = fmt::format("false_alarm = {} must be in [{}, {}]", false_alarm, kMinFalseAlarm,
+                              kMaxFalseAlarm),
+           false;
   return true;
 }
 
@@ -181,7 +207,7 @@ FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& in) {
     f.name = std::move(name);
     f.one_sided = one_sided;
     f.scored = n;
-    f.threshold = OutlierThreshold(n);
+    f.threshold = OutlierThreshold(n, in.false_alarm);
     f.z = RobustZ(v, floor, one_sided, &f.median, &f.scale);
     if (own)
       for (std::size_t u = 0; u < n; ++u) f.z[u] *= f.scale / WithOwn(f.scale, 0.0, (*own)[u]);
@@ -191,7 +217,7 @@ FleetChannelResult AnalyseFleetChannel(const FleetChannelInput& in) {
   add("level", std::move(level), e_floor, false, nullptr);
   add("slope", std::move(slope), e_floor, false, nullptr);
   add("shape", std::move(shape), e_floor, true, nullptr);
-  r.features.push_back(RateFeature(in.rate, in.rate_sigma, f_floor));
+  r.features.push_back(RateFeature(in.rate, in.rate_sigma, f_floor, in.false_alarm));
   add("residual", in.residual_rms, q_floor, true, nullptr);
   return r;
 }

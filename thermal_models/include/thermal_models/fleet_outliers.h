@@ -48,15 +48,20 @@
 /// channel.
 ///
 /// ## Threshold
-/// OutlierThreshold(n) = max(5, q(n)) where q(n) is the |z| that a unit of a Gaussian population
-/// of n exceeds with probability 1e-4 per feature (a Monte Carlo of this very statistic,
-/// scripts/tools/outlier-thresholds.cc, tabulated in thermal_models/src/fleet_outliers.cc): the
+/// OutlierThreshold(n, p) = max(5, q_p(n)) where q_p(n) is the |z| that a unit of a Gaussian
+/// population of n exceeds with probability p per feature, the false-alarm level (default 1e-4;
+/// 1e-5 to 1e-3, tabulated at the three decades and interpolated in log p; a Monte Carlo of this
+/// very statistic, scripts/tools/outlier-thresholds.cc, in thermal_models/src/fleet_outliers.cc).
+/// At 1e-4: the
 /// scale of a few units is itself uncertain, so with the plain Gaussian 5 a good unit of a small
 /// fleet would exceed it far more often. q(8) = 10.5, q(10) = 7.9, q(12) = 6.6, q(16) = 5.6,
 /// q(20) = 5.05, q(n) < 5 from n = 22 (with the MAD: 13.7, 10.6, 8.9, 7.2, 6.3). With 5 features
 /// on 6 channels the expected false-positive rate is then at most 30 x 1e-4 = 3e-3 per good unit
 /// (Gaussian unit-to-unit variation; the floors and the one-sided features make it lower), i.e.
-/// at most ~3 % of fleets of 10 good units have one flagged.
+/// at most ~3 % of fleets of 10 good units have one flagged. At 1e-3, q(8) = 5.9 and q(n) < 5 from
+/// n = 10 (ten times the false alarms, for more power in small fleets); at 1e-5, q(8) = 18.6,
+/// q(12) = 9.4. The floor 5 (real fleets have heavier tails than Gaussian ones) makes the level
+/// matter for small fleets only.
 /// Fewer than kMinFleetUnits units: nothing is assessed.
 
 #include <cmath>
@@ -69,9 +74,15 @@ namespace thermocal::models {
 inline constexpr std::size_t kMinFleetUnits = 5;  ///< fewer units: out of family not assessed
 inline constexpr double kMinOutlierZ = 5.0;       ///< the threshold never goes below this
 
-/// max(kMinOutlierZ, the 1e-4 per-feature false-positive z of n Gaussian units); see the file
-/// comment. n < kMinFleetUnits: +infinity.
-double OutlierThreshold(std::size_t n);
+/// The false-alarm level: the probability per feature that a unit of a Gaussian fleet is flagged.
+inline constexpr double kDefaultFalseAlarm = 1e-4;
+inline constexpr double kMinFalseAlarm = 1e-5, kMaxFalseAlarm = 1e-3;  ///< the tabulated range
+bool IsFalseAlarmLevel(double p);  ///< p in [kMinFalseAlarm, kMaxFalseAlarm]
+
+/// max(kMinOutlierZ, the per-feature false-positive z at level `false_alarm` of n Gaussian
+/// units); see the file comment. n < kMinFleetUnits: +infinity. Throws std::invalid_argument for
+/// a level outside [kMinFalseAlarm, kMaxFalseAlarm].
+double OutlierThreshold(std::size_t n, double false_alarm = kDefaultFalseAlarm);
 
 /// (v − median v) / max(Qn(v), floor) for every value (one_sided: negative scores 0).
 /// NaN values score NaN and do not enter the median; median and scale are returned (optional).
@@ -85,6 +96,7 @@ struct FleetChannelInput {
   std::vector<double> curve_sigma;          ///< [unit] e_u, >= 0 (0: unknown)
   std::vector<double> rate, rate_sigma;     ///< [unit] r_u [U/(degC/s)], f_u (NaN: no rate)
   std::vector<double> residual_rms;         ///< [unit] q_u [U]
+  double false_alarm = kDefaultFalseAlarm;  ///< the thresholds' level (OutlierThreshold)
   bool IsValid(std::string* why) const;
 };
 
