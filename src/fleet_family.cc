@@ -95,10 +95,10 @@ void AddUnit(const ModelFile& mf, chamber::Column c, bool triad, bool probes,
   in->curves.push_back(std::move(curve));
   in->curve_sigma.push_back(std::sqrt(e2 / static_cast<double>(kFleetGridPoints)));
   const ChannelModel* cm = triad ? nullptr : mf.Find(c);
-  const auto [r, f] = triad    ? std::pair{kNaN, kNaN}
-                      : probes ? std::pair{cm->rate_probe->coefficient,
-                                           cm->rate_probe->standard_error}
-                               : RateCoefficient(cm->model, in->grid_c);
+  const auto [r, f] = triad ? std::pair{kNaN, kNaN}
+                      : probes
+                          ? std::pair{cm->rate_probe->coefficient, cm->rate_probe->standard_error}
+                          : RateCoefficient(cm->model, in->grid_c);
   in->rate.push_back(r);
   in->rate_sigma.push_back(f);
   in->residual_rms.push_back(triad ? mf.accel_triad->residual_rms_m_s2 : mf.Find(c)->residual_rms);
@@ -137,8 +137,9 @@ bool ChannelInput(chamber::Column c, const std::vector<std::optional<ModelFile>>
   for (std::size_t k = 0; k < kFleetGridPoints; ++k)
     in.grid_c.push_back(lo + (hi - lo) * static_cast<double>(k) / (kFleetGridPoints - 1));
   const bool probes =
-      !triad && std::all_of(out->units.begin(), out->units.end(),
-                            [&](std::size_t u) { return models[u]->Find(c)->rate_probe.has_value(); });
+      !triad && std::all_of(out->units.begin(), out->units.end(), [&](std::size_t u) {
+        return models[u]->Find(c)->rate_probe.has_value();
+      });
   out->rate_probes = probes;
   for (std::size_t u : out->units) AddUnit(*models[u], c, triad, probes, &in);
   return true;

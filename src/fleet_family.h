@@ -45,7 +45,7 @@ struct FleetFamily {
   std::string note;  ///< why not assessed ("" when assessed)
   std::size_t units_assessed = 0;
   double false_alarm = models::kDefaultFalseAlarm;  ///< per feature (OutlierThreshold's level)
-  double threshold = 0;  ///< models::OutlierThreshold(units_assessed, false_alarm)
+  double threshold = 0;                ///< models::OutlierThreshold(units_assessed, false_alarm)
   std::vector<FleetFamilyUnit> units;  ///< every unit, in the order given
   std::vector<FleetFamilyChannel> channels;
   std::vector<std::string> channel_notes;  ///< channels not assessed, and why

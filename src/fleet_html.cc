@@ -178,8 +178,9 @@ std::string UnitsTable(const json& fleet, const FleetFamily& fam) {
            fam.assessed
                ? fmt::format("Out of family assessed over {} units: robust z of each channel's "
                              "curve level, slope and shape, dT/dt rate probe and residual "
-                             "RMS against the fleet's, flagged above {:.1f} (docs/batch.md).",
-                             fam.units_assessed, fam.threshold)
+                             "RMS against the fleet's, flagged above {:.1f} (false-alarm "
+                             "level {:g} per feature; docs/batch.md).",
+                             fam.units_assessed, fam.threshold, fam.false_alarm)
                : "Out of family " + fam.note + ".") +
        "</p>\n";
   h += "<table id=\"units\"><tr><th class=\"l\">unit</th><th>verdict</th><th>out of family</th>";
@@ -229,8 +230,8 @@ std::string RenderFleetHtml(const json& fleet, const FleetFamily& fam) {
         f.push_back(Histogram(batch, ch, feature, "curve slope against the fleet median", unit));
       else if (feature.name == "rate")
         f.push_back(Histogram(batch, ch, feature,
-                               ch.rate_probes ? "dT/dt rate probe" : "dT/dt coefficient",
-                               unit + " per °C/s"));
+                              ch.rate_probes ? "dT/dt rate probe" : "dT/dt coefficient",
+                              unit + " per °C/s"));
       else if (feature.name == "residual")
         f.push_back(Histogram(batch, ch, feature, "fit residual RMS", unit));
     }

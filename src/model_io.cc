@@ -308,7 +308,8 @@ void RateProbeFrom(const JsonField& n, ChannelModel* c) {
   if (!p || p->IsNull()) return;
   models::RateProbe r;
   r.terms = TermsFrom((*p)["terms"]);
-  if (r.terms.dtdt_order != 0) (*p)["terms"]["dtdt_order"].Fail("must be 0 (a constant dT/dt coefficient)");
+  if (r.terms.dtdt_order != 0)
+    (*p)["terms"]["dtdt_order"].Fail("must be 0 (a constant dT/dt coefficient)");
   r.coefficient = (*p)["coefficient"].Number();
   r.standard_error = (*p)["standard_error"].Number();
   if (!(r.standard_error > 0)) (*p)["standard_error"].Fail("must be > 0");

@@ -67,7 +67,7 @@ TEST(FleetOutliers, ThresholdAtOtherFalseAlarmLevels) {
   EXPECT_DOUBLE_EQ(OutlierThreshold(8, 1e-5), 18.55);
   EXPECT_DOUBLE_EQ(OutlierThreshold(12, 1e-5), 9.37);
   EXPECT_DOUBLE_EQ(OutlierThreshold(12, 1e-3), kMinOutlierZ);  // q = 4.48, the floor
-  const double w = -3.0 - std::log10(3e-4);                      // 0.52 of the way to 1e-4
+  const double w = -3.0 - std::log10(3e-4);                    // 0.52 of the way to 1e-4
   EXPECT_NEAR(OutlierThreshold(8, 3e-4), (1 - w) * 5.92 + w * 10.49, 1e-12);
   EXPECT_THROW(OutlierThreshold(8, 2e-3), std::invalid_argument);
   EXPECT_THROW(OutlierThreshold(8, 1e-6), std::invalid_argument);

@@ -71,8 +71,9 @@ TEST(RateProbe, FiveTimesTheRateStandsOut) {
   chosen.poly_order = 2;
   const RateProbe good = ProbeRate(SimulatedRun(3), chosen, OffsetFitOptions{});
   const RateProbe bad = ProbeRate(SimulatedRun(4, 5 * kRate), chosen, OffsetFitOptions{});
-  EXPECT_GT((bad.coefficient - good.coefficient) / std::hypot(good.standard_error, bad.standard_error),
-            10.0);
+  EXPECT_GT(
+      (bad.coefficient - good.coefficient) / std::hypot(good.standard_error, bad.standard_error),
+      10.0);
 }
 
 // Soaks only: dT/dt never varies, the probe cannot be computed and says so.

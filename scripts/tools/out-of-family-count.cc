@@ -35,15 +35,18 @@ int main(int argc, char** argv) {
       const nlohmann::json truth = Load(argv[i]), fleet = Load(argv[i + 1]);
       const auto& tu = truth.at("units");
       const auto& fu = fleet.at("units");
-      if (tu.size() != fu.size()) throw std::runtime_error(std::string(argv[i + 1]) + ": units differ");
+      if (tu.size() != fu.size())
+        throw std::runtime_error(std::string(argv[i + 1]) + ": units differ");
       for (std::size_t u = 0; u < tu.size(); ++u) {
         const nlohmann::json& d = tu[u].at("defect");
-        const bool flagged = fu[u].at("out_of_family").is_boolean() && fu[u].at("out_of_family").get<bool>();
+        const bool flagged =
+            fu[u].at("out_of_family").is_boolean() && fu[u].at("out_of_family").get<bool>();
         if (d.is_null()) {
           ++good;
           false_positives += flagged;
           if (flagged)
-            fmt::print("{} {} good unit flagged: {}\n", argv[i + 1], tu[u].at("unit").get<std::string>(),
+            fmt::print("{} {} good unit flagged: {}\n", argv[i + 1],
+                       tu[u].at("unit").get<std::string>(),
                        fu[u].at("out_of_family_reasons").dump());
           continue;
         }
@@ -53,8 +56,9 @@ int main(int argc, char** argv) {
         f += flagged;
         if (!flagged) {
           const nlohmann::json& s = fu[u].at("out_of_family_scores");
-          fmt::print("{} {} {} on {} missed: scores {}\n", argv[i + 1], tu[u].at("unit").get<std::string>(),
-                     kind, channel, s.is_object() && s.contains(channel) ? s.at(channel).dump() : "null");
+          fmt::print("{} {} {} on {} missed: scores {}\n", argv[i + 1],
+                     tu[u].at("unit").get<std::string>(), kind, channel,
+                     s.is_object() && s.contains(channel) ? s.at(channel).dump() : "null");
         }
       }
     }

@@ -21,7 +21,7 @@ int main(int argc, char** argv) {
   const double scores = argc > 1 ? std::atof(argv[1]) : 1e7;
   std::mt19937_64 rng(1);
   std::normal_distribution<double> normal;
-  const int sizes[] = {5,  6,  7,  8,  9,  10, 11, 12, 13, 14, 15, 16, 17,  18,  19,  20,  21,
+  const int sizes[] = {5,  6,  7,  8,  9,  10, 11, 12, 13, 14, 15, 16, 17, 18, 19,  20,  21,
                        22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 35, 41, 51, 71, 101, 150, 200};
   for (int n : sizes) {
     const long fleets = static_cast<long>(scores / n);

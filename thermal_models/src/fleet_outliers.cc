@@ -27,19 +27,19 @@ struct ThresholdRow {
 };
 constexpr std::array<ThresholdRow, 34> kThresholdTable = {{
     {5, 20.06, 64.15, 190.13}, {6, 8.31, 17.99, 36.99}, {7, 8.75, 18.72, 39.49},
-    {8, 5.92, 10.49, 18.55}, {9, 6.02, 10.42, 18.70}, {10, 4.96, 7.85, 12.48},
-    {11, 5.04, 7.88, 12.59}, {12, 4.48, 6.56, 9.37}, {13, 4.54, 6.70, 9.54},
-    {14, 4.23, 5.94, 8.12}, {15, 4.24, 5.91, 8.09}, {16, 4.05, 5.56, 7.47},
-    {17, 4.04, 5.51, 7.37}, {18, 3.92, 5.27, 6.95}, {19, 3.92, 5.24, 6.74},
-    {20, 3.84, 5.05, 6.41}, {21, 3.82, 5.05, 6.52}, {22, 3.76, 4.87, 6.20},
-    {23, 3.74, 4.87, 6.24}, {24, 3.70, 4.81, 5.91}, {25, 3.68, 4.73, 5.84},
-    {26, 3.65, 4.64, 5.77}, {27, 3.64, 4.65, 5.74}, {28, 3.62, 4.59, 5.63},
-    {29, 3.60, 4.56, 5.61}, {30, 3.59, 4.53, 5.57}, {31, 3.56, 4.49, 5.44},
-    {35, 3.52, 4.39, 5.27}, {41, 3.48, 4.29, 5.05}, {51, 3.43, 4.18, 4.92},
-    {71, 3.37, 4.08, 4.75}, {101, 3.35, 4.00, 4.63}, {150, 3.33, 3.98, 4.60},
+    {8, 5.92, 10.49, 18.55},   {9, 6.02, 10.42, 18.70}, {10, 4.96, 7.85, 12.48},
+    {11, 5.04, 7.88, 12.59},   {12, 4.48, 6.56, 9.37},  {13, 4.54, 6.70, 9.54},
+    {14, 4.23, 5.94, 8.12},    {15, 4.24, 5.91, 8.09},  {16, 4.05, 5.56, 7.47},
+    {17, 4.04, 5.51, 7.37},    {18, 3.92, 5.27, 6.95},  {19, 3.92, 5.24, 6.74},
+    {20, 3.84, 5.05, 6.41},    {21, 3.82, 5.05, 6.52},  {22, 3.76, 4.87, 6.20},
+    {23, 3.74, 4.87, 6.24},    {24, 3.70, 4.81, 5.91},  {25, 3.68, 4.73, 5.84},
+    {26, 3.65, 4.64, 5.77},    {27, 3.64, 4.65, 5.74},  {28, 3.62, 4.59, 5.63},
+    {29, 3.60, 4.56, 5.61},    {30, 3.59, 4.53, 5.57},  {31, 3.56, 4.49, 5.44},
+    {35, 3.52, 4.39, 5.27},    {41, 3.48, 4.29, 5.05},  {51, 3.43, 4.18, 4.92},
+    {71, 3.37, 4.08, 4.75},    {101, 3.35, 4.00, 4.63}, {150, 3.33, 3.98, 4.60},
     {200, 3.32, 3.95, 4.51},
 }};
-constexpr double kLevels[3] = {-3.0, -4.0, -5.0};                // log10 p of the columns
+constexpr double kLevels[3] = {-3.0, -4.0, -5.0};               // log10 p of the columns
 constexpr double kGaussianLimit[3] = {3.2905, 3.8906, 4.4172};  // two-sided p quantiles of N(0,1)
 
 // Column c of the table at n (interpolated in 1/n; beyond the last row towards the limit).
@@ -70,8 +70,8 @@ double WithOwn(double scale, double typical, double own) {
 
 // The dT/dt coefficient (see the header): only units whose model has the term are scored, against
 // the median of those when at least half the units have it (else against 0: most of the fleet's
-// data need no dT/dt term), on the Qn scale of those when at least kMinFleetUnits have it, never below
-// the floor; the threshold is that of all n units.
+// data need no dT/dt term), on the Qn scale of those when at least kMinFleetUnits have it, never
+// below the floor; the threshold is that of all n units.
 FleetFeature RateFeature(const std::vector<double>& rate, const std::vector<double>& sigma,
                          double floor, double false_alarm) {
   FleetFeature f;
@@ -99,8 +99,8 @@ bool IsFalseAlarmLevel(double p) { return p >= kMinFalseAlarm && p <= kMaxFalseA
 
 double OutlierThreshold(std::size_t n, double false_alarm) {
   if (!IsFalseAlarmLevel(false_alarm))
-    throw std::invalid_argument(fmt::format("false-alarm level {} is outside [{}, {}]",
-                                            false_alarm, kMinFalseAlarm, kMaxFalseAlarm));
+    throw std::invalid_argument(fmt::format("false-alarm level {} is outside [{}, {}]", false_alarm,
+                                            kMinFalseAlarm, kMaxFalseAlarm));
   if (n < kMinFleetUnits) return std::numeric_limits<double>::infinity();
   const double x = static_cast<double>(n);
   // Linear in log10 p between the two columns that bracket it (exact at the tabulated levels).

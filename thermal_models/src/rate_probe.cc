@@ -21,9 +21,9 @@ RateProbe ProbeRate(const FitData& data, const OffsetTerms& chosen,
   p.coefficient = fit.model.parameter(k);
   const double var = fit.model.has_covariance() ? fit.model.covariance()(k, k) : -1.0;
   if (!(std::isfinite(p.coefficient) && var > 0 && std::isfinite(var)))
-    throw FitError(FitErrorKind::kNotObservable,
-                   fmt::format("the dT/dt rate probe ({}) has no usable standard error",
-                               p.terms.Label()));
+    throw FitError(
+        FitErrorKind::kNotObservable,
+        fmt::format("the dT/dt rate probe ({}) has no usable standard error", p.terms.Label()));
   p.standard_error = std::sqrt(var);
   return p;
 }
