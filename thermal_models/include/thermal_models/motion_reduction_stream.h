@@ -1,0 +1,106 @@
+#pragma once
+/// \file motion_reduction_stream.h
+/// \brief RejectMotion (motion.h) followed by ReduceRows (reduction.h) over rows that stream past
+/// in chunks, in a few passes over the same rows (issue 14: a fit whose memory does not grow with
+/// the rows): the same decisions, the same observations, bit for bit.
+///
+/// RejectMotion's robust sigma of a channel is the median of its deviations over every checked
+/// row, so no row can be flagged before the last row was seen. Its exact value comes from two
+/// passes of histograms of the deviations' float bit patterns (non-negative floats order like
+/// their bits): pass 1 counts the upper 16 bits and picks the bin of the median, pass 2 counts the
+/// lower 16 bits of the deviations in that bin: the median's bits, the same float SpanMedian
+/// selects. Pass 3 computes the deviations again (the same floats: the same window code,
+/// motion_window.h), flags the rows beyond threshold_sigma robust sigmas, and reduces the kept
+/// rows as ReduceRows does (the same sums in the same order). Without motion rejection (disabled,
+/// no motion channel, no checked row) one pass reduces.
+///
+/// Memory: one motion window (MotionOptions::window_s) of rows of the motion channels and of the
+/// reduction's inputs, one reduction window of the fitted channels, 1 MiB of histograms per motion
+/// channel, and the observations; not the rows of the log.
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "thermal_models/fit_data.h"
+#include "thermal_models/motion.h"
+#include "thermal_models/reduction.h"
+
+namespace thermocal::models {
+
+/// Rows [first_row, first_row + time_s.size()) of a log. temp_c, dtdt_c_per_s and channels are
+/// read in the reduction pass only (MotionReductionStream::ReductionPass), and may be empty in
+/// the others.
+struct FitRowsChunk {
+  std::span<const double> time_s;
+  std::vector<std::span<const double>> motion;    ///< RejectMotion's channels
+  std::span<const double> temp_c, dtdt_c_per_s;   ///< ReduceRows's temperature and dT/dt
+  std::vector<std::span<const double>> channels;  ///< ReduceRows's channels
+  std::size_t first_row = 0;
+};
+
+class MotionReductionStream {
+ public:
+  /// A log of `rows` rows; `spans` (sorted, disjoint, inside the rows), the options and the ids
+  /// the observations continue from as for RejectMotion and ReduceRows. Throws
+  /// std::invalid_argument for invalid options or spans.
+  MotionReductionStream(std::size_t rows, std::vector<RowSpan> spans, std::size_t motion_channels,
+                        std::size_t fit_channels, const MotionOptions& motion,
+                        const ReductionOptions& reduction, int first_segment_id,
+                        int first_block_id);
+  ~MotionReductionStream();
+  MotionReductionStream(const MotionReductionStream&) = delete;
+  MotionReductionStream& operator=(const MotionReductionStream&) = delete;
+
+  /// The passes over the rows needed (3 with motion rejection, else 1) and the pass under way
+  /// (0-based; == passes() when done).
+  int passes() const { return passes_; }
+  int pass() const { return pass_; }
+  /// True when the pass under way reads temp_c, dtdt_c_per_s and channels (the last).
+  bool ReductionPass() const { return pass_ == passes_ - 1; }
+
+  /// The next rows of the pass under way. Throws std::invalid_argument for rows out of order,
+  /// mismatched sizes or more rows than announced.
+  void Add(const FitRowsChunk& chunk);
+  /// After every row of a pass was added (throws std::invalid_argument when some were not).
+  void EndPass();
+
+  /// After the last pass: RejectMotion's summary, and ReduceRows's observations appended to
+  /// out[c] (one per fitted channel), the ids continued in *next_segment_id, *next_block_id.
+  const MotionSummary& motion() const { return summary_; }
+  void Finish(int* next_segment_id, int* next_block_id, std::vector<FitData>* out);
+
+ private:
+  class Reducer;
+  struct Scratch;  // per motion channel: the window code's buffers
+  void AddMotionRow(const FitRowsChunk& chunk, std::size_t k);
+  void CloseWindow();
+  void Forward(const std::vector<std::uint8_t>& flags);
+
+  std::size_t rows_, next_row_ = 0;
+  std::vector<RowSpan> spans_;
+  std::size_t nm_, nf_;
+  MotionOptions motion_options_;
+  ReductionOptions reduction_;
+  int first_segment_id_, first_block_id_;
+  int passes_ = 1, pass_ = 0;
+  MotionSummary summary_;
+  // The motion window under way: its rows' times and motion channel values, and (reduction
+  // pass) their reduction inputs; span_ is the span of the next row.
+  std::size_t span_ = 0, window_first_ = 0;
+  std::vector<double> wt_;
+  std::vector<std::vector<double>> wx_;
+  std::vector<double> rtemp_, rdtdt_;
+  std::vector<std::vector<double>> rx_;
+  std::vector<std::vector<float>> dev_;           // per channel: the window's deviations
+  std::vector<std::vector<std::uint64_t>> hist_;  // per channel: the pass's 2^16 bins
+  std::vector<std::uint32_t> high_;               // per channel: the median's upper 16 bits
+  std::vector<std::uint64_t> below_;              // per channel: the rows below that bin
+  std::vector<float> threshold_;                  // per channel (flag pass); NaN: no flagging
+  std::unique_ptr<Scratch> scratch_;
+  std::unique_ptr<Reducer> reducer_;  // made for the reduction pass
+};
+
+}  // namespace thermocal::models

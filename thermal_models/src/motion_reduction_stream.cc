@@ -1,0 +1,318 @@
+// RejectMotion + ReduceRows over streamed rows (motion_reduction_stream.h).
+#include "thermal_models/motion_reduction_stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "motion_window.h"
+#include "thermal_models/parallel.h"
+#include "thermal_models/robust_stats.h"
+
+namespace thermocal::models {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::size_t kBins = std::size_t{1} << 16;
+
+std::uint32_t Bits(float f) {
+  std::uint32_t u;
+  std::memcpy(&u, &f, sizeof u);
+  return u;
+}
+
+float FromBits(std::uint32_t u) {
+  float f;
+  std::memcpy(&f, &u, sizeof f);
+  return f;
+}
+
+// The bin holding rank k (0-based) of a histogram, and the count below it.
+std::pair<std::uint32_t, std::uint64_t> BinOfRank(const std::vector<std::uint64_t>& hist,
+                                                  std::uint64_t k) {
+  std::uint64_t below = 0;
+  std::size_t bin = 0;
+  for (; bin + 1 < hist.size() && below + hist[bin] <= k; ++bin) below += hist[bin];
+  return {static_cast<std::uint32_t>(bin), below};
+}
+
+}  // namespace
+
+struct MotionReductionStream::Scratch {
+  std::vector<detail::WindowScratch> window;
+};
+
+// ReduceRows (reduction.cc) one row at a time: the same windows, sums and order.
+class MotionReductionStream::Reducer {
+ public:
+  Reducer(const std::vector<RowSpan>& spans, std::size_t nf, const ReductionOptions& o,
+          int first_segment, int first_block)
+      : spans_(spans),
+        o_(o),
+        seg0_(first_segment),
+        next_block_(first_block),
+        out_(nf),
+        sum_(nf),
+        x_(nf) {}
+
+  // Row q of the log: its time, temperature, dT/dt, channel values x[c][i], whether kept.
+  void Row(std::size_t q, double t, double temp, double dtdt,
+           const std::vector<std::span<const double>>& x, std::size_t i, bool keep) {
+    if (q == 0) t0_ = t;
+    while (span_ < spans_.size() && q >= spans_[span_].end_row) NextSpan();
+    if (span_ == spans_.size() || q < spans_[span_].begin_row || !keep) return;
+    if (cnt_ > 0 &&
+        (t - t_start_ >= o_.window_s || std::abs(temp - temp_start_) >= o_.max_window_c))
+      Close();
+    if (cnt_ == 0) {
+      t_start_ = t;
+      temp_start_ = temp;
+      if (!(t - block_start_ < o_.cv_block_s)) {
+        block_ = next_block_++;
+        block_start_ = t;
+      }
+      st_ = stemp_ = sd_ = 0;
+      std::fill(sum_.begin(), sum_.end(), 0.0);
+    }
+    st_ += t;
+    stemp_ += temp;
+    sd_ += dtdt;
+    for (std::size_t c = 0; c < sum_.size(); ++c) {
+      sum_[c] += x[c][i];
+      x_[c].push_back(x[c][i]);
+    }
+    cnt_ += 1;
+    tmin_ = std::isfinite(tmin_) ? std::min(tmin_, temp) : temp;
+    tmax_ = std::isfinite(tmax_) ? std::max(tmax_, temp) : temp;
+  }
+
+  void Finish(std::size_t rows, int* next_segment, int* next_block, std::vector<FitData>* out) {
+    while (span_ < spans_.size()) NextSpan();
+    *next_segment = seg0_ + static_cast<int>(spans_.size());
+    *next_block = next_block_;
+    out->resize(out_.size());
+    for (std::size_t c = 0; c < out_.size(); ++c) {
+      FitData& f = (*out)[c];
+      f.Append(out_[c]);
+      if (rows > 0)
+        f.start_time_s = std::isfinite(f.start_time_s) ? std::min(f.start_time_s, t0_) : t0_;
+      if (std::isfinite(tmin_))
+        f.temp_min_c = std::isfinite(f.temp_min_c) ? std::min(f.temp_min_c, tmin_) : tmin_;
+      if (std::isfinite(tmax_))
+        f.temp_max_c = std::isfinite(f.temp_max_c) ? std::max(f.temp_max_c, tmax_) : tmax_;
+    }
+  }
+
+ private:
+  void NextSpan() {
+    if (cnt_ > 0) Close();
+    ++span_;
+    block_start_ = kNaN;
+    block_ = -1;
+  }
+
+  // The window's observation per channel; the within-window variance about the mean.
+  void Close() {
+    const int seg = seg0_ + static_cast<int>(span_);
+    for (std::size_t c = 0; c < sum_.size(); ++c) {
+      const double mean = sum_[c] / cnt_;
+      double v = 0;
+      for (double xv : x_[c]) {
+        const double e = xv - mean;
+        v += e * e;
+      }
+      out_[c].Push(st_ / cnt_, stemp_ / cnt_, sd_ / cnt_, mean, cnt_, v / cnt_, seg, block_,
+                   spans_[span_].branch);
+      x_[c].clear();
+    }
+    cnt_ = 0;
+  }
+
+  const std::vector<RowSpan>& spans_;
+  ReductionOptions o_;
+  int seg0_, next_block_, block_ = -1;
+  std::size_t span_ = 0;
+  std::vector<FitData> out_;
+  std::vector<double> sum_;
+  std::vector<std::vector<double>> x_;  // the window's kept values per channel
+  double t0_ = kNaN, block_start_ = kNaN, t_start_ = 0, temp_start_ = 0;
+  double st_ = 0, stemp_ = 0, sd_ = 0, cnt_ = 0;
+  double tmin_ = kNaN, tmax_ = kNaN;
+};
+
+MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSpan> spans,
+                                             std::size_t motion_channels, std::size_t fit_channels,
+                                             const MotionOptions& motion,
+                                             const ReductionOptions& reduction,
+                                             int first_segment_id, int first_block_id)
+    : rows_(rows),
+      spans_(std::move(spans)),
+      nm_(motion_channels),
+      nf_(fit_channels),
+      motion_options_(motion),
+      reduction_(reduction),
+      first_segment_id_(first_segment_id),
+      first_block_id_(first_block_id),
+      wx_(motion_channels),
+      rx_(fit_channels),
+      dev_(motion_channels),
+      scratch_(std::make_unique<Scratch>()) {
+  std::string why;
+  if (!motion.IsValid(&why)) throw std::invalid_argument("MotionOptions: " + why);
+  if (!reduction.IsValid(&why)) throw std::invalid_argument("ReductionOptions: " + why);
+  std::size_t prev_end = 0;
+  for (const RowSpan& sp : spans_) {
+    if (sp.begin_row > sp.end_row || sp.end_row > rows_)
+      throw std::invalid_argument("MotionReductionStream: span outside the rows");
+    if (sp.begin_row < prev_end)
+      throw std::invalid_argument("MotionReductionStream: spans not sorted and disjoint");
+    prev_end = sp.end_row;
+    summary_.rows_checked += sp.end_row - sp.begin_row;
+  }
+  summary_.flagged_per_channel.assign(nm_, 0);
+  summary_.robust_sigma.assign(nm_, 0.0);
+  if (motion.enabled && nm_ > 0 && summary_.rows_checked > 0) passes_ = 3;
+  scratch_->window.resize(nm_);
+  hist_.assign(passes_ == 3 ? nm_ : 0, std::vector<std::uint64_t>(kBins, 0));
+  high_.assign(nm_, 0);
+  below_.assign(nm_, 0);
+  threshold_.assign(nm_, std::numeric_limits<float>::quiet_NaN());
+  if (ReductionPass())
+    reducer_ =
+        std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);
+}
+
+MotionReductionStream::~MotionReductionStream() = default;
+
+void MotionReductionStream::Add(const FitRowsChunk& chunk) {
+  const std::size_t n = chunk.time_s.size();
+  if (pass_ >= passes_)
+    throw std::invalid_argument("MotionReductionStream: rows after the last pass");
+  if (chunk.first_row != next_row_ || n > rows_ - next_row_)
+    throw std::invalid_argument("MotionReductionStream: rows out of order or more than announced");
+  const bool reduce = ReductionPass();
+  bool sizes = chunk.motion.size() == (passes_ == 3 ? nm_ : chunk.motion.size());
+  for (const auto& m : chunk.motion) sizes = sizes && m.size() == n;
+  if (reduce) {
+    sizes = sizes && chunk.temp_c.size() == n && chunk.dtdt_c_per_s.size() == n &&
+            chunk.channels.size() == nf_;
+    for (const auto& c : chunk.channels) sizes = sizes && c.size() == n;
+  }
+  if (!sizes) throw std::invalid_argument("MotionReductionStream: arrays of different lengths");
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t q = next_row_ + k;
+    if (passes_ == 1) {
+      reducer_->Row(q, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k,
+                    true);
+      continue;
+    }
+    AddMotionRow(chunk, k);
+  }
+  next_row_ += n;
+}
+
+void MotionReductionStream::AddMotionRow(const FitRowsChunk& chunk, std::size_t k) {
+  const std::size_t q = next_row_ + k;
+  const double t = chunk.time_s[k];
+  const bool reduce = ReductionPass();
+  while (span_ < spans_.size() && q >= spans_[span_].end_row) ++span_;
+  if (span_ == spans_.size() || q < spans_[span_].begin_row) {  // not checked, not reduced
+    if (reduce)
+      reducer_->Row(q, t, chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k, true);
+    return;
+  }
+  // RejectMotion's windows: from a row to the last one less than window_s after it, in a span.
+  if (!wt_.empty() && !(t - wt_.front() < motion_options_.window_s)) CloseWindow();
+  if (wt_.empty()) window_first_ = q;
+  wt_.push_back(t);
+  for (std::size_t m = 0; m < nm_; ++m) wx_[m].push_back(chunk.motion[m][k]);
+  if (reduce) {
+    rtemp_.push_back(chunk.temp_c[k]);
+    rdtdt_.push_back(chunk.dtdt_c_per_s[k]);
+    for (std::size_t c = 0; c < nf_; ++c) rx_[c].push_back(chunk.channels[c][k]);
+  }
+  if (q + 1 == spans_[span_].end_row) CloseWindow();
+}
+
+void MotionReductionStream::CloseWindow() {
+  const std::size_t n = wt_.size();
+  ParallelFor(nm_, DefaultThreads(), [&](std::size_t m) {
+    std::vector<float>& dev = dev_[m];
+    dev.resize(n);
+    detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
+    if (pass_ == 0)
+      for (float d : dev) ++hist_[m][Bits(d) >> 16];
+    else if (pass_ == 1)
+      for (float d : dev)
+        if ((Bits(d) >> 16) == high_[m]) ++hist_[m][Bits(d) & 0xffffu];
+  });
+  if (ReductionPass()) {
+    std::vector<std::uint8_t> flags(n, 0);
+    for (std::size_t m = 0; m < nm_; ++m) {
+      if (std::isnan(threshold_[m])) continue;
+      for (std::size_t i = 0; i < n; ++i)
+        if (dev_[m][i] > threshold_[m]) {
+          ++summary_.flagged_per_channel[m];
+          flags[i] = 1;
+        }
+    }
+    Forward(flags);
+  }
+  wt_.clear();
+  for (auto& x : wx_) x.clear();
+}
+
+// The window's rows to the reduction, the flagged ones left out.
+void MotionReductionStream::Forward(const std::vector<std::uint8_t>& flags) {
+  std::vector<std::span<const double>> x(rx_.begin(), rx_.end());
+  for (std::size_t i = 0; i < wt_.size(); ++i) {
+    summary_.rows_rejected += flags[i];
+    reducer_->Row(window_first_ + i, wt_[i], rtemp_[i], rdtdt_[i], x, i, flags[i] == 0);
+  }
+  rtemp_.clear();
+  rdtdt_.clear();
+  for (auto& c : rx_) c.clear();
+}
+
+void MotionReductionStream::EndPass() {
+  if (pass_ >= passes_ || next_row_ != rows_)
+    throw std::invalid_argument("MotionReductionStream: a pass ended before its last row");
+  const std::uint64_t k = summary_.rows_checked / 2;  // SpanMedian's rank
+  if (passes_ == 3 && pass_ == 0) {
+    for (std::size_t m = 0; m < nm_; ++m) {
+      const auto [bin, below] = BinOfRank(hist_[m], k);
+      high_[m] = bin;
+      below_[m] = below;
+      std::fill(hist_[m].begin(), hist_[m].end(), 0);
+    }
+  } else if (passes_ == 3 && pass_ == 1) {
+    for (std::size_t m = 0; m < nm_; ++m) {
+      const std::uint32_t low = BinOfRank(hist_[m], k - below_[m]).first;
+      const double sigma = kMadToSigma * static_cast<double>(FromBits((high_[m] << 16) | low));
+      summary_.robust_sigma[m] = sigma;
+      if (sigma > 0)  // a noiseless channel cannot tell motion from signal
+        threshold_[m] = static_cast<float>(motion_options_.threshold_sigma * sigma);
+    }
+    hist_.clear();
+    hist_.shrink_to_fit();
+  }
+  ++pass_;
+  next_row_ = 0;
+  span_ = 0;
+  if (pass_ == passes_ - 1 && !reducer_)
+    reducer_ =
+        std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);
+}
+
+void MotionReductionStream::Finish(int* next_segment_id, int* next_block_id,
+                                   std::vector<FitData>* out) {
+  if (pass_ != passes_)
+    throw std::invalid_argument("MotionReductionStream: Finish before the last pass ended");
+  reducer_->Finish(rows_, next_segment_id, next_block_id, out);
+}
+
+}  // namespace thermocal::models
