@@ -26,6 +26,7 @@
 #include "enum_option.h"
 #include "fit_pipeline.h"
 #include "fit_prior.h"
+#include "fit_stream.h"
 #include "lag_io.h"
 #include "log_options.h"
 #include "model_io.h"
@@ -226,10 +227,37 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Reads the logs with `read` and fits them.
+// Streamed (fit_stream.h) when the one log is a regular text file and nothing asked for needs
+// the whole log (the triad, the rate-table gyro scale, the lag-predicted temperature); FitLogs
+// may still find that it does (a turned unit): WholeLogNeeded.
+bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
+  std::error_code ec;
+  return a.logs.size() == 1 && std::filesystem::is_regular_file(a.logs.front(), ec) &&
+         !chamber::DetectFlightLogFile(a.logs.front()) &&
+         !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
+         o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
+}
+
+// Reads the logs with `read` and fits them: one regular file streamed when it can be (else, or
+// when it turns out it cannot, read whole).
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
+  if (StreamsFit(a, o)) {
+    try {
+      progress.Step("fitting {} as it is read (streamed passes)", a.logs.front());
+      chamber::ChamberLog read_log;
+      FitPipelineResult r = FitFileStreamed(
+          a.logs.front(), read, o, CommandLine(a),
+          [&](const std::string& s) { progress.Step("{}", s); }, &read_log);
+      PrintReadNotes(read_log, global);
+      return r;
+    } catch (const chamber::UnlistedGapsError& e) {
+      progress.Step("{}; reading the log whole", e.what());
+    } catch (const WholeLogNeeded& e) {
+      progress.Step("not streamed: {}; reading the log whole", e.what());
+    }
+  }
   const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
   std::vector<chamber::ChamberLog> logs;
   logs.reserve(a.logs.size());

@@ -332,6 +332,7 @@ struct ModelWindow {
 // (chamber::ChooseDerivativeWindow on its typical ramp rate), with a note per log.
 ModelWindow ChooseModelWindow(const std::vector<const chamber::ChamberLog*>& logs,
                               const std::vector<TemperatureSignal>& signals,
+                              const std::vector<StreamedRows*>& streamed,
                               const FitPipelineOptions& options, const Say& say,
                               std::vector<std::string>* window_notes) {
   ModelWindow w;
@@ -341,8 +342,11 @@ ModelWindow ChooseModelWindow(const std::vector<const chamber::ChamberLog*>& log
   w.window_s = 0;
   for (std::size_t li = 0; li < logs.size(); ++li) {
     w.segmentations[li] = SegmentSignal(*logs[li], signals[li], options, say);
-    const chamber::WindowChoice choice = chamber::ChooseDerivativeWindow(
-        signals[li].time(), signals[li].values(), chamber::TypicalRampRate(*w.segmentations[li]));
+    const double rate = chamber::TypicalRampRate(*w.segmentations[li]);
+    const chamber::WindowChoice choice =
+        streamed[li]
+            ? streamed[li]->ChooseWindow(signals[li].column(), rate)
+            : chamber::ChooseDerivativeWindow(signals[li].time(), signals[li].values(), rate);
     w.window_s = std::max(w.window_s, choice.window_s);
     window_notes->push_back(fmt::format("{}: dT/dt window {:.0f} s: {}", logs[li]->report.path,
                                         choice.window_s, choice.reason));
@@ -397,46 +401,108 @@ LogSpans SpansOf(const chamber::Segmentation& seg, const std::optional<RowRanges
 // What one log adds to the fit: its segments in the segment table, motion rejection over every
 // gyro/accelerometer column present, its reduced observations appended to each channel's, and
 // its provenance record. Returns its report.
-FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
-                       const std::vector<chamber::Column>& channels, const ModelInputs& in,
-                       const chamber::Segmentation& seg, const LogSpans& spans,
-                       const FitPipelineOptions& options, const Say& say,
-                       PooledObservations* pooled, ModelFile* mf) {
+// The segment table entries of a log's spans (before its observations are reduced).
+void AddSegments(std::size_t li, const chamber::Segmentation& seg, const LogSpans& spans,
+                 PooledObservations* pooled) {
   for (std::size_t i = 0; i < spans.spans.size(); ++i) {
     const chamber::Segment& sg = seg.segments[spans.segment[i]];
     pooled->segment_table.push_back({li, spans.segment[i], sg.kind, 0, 0.0});
   }
-  std::vector<std::span<const double>> all_channels;
-  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
-    if (log.Has(chamber::SensorChannel(i)))
-      all_channels.emplace_back(log[chamber::SensorChannel(i)]);
-  std::vector<uint8_t> keep;
+}
+
+// A log's reduced observations `part` appended to each channel's, its provenance record and its
+// report. `rows`: the log's rows (of the file, for a streamed log).
+FitLogReport AddObservations(const chamber::ChamberLog& log, std::size_t rows,
+                             const chamber::Segmentation& seg, const LogSpans& spans,
+                             const models::MotionSummary& motion,
+                             const std::vector<models::FitData>& part, const Say& say,
+                             PooledObservations* pooled, ModelFile* mf) {
   FitLogReport rep;
   rep.path = log.report.path;
-  rep.rows = log.rows();
+  rep.rows = rows;
   rep.segments = seg.segments.size();
-  rep.motion = models::RejectMotion(log.time(), all_channels, spans.spans, options.motion, &keep);
+  rep.motion = motion;
   rep.rows_rejected_motion = rep.motion.rows_rejected;
-  std::vector<std::span<const double>> fit_channels;
-  for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
-  std::vector<models::FitData> part;
-  models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans.spans, keep,
-                     options.reduction, &pooled->next_segment, &pooled->next_block, &part);
-  if (!channels.empty()) pooled->records.push_back(pooled->data[0].size());
-  for (std::size_t c = 0; c < channels.size(); ++c) pooled->data[c].Append(part[c]);
+  if (!pooled->data.empty()) pooled->records.push_back(pooled->data[0].size());
+  for (std::size_t c = 0; c < pooled->data.size(); ++c) pooled->data[c].Append(part[c]);
   InputProvenance ip;
   ip.path = log.report.path;
   ip.sha256 = log.report.sha256;
-  ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : log.rows();
+  ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : rows;
   ip.lines_skipped = log.report.lines_skipped;
   ip.rows_rejected_motion = rep.rows_rejected_motion;
   ip.rows_used = spans.rows - rep.rows_rejected_motion;
-  ip.rows_other_orientation = log.rows() - spans.rows;
+  ip.rows_other_orientation = rows - spans.rows;
   mf->provenance.inputs.push_back(ip);
   say(fmt::format("log {}: {} segments, {} rows rejected as motion, {} observations per channel",
                   log.report.path, rep.segments, rep.rows_rejected_motion,
                   part.empty() ? 0 : part[0].size()));
   return rep;
+}
+
+FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
+                       const std::vector<chamber::Column>& channels, const ModelInputs& in,
+                       const chamber::Segmentation& seg, const LogSpans& spans,
+                       const FitPipelineOptions& options, const Say& say,
+                       PooledObservations* pooled, ModelFile* mf) {
+  AddSegments(li, seg, spans, pooled);
+  std::vector<std::span<const double>> all_channels;
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+    if (log.Has(chamber::SensorChannel(i)))
+      all_channels.emplace_back(log[chamber::SensorChannel(i)]);
+  std::vector<uint8_t> keep;
+  const models::MotionSummary motion =
+      models::RejectMotion(log.time(), all_channels, spans.spans, options.motion, &keep);
+  std::vector<std::span<const double>> fit_channels;
+  for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
+  std::vector<models::FitData> part;
+  models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans.spans, keep,
+                     options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+  return AddObservations(log, log.rows(), seg, spans, motion, part, say, pooled, mf);
+}
+
+// The same for a streamed log (StreamedRows: its segments mapped to its rows).
+FitLogReport ReduceStreamedLog(const chamber::ChamberLog& decimated, StreamedRows& rows,
+                               std::size_t li, const std::vector<chamber::Column>& channels,
+                               chamber::Column temperature, double window_s,
+                               const chamber::Segmentation& seg, const LogSpans& spans,
+                               const FitPipelineOptions& options, const Say& say,
+                               PooledObservations* pooled, ModelFile* mf) {
+  AddSegments(li, seg, spans, pooled);
+  say(fmt::format("log {}: {} rows: motion rejection and reduction as the rows stream past",
+                  decimated.report.path, rows.rows()));
+  std::vector<models::FitData> part;
+  const models::MotionSummary motion = rows.Reduce(
+      temperature, window_s, options.segmentation.derivative_poly_order, channels, spans.spans,
+      options.motion, options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+  return AddObservations(decimated, rows.rows(), seg, spans, motion, part, say, pooled, mf);
+}
+
+// A segmentation of a streamed log's decimated form on the log's rows (the segments cover every
+// decimated row once, in order, so they cover every row once).
+void MapToRows(const StreamedRows& rows, chamber::Segmentation* seg) {
+  seg->smoothed = chamber::SmoothedSignal{};  // of the decimated rows: not the model's
+  for (chamber::Segment& s : seg->segments) {
+    s.begin_row = rows.FirstRow(s.begin_row);
+    s.end_row = rows.FirstRow(s.end_row);
+  }
+}
+
+// What a streamed log cannot be fitted with (WholeLogNeeded); before and after the positions.
+void RequireStreamable(const FitPipelineOptions& o, TemperatureSource source) {
+  if (source == TemperatureSource::kLag)
+    throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
+  if (o.orientation == OrientationPolicy::kTriad)
+    throw WholeLogNeeded("the accelerometer triad (--orientation triad)");
+  if (!o.gyro_rate.table_rates_dps.empty())
+    throw WholeLogNeeded("the gyro scale from rate-table steps (--rate-table-dps)");
+}
+
+void RequireStreamable(const std::vector<StreamedRows*>& streamed,
+                       const std::vector<chamber::PositionAnalysis>& positions) {
+  for (std::size_t li = 0; li < streamed.size(); ++li)
+    if (streamed[li] && positions[li].ChangesOrientation())
+      throw WholeLogNeeded("the unit changes orientation: " + positions[li].Summary());
 }
 
 // The structure lag: one for the unit, searched over all channels together (before the channels'
@@ -588,7 +654,8 @@ void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs, Temperat
 
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
                           const FitPipelineOptions& options, const std::string& command_line,
-                          const std::function<void(const std::string&)>& progress) {
+                          const std::function<void(const std::string&)>& progress,
+                          const std::vector<StreamedRows*>& streamed_in) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   if (logs.empty()) throw std::invalid_argument("FitLogs: no log");
@@ -597,6 +664,11 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   };
   const TemperatureSource source = ResolveSource(logs, options);
   std::vector<chamber::Column> channels = ResolveChannels(logs, options);
+  std::vector<StreamedRows*> streamed = streamed_in;
+  streamed.resize(logs.size(), nullptr);
+  const bool any_streamed =
+      std::any_of(streamed.begin(), streamed.end(), [](auto* s) { return s; });
+  if (any_streamed) RequireStreamable(options, source);
   const auto fitted = [&](chamber::Column c) {
     return std::find(channels.begin(), channels.end(), c) != channels.end();
   };
@@ -607,6 +679,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   FitPipelineResult result;
   ModelFile& mf = result.model;
   result.positions = FindAllPositions(logs, options, source, say);
+  if (any_streamed) RequireStreamable(streamed, result.positions);
   const OrientationChoice orientation =
       ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
@@ -625,7 +698,8 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   mf.gyro_g_note = std::move(gyro_g.note);
 
   const std::vector<TemperatureSignal> signals = TemperatureSignals(logs, options, source);
-  ModelWindow window = ChooseModelWindow(logs, signals, options, say, &result.window_notes);
+  ModelWindow window =
+      ChooseModelWindow(logs, signals, streamed, options, say, &result.window_notes);
   mf.derivative_window_s = window.window_s;
   PooledObservations pooled;
   pooled.data.resize(channels.size());
@@ -635,6 +709,13 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     chamber::Segmentation seg =
         pre ? std::move(*pre) : SegmentSignal(log, signals[li], options, say);
     pre.reset();
+    if (streamed[li]) {
+      MapToRows(*streamed[li], &seg);
+      result.logs.push_back(
+          ReduceStreamedLog(log, *streamed[li], li, channels, signals[li].column(), window.window_s,
+                            seg, SpansOf(seg, std::nullopt), options, say, &pooled, &mf));
+      continue;
+    }
     const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);
     const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
     // With G: the gyro channels' offsets are fitted on ω − C(n) (gyro_g_pipeline.h).

@@ -28,6 +28,7 @@
 
 #include <functional>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -39,8 +40,10 @@
 #include "gyro_rate_pipeline.h"
 #include "model_io.h"
 #include "prior_io.h"
+#include "thermal_models/motion.h"
 #include "thermal_models/offset_fit.h"
 #include "thermal_models/population_prior.h"
+#include "thermal_models/reduction.h"
 #include "thermal_models/structure_lag.h"
 #include "triad_pipeline.h"
 
@@ -107,12 +110,47 @@ struct FitPipelineResult {
   std::vector<std::string> window_notes;  ///< per log, with auto_model_window: the window chosen
 };
 
+/// A log read in streamed passes rather than whole (issue 14, fit_stream.h). FitLogs is given its
+/// decimated form (one row per block of consecutive rows: the block means), on which it finds the
+/// static positions and the segments (their rows mapped back through FirstRow), and asks this for
+/// what needs every row: the window statistics of the model's dT/dt and the motion rejection and
+/// reduction (their results those of the whole-log path for the same segments, bit for bit).
+class StreamedRows {
+ public:
+  virtual ~StreamedRows() = default;
+  virtual std::size_t rows() const = 0;
+  /// The first row of decimated row i, for i up to the decimated rows (then rows()).
+  virtual std::size_t FirstRow(std::size_t decimated_row) const = 0;
+  /// chamber::ChooseDerivativeWindow on the rows of `temperature`.
+  virtual chamber::WindowChoice ChooseWindow(chamber::Column temperature,
+                                             double ramp_rate_c_per_s) = 0;
+  /// models::RejectMotion over every gyro/accelerometer column present and models::ReduceRows of
+  /// `channels` over `spans`, the model's T and dT/dt smoothed from `temperature` with
+  /// (window_s, poly_order) and the log's breaks; out[c] per channel.
+  virtual models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
+                                       const std::vector<chamber::Column>& channels,
+                                       const std::vector<models::RowSpan>& spans,
+                                       const models::MotionOptions& motion,
+                                       const models::ReductionOptions& reduction, int* next_segment,
+                                       int* next_block, std::vector<models::FitData>* out) = 0;
+};
+
+/// Thrown by FitLogs for a streamed log that needs the whole-log path (a turned unit, the triad,
+/// the gyro scale from rate-table steps, the lag-predicted temperature): the caller reads it whole.
+class WholeLogNeeded : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// Throws chamber::InputError (missing columns, a change of orientation under kSingle, or under
 /// kAuto when the triad is refused),
 /// models::FitError (refusals, with the channel name prepended) or std::invalid_argument
-/// (options).
+/// (options). `streamed`: empty, or per log null (the log is whole) or its rows (the log given is
+/// then its decimated form; see StreamedRows); throws WholeLogNeeded when such a log cannot be
+/// fitted streamed.
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
                           const FitPipelineOptions& options, const std::string& command_line,
-                          const std::function<void(const std::string&)>& progress = {});
+                          const std::function<void(const std::string&)>& progress = {},
+                          const std::vector<StreamedRows*>& streamed = {});
 
 }  // namespace thermocal::cli

@@ -276,37 +276,51 @@ std::vector<std::size_t> BreakRows(const ReadReport& report, std::size_t n) {
   return rows;
 }
 
-WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<const double> temp_c,
-                                    double ramp_rate_c_per_s,
-                                    std::span<const double> candidates_s) {
+WindowStats::WindowStats(std::size_t rows)
+    : rows_(rows), stride_(std::max<std::size_t>(1, rows >> 18)) {
+  dt_.reserve(rows / stride_ + 1);
+  d2_.reserve(rows / stride_ + 1);
+}
+
+void WindowStats::Add(std::span<const double> time_s, std::span<const double> temp_c) {
   if (time_s.size() != temp_c.size())
     throw std::invalid_argument("ChooseDerivativeWindow: arrays of different lengths");
+  if (time_s.size() > rows_ - seen_)
+    throw std::invalid_argument("WindowStats: more rows than the " + std::to_string(rows_) +
+                                " announced");
+  // The medians from at most ~2^18 evenly spread samples (memory stays small on long logs); the
+  // step from every sample.
+  for (std::size_t k = 0; k < time_s.size(); ++k, ++seen_) {
+    const std::size_t i = seen_;
+    const double t = time_s[k], y = temp_c[k];
+    if (i >= 1) {
+      const double d = std::abs(y - y1_);
+      if (d > 1e-9) q_ = std::min(q_, d);
+      if (i % stride_ == 0) {
+        dt_.push_back(t - t1_);
+        if (i >= 2) d2_.push_back(std::abs(y - 2 * y1_ + y2_));
+      }
+    }
+    y2_ = y1_;
+    y1_ = y;
+    t1_ = t;
+  }
+}
+
+WindowChoice WindowStats::Choose(double ramp_rate_c_per_s, std::span<const double> candidates_s) {
   if (candidates_s.empty()) throw std::invalid_argument("ChooseDerivativeWindow: no candidates");
   WindowChoice c;
   c.window_s = candidates_s.back();
-  const std::size_t n = time_s.size();
-  if (n < 8 || !(ramp_rate_c_per_s > 0) || !std::isfinite(ramp_rate_c_per_s)) {
+  if (rows_ < 8 || !(ramp_rate_c_per_s > 0) || !std::isfinite(ramp_rate_c_per_s)) {
     c.reason = "too few samples or no ramp: the longest window";
     return c;
   }
-  // The medians from at most ~2^18 evenly spread samples (memory stays small on long logs); the
-  // step from every sample.
-  const std::size_t stride = std::max<std::size_t>(1, n >> 18);
-  std::vector<double> dt, d2;
-  dt.reserve(n / stride + 1);
-  d2.reserve(n / stride + 1);
-  double q = std::numeric_limits<double>::infinity();
-  for (std::size_t i = 1; i < n; ++i) {
-    const double d = std::abs(temp_c[i] - temp_c[i - 1]);
-    if (d > 1e-9) q = std::min(q, d);
-    if (i % stride) continue;
-    dt.push_back(time_s[i] - time_s[i - 1]);
-    if (i >= 2) d2.push_back(std::abs(temp_c[i] - 2 * temp_c[i - 1] + temp_c[i - 2]));
-  }
-  const double mdt = models::MedianInPlace(dt);
+  if (seen_ != rows_) throw std::invalid_argument("WindowStats: rows missing");
+  const double mdt = models::MedianInPlace(dt_);
   // kMadToSigma * median |second difference| (about zero: a smooth temperature's second
   // differences are zero) / sqrt(6), the second difference's noise gain.
-  const double sigma = models::kMadToSigma * models::MedianInPlace(d2) / std::sqrt(6.0);
+  const double sigma = models::kMadToSigma * models::MedianInPlace(d2_) / std::sqrt(6.0);
+  const double q = q_;
   c.quantisation_c = std::isfinite(q) ? q : 0.0;
   c.noise_c = sigma;
   c.rate_hz = mdt > 0 ? 1.0 / mdt : 0.0;
@@ -333,6 +347,17 @@ WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<co
       "{:.3g} degC, noise {:.3g} degC, {:.3g} Hz): the longest",
       candidates_s.back(), 60 * ramp_rate_c_per_s, c.quantisation_c, sigma, c.rate_hz);
   return c;
+}
+
+WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<const double> temp_c,
+                                    double ramp_rate_c_per_s,
+                                    std::span<const double> candidates_s) {
+  if (time_s.size() != temp_c.size())
+    throw std::invalid_argument("ChooseDerivativeWindow: arrays of different lengths");
+  if (candidates_s.empty()) throw std::invalid_argument("ChooseDerivativeWindow: no candidates");
+  WindowStats stats(time_s.size());
+  stats.Add(time_s, temp_c);
+  return stats.Choose(ramp_rate_c_per_s, candidates_s);
 }
 
 }  // namespace thermocal::chamber

@@ -32,6 +32,7 @@
 /// Units: values in X, time in seconds -> derivative in X per second.
 
 #include <cstddef>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -134,5 +135,25 @@ struct WindowChoice {
 WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<const double> temp_c,
                                     double ramp_rate_c_per_s,
                                     std::span<const double> candidates_s = kDerivativeWindowsS);
+
+/// ChooseDerivativeWindow of a temperature handed in pieces, in order (issue 14: a streamed fit):
+/// the same statistics (the medians from the same evenly spread rows: the stride depends on the
+/// length announced), so the same choice. Memory: at most ~2 x 2^18 doubles.
+class WindowStats {
+ public:
+  explicit WindowStats(std::size_t rows);
+  /// The next rows. Throws std::invalid_argument for mismatched sizes or more rows than announced.
+  void Add(std::span<const double> time_s, std::span<const double> temp_c);
+  /// After every row was added: ChooseDerivativeWindow's choice (once: the medians reorder the
+  /// statistics).
+  WindowChoice Choose(double ramp_rate_c_per_s,
+                      std::span<const double> candidates_s = kDerivativeWindowsS);
+
+ private:
+  std::size_t rows_, stride_, seen_ = 0;
+  double t1_ = 0, y1_ = 0, y2_ = 0;  // the last row's time and the last two temperatures
+  double q_ = std::numeric_limits<double>::infinity();
+  std::vector<double> dt_, d2_;
+};
 
 }  // namespace thermocal::chamber

@@ -1,0 +1,261 @@
+#include "fit_stream.h"
+
+#include <fmt/core.h>
+
+#include <algorithm>
+#include <span>
+#include <string_view>
+#include <utility>
+
+#include "chamber/input_error.h"
+#include "fit_prior.h"
+#include "thermal_models/motion_reduction_stream.h"
+
+namespace thermocal::cli {
+namespace {
+
+constexpr std::string_view kPasses = "fit reads it more than once";
+
+[[noreturn]] void Changed(const std::string& path) {
+  throw chamber::InputError(path,
+                            fmt::format("the file changed while it was being read ({})", kPasses));
+}
+
+// The columns of a chunk are the survey's.
+void CheckColumns(const chamber::ChamberLog& chunk, const LogSurvey& survey) {
+  for (int c = 0; c < chamber::kNumColumns; ++c)
+    if (chunk.columns[c].empty() != !survey.has[c]) Changed(survey.log.report.path);
+}
+
+// Pass 2: the block means of every column, the window statistics of the temperature columns.
+class Decimate : public chamber::RowConsumer {
+ public:
+  Decimate(const LogSurvey& survey, double block_s, chamber::ChamberLog* out,
+           std::vector<std::size_t>* first_row,
+           std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats)
+      : survey_(survey), block_s_(block_s), out_(out), first_row_(first_row), stats_(stats) {
+    for (int c = 0; c < chamber::kNumColumns; ++c)
+      if (survey.has[c]) present_.push_back(c);
+  }
+
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    CheckColumns(chunk, survey_);
+    if (first_row + chunk.rows() > survey_.rows()) Changed(survey_.log.report.path);
+    const std::vector<double>& t = chunk.time();
+    for (std::size_t k = 0; k < t.size(); ++k) {
+      const std::size_t q = first_row + k;
+      const bool at_break = next_break_ < survey_.breaks.size() && survey_.breaks[next_break_] == q;
+      if (at_break) ++next_break_;
+      if (n_ == 0 || at_break || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
+      for (std::size_t i = 0; i < present_.size(); ++i)
+        sum_[i] += chunk.columns[present_[i]][k] - ref_[i];
+      ++n_;
+    }
+    for (chamber::Column c : chamber::kTemperatureColumns)
+      if (auto& s = (*stats_)[static_cast<int>(c)]) s->Add(t, chunk[c]);
+  }
+
+  void Finish() { Flush(); }
+
+ private:
+  void Start(const chamber::ChamberLog& chunk, std::size_t k, std::size_t q) {
+    Flush();
+    first_row_->push_back(q);
+    t_first_ = chunk.time()[k];
+    ref_.resize(present_.size());
+    sum_.assign(present_.size(), 0.0);
+    for (std::size_t i = 0; i < present_.size(); ++i) ref_[i] = chunk.columns[present_[i]][k];
+  }
+
+  void Flush() {
+    if (n_ == 0) return;
+    const double n = static_cast<double>(n_);
+    for (std::size_t i = 0; i < present_.size(); ++i)
+      out_->columns[present_[i]].push_back(n_ == 1 ? ref_[i] : ref_[i] + sum_[i] / n);
+    n_ = 0;
+  }
+
+  const LogSurvey& survey_;
+  double block_s_;
+  chamber::ChamberLog* out_;
+  std::vector<std::size_t>* first_row_;
+  std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats_;
+  std::vector<int> present_;
+  std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
+  std::size_t n_ = 0, next_break_ = 0;
+  double t_first_ = 0.0;
+};
+
+// The motion channels of a log: every gyro/accelerometer column present (FitLogs's order).
+std::vector<chamber::Column> MotionColumns(const LogSurvey& s) {
+  std::vector<chamber::Column> cols;
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+    if (s.Has(chamber::SensorChannel(i))) cols.push_back(chamber::SensorChannel(i));
+  return cols;
+}
+
+// A pass of motion rejection only: the time and the motion columns.
+class MotionPass : public chamber::RowConsumer {
+ public:
+  MotionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
+             const LogSurvey& survey)
+      : stream_(stream), motion_(motion), survey_(survey) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    CheckColumns(chunk, survey_);
+    models::FitRowsChunk c;
+    c.time_s = chunk.time();
+    for (chamber::Column m : motion_) c.motion.emplace_back(chunk[m]);
+    c.first_row = first_row;
+    stream_.Add(c);
+  }
+
+ private:
+  models::MotionReductionStream& stream_;
+  const std::vector<chamber::Column>& motion_;
+  const LogSurvey& survey_;
+};
+
+// The reduction pass: the temperature smoothed (SmoothDerivativeStream), the rows held until
+// their smoothed values are out, then handed on.
+class ReductionPass : public chamber::RowConsumer {
+ public:
+  ReductionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
+                const std::vector<chamber::Column>& channels, chamber::Column temperature,
+                const chamber::DerivativeOptions& d, const LogSurvey& survey)
+      : stream_(stream),
+        motion_(motion),
+        channels_(channels),
+        temperature_(temperature),
+        survey_(survey),
+        smoother_(survey.rows(), d),
+        pending_(motion.size()) {}
+
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    CheckColumns(chunk, survey_);
+    if (first_row != added_) Changed(survey_.log.report.path);
+    added_ += chunk.rows();
+    smoother_.Add(chunk.time(), chunk[temperature_]);
+    time_.insert(time_.end(), chunk.time().begin(), chunk.time().end());
+    for (std::size_t m = 0; m < motion_.size(); ++m)
+      pending_[m].insert(pending_[m].end(), chunk[motion_[m]].begin(), chunk[motion_[m]].end());
+    Process();
+  }
+
+  /// After the read: the last rows.
+  void Finish() {
+    Process();
+    if (!time_.empty() || added_ != survey_.rows()) Changed(survey_.log.report.path);
+  }
+
+ private:
+  void Process() {
+    const std::size_t ready = std::min(time_.size(), smoother_.available());
+    if (ready == 0) return;
+    smoother_.Take(ready, &smoothed_);
+    models::FitRowsChunk c;
+    c.first_row = done_;
+    c.time_s = std::span<const double>(time_).first(ready);
+    for (const auto& p : pending_) c.motion.emplace_back(std::span<const double>(p).first(ready));
+    c.temp_c = smoothed_.value;
+    c.dtdt_c_per_s = smoothed_.derivative;
+    for (chamber::Column ch : channels_) {
+      const auto at = std::find(motion_.begin(), motion_.end(), ch) - motion_.begin();
+      c.channels.push_back(c.motion[static_cast<std::size_t>(at)]);
+    }
+    stream_.Add(c);
+    done_ += ready;
+    const auto n = static_cast<std::ptrdiff_t>(ready);
+    time_.erase(time_.begin(), time_.begin() + n);
+    for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
+  }
+
+  models::MotionReductionStream& stream_;
+  const std::vector<chamber::Column>& motion_;
+  const std::vector<chamber::Column>& channels_;
+  chamber::Column temperature_;
+  const LogSurvey& survey_;
+  chamber::SmoothDerivativeStream smoother_;
+  std::vector<double> time_;                  // rows read, not yet handed on
+  std::vector<std::vector<double>> pending_;  // per motion column, the same rows
+  chamber::SmoothedSignal smoothed_;
+  std::size_t added_ = 0, done_ = 0;
+};
+
+}  // namespace
+
+FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read, double block_s)
+    : path_(path), read_(read), survey_(SurveyLog(path, read)) {
+  decimated_.metadata = survey_.log.metadata;
+  decimated_.report = survey_.log.report;
+  for (chamber::Column c : chamber::kTemperatureColumns)
+    if (survey_.Has(c))
+      window_stats_[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>(rows());
+  Decimate decimate(survey_, block_s, &decimated_, &first_row_, &window_stats_);
+  StreamLogAgain(survey_, path_, read_, decimate, kPasses);
+  decimate.Finish();
+  // The gaps on the decimated rows: every break row begins a block.
+  for (chamber::TimeGap& g : decimated_.report.gaps) {
+    const auto it = std::lower_bound(first_row_.begin(), first_row_.end(), g.row);
+    g.row = static_cast<std::size_t>(it - first_row_.begin());
+  }
+  first_row_.push_back(rows());
+}
+
+FitFileRows::~FitFileRows() = default;
+
+std::size_t FitFileRows::FirstRow(std::size_t decimated_row) const {
+  return first_row_.at(decimated_row);
+}
+
+chamber::WindowChoice FitFileRows::ChooseWindow(chamber::Column temperature,
+                                                double ramp_rate_c_per_s) {
+  const auto& s = window_stats_[static_cast<int>(temperature)];
+  if (!s) throw std::invalid_argument("FitFileRows: no such temperature column");
+  return s->Choose(ramp_rate_c_per_s);
+}
+
+models::MotionSummary FitFileRows::Reduce(
+    chamber::Column temperature, double window_s, int poly_order,
+    const std::vector<chamber::Column>& channels, const std::vector<models::RowSpan>& spans,
+    const models::MotionOptions& motion, const models::ReductionOptions& reduction,
+    int* next_segment, int* next_block, std::vector<models::FitData>* out) {
+  const std::vector<chamber::Column> motion_cols = MotionColumns(survey_);
+  for (chamber::Column c : channels)
+    if (std::find(motion_cols.begin(), motion_cols.end(), c) == motion_cols.end())
+      throw std::invalid_argument("FitFileRows: a fitted channel the log does not have");
+  if (!survey_.Has(temperature))
+    throw std::invalid_argument("FitFileRows: no such temperature column");
+  models::MotionReductionStream stream(rows(), spans, motion_cols.size(), channels.size(), motion,
+                                       reduction, *next_segment, *next_block);
+  chamber::DerivativeOptions d;
+  d.window_s = window_s;
+  d.poly_order = poly_order;
+  d.break_rows = survey_.breaks;
+  while (stream.pass() < stream.passes()) {
+    if (stream.ReductionPass()) {
+      ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
+      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+      pass.Finish();
+    } else {
+      MotionPass pass(stream, motion_cols, survey_);
+      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+    }
+    stream.EndPass();
+  }
+  stream.Finish(next_segment, next_block, out);
+  return stream.motion();
+}
+
+FitPipelineResult FitFileStreamed(const std::string& path, const chamber::ReadOptions& read,
+                                  const FitPipelineOptions& options,
+                                  const std::string& command_line,
+                                  const std::function<void(const std::string&)>& progress,
+                                  chamber::ChamberLog* read_log) {
+  FitFileRows rows(path, read);
+  if (read_log) *read_log = rows.log();
+  const std::vector<const chamber::ChamberLog*> logs = {&rows.decimated()};
+  CheckLogsAgainstPrior(logs, options);
+  return FitLogs(logs, options, command_line, progress, {&rows});
+}
+
+}  // namespace thermocal::cli

@@ -1,0 +1,93 @@
+#pragma once
+/// \file fit_stream.h
+/// \brief `thermocal fit` of one regular file without holding its rows (issue 14): the log is read
+/// in streamed passes (log_passes.h) and FitLogs (fit_pipeline.h) is given its decimated form and
+/// a StreamedRows for the rest.
+///
+/// Passes over the file, each checking its SHA-256 and rows (StreamLogAgain):
+/// 1. the survey: the read report (gaps, so the break rows), the columns, the metadata;
+/// 2. the decimation: every column's mean over blocks of consecutive rows less than block_s
+///    (1 s) apart, never across a gap (a log sampled at 1 Hz or slower keeps one row per block:
+///    its decimated form is the log itself), and the window statistics of every temperature
+///    column (chamber::WindowStats: ChooseDerivativeWindow's, exactly). FitLogs finds the static
+///    positions and the segments on the decimated rows;
+/// 3.–5. motion rejection and reduction (models::MotionReductionStream: 3 passes with motion
+///    rejection, 1 without), the model's T and dT/dt smoothed in the last
+///    (chamber::SmoothDerivativeStream: the whole-log smoothing's doubles).
+///
+/// The same observations as the whole-log path for the same segments, bit for bit; the segments
+/// themselves come from the decimated rows, so their boundaries may move by up to a block (1 s)
+/// against the whole-log segmentation's (the knot of a broken-line fit to 1 s means instead of the
+/// samples), which moves a few rows per boundary between segments: docs/performance.md
+/// "Streaming" states the effect on the coefficients (tests/fit_stream_test.cc bounds it).
+///
+/// Memory: the decimated rows (about 80 bytes per second of log, whatever the sample rate), one
+/// motion window (300 s) and one smoothing half-window of rows, the observations.
+///
+/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
+/// (positions in several orientations: the triad, --orientation dominant), --orientation triad,
+/// --rate-table-dps, the lag-predicted temperature; nor several logs, pipes or standard input
+/// (cmd_fit.cc decides).
+
+#include <array>
+#include <cstddef>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "chamber/derivative.h"
+#include "chamber/log.h"
+#include "chamber/reader.h"
+#include "fit_pipeline.h"
+#include "log_passes.h"
+
+namespace thermocal::cli {
+
+/// The block length of the decimated form [s].
+inline constexpr double kFitDecimationS = 1.0;
+
+class FitFileRows : public StreamedRows {
+ public:
+  /// Passes 1 and 2 (throws chamber::InputError as chamber::StreamLog, and
+  /// chamber::UnlistedGapsError when the gaps cannot be listed from a streamed read).
+  FitFileRows(const std::string& path, const chamber::ReadOptions& read,
+              double block_s = kFitDecimationS);
+  ~FitFileRows() override;
+
+  /// The decimated form: the block means, the file's metadata and read report (its gaps' rows
+  /// those of the decimated rows).
+  const chamber::ChamberLog& decimated() const { return decimated_; }
+  /// The survey's log: metadata and report, no rows.
+  const chamber::ChamberLog& log() const { return survey_.log; }
+
+  std::size_t rows() const override { return survey_.rows(); }
+  std::size_t FirstRow(std::size_t decimated_row) const override;
+  chamber::WindowChoice ChooseWindow(chamber::Column temperature,
+                                     double ramp_rate_c_per_s) override;
+  models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
+                               const std::vector<chamber::Column>& channels,
+                               const std::vector<models::RowSpan>& spans,
+                               const models::MotionOptions& motion,
+                               const models::ReductionOptions& reduction, int* next_segment,
+                               int* next_block, std::vector<models::FitData>* out) override;
+
+ private:
+  std::string path_;
+  chamber::ReadOptions read_;
+  LogSurvey survey_;
+  chamber::ChamberLog decimated_;
+  std::vector<std::size_t> first_row_;  // per decimated row, then rows()
+  std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns> window_stats_;
+};
+
+/// FitLogs of the regular file `path` streamed (see the file comment); `read_log`, when given,
+/// receives the log without rows (metadata, report) for the read notes. Throws as FitLogs
+/// (WholeLogNeeded included) and FitFileRows.
+FitPipelineResult FitFileStreamed(const std::string& path, const chamber::ReadOptions& read,
+                                  const FitPipelineOptions& options,
+                                  const std::string& command_line,
+                                  const std::function<void(const std::string&)>& progress = {},
+                                  chamber::ChamberLog* read_log = nullptr);
+
+}  // namespace thermocal::cli
