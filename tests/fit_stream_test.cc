@@ -1,0 +1,303 @@
+// `thermocal fit` of a regular file streamed (src/fit_stream.h; issue 14 item 1) against the
+// whole-log path (FitLogs of the log read whole):
+// - the bundled 1 Hz sample: its decimated form is the log itself (one row per 1 s block), so the
+//   model is the same, every number to the bit, for chunks of any size;
+// - simulated 10 and 100 Hz runs with gaps and spikes (motion): the segments come from 1 s block
+//   means, so their boundaries may move by up to a block; the same terms and structure lag are
+//   chosen (or, in a near tie of the cross-validation scores, another) and every coefficient
+//   stays within 0.5 of its standard error of the whole-log one, the steady-state curve within 0.5
+//   of its sigma (measured: up to 0.33 here, 0.09 on the 24 h 100 Hz log; docs/performance.md);
+// - the CLI streams a regular file and reads a pipe whole, with the same model on the sample;
+// - a failing read leaves no model.json; a turned unit is fitted whole (WholeLogNeeded);
+// - the memory of a streamed fit does not grow with the rows (Release).
+#include <gtest/gtest.h>
+
+#include <fmt/core.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "chamber/input_error.h"
+#include "chamber/reader.h"
+#include "chamber/simulator.h"
+#include "chamber/writer.h"
+#include "cli_test_util.h"
+#include "fit_pipeline.h"
+#include "fit_stream.h"
+#include "memory_test_util.h"
+#include "model_io.h"
+#include "profile_test_util.h"
+
+namespace thermocal::cli {
+namespace {
+
+using thermocal::testing::PeakRss;
+using thermocal::testing::Slurp;
+using thermocal::testing::TempDir;
+
+const std::string kSource = THERMOCAL_SOURCE_DIR;
+const std::string kSample = kSource + "/data/sample/standard-1hz.csv";
+
+// model.json as JSON without what differs between two runs of the same fit (creation time).
+nlohmann::json ModelJson(const ModelFile& m, const TempDir& dir, const std::string& name) {
+  const std::string p = dir / name;
+  WriteModelFile(p, m);
+  nlohmann::json j = nlohmann::json::parse(Slurp(p));
+  j["provenance"].erase("created_utc");
+  return j;
+}
+
+FitPipelineResult FitWhole(const std::string& path, const FitPipelineOptions& o) {
+  const chamber::ChamberLog log = chamber::ReadLog(path, {});
+  return FitLogs({&log}, o, "fit");
+}
+
+TEST(FitStream, SampleGivesTheWholeLogModelBitForBit) {
+  const TempDir dir("fit-stream-sample");
+  FitPipelineOptions o;
+  o.auto_model_window = true;  // fit's default (--derivative-window-s auto)
+  const nlohmann::json whole = ModelJson(FitWhole(kSample, o).model, dir, "whole.json");
+  chamber::ReadOptions small;  // chunks of a few hundred rows on two threads
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small}) {
+    const FitPipelineResult r = FitFileStreamed(kSample, read, o, "fit");
+    EXPECT_EQ(ModelJson(r.model, dir, "streamed.json"), whole);
+    ASSERT_EQ(r.logs.size(), 1u);
+    EXPECT_EQ(r.logs[0].rows, 24601u);
+  }
+}
+
+// A simulated run at `rate_hz` with spikes on the gyro (motion) and a 90 s gap, written as CSV.
+std::string WriteSimulated(const TempDir& dir, double rate_hz, std::uint64_t seed) {
+  chamber::SensorDescription s;
+  s.name = "stream-imu";
+  s.thermal.case_tau_s = 120;
+  s.thermal.die_tau_s = 10;
+  s.sensor_thermometer.noise_c = 0.01;
+  s.sensor_thermometer.quantisation_c = 1.0 / 256;
+  chamber::ChannelSpec g;
+  g.reference_c = 25;
+  g.offset_coefficients = {2e-3, 8e-5, 1e-6, -1e-8};
+  g.rate_coefficients = {0.05};
+  g.noise_sigma = 1e-3;
+  g.spike_probability = 2e-5;
+  g.spike_amplitude_sigma = 40;
+  s.channels[0] = g;
+  chamber::ChannelSpec a;
+  a.reference_c = 25;
+  a.offset_coefficients = {9.80665 + 0.05, 1e-3, 1e-5, -5e-8};
+  a.noise_sigma = 5e-3;
+  s.channels[5] = a;
+  chamber::SimulationOptions so;
+  so.rate_hz = rate_hz;
+  so.seed = seed;
+  const chamber::Profile p = thermocal::testing::ProfileFromSteps(
+      25, {{10, 0}, {-10, 2.0}, {15, 0}, {60, 2.0}, {15, 0}, {25, 2.0}, {10, 0}});
+  chamber::ChamberLog log = chamber::Simulate(p, s, so).log;
+  // A gap of 90 s in the middle of the hot soak.
+  const std::size_t n = log.rows(), cut = n * 55 / 100,
+                    drop = static_cast<std::size_t>(90 * rate_hz);
+  for (auto& col : log.columns)
+    if (!col.empty())
+      col.erase(col.begin() + static_cast<std::ptrdiff_t>(cut),
+                col.begin() + static_cast<std::ptrdiff_t>(cut + drop));
+  const std::string path = dir / fmt::format("sim-{}hz.csv", rate_hz);
+  chamber::WriteCanonicalCsvFile(path, log, {});
+  return path;
+}
+
+// The cross-validation score of `terms` among a channel's candidates (NaN when not scored).
+double CvRms(const ChannelModel& c, const std::string& terms) {
+  for (const SelectionRecord& k : c.candidates)
+    if (k.terms.Label() == terms) return k.cv_rms;
+  return std::nan("");
+}
+
+// Per channel: with the same terms chosen, the steady-state curves over the calibrated range
+// agree within 0.5 standard deviations of the whole-log curve and every parameter within 0.5 of
+// its standard error; where the selection differs, it was a near tie (the two choices' scores
+// within 3 % on the whole-log path). The structure lag is the same.
+void ExpectCloseModels(const FitPipelineResult& streamed, const FitPipelineResult& whole,
+                       bool motion) {
+  ASSERT_EQ(streamed.model.channels.size(), whole.model.channels.size());
+  for (std::size_t c = 0; c < whole.model.channels.size(); ++c) {
+    const ChannelModel& sc = streamed.model.channels[c];
+    const ChannelModel& wc = whole.model.channels[c];
+    const models::OffsetModel &s = sc.model, &w = wc.model;
+    const std::string name(chamber::ColumnName(wc.channel));
+    EXPECT_EQ(sc.structure_tau_s, wc.structure_tau_s) << name;
+    const std::string ts = s.terms().Label(), tw = w.terms().Label();
+    if (ts != tw) {
+      const double a = CvRms(wc, ts), b = CvRms(wc, tw);
+      EXPECT_LT(std::abs(a - b), 0.03 * b) << name << ": " << ts << " vs " << tw;
+      continue;
+    }
+    double curve = 0, param = 0;
+    const double lo = w.scale().t_min_c, hi = w.scale().t_max_c;
+    for (int i = 0; i <= 50; ++i) {
+      const double t = lo + (hi - lo) * i / 50.0;
+      curve =
+          std::max(curve, std::abs(s.SteadyState(t) - w.SteadyState(t)) / w.SteadyStateStdDev(t));
+    }
+    for (std::size_t k = 0; k < w.parameters().size(); ++k) {
+      const int i = static_cast<int>(k);
+      param = std::max(
+          param, std::abs(s.parameters()[k] - w.parameters()[k]) / std::sqrt(w.covariance()(i, i)));
+    }
+    EXPECT_LT(curve, 0.5) << name << " (steady-state curve, in its sigmas)";
+    EXPECT_LT(param, 0.5) << name << " (parameters, in their standard errors)";
+  }
+  ASSERT_EQ(streamed.logs.size(), 1u);
+  EXPECT_EQ(streamed.logs[0].rows, whole.logs[0].rows);
+  EXPECT_EQ(streamed.logs[0].segments, whole.logs[0].segments);
+  if (!motion) return;
+  // Spikes are found on both paths; a few rows near a moved boundary may differ.
+  EXPECT_GT(whole.logs[0].rows_rejected_motion, 0u);
+  EXPECT_NEAR(static_cast<double>(streamed.logs[0].rows_rejected_motion),
+              static_cast<double>(whole.logs[0].rows_rejected_motion),
+              0.05 * static_cast<double>(whole.logs[0].rows_rejected_motion) + 5);
+}
+
+TEST(FitStream, SimulatedTenAndHundredHzWithGapsAndMotionAgreeWithinTheirErrors) {
+  const TempDir dir("fit-stream-sim");
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  for (const double rate : {10.0, 100.0}) {
+    SCOPED_TRACE(fmt::format("{} Hz", rate));
+    const std::string path = WriteSimulated(dir, rate, 11);
+    const FitPipelineResult whole = FitWhole(path, o);
+    ASSERT_EQ(chamber::ReadLog(path, {}).report.gaps.size(), 1u);
+    ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), whole, true);
+  }
+}
+
+TEST(FitStream, FixedWindowWithoutLagOrMotionRejectionAgreesToo) {
+  const TempDir dir("fit-stream-prior");
+  FitPipelineOptions o;  // a fixed 120 s window, no structure lag, no motion rejection
+  o.segmentation.derivative_window_s = 120;
+  o.structure_tau_s = 0.0;
+  o.motion.enabled = false;
+  const std::string path = WriteSimulated(dir, 10.0, 12);
+  ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), FitWhole(path, o), false);
+}
+
+TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
+  const TempDir dir("fit-stream-turned");
+  // The sample turned by 90 degrees half way: gravity moves from z to x.
+  chamber::ChamberLog log = chamber::ReadLog(kSample, {});
+  using chamber::Column;
+  std::vector<double>& ax = log.columns[static_cast<int>(Column::kAccelX)];
+  std::vector<double>& az = log.columns[static_cast<int>(Column::kAccelZ)];
+  for (std::size_t i = log.rows() / 2; i < log.rows(); ++i) std::swap(ax[i], az[i]);
+  const std::string p = dir / "turned.csv";
+  chamber::WriteCanonicalCsvFile(p, log, {});
+  EXPECT_THROW(FitFileStreamed(p, {}, FitPipelineOptions{}, "fit"), WholeLogNeeded);
+  // The CLI then reads it whole: the turned unit's triad or its refusal, as for a pipe.
+  const testing::RunResult r =
+      testing::RunThermocal("fit " + p + " --out " + (dir / "model.json"), dir);
+  EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
+}
+
+TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
+  const TempDir dir("fit-stream-cli");
+  const testing::RunResult file =
+      testing::RunThermocal("fit " + kSample + " --out " + (dir / "file.json"), dir);
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  EXPECT_NE(file.err.find("as it is read"), std::string::npos) << file.err;
+  testing::RunResult pipe;
+  pipe.exit_code = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
+                                          " fit /dev/stdin --out " + (dir / "pipe.json") + " > " +
+                                          (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
+  pipe.err = Slurp(dir / "pipe.err");
+  ASSERT_EQ(pipe.exit_code, 0) << pipe.err;
+  EXPECT_EQ(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
+  auto model = [&](const std::string& name) {
+    nlohmann::json j = nlohmann::json::parse(Slurp(dir / name));
+    j["provenance"].erase("created_utc");
+    j["provenance"].erase("command_line");
+    for (auto& in : j["provenance"]["inputs"]) in.erase("path");
+    return j;
+  };
+  EXPECT_EQ(model("file.json"), model("pipe.json"));
+}
+
+TEST(FitStreamCli, AFailingReadLeavesNoModel) {
+  const TempDir dir("fit-stream-bad");
+  // The sample with a bad value far into the file (after the first chunks were handed on).
+  std::string text = Slurp(kSample);
+  std::size_t at = text.size() * 9 / 10;
+  at = text.find('\n', at) + 1;
+  text.insert(at, "12345.0,abc,1,2,3,4,5,6,7,8\n");
+  const std::string bad = dir / "bad.csv";
+  {
+    std::FILE* f = std::fopen(bad.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fwrite(text.data(), 1, text.size(), f);
+    std::fclose(f);
+  }
+  const testing::RunResult r =
+      testing::RunThermocal("fit " + bad + " --out " + (dir / "model.json"), dir);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("bad.csv:"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
+}
+
+// Rows of a 10 Hz run written in blocks (never held): a triangle between -20 and 60 degC at
+// 1 degC/min with 30 min soaks, three gyros and accel_z = offset(T) + noise.
+void WriteLongRun(const std::string& path, std::size_t rows) {
+  std::FILE* f = std::fopen(path.c_str(), "wb");
+  ASSERT_NE(f, nullptr) << path;
+  std::fputs("time_s,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,accel_z_m_s2\n", f);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const double period = 2 * (80 * 60 + 1800);  // s: ramp up, soak, ramp down, soak
+  std::string buf;
+  for (std::size_t i = 0; i < rows; ++i) {
+    const double t = 0.1 * static_cast<double>(i);
+    const double u = std::fmod(t, period), half = period / 2;
+    const double v = u < half ? u : u - half;
+    double temp = v < 4800 ? -20 + v / 60 : 60.0;
+    if (u >= half) temp = v < 4800 ? 60 - v / 60 : -20.0;
+    const double d = temp - 25;
+    buf += fmt::format("{:.1f},{:.4f},{:.6f},{:.6f},{:.6f},{:.5f}\n", t, temp + 0.01 * n01(rng),
+                       2e-3 + 8e-5 * d + 1e-3 * n01(rng), -1e-3 + 5e-5 * d + 1e-3 * n01(rng),
+                       5e-4 - 3e-5 * d + 1e-3 * n01(rng), 9.85 + 1e-3 * d + 5e-3 * n01(rng));
+    if (buf.size() > (1 << 20)) {
+      std::fwrite(buf.data(), 1, buf.size(), f);
+      buf.clear();
+    }
+  }
+  std::fwrite(buf.data(), 1, buf.size(), f);
+  ASSERT_EQ(std::fclose(f), 0);
+}
+
+TEST(FitStream, MemoryDoesNotGrowWithTheRows) {
+#ifdef THERMOCAL_ASAN
+  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
+#endif
+  // 1.5 M rows (42 h at 10 Hz, ~75 MB of CSV): as columns, 72 MB of doubles.
+  constexpr std::size_t kRows = 1'500'000;
+  const TempDir dir("fit-stream-memory");
+  const std::string p = dir / "long.csv";
+  WriteLongRun(p, kRows);
+  if (HasFatalFailure()) return;
+  const std::size_t before = PeakRss();
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  o.structure_tau_s = 0.0;  // the fit of the observations is not what is measured
+  const FitPipelineResult r = FitFileStreamed(p, {}, o, "fit");
+  const std::size_t growth = PeakRss() - std::min(PeakRss(), before);
+  EXPECT_EQ(r.logs.at(0).rows, kRows);
+  EXPECT_EQ(r.model.channels.size(), 4u);
+  const std::size_t columns = kRows * 6 * sizeof(double);
+  EXPECT_LT(growth, columns / 3) << growth << " bytes of peak RSS growth";
+}
+
+}  // namespace
+}  // namespace thermocal::cli
