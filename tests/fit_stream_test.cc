@@ -9,7 +9,8 @@
 //   of its sigma (measured: up to 0.33 here, 0.09 on the 24 h 100 Hz log; docs/performance.md);
 // - the CLI streams a regular file and reads a pipe whole, with the same model on the sample;
 // - a failing read leaves no model.json; a turned unit is fitted whole (WholeLogNeeded);
-// - the memory of a streamed fit does not grow with the rows (Release).
+// - the memory of a streamed fit does not grow with the rows (Release: a 4x longer log adds less
+//   than an eighth of its extra columns to the peak RSS).
 #include <gtest/gtest.h>
 
 #include <fmt/core.h>
@@ -248,24 +249,22 @@ TEST(FitStreamCli, AFailingReadLeavesNoModel) {
   EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
 }
 
-// Rows of a 10 Hz run written in blocks (never held): a triangle between -20 and 60 degC at
-// 1 degC/min with 30 min soaks, three gyros and accel_z = offset(T) + noise.
+// Rows of a 100 Hz run written in blocks (never held): a triangle between -20 and 60 degC at
+// 4 degC/min with 10 min soaks, three gyros and accel_z = offset(T) + noise.
 void WriteLongRun(const std::string& path, std::size_t rows) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
   ASSERT_NE(f, nullptr) << path;
   std::fputs("time_s,sensor_temp_c,gyro_x_rad_s,gyro_y_rad_s,gyro_z_rad_s,accel_z_m_s2\n", f);
   std::mt19937_64 rng(7);
   std::normal_distribution<double> n01(0.0, 1.0);
-  const double period = 2 * (80 * 60 + 1800);  // s: ramp up, soak, ramp down, soak
+  constexpr double kRamp = 20 * 60, kHalf = kRamp + 600;  // s
   std::string buf;
   for (std::size_t i = 0; i < rows; ++i) {
-    const double t = 0.1 * static_cast<double>(i);
-    const double u = std::fmod(t, period), half = period / 2;
-    const double v = u < half ? u : u - half;
-    double temp = v < 4800 ? -20 + v / 60 : 60.0;
-    if (u >= half) temp = v < 4800 ? 60 - v / 60 : -20.0;
-    const double d = temp - 25;
-    buf += fmt::format("{:.1f},{:.4f},{:.6f},{:.6f},{:.6f},{:.5f}\n", t, temp + 0.01 * n01(rng),
+    const double t = 0.01 * static_cast<double>(i);
+    const double u = std::fmod(t, 2 * kHalf), v = u < kHalf ? u : u - kHalf;
+    const double up = v < kRamp ? -20 + v / 15 : 60.0, down = v < kRamp ? 60 - v / 15 : -20.0;
+    const double temp = u < kHalf ? up : down, d = temp - 25;
+    buf += fmt::format("{:.2f},{:.4f},{:.6f},{:.6f},{:.6f},{:.5f}\n", t, temp + 0.01 * n01(rng),
                        2e-3 + 8e-5 * d + 1e-3 * n01(rng), -1e-3 + 5e-5 * d + 1e-3 * n01(rng),
                        5e-4 - 3e-5 * d + 1e-3 * n01(rng), 9.85 + 1e-3 * d + 5e-3 * n01(rng));
     if (buf.size() > (1 << 20)) {
@@ -277,26 +276,32 @@ void WriteLongRun(const std::string& path, std::size_t rows) {
   ASSERT_EQ(std::fclose(f), 0);
 }
 
+// The peak RSS of a streamed fit of 2.4 M rows (6.7 h at 100 Hz, ~120 MB of CSV; as columns
+// 115 MB of doubles) over that of a fit of 0.6 M rows just before it in the same process: what
+// the longer log adds. The whole-log path would add at least the 86 MB of extra columns.
 TEST(FitStream, MemoryDoesNotGrowWithTheRows) {
 #ifdef THERMOCAL_ASAN
   GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
 #endif
-  // 1.5 M rows (42 h at 10 Hz, ~75 MB of CSV): as columns, 72 MB of doubles.
-  constexpr std::size_t kRows = 1'500'000;
+  constexpr std::size_t kShort = 600'000, kLong = 2'400'000;
   const TempDir dir("fit-stream-memory");
-  const std::string p = dir / "long.csv";
-  WriteLongRun(p, kRows);
+  const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";
+  WriteLongRun(short_log, kShort);
+  WriteLongRun(long_log, kLong);
   if (HasFatalFailure()) return;
-  const std::size_t before = PeakRss();
   FitPipelineOptions o;
   o.auto_model_window = true;
   o.structure_tau_s = 0.0;  // the fit of the observations is not what is measured
-  const FitPipelineResult r = FitFileStreamed(p, {}, o, "fit");
+  EXPECT_EQ(FitFileStreamed(short_log, {}, o, "fit").logs.at(0).rows, kShort);
+  const std::size_t before = PeakRss();
+  const FitPipelineResult r = FitFileStreamed(long_log, {}, o, "fit");
   const std::size_t growth = PeakRss() - std::min(PeakRss(), before);
-  EXPECT_EQ(r.logs.at(0).rows, kRows);
+  EXPECT_EQ(r.logs.at(0).rows, kLong);
   EXPECT_EQ(r.model.channels.size(), 4u);
-  const std::size_t columns = kRows * 6 * sizeof(double);
-  EXPECT_LT(growth, columns / 3) << growth << " bytes of peak RSS growth";
+  const std::size_t extra_columns = (kLong - kShort) * 6 * sizeof(double);
+  EXPECT_LT(growth, extra_columns / 8) << growth << " bytes of peak RSS growth";
+  std::printf("peak RSS growth %.1f MB for %.1f MB of extra columns\n", growth / 1e6,
+              extra_columns / 1e6);
 }
 
 }  // namespace
