@@ -5,16 +5,17 @@
 # run by GNU time: wall time, CPU (user + sys) and peak RSS (of the thermocal process; `cat` is
 # a few MB), then the median wall time of RUNS runs (default 3). With MODEL set (a model.json),
 # also `thermocal compensate` of the regular file (streamed: two reads, the rows written as they
-# are read; compensate_stream.h) beside the same through a pipe (read whole). A benchmark, not a
-# test: it asserts nothing about the times.
+# are read; compensate_stream.h) beside the same through a pipe (read whole). The fit pair:
+# `thermocal fit` of the regular file (streamed passes, fit_stream.h) beside the same bytes
+# through a pipe (read whole). A benchmark, not a test: it asserts nothing about the times.
 #
 # Usage: scripts/bench-stream.sh LOG [RUNS] [BIN]
 #   LOG: a CSV with case_temp_c and sensor_temp_c (e.g. fit_bench's 24 h 100 Hz log, see
 #        scripts/bench-24h.sh)
 #   BIN: the thermocal binary (default build/src/thermocal)
 # Environment: MODEL = a model.json for LOG (e.g. `thermocal fit LOG --out model.json`): adds the
-#   compensate pair; STEPS = "lag", "compensate" or "lag compensate" (default: both when MODEL
-#   is set, else lag).
+#   compensate pair; STEPS = any of "lag", "fit", "compensate" (default: "lag fit", and
+#   compensate when MODEL is set).
 # Exit 0 ok, 2 usage error or a failed run.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -32,7 +33,7 @@ if [ -n "$model" ] && [ ! -f "$model" ]; then
   echo "bench-stream: MODEL=$model is not a file" >&2
   exit 2
 fi
-steps=${STEPS:-lag${model:+ compensate}}
+steps=${STEPS:-lag fit${model:+ compensate}}
 if [[ "$steps" == *compensate* ]] && [ -z "$model" ]; then
   echo "bench-stream: the compensate steps need MODEL" >&2
   exit 2
@@ -46,6 +47,7 @@ run() { timed_run bench-stream 22 "$@"; }
 : >"$work/times.txt"
 labels=()
 [[ "$steps" == *lag* ]] && labels+=("lag streamed" "lag whole (pipe)")
+[[ "$steps" == *fit* ]] && labels+=("fit streamed" "fit whole (pipe)")
 [[ "$steps" == *compensate* ]] && labels+=("compensate streamed" "compensate whole (pipe)")
 for ((i = 1; i <= runs; i++)); do
   if [[ "$steps" == *lag* ]]; then
@@ -53,6 +55,11 @@ for ((i = 1; i <= runs; i++)); do
     # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
     run "lag whole (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' _ \
       "$log" "$bin" "$work/lag-whole.json"
+  fi
+  if [[ "$steps" == *fit* ]]; then
+    run "fit streamed" "$bin" -q fit "$log" --out "$work/fit-streamed.json"
+    run "fit whole (pipe)" bash -c 'cat "$1" | "$2" -q fit /dev/stdin --out "$3"' _ "$log" "$bin" \
+      "$work/fit-whole.json"
   fi
   if [[ "$steps" == *compensate* ]]; then
     run "compensate streamed" "$bin" -q compensate "$model" "$log" --out "$work/c-streamed.csv"
