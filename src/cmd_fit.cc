@@ -549,7 +549,13 @@ void AddTurnedUnitOptions(CLI::App* sub, FitArgs* args) {
 void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
   auto args = std::make_shared<FitArgs>();
   CLI::App* sub =
-      app.add_subcommand("fit", "Fit the thermal offset model of each channel (writes model.json)");
+      app.add_subcommand("fit",
+                         "Fit the thermal offset model of each channel (writes model.json). One "
+                         "regular file is read in streamed passes (memory independent of its "
+                         "rows; positions and segments from 1 s block means: docs/model-format.md "
+                         "\"Fitting a long log\"); several logs, pipes, flight-controller logs, "
+                         "--temperature lag, --orientation triad, --rate-table-dps and a turned "
+                         "unit are read whole");
   sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
   sub->add_option("--out,-o", args->out, "Output model file (model.json); - for standard output")
       ->required();
