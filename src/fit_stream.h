@@ -21,7 +21,7 @@
 /// samples), which moves a few rows per boundary between segments: docs/performance.md
 /// "Streaming" states the effect on the coefficients (tests/fit_stream_test.cc bounds it).
 ///
-/// Memory: the decimated rows (about 80 bytes per second of log, whatever the sample rate), one
+/// Memory: the decimated rows (8 bytes per column and second of log, whatever the sample rate), one
 /// motion window (300 s) and one smoothing half-window of rows, the observations.
 ///
 /// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
