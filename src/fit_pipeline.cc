@@ -163,8 +163,11 @@ std::vector<TemperatureSignal> TemperatureSignals(
 // Segments the temperature signal of a log with the segmentation options (on its column).
 chamber::Segmentation SegmentSignal(const chamber::ChamberLog& log, const TemperatureSignal& signal,
                                     const FitPipelineOptions& options, const Say& say) {
-  say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
-                  log.rows()));
+  // A streamed log's decimated form has fewer rows than its file (StreamedRows).
+  const std::size_t read = log.report.rows_read;
+  say(fmt::format("log {}: {} rows{}: smoothing temperature, segmenting", log.report.path,
+                  read > log.rows() ? read : log.rows(),
+                  read > log.rows() ? fmt::format(" ({} block means)", log.rows()) : ""));
   chamber::SegmentationOptions so = options.segmentation;
   so.temperature = signal.column();
   return chamber::SegmentLog(signal.log(), so);
