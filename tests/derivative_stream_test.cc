@@ -1,7 +1,7 @@
 // SmoothDerivativeStream (chamber/derivative.h): the smoothing of a signal handed in pieces is
 // bit for bit SmoothDerivative's over the whole signal, for any piece sizes, both orders, gaps
 // (break rows), irregular and sparse sampling, and a stretch long enough to be cut into pieces
-// on threads by SmoothDerivative.
+// on threads by SmoothDerivative. WindowStats: ChooseDerivativeWindow's statistics in pieces.
 #include "chamber/derivative.h"
 
 #include <gtest/gtest.h>
@@ -107,6 +107,35 @@ TEST(SmoothDerivativeStream, RejectsWhatSmoothDerivativeRejects) {
   EXPECT_THROW(m.Add(t, y3), std::invalid_argument);  // more rows than announced
   o.window_s = 0.0;
   EXPECT_THROW(SmoothDerivativeStream(3, o), std::invalid_argument);
+}
+
+// WindowStats (ChooseDerivativeWindow in pieces): the same statistics to the bit and the same
+// choice, for logs short and long enough that the medians come from every 2nd..4th row.
+TEST(WindowStats, SameChoiceAsChooseDerivativeWindowForAnyPieces) {
+  for (const std::size_t n : {std::size_t{5}, std::size_t{20'000}, std::size_t{700'000}}) {
+    Signal s = MakeSignal(std::max<std::size_t>(n, 8), 10.0, 3);
+    s.t.resize(n);
+    s.y.resize(n);
+    for (double& y : s.y) y = std::round(y * 256.0) / 256.0;  // a quantised thermometer
+    for (const double rate : {0.0, 1.0 / 60, 0.5 / 60}) {
+      const WindowChoice whole = ChooseDerivativeWindow(s.t, s.y, rate);
+      for (const std::size_t piece : {std::size_t{1}, std::size_t{777}, std::size_t{65'536}}) {
+        WindowStats stats(n);
+        for (std::size_t i = 0; i < n; i += piece) {
+          const std::size_t k = std::min(piece, n - i);
+          stats.Add(std::span(s.t).subspan(i, k), std::span(s.y).subspan(i, k));
+        }
+        const WindowChoice got = stats.Choose(rate);
+        EXPECT_EQ(got.window_s, whole.window_s) << n << " rows, piece " << piece;
+        ExpectSameBits({got.quantisation_c, got.noise_c, got.rate_hz},
+                       {whole.quantisation_c, whole.noise_c, whole.rate_hz}, "statistics");
+        EXPECT_EQ(got.reason, whole.reason);
+      }
+    }
+  }
+  WindowStats stats(4);
+  const std::vector<double> t(5, 0.0);
+  EXPECT_THROW(stats.Add(t, t), std::invalid_argument);  // more rows than announced
 }
 
 }  // namespace
