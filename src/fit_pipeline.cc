@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "chamber/input_error.h"
+#include "fit_orientation.h"
 #include "model_inputs.h"
 #include "thermal_models/parallel.h"
 #include "thermal_models/rate_probe.h"
@@ -26,158 +27,6 @@ TemperatureSource DefaultSource(const std::vector<const chamber::ChamberLog*>& l
   }
   throw chamber::InputError(logs.front()->report.path,
                             "no temperature column (sensor, case or chamber) common to all logs");
-}
-
-using RowRanges = std::vector<std::pair<std::size_t, std::size_t>>;  // [begin, end) rows
-
-// The orientation the fit uses, from the static positions of every log: the record for
-// model.json and the row ranges per log the channels are fitted on (nullopt: the whole log):
-// under kDominant with a change of orientation the dominant orientation's positions, with the
-// triad every position's. `triad`: fit the accelerometer triad; `refusal`: the turned-unit
-// message (refused under kSingle at once, under kAuto when the triad is refused).
-struct OrientationChoice {
-  OrientationRecord record;
-  std::vector<std::optional<RowRanges>> ranges;
-  bool triad = false;
-  std::string refusal;
-};
-
-std::string Percent(std::size_t part, std::size_t whole) {
-  return fmt::format(
-      "{:.0f} %", whole > 0 ? 100.0 * static_cast<double>(part) / static_cast<double>(whole) : 0.0);
-}
-
-// What changes: the one log's positions, or each log's and the orientations over all.
-std::string TurnedSummary(const std::vector<const chamber::ChamberLog*>& logs,
-                          const std::vector<chamber::PositionAnalysis>& pos,
-                          const std::vector<chamber::Orientation>& groups, std::size_t positions) {
-  if (logs.size() == 1) return pos.front().Summary();
-  std::string labels;
-  for (const auto& g : groups) labels += (labels.empty() ? "" : ", ") + g.Label();
-  std::string what = fmt::format("over the {} logs {} positions in {} orientations ({})",
-                                 logs.size(), positions, groups.size(), labels);
-  for (std::size_t li = 0; li < logs.size(); ++li)
-    what += fmt::format("; {}: {}", logs[li]->report.path, pos[li].Summary());
-  return what;
-}
-
-// Every position's row range per log (the triad: the channels are fitted on the static rows).
-void AllPositionRanges(const std::vector<chamber::PositionAnalysis>& pos, OrientationChoice* c,
-                       std::size_t all_rows) {
-  std::size_t used_rows = 0;
-  for (std::size_t li = 0; li < pos.size(); ++li) {
-    c->ranges[li] = RowRanges{};
-    for (const chamber::Position& p : pos[li].positions) {
-      c->ranges[li]->emplace_back(p.begin_row, p.end_row);
-      used_rows += p.end_row - p.begin_row;
-    }
-  }
-  OrientationRecord& r = c->record;
-  r.policy = OrientationPolicy::kTriad;
-  r.positions_used = r.positions;
-  r.rows_left_out = all_rows - used_rows;
-  r.note = fmt::format(
-      "the accelerometer triad (scale factors, non-orthogonality and offsets against "
-      "temperature) from the static positions in {} orientation{}; gyro channels are fitted on the "
-      "static rows; {} rows turning or unsettled left out",
-      r.orientations, r.orientations == 1 ? "" : "s", r.rows_left_out);
-}
-
-OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*>& logs,
-                                    const std::vector<chamber::PositionAnalysis>& pos,
-                                    const FitPipelineOptions& o, bool has_accelerometer) {
-  OrientationChoice c;
-  c.ranges.assign(logs.size(), std::nullopt);
-  OrientationRecord& r = c.record;
-  r.policy = o.orientation == OrientationPolicy::kAuto ? OrientationPolicy::kSingle : o.orientation;
-  std::vector<const chamber::PositionAnalysis*> ptrs;
-  std::size_t static_rows = 0, all_rows = 0;
-  r.detected = true;
-  for (const auto& p : pos) {
-    ptrs.push_back(&p);
-    r.positions += p.positions.size();
-    r.detected = r.detected && p.has_accelerometer;
-    static_rows += p.static_rows;
-  }
-  for (const auto* l : logs) all_rows += l->rows();
-  // Over the logs that have an accelerometer triad (the others have no positions; under
-  // kDominant they are left out, their orientation being unknown).
-  const std::vector<chamber::Orientation> groups =
-      chamber::GroupOrientations(ptrs, o.positions.angle_threshold_deg);
-  r.orientations = groups.size();
-  if (o.orientation == OrientationPolicy::kTriad) {
-    // Asked for: fitted (or refused by the triad fit with its reason) whatever the orientations.
-    c.triad = true;
-    AllPositionRanges(pos, &c, all_rows);
-  }
-  if (groups.empty()) {
-    if (!c.triad) r.note = pos.front().note.empty() ? "no static position found" : pos.front().note;
-    return c;
-  }
-  std::size_t dom = 0;
-  for (std::size_t k = 1; k < groups.size(); ++k)
-    if (groups[k].rows > groups[dom].rows) dom = k;
-  const chamber::Orientation& d = groups[dom];
-  r.gravity_direction = d.gravity_direction;
-  r.label = d.Label();
-  if (c.triad) return c;
-  r.positions_used = d.positions.size();
-  if (groups.size() == 1) {
-    r.note = fmt::format("one orientation ({}) in {} position{}", r.label, r.positions,
-                         r.positions == 1 ? "" : "s");
-    return c;
-  }
-  c.refusal = fmt::format(
-      "the unit changes orientation: {}. Fitted as one orientation, gravity moving between the "
-      "axes would be read as a temperature effect. Fit only the positions in the dominant "
-      "orientation ({}: {} positions, {} of the static rows) with --orientation dominant",
-      TurnedSummary(logs, pos, groups, r.positions), r.label, d.positions.size(),
-      Percent(d.rows, static_rows));
-  if (o.orientation == OrientationPolicy::kSingle ||
-      (o.orientation == OrientationPolicy::kAuto && !has_accelerometer))
-    throw chamber::InputError(
-        logs.front()->report.path,
-        c.refusal + (has_accelerometer
-                         ? "; the accelerometer triad from all positions with --orientation triad"
-                         : "; the accelerometer triad needs accel_x, accel_y and accel_z among "
-                           "the fitted channels"));
-  if (o.orientation == OrientationPolicy::kAuto) {
-    c.triad = true;
-    AllPositionRanges(pos, &c, all_rows);
-    return c;
-  }
-  for (std::size_t li = 0; li < logs.size(); ++li) c.ranges[li] = RowRanges{};
-  std::size_t used_rows = 0;
-  for (const auto& [li, pid] : d.positions) {
-    const chamber::Position& p = pos[li].positions[static_cast<std::size_t>(pid)];
-    c.ranges[li]->emplace_back(p.begin_row, p.end_row);
-    used_rows += p.end_row - p.begin_row;
-  }
-  r.rows_left_out = all_rows - used_rows;
-  r.note = fmt::format(
-      "ONLY the dominant orientation was fitted: {} of {} positions ({}, {} of the static rows); "
-      "{} rows in {} other orientation{} or turning were left out",
-      d.positions.size(), r.positions, r.label, Percent(d.rows, static_rows), r.rows_left_out,
-      groups.size() - 1, groups.size() == 2 ? "" : "s");
-  return c;
-}
-
-// The parts of `spans` inside `ranges` (sorted, disjoint); seg[i] is the segment of spans[i] and
-// is carried over to the pieces.
-void CutToRanges(const RowRanges& ranges, std::vector<models::RowSpan>* spans,
-                 std::vector<std::size_t>* seg) {
-  std::vector<models::RowSpan> out;
-  std::vector<std::size_t> out_seg;
-  for (std::size_t i = 0; i < spans->size(); ++i)
-    for (const auto& [b, e] : ranges) {
-      const std::size_t lo = std::max(b, (*spans)[i].begin_row);
-      const std::size_t hi = std::min(e, (*spans)[i].end_row);
-      if (lo >= hi) continue;
-      out.push_back({lo, hi, (*spans)[i].branch});
-      out_seg.push_back((*seg)[i]);
-    }
-  *spans = std::move(out);
-  *seg = std::move(out_seg);
 }
 
 }  // namespace
@@ -315,8 +164,11 @@ std::vector<TemperatureSignal> TemperatureSignals(
 // Segments the temperature signal of a log with the segmentation options (on its column).
 chamber::Segmentation SegmentSignal(const chamber::ChamberLog& log, const TemperatureSignal& signal,
                                     const FitPipelineOptions& options, const Say& say) {
-  say(fmt::format("log {}: {} rows: smoothing temperature, segmenting", log.report.path,
-                  log.rows()));
+  // A streamed log's decimated form has fewer rows than its file (StreamedRows).
+  const std::size_t read = log.report.rows_read;
+  say(fmt::format("log {}: {} rows{}: smoothing temperature, segmenting", log.report.path,
+                  read > log.rows() ? read : log.rows(),
+                  read > log.rows() ? fmt::format(" ({} block means)", log.rows()) : ""));
   chamber::SegmentationOptions so = options.segmentation;
   so.temperature = signal.column();
   return chamber::SegmentLog(signal.log(), so);
@@ -333,6 +185,7 @@ struct ModelWindow {
 // (chamber::ChooseDerivativeWindow on its typical ramp rate), with a note per log.
 ModelWindow ChooseModelWindow(const std::vector<const chamber::ChamberLog*>& logs,
                               const std::vector<TemperatureSignal>& signals,
+                              const std::vector<StreamedRows*>& streamed,
                               const FitPipelineOptions& options, const Say& say,
                               std::vector<std::string>* window_notes) {
   ModelWindow w;
@@ -342,8 +195,11 @@ ModelWindow ChooseModelWindow(const std::vector<const chamber::ChamberLog*>& log
   w.window_s = 0;
   for (std::size_t li = 0; li < logs.size(); ++li) {
     w.segmentations[li] = SegmentSignal(*logs[li], signals[li], options, say);
-    const chamber::WindowChoice choice = chamber::ChooseDerivativeWindow(
-        signals[li].time(), signals[li].values(), chamber::TypicalRampRate(*w.segmentations[li]));
+    const double rate = chamber::TypicalRampRate(*w.segmentations[li]);
+    const chamber::WindowChoice choice =
+        streamed[li]
+            ? streamed[li]->ChooseWindow(signals[li].column(), rate)
+            : chamber::ChooseDerivativeWindow(signals[li].time(), signals[li].values(), rate);
     w.window_s = std::max(w.window_s, choice.window_s);
     window_notes->push_back(fmt::format("{}: dT/dt window {:.0f} s: {}", logs[li]->report.path,
                                         choice.window_s, choice.reason));
@@ -398,46 +254,108 @@ LogSpans SpansOf(const chamber::Segmentation& seg, const std::optional<RowRanges
 // What one log adds to the fit: its segments in the segment table, motion rejection over every
 // gyro/accelerometer column present, its reduced observations appended to each channel's, and
 // its provenance record. Returns its report.
-FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
-                       const std::vector<chamber::Column>& channels, const ModelInputs& in,
-                       const chamber::Segmentation& seg, const LogSpans& spans,
-                       const FitPipelineOptions& options, const Say& say,
-                       PooledObservations* pooled, ModelFile* mf) {
+// The segment table entries of a log's spans (before its observations are reduced).
+void AddSegments(std::size_t li, const chamber::Segmentation& seg, const LogSpans& spans,
+                 PooledObservations* pooled) {
   for (std::size_t i = 0; i < spans.spans.size(); ++i) {
     const chamber::Segment& sg = seg.segments[spans.segment[i]];
     pooled->segment_table.push_back({li, spans.segment[i], sg.kind, 0, 0.0});
   }
-  std::vector<std::span<const double>> all_channels;
-  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
-    if (log.Has(chamber::SensorChannel(i)))
-      all_channels.emplace_back(log[chamber::SensorChannel(i)]);
-  std::vector<uint8_t> keep;
+}
+
+// A log's reduced observations `part` appended to each channel's, its provenance record and its
+// report. `rows`: the log's rows (of the file, for a streamed log).
+FitLogReport AddObservations(const chamber::ChamberLog& log, std::size_t rows,
+                             const chamber::Segmentation& seg, const LogSpans& spans,
+                             const models::MotionSummary& motion,
+                             const std::vector<models::FitData>& part, const Say& say,
+                             PooledObservations* pooled, ModelFile* mf) {
   FitLogReport rep;
   rep.path = log.report.path;
-  rep.rows = log.rows();
+  rep.rows = rows;
   rep.segments = seg.segments.size();
-  rep.motion = models::RejectMotion(log.time(), all_channels, spans.spans, options.motion, &keep);
+  rep.motion = motion;
   rep.rows_rejected_motion = rep.motion.rows_rejected;
-  std::vector<std::span<const double>> fit_channels;
-  for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
-  std::vector<models::FitData> part;
-  models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans.spans, keep,
-                     options.reduction, &pooled->next_segment, &pooled->next_block, &part);
-  if (!channels.empty()) pooled->records.push_back(pooled->data[0].size());
-  for (std::size_t c = 0; c < channels.size(); ++c) pooled->data[c].Append(part[c]);
+  if (!pooled->data.empty()) pooled->records.push_back(pooled->data[0].size());
+  for (std::size_t c = 0; c < pooled->data.size(); ++c) pooled->data[c].Append(part[c]);
   InputProvenance ip;
   ip.path = log.report.path;
   ip.sha256 = log.report.sha256;
-  ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : log.rows();
+  ip.rows_read = log.report.rows_read > 0 ? log.report.rows_read : rows;
   ip.lines_skipped = log.report.lines_skipped;
   ip.rows_rejected_motion = rep.rows_rejected_motion;
   ip.rows_used = spans.rows - rep.rows_rejected_motion;
-  ip.rows_other_orientation = log.rows() - spans.rows;
+  ip.rows_other_orientation = rows - spans.rows;
   mf->provenance.inputs.push_back(ip);
   say(fmt::format("log {}: {} segments, {} rows rejected as motion, {} observations per channel",
                   log.report.path, rep.segments, rep.rows_rejected_motion,
                   part.empty() ? 0 : part[0].size()));
   return rep;
+}
+
+FitLogReport ReduceLog(const chamber::ChamberLog& log, std::size_t li,
+                       const std::vector<chamber::Column>& channels, const ModelInputs& in,
+                       const chamber::Segmentation& seg, const LogSpans& spans,
+                       const FitPipelineOptions& options, const Say& say,
+                       PooledObservations* pooled, ModelFile* mf) {
+  AddSegments(li, seg, spans, pooled);
+  std::vector<std::span<const double>> all_channels;
+  for (int i = 0; i < chamber::kNumSensorChannels; ++i)
+    if (log.Has(chamber::SensorChannel(i)))
+      all_channels.emplace_back(log[chamber::SensorChannel(i)]);
+  std::vector<uint8_t> keep;
+  const models::MotionSummary motion =
+      models::RejectMotion(log.time(), all_channels, spans.spans, options.motion, &keep);
+  std::vector<std::span<const double>> fit_channels;
+  for (chamber::Column c : channels) fit_channels.emplace_back(log[c]);
+  std::vector<models::FitData> part;
+  models::ReduceRows(log.time(), in.temp_c, in.dtdt_c_per_s, fit_channels, spans.spans, keep,
+                     options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+  return AddObservations(log, log.rows(), seg, spans, motion, part, say, pooled, mf);
+}
+
+// The same for a streamed log (StreamedRows: its segments mapped to its rows).
+FitLogReport ReduceStreamedLog(const chamber::ChamberLog& decimated, StreamedRows& rows,
+                               std::size_t li, const std::vector<chamber::Column>& channels,
+                               chamber::Column temperature, double window_s,
+                               const chamber::Segmentation& seg, const LogSpans& spans,
+                               const FitPipelineOptions& options, const Say& say,
+                               PooledObservations* pooled, ModelFile* mf) {
+  AddSegments(li, seg, spans, pooled);
+  say(fmt::format("log {}: {} rows: motion rejection and reduction as the rows stream past",
+                  decimated.report.path, rows.rows()));
+  std::vector<models::FitData> part;
+  const models::MotionSummary motion = rows.Reduce(
+      temperature, window_s, options.segmentation.derivative_poly_order, channels, spans.spans,
+      options.motion, options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+  return AddObservations(decimated, rows.rows(), seg, spans, motion, part, say, pooled, mf);
+}
+
+// A segmentation of a streamed log's decimated form on the log's rows (the segments cover every
+// decimated row once, in order, so they cover every row once).
+void MapToRows(const StreamedRows& rows, chamber::Segmentation* seg) {
+  seg->smoothed = chamber::SmoothedSignal{};  // of the decimated rows: not the model's
+  for (chamber::Segment& s : seg->segments) {
+    s.begin_row = rows.FirstRow(s.begin_row);
+    s.end_row = rows.FirstRow(s.end_row);
+  }
+}
+
+// What a streamed log cannot be fitted with (WholeLogNeeded); before and after the positions.
+void RequireStreamable(const FitPipelineOptions& o, TemperatureSource source) {
+  if (source == TemperatureSource::kLag)
+    throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
+  if (o.orientation == OrientationPolicy::kTriad)
+    throw WholeLogNeeded("the accelerometer triad (--orientation triad)");
+  if (!o.gyro_rate.table_rates_dps.empty())
+    throw WholeLogNeeded("the gyro scale from rate-table steps (--rate-table-dps)");
+}
+
+void RequireStreamable(const std::vector<StreamedRows*>& streamed,
+                       const std::vector<chamber::PositionAnalysis>& positions) {
+  for (std::size_t li = 0; li < streamed.size(); ++li)
+    if (streamed[li] && positions[li].ChangesOrientation())
+      throw WholeLogNeeded("the unit changes orientation: " + positions[li].Summary());
 }
 
 // The structure lag: one for the unit, searched over all channels together (before the channels'
@@ -598,7 +516,8 @@ void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs, Temperat
 
 FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
                           const FitPipelineOptions& options, const std::string& command_line,
-                          const std::function<void(const std::string&)>& progress) {
+                          const std::function<void(const std::string&)>& progress,
+                          const std::vector<StreamedRows*>& streamed_in) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   if (logs.empty()) throw std::invalid_argument("FitLogs: no log");
@@ -607,6 +526,11 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   };
   const TemperatureSource source = ResolveSource(logs, options);
   std::vector<chamber::Column> channels = ResolveChannels(logs, options);
+  std::vector<StreamedRows*> streamed = streamed_in;
+  streamed.resize(logs.size(), nullptr);
+  const bool any_streamed =
+      std::any_of(streamed.begin(), streamed.end(), [](auto* s) { return s; });
+  if (any_streamed) RequireStreamable(options, source);
   const auto fitted = [&](chamber::Column c) {
     return std::find(channels.begin(), channels.end(), c) != channels.end();
   };
@@ -617,6 +541,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   FitPipelineResult result;
   ModelFile& mf = result.model;
   result.positions = FindAllPositions(logs, options, source, say);
+  if (any_streamed) RequireStreamable(streamed, result.positions);
   const OrientationChoice orientation =
       ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
@@ -635,7 +560,8 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   mf.gyro_g_note = std::move(gyro_g.note);
 
   const std::vector<TemperatureSignal> signals = TemperatureSignals(logs, options, source);
-  ModelWindow window = ChooseModelWindow(logs, signals, options, say, &result.window_notes);
+  ModelWindow window =
+      ChooseModelWindow(logs, signals, streamed, options, say, &result.window_notes);
   mf.derivative_window_s = window.window_s;
   PooledObservations pooled;
   pooled.data.resize(channels.size());
@@ -645,6 +571,13 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     chamber::Segmentation seg =
         pre ? std::move(*pre) : SegmentSignal(log, signals[li], options, say);
     pre.reset();
+    if (streamed[li]) {
+      MapToRows(*streamed[li], &seg);
+      result.logs.push_back(
+          ReduceStreamedLog(log, *streamed[li], li, channels, signals[li].column(), window.window_s,
+                            seg, SpansOf(seg, std::nullopt), options, say, &pooled, &mf));
+      continue;
+    }
     const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);
     const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
     // With G: the gyro channels' offsets are fitted on ω − C(n) (gyro_g_pipeline.h).
