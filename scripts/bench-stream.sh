@@ -6,7 +6,7 @@
 # a few MB), then the median wall time of RUNS runs (default 3). With MODEL set (a model.json),
 # also `thermocal compensate` of the regular file (streamed: two reads, the rows written as they
 # are read; compensate_stream.h) beside the same through a pipe (read whole). The fit pair:
-# `thermocal fit` of the regular file (streamed passes, fit_stream.h) beside the same bytes
+# `thermocal fit --read streamed` of the regular file (streamed passes, fit_stream.h) beside the same bytes
 # through a pipe (read whole). A benchmark, not a test: it asserts nothing about the times.
 #
 # Usage: scripts/bench-stream.sh LOG [RUNS] [BIN]
@@ -57,7 +57,7 @@ for ((i = 1; i <= runs; i++)); do
       "$log" "$bin" "$work/lag-whole.json"
   fi
   if [[ "$steps" == *fit* ]]; then
-    run "fit streamed" "$bin" -q fit "$log" --out "$work/fit-streamed.json"
+    run "fit streamed" "$bin" -q fit --read streamed "$log" --out "$work/fit-streamed.json"
     run "fit whole (pipe)" bash -c 'cat "$1" | "$2" -q fit /dev/stdin --out "$3"' _ "$log" "$bin" \
       "$work/fit-whole.json"
   fi

@@ -8,10 +8,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "chamber/flight_log.h"
@@ -35,6 +37,26 @@
 
 namespace thermocal::cli {
 namespace {
+
+/// How `fit` reads a log (--read): streamed passes with memory independent of its rows, or whole
+/// (every column in memory, about 1.1 bytes per byte of CSV, and about 2.4 times faster on a long
+/// high-rate log: docs/performance.md "Streaming").
+enum class FitRead { kAuto, kStreamed, kWhole };
+
+std::string_view ToString(FitRead r) {
+  switch (r) {
+    case FitRead::kAuto:
+      return "auto";
+    case FitRead::kStreamed:
+      return "streamed";
+    case FitRead::kWhole:
+      return "whole";
+  }
+  return "?";
+}
+
+/// --read auto streams a file of at least this size (a whole read would take ~2.2 GB).
+constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{2} << 30;
 
 struct FitArgs {
   std::vector<std::string> logs;
@@ -61,6 +83,7 @@ struct FitArgs {
   int cv_folds = 8;
   std::string prior;  // prior.json for a MAP fit (fit_prior.h)
   LogReadArgs read;
+  FitRead read_mode = FitRead::kAuto;
 };
 
 std::string CommandLine(const FitArgs& a) {
@@ -227,15 +250,21 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Streamed (fit_stream.h) when the one log is a regular text file and nothing asked for needs
-// the whole log (the triad, the rate-table gyro scale, the lag-predicted temperature); FitLogs
-// may still find that it does (a turned unit): WholeLogNeeded.
+// Streamed (fit_stream.h) when the one log is a regular text file, nothing asked for needs the
+// whole log (the triad, the rate-table gyro scale, the lag-predicted temperature) and --read is
+// streamed, or auto and the file holds at least kStreamFromBytes; FitLogs may still find that
+// it needs the whole log (a turned unit): WholeLogNeeded.
 bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
+  if (a.read_mode == FitRead::kWhole) return false;
   std::error_code ec;
-  return a.logs.size() == 1 && std::filesystem::is_regular_file(a.logs.front(), ec) &&
-         !chamber::DetectFlightLogFile(a.logs.front()) &&
-         !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
-         o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
+  const bool can = a.logs.size() == 1 && std::filesystem::is_regular_file(a.logs.front(), ec) &&
+                   !chamber::DetectFlightLogFile(a.logs.front()) &&
+                   !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
+                   o.orientation != OrientationPolicy::kTriad &&
+                   o.gyro_rate.table_rates_dps.empty();
+  if (!can || a.read_mode == FitRead::kStreamed) return can;
+  const std::uintmax_t size = std::filesystem::file_size(a.logs.front(), ec);
+  return !ec && size >= kStreamFromBytes;
 }
 
 // Reads the logs with `read` and fits them: one regular file streamed when it can be (else, or
@@ -243,6 +272,10 @@ bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
+  if (a.read_mode == FitRead::kStreamed && !StreamsFit(a, o))
+    progress.Step(
+        "not streamed: only one regular text file is (without --temperature lag, "
+        "--orientation triad or --rate-table-dps); reading whole");
   if (StreamsFit(a, o)) {
     try {
       progress.Step("fitting {} as it is read (streamed passes)", a.logs.front());
@@ -551,9 +584,10 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   CLI::App* sub =
       app.add_subcommand("fit",
                          "Fit the thermal offset model of each channel (writes model.json). One "
-                         "regular file is read in streamed passes (memory independent of its "
-                         "rows; positions and segments from 1 s block means: docs/model-format.md "
-                         "\"Fitting a long log\"); several logs, pipes, flight-controller logs, "
+                         "regular file of 2 GiB or more (or any with --read streamed) is read in "
+                         "streamed passes (memory independent of its rows; positions and "
+                         "segments from 1 s block means: docs/model-format.md \"Fitting a long "
+                         "log\"); smaller files, several logs, pipes, flight-controller logs, "
                          "--temperature lag, --orientation triad, --rate-table-dps and a turned "
                          "unit are read whole");
   sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
@@ -567,6 +601,12 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   sub->add_option("--lag", args->lag,
                   "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
                   "model.json so that compensate and validate use it too");
+  AddEnumOption(sub, "--read", &args->read_mode,
+                "How the log is read: streamed (passes over the file, memory independent of its "
+                "rows; positions and segments from 1 s block means, docs/model-format.md "
+                "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
+                "CSV, faster), auto (streamed from 2 GiB; the default)",
+                EnumNames<FitRead>{FitRead::kAuto, FitRead::kStreamed, FitRead::kWhole});
   sub->add_option("--prior", args->prior,
                   "Population prior (prior.json from thermocal fleet): MAP fit on its range and "
                   "terms (docs/prior.md)");

@@ -201,20 +201,20 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
   EXPECT_THROW(FitFileStreamed(p, {}, FitPipelineOptions{}, "fit"), WholeLogNeeded);
   // The CLI then reads it whole: the turned unit's triad or its refusal, as for a pipe.
   const testing::RunResult r =
-      testing::RunThermocal("fit " + p + " --out " + (dir / "model.json"), dir);
+      testing::RunThermocal("fit --read streamed " + p + " --out " + (dir / "model.json"), dir);
   EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
 }
 
 TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
   const TempDir dir("fit-stream-cli");
-  const testing::RunResult file =
-      testing::RunThermocal("fit " + kSample + " --out " + (dir / "file.json"), dir);
+  const testing::RunResult file = testing::RunThermocal(
+      "fit --read streamed " + kSample + " --out " + (dir / "file.json"), dir);
   ASSERT_EQ(file.exit_code, 0) << file.err;
   EXPECT_NE(file.err.find("as it is read"), std::string::npos) << file.err;
   testing::RunResult pipe;
-  pipe.exit_code = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
-                                          " fit /dev/stdin --out " + (dir / "pipe.json") + " > " +
-                                          (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
+  pipe.exit_code = testing::ShellExitCode(
+      "cat " + kSample + " | " + THERMOCAL_BINARY + " fit --read streamed /dev/stdin --out " +
+      (dir / "pipe.json") + " > " + (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
   pipe.err = Slurp(dir / "pipe.err");
   ASSERT_EQ(pipe.exit_code, 0) << pipe.err;
   EXPECT_EQ(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
@@ -226,6 +226,31 @@ TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
     return j;
   };
   EXPECT_EQ(model("file.json"), model("pipe.json"));
+}
+
+// --read auto (the default) reads a file under 2 GiB whole, as --read whole does: the same model
+// as streamed (the sample is 1 Hz: each 1 s block is one row), without the streamed passes.
+TEST(FitStreamCli, AutoReadsASmallFileWhole) {
+  const TempDir dir("fit-read-auto");
+  const testing::RunResult autor =
+      testing::RunThermocal("fit " + kSample + " --out " + (dir / "auto.json"), dir);
+  ASSERT_EQ(autor.exit_code, 0) << autor.err;
+  EXPECT_EQ(autor.err.find("as it is read"), std::string::npos) << autor.err;
+  const testing::RunResult whole =
+      testing::RunThermocal("fit --read whole " + kSample + " --out " + (dir / "whole.json"), dir);
+  ASSERT_EQ(whole.exit_code, 0) << whole.err;
+  const testing::RunResult streamed = testing::RunThermocal(
+      "fit --read streamed " + kSample + " --out " + (dir / "streamed.json"), dir);
+  ASSERT_EQ(streamed.exit_code, 0) << streamed.err;
+  EXPECT_NE(streamed.err.find("as it is read"), std::string::npos) << streamed.err;
+  auto channels = [&](const std::string& name) {
+    return nlohmann::json::parse(Slurp(dir / name)).at("channels");
+  };
+  EXPECT_EQ(channels("auto.json"), channels("whole.json"));
+  EXPECT_EQ(channels("auto.json"), channels("streamed.json"));
+  const testing::RunResult bad =
+      testing::RunThermocal("fit --read sometimes " + kSample + " --out " + (dir / "x.json"), dir);
+  EXPECT_EQ(bad.exit_code, 2);
 }
 
 TEST(FitStreamCli, AFailingReadLeavesNoModel) {
@@ -243,7 +268,7 @@ TEST(FitStreamCli, AFailingReadLeavesNoModel) {
     std::fclose(f);
   }
   const testing::RunResult r =
-      testing::RunThermocal("fit " + bad + " --out " + (dir / "model.json"), dir);
+      testing::RunThermocal("fit --read streamed " + bad + " --out " + (dir / "model.json"), dir);
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("bad.csv:"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
