@@ -30,13 +30,8 @@ for b in "${bins[@]}"; do
     exit 2
   }
 done
-if [ -n "${WORK:-}" ]; then
-  work=$WORK
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+# shellcheck source=lib/work-dir.sh
+source "$root/scripts/lib/work-dir.sh"
 echo "bench-24h: $log, $(du -m "$log" | cut -f1) MB; $(nproc) cores"
 
 # One timed command (scripts/lib/timed-run.sh).

@@ -21,13 +21,8 @@ if ! [[ "$units" =~ ^[0-9]+$ && "$jobs" =~ ^[0-9]+$ ]] || [ ! -x "$tc" ]; then
   echo "usage: $0 [UNITS] [JOBS]   (THERMOCAL=$tc must be executable)" >&2
   exit 2
 fi
-if [ -n "${WORK:-}" ]; then
-  work=$WORK
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+# shellcheck source=lib/work-dir.sh
+source "$root/scripts/lib/work-dir.sh"
 now() { date +%s.%N; }
 elapsed() { echo "$2 - $1" | bc; }
 

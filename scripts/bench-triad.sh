@@ -18,13 +18,8 @@ if ! [[ "$runs" =~ ^[1-9][0-9]*$ ]] || [ ! -x "$tc" ] || [ ! -x /usr/bin/time ];
   echo "usage: $0 [RUNS]   (THERMOCAL=$tc and /usr/bin/time must be executable)" >&2
   exit 2
 fi
-if [ -n "${WORK:-}" ]; then
-  work=$WORK
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+# shellcheck source=lib/work-dir.sh
+source "$root/scripts/lib/work-dir.sh"
 
 # The profile: six soaks, each settled then turned through 12 orientations (another random
 # rotation of the Fibonacci lattice per soak), back to z up before the next ramp.

@@ -21,13 +21,8 @@ if ! [[ "$units" =~ ^[0-9]+$ && "$first" =~ ^[0-9]+$ && "$last" =~ ^[0-9]+$ ]] |
   echo "usage: $0 [UNITS] [FIRST_SEED] [LAST_SEED]   (THERMOCAL=$tc must be executable)" >&2
   exit 2
 fi
-if [ -n "${WORK:-}" ]; then
-  work=$WORK
-  mkdir -p "$work"
-else
-  work=$(mktemp -d)
-  trap 'rm -rf "$work"' EXIT
-fi
+# shellcheck source=lib/work-dir.sh
+source "$root/scripts/lib/work-dir.sh"
 "${CXX:-g++}" -O1 -std=c++20 "$root/scripts/tools/out-of-family-count.cc" -lfmt \
   -o "$work/out-of-family-count"
 cat > "$work/quick.json" <<'J'
