@@ -579,37 +579,8 @@ void AddTurnedUnitOptions(CLI::App* sub, FitArgs* args) {
 
 }  // namespace
 
-void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
-  auto args = std::make_shared<FitArgs>();
-  CLI::App* sub =
-      app.add_subcommand("fit",
-                         "Fit the thermal offset model of each channel (writes model.json). One "
-                         "regular file of 2 GiB or more (or any with --read streamed) is read in "
-                         "streamed passes (memory independent of its rows; positions and "
-                         "segments from 1 s block means: docs/model-format.md \"Fitting a long "
-                         "log\"); smaller files, several logs, pipes, flight-controller logs, "
-                         "--temperature lag, --orientation triad, --rate-table-dps and a turned "
-                         "unit are read whole");
-  sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
-  sub->add_option("--out,-o", args->out, "Output model file (model.json); - for standard output")
-      ->required();
-  AddEnumOption(sub, "--temperature", &args->temperature,
-                "Temperature source (default: sensor when present; lag = the sensor temperature "
-                "predicted from the case/chamber by --lag)",
-                EnumNames<TemperatureSource>{TemperatureSource::kSensor, TemperatureSource::kCase,
-                                             TemperatureSource::kChamber, TemperatureSource::kLag});
-  sub->add_option("--lag", args->lag,
-                  "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
-                  "model.json so that compensate and validate use it too");
-  AddEnumOption(sub, "--read", &args->read_mode,
-                "How the log is read: streamed (passes over the file, memory independent of its "
-                "rows; positions and segments from 1 s block means, docs/model-format.md "
-                "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
-                "CSV, faster), auto (streamed from 2 GiB; the default)",
-                EnumNames<FitRead>{FitRead::kAuto, FitRead::kStreamed, FitRead::kWhole});
-  sub->add_option("--prior", args->prior,
-                  "Population prior (prior.json from thermocal fleet): MAP fit on its range and "
-                  "terms (docs/prior.md)");
+// The model's terms, their selection, the reduction, the weighting and motion rejection.
+void AddModelOptions(CLI::App* sub, FitArgs* args) {
   sub->add_option("--order", args->order, "Polynomial order N or auto (default auto)");
   sub->add_option("--dtdt-order", args->dtdt_order,
                   "Order of the dT/dt coefficient: 0..2, off or auto");
@@ -646,6 +617,40 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   sub->add_option("--motion-window-s", args->motion_window_s,
                   "Window of the local robust line for motion rejection (default 300)");
   sub->add_flag("--no-motion-rejection", args->no_motion_rejection, "Keep every sample");
+}
+
+void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table) {
+  auto args = std::make_shared<FitArgs>();
+  CLI::App* sub =
+      app.add_subcommand("fit",
+                         "Fit the thermal offset model of each channel (writes model.json). One "
+                         "regular file of 2 GiB or more (or any with --read streamed) is read in "
+                         "streamed passes (memory independent of its rows; positions and "
+                         "segments from 1 s block means: docs/model-format.md \"Fitting a long "
+                         "log\"); smaller files, several logs, pipes, flight-controller logs, "
+                         "--temperature lag, --orientation triad, --rate-table-dps and a turned "
+                         "unit are read whole");
+  sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
+  sub->add_option("--out,-o", args->out, "Output model file (model.json); - for standard output")
+      ->required();
+  AddEnumOption(sub, "--temperature", &args->temperature,
+                "Temperature source (default: sensor when present; lag = the sensor temperature "
+                "predicted from the case/chamber by --lag)",
+                EnumNames<TemperatureSource>{TemperatureSource::kSensor, TemperatureSource::kCase,
+                                             TemperatureSource::kChamber, TemperatureSource::kLag});
+  sub->add_option("--lag", args->lag,
+                  "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
+                  "model.json so that compensate and validate use it too");
+  AddEnumOption(sub, "--read", &args->read_mode,
+                "How the log is read: streamed (passes over the file, memory independent of its "
+                "rows; positions and segments from 1 s block means, docs/model-format.md "
+                "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
+                "CSV, faster), auto (streamed from 2 GiB; the default)",
+                EnumNames<FitRead>{FitRead::kAuto, FitRead::kStreamed, FitRead::kWhole});
+  sub->add_option("--prior", args->prior,
+                  "Population prior (prior.json from thermocal fleet): MAP fit on its range and "
+                  "terms (docs/prior.md)");
+  AddModelOptions(sub, args.get());
   AddEnumOption(
       sub, "--orientation", &args->orientation,
       "Logs in which the unit is turned (gravity moves between the axes): auto (default: the "
