@@ -2,9 +2,9 @@
 // columns, time span, sample rate, temperature ranges, skipped lines, gaps, unknown columns,
 // metadata, static positions and orientation changes). Exit 0 when every log is readable, 2
 // otherwise (one file:line:column message per unreadable log on stderr). Writes no file.
+// --read: a long regular file in streamed passes (check_summary.h), as `fit --read`.
 #include <fmt/core.h>
 
-#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -19,10 +19,12 @@
 #include "chamber/positions.h"
 #include "chamber/reader.h"
 #include "chamber/text_encoding.h"
+#include "check_summary.h"
 #include "commands.h"
+#include "enum_option.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "positions_output.h"
-#include "sensor_identity.h"
 #include "thermocal_version.h"
 
 namespace thermocal::cli {
@@ -32,64 +34,47 @@ struct CheckArgs {
   std::vector<std::string> logs;
   bool json = false;
   LogReadArgs read;
+  LogRead read_mode = LogRead::kAuto;
   chamber::PositionOptions positions;
 };
 
-struct Stats {
-  double min = 0.0, max = 0.0, mean = 0.0;
-};
-
-Stats ColumnStats(const std::vector<double>& v) {
-  Stats s;
-  if (v.empty()) return s;
-  const auto [lo, hi] = std::minmax_element(v.begin(), v.end());
-  s.min = *lo;
-  s.max = *hi;
-  double sum = 0.0;
-  for (double x : v) sum += x;
-  s.mean = sum / static_cast<double>(v.size());
-  return s;
-}
-
-nlohmann::json LogJson(const chamber::ChamberLog& log, const chamber::PositionOptions& po) {
+nlohmann::json LogJson(const CheckSummary& log, const chamber::PositionOptions& po) {
   const chamber::ReadReport& r = log.report;
   nlohmann::json j;
   j["path"] = chamber::ValidUtf8(r.path);
   j["ok"] = true;
-  j["rows"] = log.rows();
+  j["rows"] = log.rows;
   nlohmann::json cols = nlohmann::json::object();
   for (int i = 0; i < chamber::kNumColumns; ++i) {
     const auto c = static_cast<chamber::Column>(i);
     if (!log.Has(c)) continue;
-    const Stats s = ColumnStats(log[c]);
+    const ColumnStats& s = log.Stats(c);
     cols[std::string(chamber::ColumnName(c))] = {{"unit", std::string(chamber::ColumnUnit(c))},
                                                  {"min", s.min},
                                                  {"max", s.max},
                                                  {"mean", s.mean}};
   }
   j["columns"] = cols;
-  const auto& t = log.time();
-  j["time_start_s"] = t.front();
-  j["time_end_s"] = t.back();
-  j["duration_s"] = t.back() - t.front();
+  j["time_start_s"] = log.time_start_s;
+  j["time_end_s"] = log.time_end_s;
+  j["duration_s"] = log.time_end_s - log.time_start_s;
   j["sample_rate_hz"] = r.median_dt_s > 0.0 ? 1.0 / r.median_dt_s : 0.0;
   j["metadata"] = log.metadata;
-  const SensorIdentity id = SensorIdentityFromLog(log);
-  j["sensor"] = ToJson(id);
-  j["double_compensation_warning"] = DoubleCompensationWarning(id, r.path);
+  j["sensor"] = ToJson(log.sensor);
+  j["double_compensation_warning"] = DoubleCompensationWarning(log.sensor, r.path);
   j["read_report"] = chamber::ToJson(r);
-  j["positions"] = chamber::PositionsToJson(chamber::FindPositions(log, po), po);
+  j["positions"] = chamber::PositionsToJson(log.positions, po);
   return j;
 }
 
-void PrintText(const chamber::ChamberLog& log, const chamber::PositionOptions& po) {
+void PrintText(const CheckSummary& log) {
   const chamber::ReadReport& r = log.report;
-  const auto& t = log.time();
+  const double t0 = log.time_start_s, t1 = log.time_end_s;
   fmt::print("{}: readable\n", r.path);
   fmt::print(
       "  rows:            {} ({} lines: {} data, {} skipped, {} comment, {} blank, {} dropped "
       "at the top)\n",
-      log.rows(), r.lines_total, r.data_lines, r.lines_skipped, r.comment_lines, r.blank_lines,
+      log.rows, r.lines_total, r.data_lines, r.lines_skipped, r.comment_lines, r.blank_lines,
       r.leading_lines_dropped);
   std::string cols;
   for (int i = 0; i < chamber::kNumColumns; ++i) {
@@ -100,21 +85,20 @@ void PrintText(const chamber::ChamberLog& log, const chamber::PositionOptions& p
     if (c == chamber::Column::kTime && r.time_synthesised) cols += " (from the sample rate)";
   }
   fmt::print("  columns:         {} (delimiter {}, encoding {})\n", cols, r.delimiter, r.encoding);
-  fmt::print("  time:            {:.6g} .. {:.6g} s, span {:.6g} s\n", t.front(), t.back(),
-             t.back() - t.front());
+  fmt::print("  time:            {:.6g} .. {:.6g} s, span {:.6g} s\n", t0, t1, t1 - t0);
   if (r.median_dt_s > 0.0)
     fmt::print("  sample rate:     {:.6g} Hz (median dt {:.6g} s)\n", 1.0 / r.median_dt_s,
                r.median_dt_s);
   for (chamber::Column c : chamber::kTemperatureColumns) {
     if (!log.Has(c)) continue;
-    const Stats s = ColumnStats(log[c]);
+    const ColumnStats& s = log.Stats(c);
     fmt::print("  {:<16} {:.4f} .. {:.4f} degC (mean {:.4f})\n",
                std::string(chamber::ColumnName(c)) + ":", s.min, s.max, s.mean);
   }
   for (int i = 0; i < chamber::kNumSensorChannels; ++i) {
     const auto c = chamber::SensorChannel(i);
     if (!log.Has(c)) continue;
-    const Stats s = ColumnStats(log[c]);
+    const ColumnStats& s = log.Stats(c);
     fmt::print("  {:<16} mean {:.6g} {} (min {:.6g}, max {:.6g})\n",
                std::string(chamber::ColumnName(c)) + ":", s.mean, chamber::ColumnUnit(c), s.min,
                s.max);
@@ -152,8 +136,25 @@ void PrintText(const chamber::ChamberLog& log, const chamber::PositionOptions& p
     if (params > 0)
       fmt::print("    {} parameters of the log (param.*; listed by --json)\n", params);
   }
-  PrintPositions(chamber::FindPositions(log, po), 2);
+  PrintPositions(log.positions, 2);
   if (!r.sha256.empty()) fmt::print("  sha256:          {}\n", r.sha256);
+}
+
+// The summary of one log: streamed when --read and the file allow it (StreamsFile), else (or
+// when its gaps cannot be listed from a streamed read) read whole.
+CheckSummary Summarise(const std::string& path, const CheckArgs& args,
+                       const chamber::ReadOptions& options, const GlobalOptions& global) {
+  if (StreamsFile(args.read_mode, path)) {
+    try {
+      chamber::ChamberLog read_log;
+      CheckSummary s = SummariseFileStreamed(path, options, args.positions, &read_log);
+      PrintReadNotes(read_log, global);
+      return s;
+    } catch (const chamber::UnlistedGapsError& e) {
+      fmt::print(stderr, "[thermocal] {}; reading the log whole\n", e.what());
+    }
+  }
+  return SummariseLog(LoadLog(path, options, global), args.positions);
 }
 
 int RunCheck(const CheckArgs& args, const GlobalOptions& global) {
@@ -170,11 +171,11 @@ int RunCheck(const CheckArgs& args, const GlobalOptions& global) {
   int rc = kExitOk;
   for (const auto& path : args.logs) {
     try {
-      const chamber::ChamberLog log = LoadLog(path, options, global);
+      const CheckSummary log = Summarise(path, args, options, global);
       if (args.json)
         out["logs"].push_back(LogJson(log, args.positions));
       else
-        PrintText(log, args.positions);
+        PrintText(log);
     } catch (const chamber::InputError& e) {
       std::fflush(stdout);
       fmt::print(stderr, "thermocal: error: {}\n", e.what());
@@ -203,6 +204,13 @@ void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       "temperature ranges, skipped lines, gaps (exit 2 on the first problem per log)");
   sub->add_option("LOG", args->logs, "Chamber log file(s)")->required();
   sub->add_flag("--json", args->json, "Print a JSON report (format thermocal.check) to stdout");
+  AddEnumOption(sub, "--read", &args->read_mode,
+                "How a log is read: streamed (two passes over a regular file, memory independent "
+                "of its rows; the statistics exact, the static positions from 1 s block means: "
+                "identical at 1 Hz or slower, their sigma and noise those of the means), whole "
+                "(every column in memory: ~1.1 bytes per byte of CSV), auto (streamed from 2 GiB; "
+                "the default). Pipes and flight-controller logs are read whole",
+                EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   AddPositionOptions(sub, &args->positions);
   table.emplace_back(sub, [args, &global] { return RunCheck(*args, global); });

@@ -31,32 +31,13 @@
 #include "fit_stream.h"
 #include "lag_io.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "model_io.h"
 #include "positions_output.h"
 #include "progress.h"
 
 namespace thermocal::cli {
 namespace {
-
-/// How `fit` reads a log (--read): streamed passes with memory independent of its rows, or whole
-/// (every column in memory, about 1.1 bytes per byte of CSV, and about 2.4 times faster on a long
-/// high-rate log: docs/performance.md "Streaming").
-enum class FitRead { kAuto, kStreamed, kWhole };
-
-std::string_view ToString(FitRead r) {
-  switch (r) {
-    case FitRead::kAuto:
-      return "auto";
-    case FitRead::kStreamed:
-      return "streamed";
-    case FitRead::kWhole:
-      return "whole";
-  }
-  return "?";
-}
-
-/// --read auto streams a file of at least this size (a whole read would take ~2.2 GB).
-constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{2} << 30;
 
 struct FitArgs {
   std::vector<std::string> logs;
@@ -83,7 +64,7 @@ struct FitArgs {
   int cv_folds = 8;
   std::string prior;  // prior.json for a MAP fit (fit_prior.h)
   LogReadArgs read;
-  FitRead read_mode = FitRead::kAuto;
+  LogRead read_mode = LogRead::kAuto;
 };
 
 std::string CommandLine(const FitArgs& a) {
@@ -255,16 +236,11 @@ void PrintWarnings(const FitPipelineResult& r) {
 // streamed, or auto and the file holds at least kStreamFromBytes; FitLogs may still find that
 // it needs the whole log (a turned unit): WholeLogNeeded.
 bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
-  if (a.read_mode == FitRead::kWhole) return false;
-  std::error_code ec;
-  const bool can = a.logs.size() == 1 && std::filesystem::is_regular_file(a.logs.front(), ec) &&
-                   !chamber::DetectFlightLogFile(a.logs.front()) &&
+  const bool can = a.logs.size() == 1 &&
                    !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
                    o.orientation != OrientationPolicy::kTriad &&
                    o.gyro_rate.table_rates_dps.empty();
-  if (!can || a.read_mode == FitRead::kStreamed) return can;
-  const std::uintmax_t size = std::filesystem::file_size(a.logs.front(), ec);
-  return !ec && size >= kStreamFromBytes;
+  return can && StreamsFile(a.read_mode, a.logs.front());
 }
 
 // Reads the logs with `read` and fits them: one regular file streamed when it can be (else, or
@@ -272,7 +248,7 @@ bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
-  if (a.read_mode == FitRead::kStreamed && !StreamsFit(a, o))
+  if (a.read_mode == LogRead::kStreamed && !StreamsFit(a, o))
     progress.Step(
         "not streamed: only one regular text file is (without --temperature lag, "
         "--orientation triad or --rate-table-dps); reading whole");
@@ -646,7 +622,7 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                 "rows; positions and segments from 1 s block means, docs/model-format.md "
                 "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
                 "CSV, faster), auto (streamed from 2 GiB; the default)",
-                EnumNames<FitRead>{FitRead::kAuto, FitRead::kStreamed, FitRead::kWhole});
+                EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   sub->add_option("--prior", args->prior,
                   "Population prior (prior.json from thermocal fleet): MAP fit on its range and "
                   "terms (docs/prior.md)");

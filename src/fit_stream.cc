@@ -30,10 +30,22 @@ void CheckColumns(const chamber::ChamberLog& chunk, const LogSurvey& survey) {
 // Pass 2: the block means of every column, the window statistics of the temperature columns.
 class Decimate : public chamber::RowConsumer {
  public:
-  Decimate(const LogSurvey& survey, double block_s, chamber::ChamberLog* out,
-           std::vector<std::size_t>* first_row,
-           std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats)
-      : survey_(survey), block_s_(block_s), out_(out), first_row_(first_row), stats_(stats) {
+  struct Outputs {
+    chamber::ChamberLog* log;
+    std::vector<std::size_t>* first_row;
+    std::vector<double>* block_time_s;
+    std::array<ColumnTotals, chamber::kNumColumns>* totals;
+    std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats;
+  };
+
+  Decimate(const LogSurvey& survey, double block_s, const Outputs& out)
+      : survey_(survey),
+        block_s_(block_s),
+        out_(out.log),
+        first_row_(out.first_row),
+        block_time_s_(out.block_time_s),
+        totals_(out.totals),
+        stats_(out.stats) {
     for (int c = 0; c < chamber::kNumColumns; ++c)
       if (survey.has[c]) present_.push_back(c);
   }
@@ -47,8 +59,16 @@ class Decimate : public chamber::RowConsumer {
       const bool at_break = next_break_ < survey_.breaks.size() && survey_.breaks[next_break_] == q;
       if (at_break) ++next_break_;
       if (n_ == 0 || at_break || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
-      for (std::size_t i = 0; i < present_.size(); ++i)
-        sum_[i] += chunk.columns[present_[i]][k] - ref_[i];
+      for (std::size_t i = 0; i < present_.size(); ++i) {
+        const double x = chunk.columns[present_[i]][k];
+        sum_[i] += x - ref_[i];
+        ColumnTotals& tot = (*totals_)[present_[i]];
+        if (q == 0) tot.min = tot.max = x;
+        tot.min = std::min(tot.min, x);
+        tot.max = std::max(tot.max, x);
+        tot.sum += x;
+      }
+      t_last_ = t[k];
       ++n_;
     }
     for (chamber::Column c : chamber::kTemperatureColumns)
@@ -62,6 +82,7 @@ class Decimate : public chamber::RowConsumer {
     Flush();
     first_row_->push_back(q);
     t_first_ = chunk.time()[k];
+    block_time_s_->push_back(t_first_);
     ref_.resize(present_.size());
     sum_.assign(present_.size(), 0.0);
     for (std::size_t i = 0; i < present_.size(); ++i) ref_[i] = chunk.columns[present_[i]][k];
@@ -69,6 +90,7 @@ class Decimate : public chamber::RowConsumer {
 
   void Flush() {
     if (n_ == 0) return;
+    block_time_s_->push_back(t_last_);
     const double n = static_cast<double>(n_);
     for (std::size_t i = 0; i < present_.size(); ++i)
       out_->columns[present_[i]].push_back(n_ == 1 ? ref_[i] : ref_[i] + sum_[i] / n);
@@ -79,11 +101,13 @@ class Decimate : public chamber::RowConsumer {
   double block_s_;
   chamber::ChamberLog* out_;
   std::vector<std::size_t>* first_row_;
+  std::vector<double>* block_time_s_;
+  std::array<ColumnTotals, chamber::kNumColumns>* totals_;
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats_;
   std::vector<int> present_;
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
   std::size_t n_ = 0, next_break_ = 0;
-  double t_first_ = 0.0;
+  double t_first_ = 0.0, t_last_ = 0.0;
 };
 
 // The motion channels of a log: every gyro/accelerometer column present (FitLogs's order).
@@ -190,7 +214,8 @@ FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& re
   for (chamber::Column c : chamber::kTemperatureColumns)
     if (survey_.Has(c))
       window_stats_[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>(rows());
-  Decimate decimate(survey_, block_s, &decimated_, &first_row_, &window_stats_);
+  Decimate decimate(survey_, block_s,
+                    {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
   StreamLogAgain(survey_, path_, read_, decimate, kPasses);
   decimate.Finish();
   // The gaps on the decimated rows: every break row begins a block.

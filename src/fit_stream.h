@@ -8,7 +8,8 @@
 /// 1. the survey: the read report (gaps, so the break rows), the columns, the metadata;
 /// 2. the decimation: every column's mean over blocks of consecutive rows less than block_s
 ///    (1 s) apart, never across a gap (a log sampled at 1 Hz or slower keeps one row per block:
-///    its decimated form is the log itself), and the window statistics of every temperature
+///    its decimated form is the log itself), every column's totals (ColumnTotals: `check`'s
+///    statistics), and the window statistics of every temperature
 ///    column (chamber::WindowStats: ChooseDerivativeWindow's, exactly). FitLogs finds the static
 ///    positions and the segments on the decimated rows;
 /// 3.–5. motion rejection and reduction (models::MotionReductionStream: 3 passes with motion
@@ -47,6 +48,12 @@ namespace thermocal::cli {
 /// The block length of the decimated form [s].
 inline constexpr double kFitDecimationS = 1.0;
 
+/// A column's extremes and sum over every row of the file, the sum accumulated in row order from
+/// 0.0 (so sum / rows is the double a loop over the column read whole gives).
+struct ColumnTotals {
+  double min = 0.0, max = 0.0, sum = 0.0;
+};
+
 class FitFileRows : public StreamedRows {
  public:
   /// Passes 1 and 2 (throws chamber::InputError as chamber::StreamLog, and
@@ -60,6 +67,13 @@ class FitFileRows : public StreamedRows {
   const chamber::ChamberLog& decimated() const { return decimated_; }
   /// The survey's log: metadata and report, no rows.
   const chamber::ChamberLog& log() const { return survey_.log; }
+  /// The survey: the columns present, the first and last time.
+  const LogSurvey& survey() const { return survey_; }
+  /// Per column present (survey().Has), its totals over every row (the decimation pass's).
+  const ColumnTotals& totals(chamber::Column c) const { return totals_[static_cast<int>(c)]; }
+  /// The times of the first and the last row of decimated row (block) `i`.
+  double BlockStartS(std::size_t i) const { return block_time_s_.at(2 * i); }
+  double BlockEndS(std::size_t i) const { return block_time_s_.at(2 * i + 1); }
 
   std::size_t rows() const override { return survey_.rows(); }
   std::size_t FirstRow(std::size_t decimated_row) const override;
@@ -78,6 +92,8 @@ class FitFileRows : public StreamedRows {
   LogSurvey survey_;
   chamber::ChamberLog decimated_;
   std::vector<std::size_t> first_row_;  // per decimated row, then rows()
+  std::vector<double> block_time_s_;    // per decimated row: its first and last rows' times
+  std::array<ColumnTotals, chamber::kNumColumns> totals_{};
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns> window_stats_;
 };
 

@@ -2,7 +2,11 @@
 
 #include <fmt/core.h>
 
+#include <filesystem>
+#include <system_error>
+
 #include "chamber/derivative.h"
+#include "chamber/flight_log.h"
 #include "chamber/input_error.h"
 
 namespace thermocal::cli {
@@ -25,6 +29,28 @@ class Survey : public chamber::RowConsumer {
 };
 
 }  // namespace
+
+std::string_view ToString(LogRead r) {
+  switch (r) {
+    case LogRead::kAuto:
+      return "auto";
+    case LogRead::kStreamed:
+      return "streamed";
+    case LogRead::kWhole:
+      return "whole";
+  }
+  return "?";
+}
+
+bool StreamsFile(LogRead mode, const std::string& path) {
+  if (mode == LogRead::kWhole) return false;
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec) || chamber::DetectFlightLogFile(path))
+    return false;
+  if (mode == LogRead::kStreamed) return true;
+  const std::uintmax_t size = std::filesystem::file_size(path, ec);
+  return !ec && size >= kStreamFromBytes;
+}
 
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options) {
   LogSurvey s;

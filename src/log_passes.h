@@ -6,6 +6,7 @@
 // again: their commands read them whole.
 #include <array>
 #include <cstddef>
+#include <cstdint>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -14,6 +15,21 @@
 #include "chamber/reader.h"
 
 namespace thermocal::cli {
+
+/// How `fit` and `check` read a log (--read): streamed passes with memory independent of its rows,
+/// or whole (every column in memory, about 1.1 bytes per byte of CSV, and faster: about 2.4 times
+/// for fit on a long high-rate log, docs/performance.md "Streaming"), or auto.
+enum class LogRead { kAuto, kStreamed, kWhole };
+
+std::string_view ToString(LogRead r);
+
+/// --read auto streams a file of at least this size (a whole read would take ~2.2 GB).
+inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{2} << 30;
+
+/// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it is
+/// a regular file and not a flight-controller log (pipes cannot be read again); for auto, when
+/// moreover it holds at least kStreamFromBytes.
+bool StreamsFile(LogRead mode, const std::string& path);
 
 struct LogSurvey {
   chamber::ChamberLog log;  ///< metadata and final report; no rows
