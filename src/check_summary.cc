@@ -39,7 +39,8 @@ void MapPositions(const FitFileRows& rows, double period_s, chamber::PositionAna
     p.start_s = rows.BlockStartS(p.begin_row);
     p.end_s = rows.BlockEndS(p.end_row - 1);
     // The static blocks' rows: all of [b, e) when every block is static, else in proportion.
-    p.rows = p.rows == p.end_row - p.begin_row ? e - b : Scaled(p.rows, p.end_row - p.begin_row, e - b);
+    p.rows =
+        p.rows == p.end_row - p.begin_row ? e - b : Scaled(p.rows, p.end_row - p.begin_row, e - b);
     p.begin_row = b;
     p.end_row = e;
     p.static_s = static_cast<double>(p.rows) * period_s;

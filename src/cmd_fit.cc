@@ -236,10 +236,9 @@ void PrintWarnings(const FitPipelineResult& r) {
 // streamed, or auto and the file holds at least kStreamFromBytes; FitLogs may still find that
 // it needs the whole log (a turned unit): WholeLogNeeded.
 bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
-  const bool can = a.logs.size() == 1 &&
-                   !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
-                   o.orientation != OrientationPolicy::kTriad &&
-                   o.gyro_rate.table_rates_dps.empty();
+  const bool can =
+      a.logs.size() == 1 && !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
+      o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
   return can && StreamsFile(a.read_mode, a.logs.front());
 }
 

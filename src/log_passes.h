@@ -26,8 +26,8 @@ std::string_view ToString(LogRead r);
 /// --read auto streams a file of at least this size (a whole read would take ~2.2 GB).
 inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{2} << 30;
 
-/// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it is
-/// a regular file and not a flight-controller log (pipes cannot be read again); for auto, when
+/// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it
+/// is a regular file and not a flight-controller log (pipes cannot be read again); for auto, when
 /// moreover it holds at least kStreamFromBytes.
 bool StreamsFile(LogRead mode, const std::string& path);
 

@@ -5,8 +5,8 @@
 // - a simulated 50 Hz run of a unit turned through three orientations, with motion between the
 //   positions and a 90 s gap: the report, rows, times and every column's min/max/mean are the same
 //   doubles; the same positions in the same orientations, their rows and boundaries within one
-//   static-test block (5 s = 250 rows: the positions are found on 1 s means), their mean
-//   accelerometer within 1e-9 m/s^2 relative of the whole read's;
+//   static-test block (5 s = 250 rows: the positions are found on 1 s means; measured: 150 rows),
+//   their mean accelerometer within 2e-3 m/s^2 (a few rows at a turn's edge in or out);
 // - a bad line far into the file: exit 2, file:line:column, the same stdout as the whole read;
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
 #include <gtest/gtest.h>
@@ -19,9 +19,9 @@
 #include <random>
 #include <string>
 
-#include "check_summary.h"
 #include "chamber/json_fields.h"
 #include "chamber/reader.h"
+#include "check_summary.h"
 #include "cli_test_util.h"
 #include "memory_test_util.h"
 
@@ -49,8 +49,7 @@ TEST(CheckStreamCli, SampleStreamedPrintsTheWholeReadsDocument) {
     EXPECT_EQ(a.out, w.out);
     EXPECT_EQ(s.err, w.err);
   }
-  const testing::RunResult bad =
-      testing::RunThermocal("check --read sometimes " + kSample, dir);
+  const testing::RunResult bad = testing::RunThermocal("check --read sometimes " + kSample, dir);
   EXPECT_EQ(bad.exit_code, 2);
 }
 
