@@ -63,9 +63,9 @@ class Decimate : public chamber::RowConsumer {
         const double x = chunk.columns[present_[i]][k];
         sum_[i] += x - ref_[i];
         ColumnTotals& tot = (*totals_)[present_[i]];
-        if (q == 0) tot.min = tot.max = x;
-        tot.min = std::min(tot.min, x);
-        tot.max = std::max(tot.max, x);
+        // std::minmax_element's picks (the first least, the last greatest: -0.0 or 0.0 alike).
+        if (q == 0 || x < tot.min) tot.min = x;
+        if (q == 0 || !(x < tot.max)) tot.max = x;
         tot.sum += x;
       }
       t_last_ = t[k];
