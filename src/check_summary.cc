@@ -1,5 +1,7 @@
 #include "check_summary.h"
 
+#include <fmt/core.h>
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -28,9 +30,13 @@ std::size_t Scaled(std::size_t n, std::size_t of, std::size_t to) {
 }
 
 // The positions found on the decimated rows, mapped to the original rows (check_summary.h).
-void MapPositions(const FitFileRows& rows, double period_s, chamber::PositionAnalysis* a) {
+void MapPositions(const FitFileRows& rows, double period_s, const chamber::PositionOptions& po,
+                  chamber::PositionAnalysis* a) {
   const std::size_t dec = rows.decimated().rows(), n = rows.rows();
   if (dec == n) return;  // one row per block: the decimated log is the log
+  if (a->has_accelerometer && dec < 2 * po.min_block_rows)  // FindPositions's "too few rows"
+    a->note =
+        fmt::format("{} rows ({} 1 s block means) are too few to find static positions", n, dec);
   a->rows = n;
   a->sample_period_s = period_s;
   a->static_rows = 0;
@@ -98,7 +104,7 @@ CheckSummary SummariseFileStreamed(const std::string& path, const chamber::ReadO
   s.time_end_s = survey.last_s;
   s.sensor = SensorIdentityFromLog(survey.log);
   s.positions = chamber::FindPositions(rows.decimated(), po);
-  MapPositions(rows, s.report.median_dt_s, &s.positions);
+  MapPositions(rows, s.report.median_dt_s, po, &s.positions);
   return s;
 }
 

@@ -53,6 +53,28 @@ TEST(CheckStreamCli, SampleStreamedPrintsTheWholeReadsDocument) {
   EXPECT_EQ(bad.exit_code, 2);
 }
 
+// A log too short for positions on its 1 s means (4 s at 100 Hz: 4 block means, FindPositions
+// needs 2 x 3 rows) says so with both counts, not as if it had 4 rows.
+TEST(CheckStream, TooFewBlockMeansForPositionsSaysSo) {
+  const TempDir dir("check-stream-short");
+  const std::string p = dir / "short-100hz.csv";
+  std::string text = "time_s,sensor_temp_c,accel_x_m_s2,accel_y_m_s2,accel_z_m_s2\n";
+  for (int i = 0; i < 400; ++i)
+    text += fmt::format("{:.2f},25.0,0.01,-0.02,{:.3f}\n", 0.01 * i, 9.8 + 0.001 * (i % 3));
+  {
+    std::FILE* f = std::fopen(p.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    ASSERT_EQ(std::fwrite(text.data(), 1, text.size(), f), text.size());
+    ASSERT_EQ(std::fclose(f), 0);
+  }
+  const CheckSummary s = SummariseFileStreamed(p, {}, {});
+  EXPECT_EQ(s.rows, 400u);
+  EXPECT_TRUE(s.positions.positions.empty());
+  EXPECT_EQ(s.positions.note, "400 rows (4 1 s block means) are too few to find static positions");
+  EXPECT_EQ(s.positions.rows, 400u);
+  EXPECT_EQ(s.positions.moving_rows, 400u);
+}
+
 // 50 Hz: +z up 8 min, a 20 s turn, +x up 8 min with a 90 s gap, a 20 s turn, -y up 8 min; the
 // temperature ramping 1 degC/min, noise on the accelerometers and gyros.
 std::string WriteTurnedRun(const TempDir& dir) {
