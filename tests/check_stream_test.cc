@@ -172,17 +172,8 @@ TEST(CheckStream, FiftyHzTurnedRunWithAGapSameStatisticsAndPositions) {
 
 TEST(CheckStreamCli, ABadLineFarIntoTheFileExitsTwoWithTheWholeReadsOutput) {
   const TempDir dir("check-stream-bad");
-  std::string text = Slurp(kSample);
-  std::size_t at = text.size() * 9 / 10;
-  at = text.find('\n', at) + 1;
-  text.insert(at, "12345.0,abc,1,2,3,4,5,6,7,8\n");
   const std::string bad = dir / "bad.csv";
-  {
-    std::FILE* f = std::fopen(bad.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    ASSERT_EQ(std::fwrite(text.data(), 1, text.size(), f), text.size());
-    ASSERT_EQ(std::fclose(f), 0);
-  }
+  ASSERT_TRUE(testing::WriteWithBadLineFarIn(kSample, bad));
   for (const std::string& json : {std::string(" --json"), std::string()}) {
     const testing::RunResult s =
         testing::RunThermocal("check --read streamed" + json + " " + bad, dir);

@@ -27,6 +27,19 @@ inline std::string Slurp(const std::filesystem::path& path) {
   return s.str();
 }
 
+/// A copy of the CSV `source` at `path` with a bad line ("12345.0,abc,...": a text value)
+/// inserted at the first line start after 90 % of its bytes, i.e. after the streamed readers have
+/// handed on their first chunks. False when `path` cannot be written.
+inline bool WriteWithBadLineFarIn(const std::filesystem::path& source,
+                                  const std::filesystem::path& path) {
+  std::string text = Slurp(source);
+  const std::size_t at = text.find('\n', text.size() * 9 / 10) + 1;
+  text.insert(at, "12345.0,abc,1,2,3,4,5,6,7,8\n");
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  return static_cast<bool>(out.flush());
+}
+
 /// A fresh directory under the system's temporary directory, removed with everything in it when
 /// the object goes away. `tag` goes into the name (one per test suite keeps them apart).
 class TempDir {

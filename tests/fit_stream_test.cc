@@ -256,17 +256,8 @@ TEST(FitStreamCli, AutoReadsASmallFileWhole) {
 TEST(FitStreamCli, AFailingReadLeavesNoModel) {
   const TempDir dir("fit-stream-bad");
   // The sample with a bad value far into the file (after the first chunks were handed on).
-  std::string text = Slurp(kSample);
-  std::size_t at = text.size() * 9 / 10;
-  at = text.find('\n', at) + 1;
-  text.insert(at, "12345.0,abc,1,2,3,4,5,6,7,8\n");
   const std::string bad = dir / "bad.csv";
-  {
-    std::FILE* f = std::fopen(bad.c_str(), "wb");
-    ASSERT_NE(f, nullptr);
-    std::fwrite(text.data(), 1, text.size(), f);
-    std::fclose(f);
-  }
+  ASSERT_TRUE(testing::WriteWithBadLineFarIn(kSample, bad));
   const testing::RunResult r =
       testing::RunThermocal("fit --read streamed " + bad + " --out " + (dir / "model.json"), dir);
   EXPECT_EQ(r.exit_code, 2) << r.err;
