@@ -198,9 +198,7 @@ TEST(CheckStreamCli, ABadLineFarIntoTheFileExitsTwoWithTheWholeReadsOutput) {
 // just before it in the same process: what the longer log adds. A whole read would add at least
 // the 84 MB of extra columns.
 TEST(CheckStream, MemoryDoesNotGrowWithTheRows) {
-#ifdef THERMOCAL_ASAN
-  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
-#endif
+  THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   constexpr std::size_t kShort = 500'000, kLong = 2'000'000;
   const TempDir dir("check-stream-memory");
   const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";

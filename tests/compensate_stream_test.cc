@@ -231,9 +231,7 @@ TEST(CompensateStreamCli, FileAndPipeGiveTheSameBytesAndSummary) {
 }
 
 TEST(CompensateStream, MemoryDoesNotGrowWithTheRows) {
-#ifdef THERMOCAL_ASAN
-  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
-#endif
+  THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   // 1.5 M rows of 8 columns at 10 Hz (42 h, ~90 MB of CSV): as columns, 96 MB of doubles read
   // and as much corrected.
   constexpr std::size_t kRows = 1'500'000;

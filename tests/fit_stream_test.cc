@@ -296,9 +296,7 @@ void WriteLongRun(const std::string& path, std::size_t rows) {
 // 115 MB of doubles) over that of a fit of 0.6 M rows just before it in the same process: what
 // the longer log adds. The whole-log path would add at least the 86 MB of extra columns.
 TEST(FitStream, MemoryDoesNotGrowWithTheRows) {
-#ifdef THERMOCAL_ASAN
-  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
-#endif
+  THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   constexpr std::size_t kShort = 600'000, kLong = 2'400'000;
   const TempDir dir("fit-stream-memory");
   const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";

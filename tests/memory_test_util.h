@@ -22,6 +22,15 @@
 #endif
 #endif
 
+/// In a TEST body: skips a test that measures the peak RSS of streaming under AddressSanitizer
+/// (its quarantine keeps the streamed chunks resident; the Release pass runs the test).
+#ifdef THERMOCAL_ASAN
+#define THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN() \
+  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)"
+#else
+#define THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN() static_cast<void>(0)
+#endif
+
 namespace thermocal::testing {
 
 /// Peak resident memory of this process so far, bytes.
@@ -48,8 +57,8 @@ inline void ExpectPeakGrowthBelow(std::size_t before, std::size_t limit) {
 /// Writes `rows` rows of time, case and sensor temperature (sensor = case + 1, the case rising by
 /// `temp_step_c` per row and starting again every 100 000 rows), three gyros and accel_z to
 /// `path`, every `dt_s`; the time with `time_decimals` decimals. Fails the test on a write error.
-inline void WriteLongLog(const std::string& path, std::size_t rows, double dt_s,
-                         int time_decimals, double temp_step_c) {
+inline void WriteLongLog(const std::string& path, std::size_t rows, double dt_s, int time_decimals,
+                         double temp_step_c) {
   std::FILE* f = std::fopen(path.c_str(), "wb");
   ASSERT_NE(f, nullptr) << path;
   std::fputs(

@@ -227,9 +227,7 @@ class BlockMeans : public RowConsumer {
 };
 
 TEST_F(Stream, MemoryDoesNotGrowWithTheRows) {
-#ifdef THERMOCAL_ASAN
-  GTEST_SKIP() << "peak RSS under AddressSanitizer is its quarantine (the Release pass runs this)";
-#endif
+  THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   // 2.5 M rows of 7 columns at 100 Hz (7 h, ~150 MB of CSV): as columns, 140 MB of doubles.
   constexpr std::size_t kRows = 2'500'000;
   const std::string p = (dir_ / "long.csv").string();
