@@ -4,7 +4,7 @@
 #include <cmath>
 #include <memory>
 #include <optional>
-#include <string_view>
+#include <stdexcept>
 #include <utility>
 
 #include "chamber/derivative.h"
@@ -16,8 +16,6 @@
 
 namespace thermocal::cli {
 namespace {
-
-constexpr std::string_view kTwice = "compensate reads it twice";
 
 void RequireSomeChannel(const CompensationResult& r, const std::string& path) {
   if (r.compensated.empty())
@@ -101,10 +99,9 @@ class CompensatePass : public chamber::RowConsumer {
   }
 
  private:
-  [[noreturn]] void Changed() const {
-    throw chamber::InputError(
-        survey_.log.report.path,
-        std::string("the file changed while it was being read (") + std::string(kTwice) + ")");
+  // The replay (log_passes.h) hands on the survey's rows: anything else is a bug.
+  [[noreturn]] static void Changed() {
+    throw std::logic_error("compensate: the replayed rows are not the survey's");
   }
 
   // The first `rows` pending rows, moved out.
@@ -241,7 +238,7 @@ CompensateSummary CompensateFileStreamed(const ModelFile& model, const std::stri
   chamber::CanonicalCsvWriter writer(file.stream(), layout, CompensatedCsvOptions());
   CompensateSummary summary;
   CompensatePass pass(model, options, survey, writer, summary);
-  StreamLogAgain(survey, path, read, pass, kTwice);
+  ReplayLog(survey, pass);
   pass.Finish();
   writer.Flush();
   file.Commit();

@@ -4,7 +4,7 @@
 
 #include <algorithm>
 #include <span>
-#include <string_view>
+#include <stdexcept>
 #include <utility>
 
 #include "chamber/input_error.h"
@@ -14,11 +14,9 @@
 namespace thermocal::cli {
 namespace {
 
-constexpr std::string_view kPasses = "fit reads it more than once";
-
+// The replays (log_passes.h) hand on the survey's rows: anything else is a bug.
 [[noreturn]] void Changed(const std::string& path) {
-  throw chamber::InputError(path,
-                            fmt::format("the file changed while it was being read ({})", kPasses));
+  throw std::logic_error(fmt::format("fit of {}: the replayed rows are not the survey's", path));
 }
 
 // The columns of a chunk are the survey's.
@@ -208,7 +206,7 @@ class ReductionPass : public chamber::RowConsumer {
 }  // namespace
 
 FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read, double block_s)
-    : path_(path), read_(read), survey_(SurveyLog(path, read)) {
+    : survey_(SurveyLog(path, read)) {
   decimated_.metadata = survey_.log.metadata;
   decimated_.report = survey_.log.report;
   for (chamber::Column c : chamber::kTemperatureColumns)
@@ -216,7 +214,7 @@ FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& re
       window_stats_[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>(rows());
   Decimate decimate(survey_, block_s,
                     {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
-  StreamLogAgain(survey_, path_, read_, decimate, kPasses);
+  ReplayLog(survey_, decimate);
   decimate.Finish();
   // The gaps on the decimated rows: every break row begins a block.
   for (chamber::TimeGap& g : decimated_.report.gaps) {
@@ -259,11 +257,11 @@ models::MotionSummary FitFileRows::Reduce(
   while (stream.pass() < stream.passes()) {
     if (stream.ReductionPass()) {
       ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
-      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+      ReplayLog(survey_, pass);
       pass.Finish();
     } else {
       MotionPass pass(stream, motion_cols, survey_);
-      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+      ReplayLog(survey_, pass);
     }
     stream.EndPass();
   }

@@ -4,7 +4,8 @@
 /// in streamed passes (log_passes.h) and FitLogs (fit_pipeline.h) is given its decimated form and
 /// a StreamedRows for the rest.
 ///
-/// Passes over the file, each checking its SHA-256 and rows (StreamLogAgain):
+/// One parse (log_passes.h SurveyLog, the rows spilled: chamber/log_spill.h), then replays of
+/// the spilled rows (ReplayLog):
 /// 1. the survey: the read report (gaps, so the break rows), the columns, the metadata;
 /// 2. the decimation: every column's mean over blocks of consecutive rows less than block_s
 ///    (1 s) apart, never across a gap (a log sampled at 1 Hz or slower keeps one row per block:
@@ -87,8 +88,6 @@ class FitFileRows : public StreamedRows {
                                int* next_block, std::vector<models::FitData>* out) override;
 
  private:
-  std::string path_;
-  chamber::ReadOptions read_;
   LogSurvey survey_;
   chamber::ChamberLog decimated_;
   std::vector<std::size_t> first_row_;  // per decimated row, then rows()

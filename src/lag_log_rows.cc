@@ -25,7 +25,7 @@ class Forward : public chamber::RowConsumer {
 }  // namespace
 
 LogLagRows::LogLagRows(const std::string& path, const chamber::ReadOptions& options)
-    : path_(path), options_(options), survey_(SurveyLog(path, options)) {}
+    : survey_(SurveyLog(path, options)) {}
 
 void LogLagRows::SetDrive(chamber::Column drive) {
   const std::string& path = survey_.log.report.path;
@@ -43,7 +43,7 @@ void LogLagRows::SetDrive(chamber::Column drive) {
 
 void LogLagRows::Visit(const std::function<void(const models::LagChunk&)>& chunk) const {
   Forward forward(drive_, chunk);
-  StreamLogAgain(survey_, path_, options_, forward, "the lag fit reads it more than once");
+  ReplayLog(survey_, forward);
 }
 
 }  // namespace thermocal::cli

@@ -1,9 +1,9 @@
 #pragma once
-// The rows of a chamber log for the lag fit without keeping them (issue 14): the log is read
-// through chamber::StreamLog once for its report (gaps, so the break rows, and the columns it
-// has) and then again each time the fit visits its rows (models::LagRows: for the block means,
-// then for the prediction at every row). Each visit checks that the file still has the same
-// SHA-256 and rows. Only a regular file can be read again: `thermocal lag` reads pipes whole.
+// The rows of a chamber log for the lag fit without keeping them (issue 14): the log is parsed
+// once (log_passes.h SurveyLog: its report, so the gaps and the break rows, the columns it has,
+// and its rows spilled: chamber/log_spill.h), and the spill is replayed each time the fit visits
+// its rows (models::LagRows: for the block means, then for the prediction at every row).
+// `thermocal lag` reads pipes whole.
 #include <array>
 #include <cstddef>
 #include <string>
@@ -36,8 +36,6 @@ class LogLagRows : public models::LagRows {
   void Visit(const std::function<void(const models::LagChunk&)>& chunk) const override;
 
  private:
-  std::string path_;
-  chamber::ReadOptions options_;
   LogSurvey survey_;
   chamber::Column drive_ = chamber::Column::kCaseTemp;
 };

@@ -1,13 +1,13 @@
 #include "log_passes.h"
 
-#include <fmt/core.h>
-
 #include <filesystem>
+#include <memory>
+#include <stdexcept>
 #include <system_error>
+#include <utility>
 
 #include "chamber/derivative.h"
 #include "chamber/flight_log.h"
-#include "chamber/input_error.h"
 
 namespace thermocal::cli {
 namespace {
@@ -55,18 +55,17 @@ bool StreamsFile(LogRead mode, const std::string& path) {
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options) {
   LogSurvey s;
   Survey survey(&s);
-  s.log = chamber::StreamLog(path, options, survey);
+  auto spill =
+      std::make_shared<chamber::SpilledLog>(chamber::SpilledLog::Read(path, options, &survey));
+  s.log = spill->log();
+  s.spill = std::move(spill);
   s.breaks = chamber::BreakRows(s.log.report, s.rows());
   return s;
 }
 
-void StreamLogAgain(const LogSurvey& survey, const std::string& path,
-                    const chamber::ReadOptions& options, chamber::RowConsumer& consumer,
-                    std::string_view why) {
-  const chamber::ChamberLog again = chamber::StreamLog(path, options, consumer);
-  if (again.report.sha256 != survey.log.report.sha256 || again.report.rows_read != survey.rows())
-    throw chamber::InputError(path,
-                              fmt::format("the file changed while it was being read ({})", why));
+void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer) {
+  if (!survey.spill) throw std::logic_error("ReplayLog: a survey without its spill");
+  survey.spill->Replay(consumer);
 }
 
 }  // namespace thermocal::cli

@@ -1,0 +1,85 @@
+#pragma once
+/// \file log_spill.h
+/// \brief A text log parsed once, its rows kept in binary in an unnamed temporary file and handed
+/// again to any number of later passes (issue 14: a command that needs several passes over a log
+/// longer than memory parses it once).
+///
+/// SpilledLog::Read parses the log with StreamLog (reader.h: the same parser, errors and report,
+/// the SHA-256 of the bytes parsed) and writes each chunk's columns, as the doubles parsed, to a
+/// file opened with O_TMPFILE in the spill directory (SpillDirectory; where O_TMPFILE is not
+/// supported, a mkstemp file unlinked at once): the file has no name, so nothing is left behind
+/// whatever ends the process, and its blocks are freed when the SpilledLog goes. Replay hands the
+/// rows to a RowConsumer in the chunks they were parsed in, read back with pread into one chunk's
+/// buffers: the same doubles, bit for bit, as the parse gave, and the memory of one chunk.
+///
+/// Why not parse again: parsing is about 90 % of a streamed pass's time (from_chars on every
+/// field); reading the doubles back costs a copy from the page cache. And every pass sees the
+/// same rows: the provenance hash is that of the bytes parsed, however the file changes later.
+///
+/// The spill takes 8 bytes per row and column present (about 0.7 times a typical CSV's bytes);
+/// the page cache holds it while memory allows, the disk takes the rest. A write that fails (the
+/// directory full, say) is a std::runtime_error naming the directory, the size needed and
+/// THERMOCAL_SPILL_DIR.
+
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "chamber/log.h"
+#include "chamber/reader.h"
+
+namespace thermocal::chamber {
+
+/// Where spills go: $THERMOCAL_SPILL_DIR if set and not empty, else the system's temporary
+/// directory (std::filesystem::temp_directory_path: $TMPDIR, else /tmp).
+std::string SpillDirectory();
+
+class SpilledLog {
+ public:
+  /// Parses the text log `path` as StreamLog does (throws its InputError, UnlistedGapsError and
+  /// std::invalid_argument), writing the rows to the spill; `first_pass`, when given, also
+  /// receives every chunk as it is parsed (after it was written), as a StreamLog consumer does.
+  /// Throws std::runtime_error when the spill cannot be created or written.
+  static SpilledLog Read(const std::string& path, const ReadOptions& options,
+                         RowConsumer* first_pass = nullptr);
+
+  SpilledLog(SpilledLog&& other) noexcept;
+  SpilledLog& operator=(SpilledLog&& other) noexcept;
+  SpilledLog(const SpilledLog&) = delete;
+  SpilledLog& operator=(const SpilledLog&) = delete;
+  ~SpilledLog();
+
+  /// The log without rows: its metadata and final report (StreamLog's return value).
+  const ChamberLog& log() const { return log_; }
+  std::size_t rows() const { return log_.report.rows_read; }
+  /// Whether column c is present (every chunk has the first chunk's columns).
+  bool Has(Column c) const { return has_[static_cast<int>(c)]; }
+  /// Bytes of the spill.
+  std::uint64_t bytes() const { return bytes_; }
+
+  /// Hands every row, in order, to `consumer` in the chunks of the parse: each chunk holds the
+  /// columns only (no metadata, no report: those are log()'s). Throws std::runtime_error when the
+  /// spill cannot be read back.
+  void Replay(RowConsumer& consumer) const;
+
+ private:
+  struct Chunk {
+    std::uint64_t offset = 0;  ///< byte offset of its first column in the spill
+    std::size_t first_row = 0, rows = 0;
+  };
+  class Writer;
+
+  SpilledLog() = default;
+  void Close() noexcept;
+
+  int fd_ = -1;
+  std::string dir_;
+  ChamberLog log_;
+  std::array<bool, kNumColumns> has_{};
+  std::vector<Chunk> chunks_;
+  std::uint64_t bytes_ = 0;
+};
+
+}  // namespace thermocal::chamber

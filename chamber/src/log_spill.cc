@@ -1,0 +1,154 @@
+#include "chamber/log_spill.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <fmt/core.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <stdexcept>
+#include <utility>
+
+namespace thermocal::chamber {
+namespace {
+
+constexpr std::size_t kBytesPerValue = sizeof(double);
+
+// An unnamed file in `dir` for reading and writing: O_TMPFILE, else mkstemp and unlink.
+int OpenUnnamed(const std::string& dir) {
+  int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+  if (fd >= 0) return fd;
+  const int tmpfile_errno = errno;
+  std::string name = (std::filesystem::path(dir) / "thermocal-spill-XXXXXX").string();
+  fd = ::mkostemp(name.data(), O_CLOEXEC);
+  if (fd < 0) {
+    throw std::runtime_error(fmt::format(
+        "cannot create the spill of a log in {} ({}; O_TMPFILE: {}): set THERMOCAL_SPILL_DIR to a "
+        "writable directory",
+        dir, std::strerror(errno), std::strerror(tmpfile_errno)));
+  }
+  ::unlink(name.c_str());
+  return fd;
+}
+
+}  // namespace
+
+std::string SpillDirectory() {
+  if (const char* d = std::getenv("THERMOCAL_SPILL_DIR"); d != nullptr && *d != '\0') return d;
+  std::error_code ec;
+  const std::filesystem::path p = std::filesystem::temp_directory_path(ec);
+  return ec ? std::string("/tmp") : p.string();
+}
+
+/// The parse's consumer: writes each chunk's columns to the spill, then hands it on.
+class SpilledLog::Writer : public RowConsumer {
+ public:
+  Writer(SpilledLog* spill, RowConsumer* next) : spill_(spill), next_(next) {}
+
+  void Rows(ChamberLog& chunk, std::size_t first_row) override {
+    SpilledLog& s = *spill_;
+    if (s.chunks_.empty())
+      for (int c = 0; c < kNumColumns; ++c) s.has_[c] = !chunk.columns[c].empty();
+    Chunk k{s.bytes_, first_row, chunk.rows()};
+    for (int c = 0; c < kNumColumns; ++c) {
+      if (!s.has_[c]) continue;
+      if (chunk.columns[c].size() != k.rows)
+        throw std::logic_error("SpilledLog: a chunk's columns differ in length or presence");
+      Write(chunk.columns[c].data(), k.rows * kBytesPerValue);
+    }
+    s.chunks_.push_back(k);
+    if (next_) next_->Rows(chunk, first_row);
+  }
+
+ private:
+  void Write(const double* data, std::size_t bytes) {
+    SpilledLog& s = *spill_;
+    const char* p = reinterpret_cast<const char*>(data);
+    while (bytes > 0) {
+      const ssize_t n = ::pwrite(s.fd_, p, bytes, static_cast<off_t>(s.bytes_));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        throw std::runtime_error(fmt::format(
+            "cannot write the spill of {} in {} after {} MB ({}): the log's rows need 8 bytes per "
+            "row and column; set THERMOCAL_SPILL_DIR to a directory with room",
+            s.log_.report.path, s.dir_, s.bytes_ >> 20,
+            n < 0 ? std::strerror(errno) : "no progress"));
+      }
+      p += n;
+      bytes -= static_cast<std::size_t>(n);
+      s.bytes_ += static_cast<std::uint64_t>(n);
+    }
+  }
+
+  SpilledLog* spill_;
+  RowConsumer* next_;
+};
+
+SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
+                            RowConsumer* first_pass) {
+  SpilledLog s;
+  s.dir_ = SpillDirectory();
+  s.fd_ = OpenUnnamed(s.dir_);
+  s.log_.report.path = path;
+  Writer writer(&s, first_pass);
+  s.log_ = StreamLog(path, options, writer);
+  return s;
+}
+
+SpilledLog::SpilledLog(SpilledLog&& other) noexcept { *this = std::move(other); }
+
+SpilledLog& SpilledLog::operator=(SpilledLog&& other) noexcept {
+  if (this == &other) return *this;
+  Close();
+  fd_ = std::exchange(other.fd_, -1);
+  dir_ = std::move(other.dir_);
+  log_ = std::move(other.log_);
+  has_ = other.has_;
+  chunks_ = std::move(other.chunks_);
+  bytes_ = std::exchange(other.bytes_, 0);
+  return *this;
+}
+
+SpilledLog::~SpilledLog() { Close(); }
+
+void SpilledLog::Close() noexcept {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+}
+
+void SpilledLog::Replay(RowConsumer& consumer) const {
+  if (fd_ < 0) throw std::logic_error("SpilledLog::Replay: no spill (moved from)");
+  ChamberLog chunk;
+  for (const Chunk& k : chunks_) {
+    std::uint64_t offset = k.offset;
+    for (int c = 0; c < kNumColumns; ++c) {
+      std::vector<double>& col = chunk.columns[c];
+      if (!has_[c]) {
+        col.clear();
+        continue;
+      }
+      col.resize(k.rows);
+      char* p = reinterpret_cast<char*>(col.data());
+      std::size_t left = k.rows * kBytesPerValue;
+      while (left > 0) {
+        const ssize_t n = ::pread(fd_, p, left, static_cast<off_t>(offset));
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) {
+          throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})",
+                                               log_.report.path, dir_,
+                                               n < 0 ? std::strerror(errno) : "it is shorter"));
+        }
+        p += n;
+        left -= static_cast<std::size_t>(n);
+        offset += static_cast<std::uint64_t>(n);
+      }
+    }
+    consumer.Rows(chunk, k.first_row);
+  }
+}
+
+}  // namespace thermocal::chamber
