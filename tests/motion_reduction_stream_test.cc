@@ -12,6 +12,8 @@
 #include <span>
 #include <vector>
 
+#include "thermal_models/robust_stats.h"
+
 namespace thermocal::models {
 namespace {
 
@@ -49,6 +51,7 @@ struct Whole {
   MotionSummary motion;
   std::vector<FitData> data;
   int next_segment = 0, next_block = 0;
+  int passes = 0;  ///< the stream's
 };
 
 Whole RunWhole(const Rows& r, const std::vector<RowSpan>& spans, const MotionOptions& mo,
@@ -90,6 +93,7 @@ Whole RunStream(const Rows& r, const std::vector<RowSpan>& spans, const MotionOp
   Whole w;
   s.Finish(&w.next_segment, &w.next_block, &w.data);
   w.motion = s.motion();
+  w.passes = s.passes();
   return w;
 }
 
@@ -143,7 +147,63 @@ TEST(MotionReductionStream, SameAsWholeColumnsBitForBit) {
   const Whole whole = RunWhole(r, spans, mo, ro, 2);
   EXPECT_GT(whole.motion.rows_rejected, 1000u);  // the knocks are found
   EXPECT_GT(whole.data[0].size(), 90u);
-  for (unsigned seed : {1u, 2u}) ExpectSame(whole, RunStream(r, spans, mo, ro, 2, seed));
+  for (unsigned seed : {1u, 2u}) {
+    const Whole s = RunStream(r, spans, mo, ro, 2, seed);
+    ExpectSame(whole, s);
+    EXPECT_EQ(s.passes, 2);  // no deviation within 2^-15 of a threshold
+  }
+}
+
+// One channel of 100 Hz rows whose values are unit * {0, 1, -1, 2, -2, 1, -1, 0} in turn (the
+// local line is 0, the deviations |x| exactly, their median unit), with spikes of `spike` at
+// three rows.
+Rows IntegerRows(std::size_t n, double unit, double spike) {
+  static constexpr double kPattern[] = {0, 1, -1, 2, -2, 1, -1, 0};
+  Rows r;
+  r.ch.resize(1);
+  for (std::size_t i = 0; i < n; ++i) {
+    r.t.push_back(0.01 * static_cast<double>(i));
+    r.temp.push_back(20.0 + 1e-4 * static_cast<double>(i));
+    r.dtdt.push_back(0.01);
+    r.ch[0].push_back(i % 9973 == 5000 ? spike : unit * kPattern[i % 8]);
+  }
+  return r;
+}
+
+TEST(MotionReductionStream, ADecisionLeftOpenByTheMediansBinTakesAThirdPass) {
+  const std::size_t n = 60'000;
+  const std::vector<RowSpan> spans = {{0, n, Branch::kHeating}};
+  const MotionOptions mo;
+  const ReductionOptions ro;
+  // Median 1: the threshold is the float of 8 robust sigmas; a spike one float above it is
+  // flagged, but only the exact median tells (any median in its 24-bit bin could put the
+  // threshold above the spike).
+  const float threshold = static_cast<float>(mo.threshold_sigma * kMadToSigma * 1.0);
+  const double just_above = std::nextafter(threshold, 1e9f);
+  const Rows open = IntegerRows(n, 1.0, just_above);
+  const Whole whole = RunWhole(open, spans, mo, ro, 1);
+  EXPECT_EQ(whole.motion.rows_rejected, 6u);  // 6 spikes in 60 000 rows
+  EXPECT_EQ(whole.motion.robust_sigma[0], kMadToSigma);
+  const Whole s = RunStream(open, spans, mo, ro, 1, 7);
+  ExpectSame(whole, s);
+  EXPECT_EQ(s.passes, 3);
+  // A spike well beyond the interval is decided in pass 2.
+  const Rows decided = IntegerRows(n, 1.0, 2.0 * threshold);
+  const Whole d = RunStream(decided, spans, mo, ro, 1, 8);
+  ExpectSame(RunWhole(decided, spans, mo, ro, 1), d);
+  EXPECT_EQ(d.passes, 2);
+  // A median in the bin of 0: nothing flagged in pass 2; exact when the median is 0 (half the
+  // rows 0: no flagging, two passes), a third pass when it is the smallest denormal float.
+  Rows zero = IntegerRows(n, 0.0, 1.0);
+  const Whole z = RunStream(zero, spans, mo, ro, 1, 9);
+  ExpectSame(RunWhole(zero, spans, mo, ro, 1), z);
+  EXPECT_EQ(z.motion.rows_rejected, 0u);
+  EXPECT_EQ(z.passes, 2);
+  const Rows tiny = IntegerRows(n, std::ldexp(1.0, -149), 1.0);
+  const Whole t = RunStream(tiny, spans, mo, ro, 1, 10);
+  ExpectSame(RunWhole(tiny, spans, mo, ro, 1), t);
+  EXPECT_EQ(t.motion.rows_rejected, 6u);
+  EXPECT_EQ(t.passes, 3);
 }
 
 TEST(MotionReductionStream, SameAtOtherWindowsAndRates) {

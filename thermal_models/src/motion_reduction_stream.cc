@@ -17,7 +17,9 @@ namespace thermocal::models {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::size_t kBins = std::size_t{1} << 16;
+constexpr int kPageBits = 15;  // bins per page of the 24-bit histogram: 2^15
+constexpr std::size_t kPages = std::size_t{1} << (24 - kPageBits);
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
 std::uint32_t Bits(float f) {
   std::uint32_t u;
@@ -38,6 +40,24 @@ std::pair<std::uint32_t, std::uint64_t> BinOfRank(const std::vector<std::uint64_
   std::size_t bin = 0;
   for (; bin + 1 < hist.size() && below + hist[bin] <= k; ++bin) below += hist[bin];
   return {static_cast<std::uint32_t>(bin), below};
+}
+
+// The same over the pages of the 24-bit histogram (k below the count of all its values).
+std::pair<std::uint32_t, std::uint64_t> BinOfRank(
+    const std::vector<std::vector<std::uint32_t>>& pages, std::uint64_t k) {
+  std::uint64_t below = 0;
+  for (std::size_t p = 0; p < pages.size(); ++p)
+    for (std::size_t b = 0; b < pages[p].size(); ++b) {
+      if (below + pages[p][b] > k) return {static_cast<std::uint32_t>((p << kPageBits) | b), below};
+      below += pages[p][b];
+    }
+  throw std::logic_error("MotionReductionStream: a rank beyond the histogram");
+}
+
+// The flag threshold of a median deviation (RejectMotion's float); NaN for no flagging.
+float Threshold(float median, double threshold_sigma) {
+  const double sigma = kMadToSigma * static_cast<double>(median);
+  return sigma > 0 ? static_cast<float>(threshold_sigma * sigma) : kNaNf;
 }
 
 }  // namespace
@@ -175,12 +195,17 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
   }
   summary_.flagged_per_channel.assign(nm_, 0);
   summary_.robust_sigma.assign(nm_, 0.0);
-  if (motion.enabled && nm_ > 0 && summary_.rows_checked > 0) passes_ = 3;
+  if (motion.enabled && nm_ > 0 && summary_.rows_checked > 0) passes_ = 2;
+  if (summary_.rows_checked > std::numeric_limits<std::uint32_t>::max())
+    throw std::invalid_argument("MotionReductionStream: more than 2^32 checked rows");
   scratch_->window.resize(nm_);
-  hist_.assign(passes_ == 3 ? nm_ : 0, std::vector<std::uint64_t>(kBins, 0));
+  pages_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::vector<std::uint32_t>>(kPages));
+  low_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::uint64_t>(256, 0));
   high_.assign(nm_, 0);
   below_.assign(nm_, 0);
-  threshold_.assign(nm_, std::numeric_limits<float>::quiet_NaN());
+  threshold_lo_.assign(nm_, kNaNf);
+  threshold_hi_.assign(nm_, kNaNf);
+  threshold_.assign(nm_, kNaNf);
   if (ReductionPass())
     reducer_ =
         std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);
@@ -195,7 +220,7 @@ void MotionReductionStream::Add(const FitRowsChunk& chunk) {
   if (chunk.first_row != next_row_ || n > rows_ - next_row_)
     throw std::invalid_argument("MotionReductionStream: rows out of order or more than announced");
   const bool reduce = ReductionPass();
-  bool sizes = chunk.motion.size() == (passes_ == 3 ? nm_ : chunk.motion.size());
+  bool sizes = chunk.motion.size() == (passes_ > 1 ? nm_ : chunk.motion.size());
   for (const auto& m : chunk.motion) sizes = sizes && m.size() == n;
   if (reduce) {
     sizes = sizes && chunk.temp_c.size() == n && chunk.dtdt_c_per_s.size() == n &&
@@ -244,21 +269,35 @@ void MotionReductionStream::CloseWindow() {
     std::vector<float>& dev = dev_[m];
     dev.resize(n);
     detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
-    if (pass_ == 0)
-      for (float d : dev) ++hist_[m][Bits(d) >> 16];
-    else if (pass_ == 1)
+    if (pass_ == 0) {
+      for (float d : dev) {
+        const std::uint32_t key = Bits(d) >> 8;
+        std::vector<std::uint32_t>& page = pages_[m][key >> kPageBits];
+        if (page.empty()) page.assign(std::size_t{1} << kPageBits, 0);
+        ++page[key & ((1u << kPageBits) - 1)];
+      }
+    } else if (pass_ == 1) {
       for (float d : dev)
-        if ((Bits(d) >> 16) == high_[m]) ++hist_[m][Bits(d) & 0xffffu];
+        if ((Bits(d) >> 8) == high_[m]) ++low_[m][Bits(d) & 0xffu];
+    }
   });
   if (ReductionPass()) {
     std::vector<std::uint8_t> flags(n, 0);
     for (std::size_t m = 0; m < nm_; ++m) {
-      if (std::isnan(threshold_[m])) continue;
-      for (std::size_t i = 0; i < n; ++i)
-        if (dev_[m][i] > threshold_[m]) {
+      // Pass 2 flags beyond the interval and leaves open what lies in it; pass 3 is exact.
+      const bool exact = pass_ == 2;
+      const float hi = exact ? threshold_[m] : threshold_hi_[m];
+      const float lo = exact ? threshold_[m] : threshold_lo_[m];
+      if (std::isnan(hi)) continue;
+      for (std::size_t i = 0; i < n; ++i) {
+        const float d = dev_[m][i];
+        if (d > hi) {
           ++summary_.flagged_per_channel[m];
           flags[i] = 1;
+        } else if (d > lo) {
+          ++undecided_;
         }
+      }
     }
     Forward(flags);
   }
@@ -282,23 +321,39 @@ void MotionReductionStream::EndPass() {
   if (pass_ >= passes_ || next_row_ != rows_)
     throw std::invalid_argument("MotionReductionStream: a pass ended before its last row");
   const std::uint64_t k = summary_.rows_checked / 2;  // SpanMedian's rank
-  if (passes_ == 3 && pass_ == 0) {
+  const double ts = motion_options_.threshold_sigma;
+  if (passes_ > 1 && pass_ == 0) {
     for (std::size_t m = 0; m < nm_; ++m) {
-      const auto [bin, below] = BinOfRank(hist_[m], k);
+      const auto [bin, below] = BinOfRank(pages_[m], k);
       high_[m] = bin;
       below_[m] = below;
-      std::fill(hist_[m].begin(), hist_[m].end(), 0);
+      // Any median in the bin gives a threshold in [lo, hi] (Threshold is monotone). The bin
+      // holding 0 may mean no flagging at all: pass 2 flags nothing there (NaN), and only the
+      // exact median tells whether a third pass must.
+      const bool zero_bin = bin == 0;
+      threshold_lo_[m] = zero_bin ? kNaNf : Threshold(FromBits(bin << 8), ts);
+      threshold_hi_[m] = zero_bin ? kNaNf : Threshold(FromBits((bin << 8) | 0xffu), ts);
     }
-  } else if (passes_ == 3 && pass_ == 1) {
+    pages_.clear();
+    pages_.shrink_to_fit();
+  } else if (pass_ == 1) {
+    bool open = undecided_ > 0;
     for (std::size_t m = 0; m < nm_; ++m) {
-      const std::uint32_t low = BinOfRank(hist_[m], k - below_[m]).first;
-      const double sigma = kMadToSigma * static_cast<double>(FromBits((high_[m] << 16) | low));
-      summary_.robust_sigma[m] = sigma;
-      if (sigma > 0)  // a noiseless channel cannot tell motion from signal
-        threshold_[m] = static_cast<float>(motion_options_.threshold_sigma * sigma);
+      const std::uint32_t low = BinOfRank(low_[m], k - below_[m]).first;
+      const float median = FromBits((high_[m] << 8) | low);
+      summary_.robust_sigma[m] = kMadToSigma * static_cast<double>(median);
+      // a noiseless channel cannot tell motion from signal: NaN, no flagging
+      threshold_[m] = Threshold(median, ts);
+      // a bin holding 0 flagged nothing in pass 2: exact when the median is 0
+      if (high_[m] == 0 && !std::isnan(threshold_[m])) open = true;
     }
-    hist_.clear();
-    hist_.shrink_to_fit();
+    low_.clear();
+    if (open) {  // a third pass, with the exact thresholds
+      passes_ = 3;
+      reducer_.reset();
+      summary_.rows_rejected = 0;
+      summary_.flagged_per_channel.assign(nm_, 0);
+    }
   }
   ++pass_;
   next_row_ = 0;

@@ -5,18 +5,22 @@
 /// the rows): the same decisions, the same observations, bit for bit.
 ///
 /// RejectMotion's robust sigma of a channel is the median of its deviations over every checked
-/// row, so no row can be flagged before the last row was seen. Its exact value comes from two
-/// passes of histograms of the deviations' float bit patterns (non-negative floats order like
-/// their bits): pass 1 counts the upper 16 bits and picks the bin of the median, pass 2 counts the
-/// lower 16 bits of the deviations in that bin: the median's bits, the same float SpanMedian
-/// selects. Pass 3 computes the deviations again (the same floats: the same window code,
-/// motion_window.h), flags the rows beyond threshold_sigma robust sigmas, and reduces the kept
-/// rows as ReduceRows does (the same sums in the same order). Without motion rejection (disabled,
-/// no motion channel, no checked row) one pass reduces.
+/// row, so no row can be flagged before the last row was seen. Its exact value comes from
+/// histograms of the deviations' float bit patterns (non-negative floats order like their bits):
+/// pass 1 counts the upper 24 bits (in pages of 2^15 bins, made when a deviation first falls in
+/// one: a few dozen pages for a real channel) and picks the bin of the median. That bin bounds
+/// the median to 2^-15 of itself, so the threshold (threshold_sigma robust sigmas) to an interval
+/// as narrow. Pass 2 computes the deviations again (the same floats: the same window code,
+/// motion_window.h), counts the lower 8 bits of those in the median's bin (the median's bits, the
+/// same float SpanMedian selects), flags the rows beyond the interval, keeps those below it, and
+/// reduces as ReduceRows does (the same sums in the same order). Only when a row's deviation fell
+/// inside the interval (or the median's bin is that of 0) is its decision open until the end of
+/// pass 2: then a third pass flags with the exact threshold and reduces again. Without motion
+/// rejection (disabled, no motion channel, no checked row) one pass reduces.
 ///
 /// Memory: one motion window (MotionOptions::window_s) of rows of the motion channels and of the
-/// reduction's inputs, one reduction window of the fitted channels, 1 MiB of histograms per motion
-/// channel, and the observations; not the rows of the log.
+/// reduction's inputs, one reduction window of the fitted channels, 128 KiB per histogram page
+/// (pass 1), and the observations; not the rows of the log.
 
 #include <cstddef>
 #include <cstdint>
@@ -54,8 +58,8 @@ class MotionReductionStream {
   MotionReductionStream(const MotionReductionStream&) = delete;
   MotionReductionStream& operator=(const MotionReductionStream&) = delete;
 
-  /// The passes over the rows needed (3 with motion rejection, else 1) and the pass under way
-  /// (0-based; == passes() when done).
+  /// The passes over the rows needed (2 with motion rejection, 3 when pass 2 left a decision
+  /// open: known at its end; else 1) and the pass under way (0-based; == passes() when done).
   int passes() const { return passes_; }
   int pass() const { return pass_; }
   /// True when the pass under way reads temp_c, dtdt_c_per_s and channels (the last).
@@ -94,11 +98,16 @@ class MotionReductionStream {
   std::vector<std::vector<double>> wx_;
   std::vector<double> rtemp_, rdtdt_;
   std::vector<std::vector<double>> rx_;
-  std::vector<std::vector<float>> dev_;           // per channel: the window's deviations
-  std::vector<std::vector<std::uint64_t>> hist_;  // per channel: the pass's 2^16 bins
-  std::vector<std::uint32_t> high_;               // per channel: the median's upper 16 bits
-  std::vector<std::uint64_t> below_;              // per channel: the rows below that bin
-  std::vector<float> threshold_;                  // per channel (flag pass); NaN: no flagging
+  std::vector<std::vector<float>> dev_;  // per channel: the window's deviations
+  // Per channel: pass 1's pages of 2^15 bins of the upper 24 bits (empty: no deviation there).
+  std::vector<std::vector<std::vector<std::uint32_t>>> pages_;
+  std::vector<std::vector<std::uint64_t>> low_;  // per channel: pass 2's 256 bins, lower 8 bits
+  std::vector<std::uint32_t> high_;              // per channel: the median's upper 24 bits
+  std::vector<std::uint64_t> below_;             // per channel: the rows below that bin
+  // Per channel, the flag thresholds: pass 2's interval [lo, hi] (NaN: the median's bin is that
+  // of 0, nothing flagged in pass 2), then the exact one (NaN: no flagging).
+  std::vector<float> threshold_lo_, threshold_hi_, threshold_;
+  std::size_t undecided_ = 0;  // pass 2: rows whose decision the interval left open
   std::unique_ptr<Scratch> scratch_;
   std::unique_ptr<Reducer> reducer_;  // made for the reduction pass
 };
