@@ -204,13 +204,15 @@ void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       "temperature ranges, skipped lines, gaps (exit 2 on the first problem per log)");
   sub->add_option("LOG", args->logs, "Chamber log file(s)")->required();
   sub->add_flag("--json", args->json, "Print a JSON report (format thermocal.check) to stdout");
-  AddEnumOption(sub, "--read", &args->read_mode,
-                "How a log is read: streamed (two passes over a regular file, memory independent "
-                "of its rows; the statistics exact, the static positions from 1 s block means: "
-                "identical at 1 Hz or slower, their sigma and noise those of the means), whole "
-                "(every column in memory: ~1.1 bytes per byte of CSV), auto (streamed from 2 GiB; "
-                "the default). Pipes and flight-controller logs are read whole",
-                EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
+  AddEnumOption(
+      sub, "--read", &args->read_mode,
+      "How a log is read: streamed (one parse of a regular file and a replay of its spill, "
+      "memory independent of its rows; the statistics exact, the static positions from 1 s block "
+      "means: "
+      "identical at 1 Hz or slower, their sigma and noise those of the means), whole "
+      "(every column in memory: ~1.1 bytes per byte of CSV), auto (streamed from 256 MiB; "
+      "the default). Pipes and flight-controller logs are read whole",
+      EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   AddPositionOptions(sub, &args->positions);
   table.emplace_back(sub, [args, &global] { return RunCheck(*args, global); });

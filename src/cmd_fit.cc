@@ -599,7 +599,7 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   CLI::App* sub =
       app.add_subcommand("fit",
                          "Fit the thermal offset model of each channel (writes model.json). One "
-                         "regular file of 2 GiB or more (or any with --read streamed) is read in "
+                         "regular file of 256 MiB or more (or any with --read streamed) is read in "
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
                          "log\"); smaller files, several logs, pipes, flight-controller logs, "
@@ -620,7 +620,8 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                 "How the log is read: streamed (passes over the file, memory independent of its "
                 "rows; positions and segments from 1 s block means, docs/model-format.md "
                 "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
-                "CSV, faster), auto (streamed from 2 GiB; the default)",
+                "CSV; positions and segments from every row), auto (streamed from 256 MiB; the "
+                "default)",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   sub->add_option("--prior", args->prior,
                   "Population prior (prior.json from thermocal fleet): MAP fit on its range and "

@@ -20,15 +20,18 @@
 
 namespace thermocal::cli {
 
-/// How `fit` and `check` read a log (--read): streamed passes with memory independent of its rows,
-/// or whole (every column in memory, about 1.1 bytes per byte of CSV, and faster: about 2.4 times
-/// for fit on a long high-rate log, docs/performance.md "Streaming"), or auto.
+/// How `fit` and `check` read a log (--read): streamed passes with memory independent of its rows
+/// (one parse, the later passes replay its spill), or whole (every column in memory, about 1.1
+/// bytes per byte of CSV; the reference, and what a log under kStreamFromBytes gets: the positions
+/// and segments from every row, not from block means), or auto.
 enum class LogRead { kAuto, kStreamed, kWhole };
 
 std::string_view ToString(LogRead r);
 
-/// --read auto streams a file of at least this size (a whole read would take ~2.2 GB).
-inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{2} << 30;
+/// --read auto streams a file of at least this size: ~280 MB of columns read whole, a few hours of
+/// a 100 Hz log (docs/performance.md "Streaming": at the 24 h log's 915 MB the streamed fit needs
+/// 1/12 of the whole read's memory).
+inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{256} << 20;
 
 /// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it
 /// is a regular file and not a flight-controller log (pipes cannot be read again); for auto, when

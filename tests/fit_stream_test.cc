@@ -228,7 +228,7 @@ TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
   EXPECT_EQ(model("file.json"), model("pipe.json"));
 }
 
-// --read auto (the default) reads a file under 2 GiB whole, as --read whole does: the same model
+// --read auto (the default) reads a file under 256 MiB whole, as --read whole does: the same model
 // as streamed (the sample is 1 Hz: each 1 s block is one row), without the streamed passes.
 TEST(FitStreamCli, AutoReadsASmallFileWhole) {
   const TempDir dir("fit-read-auto");
