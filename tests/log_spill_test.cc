@@ -79,7 +79,9 @@ TEST_F(Spill, FirstPassAndEveryReplayAreReadLogsRows) {
   for (int replay = 0; replay < 2; ++replay) {
     Collect again;
     spill.Replay(again);
-    EXPECT_EQ(again.chunks, first.chunks);
+    // The parse's chunks (64 KiB ranges: ~1000 rows) gathered into pieces of 65536 rows or more.
+    EXPECT_EQ(again.chunks, (whole.rows() + kStreamChunkRows - 1) / kStreamChunkRows)
+        << first.chunks;
     ExpectSameLog(With(again.log, spill.log()), whole, fmt::format("replay {}", replay));
   }
 }

@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <future>
 #include <stdexcept>
 #include <utility>
 
@@ -44,24 +45,40 @@ std::string SpillDirectory() {
   return ec ? std::string("/tmp") : p.string();
 }
 
-/// The parse's consumer: writes each chunk's columns to the spill, then hands it on.
+/// The parse's consumer: gathers the chunks' columns into pieces of kStreamChunkRows rows or
+/// more, each written to the spill column after column; hands every chunk on.
 class SpilledLog::Writer : public RowConsumer {
  public:
   Writer(SpilledLog* spill, RowConsumer* next) : spill_(spill), next_(next) {}
 
   void Rows(ChamberLog& chunk, std::size_t first_row) override {
     SpilledLog& s = *spill_;
-    if (s.chunks_.empty())
+    if (rows_ == 0 && s.chunks_.empty())
       for (int c = 0; c < kNumColumns; ++c) s.has_[c] = !chunk.columns[c].empty();
-    Chunk k{s.bytes_, first_row, chunk.rows()};
+    if (rows_ == 0) first_row_ = first_row;
+    if (first_row != first_row_ + rows_) throw std::logic_error("SpilledLog: chunks out of order");
+    for (int c = 0; c < kNumColumns; ++c) {
+      if (chunk.columns[c].size() != (s.has_[c] ? chunk.rows() : 0))
+        throw std::logic_error("SpilledLog: a chunk's columns differ in length or presence");
+      pending_[c].insert(pending_[c].end(), chunk.columns[c].begin(), chunk.columns[c].end());
+    }
+    rows_ += chunk.rows();
+    if (rows_ >= kStreamChunkRows) Flush();
+    if (next_) next_->Rows(chunk, first_row);
+  }
+
+  /// Writes the rows gathered (after the parse: the last piece).
+  void Flush() {
+    SpilledLog& s = *spill_;
+    if (rows_ == 0) return;
+    const Chunk k{s.bytes_, first_row_, rows_};
     for (int c = 0; c < kNumColumns; ++c) {
       if (!s.has_[c]) continue;
-      if (chunk.columns[c].size() != k.rows)
-        throw std::logic_error("SpilledLog: a chunk's columns differ in length or presence");
-      Write(chunk.columns[c].data(), k.rows * kBytesPerValue);
+      Write(pending_[c].data(), rows_ * kBytesPerValue);
+      pending_[c].clear();
     }
     s.chunks_.push_back(k);
-    if (next_) next_->Rows(chunk, first_row);
+    rows_ = 0;
   }
 
  private:
@@ -86,6 +103,8 @@ class SpilledLog::Writer : public RowConsumer {
 
   SpilledLog* spill_;
   RowConsumer* next_;
+  std::array<std::vector<double>, kNumColumns> pending_;  // rows [first_row_, first_row_ + rows_)
+  std::size_t first_row_ = 0, rows_ = 0;
 };
 
 SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
@@ -95,7 +114,9 @@ SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
   s.fd_ = OpenUnnamed(s.dir_);
   s.log_.report.path = path;
   Writer writer(&s, first_pass);
-  s.log_ = StreamLog(path, options, writer);
+  ChamberLog log = StreamLog(path, options, writer);
+  writer.Flush();
+  s.log_ = std::move(log);
   return s;
 }
 
@@ -120,34 +141,50 @@ void SpilledLog::Close() noexcept {
   fd_ = -1;
 }
 
+void SpilledLog::ReadChunk(const Chunk& k, ChamberLog* chunk) const {
+  std::uint64_t offset = k.offset;
+  for (int c = 0; c < kNumColumns; ++c) {
+    std::vector<double>& col = chunk->columns[c];
+    if (!has_[c]) {
+      col.clear();
+      continue;
+    }
+    col.resize(k.rows);
+    char* p = reinterpret_cast<char*>(col.data());
+    std::size_t left = k.rows * kBytesPerValue;
+    while (left > 0) {
+      const ssize_t n = ::pread(fd_, p, left, static_cast<off_t>(offset));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})",
+                                             log_.report.path, dir_,
+                                             n < 0 ? std::strerror(errno) : "it is shorter"));
+      }
+      p += n;
+      left -= static_cast<std::size_t>(n);
+      offset += static_cast<std::uint64_t>(n);
+    }
+  }
+}
+
 void SpilledLog::Replay(RowConsumer& consumer) const {
   if (fd_ < 0) throw std::logic_error("SpilledLog::Replay: no spill (moved from)");
-  ChamberLog chunk;
-  for (const Chunk& k : chunks_) {
-    std::uint64_t offset = k.offset;
-    for (int c = 0; c < kNumColumns; ++c) {
-      std::vector<double>& col = chunk.columns[c];
-      if (!has_[c]) {
-        col.clear();
-        continue;
-      }
-      col.resize(k.rows);
-      char* p = reinterpret_cast<char*>(col.data());
-      std::size_t left = k.rows * kBytesPerValue;
-      while (left > 0) {
-        const ssize_t n = ::pread(fd_, p, left, static_cast<off_t>(offset));
-        if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) {
-          throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})",
-                                               log_.report.path, dir_,
-                                               n < 0 ? std::strerror(errno) : "it is shorter"));
-        }
-        p += n;
-        left -= static_cast<std::size_t>(n);
-        offset += static_cast<std::uint64_t>(n);
-      }
+  // Chunk i + 1 is read on a second thread while the consumer has chunk i.
+  std::array<ChamberLog, 2> buffers;
+  std::future<void> next;
+  if (!chunks_.empty()) ReadChunk(chunks_[0], &buffers[0]);
+  for (std::size_t i = 0; i < chunks_.size(); ++i) {
+    ChamberLog& chunk = buffers[i % 2];
+    if (next.valid()) next.get();  // chunk i, read ahead (rethrows its error)
+    if (i + 1 < chunks_.size())
+      next = std::async(std::launch::async,
+                        [this, &buffers, i] { ReadChunk(chunks_[i + 1], &buffers[(i + 1) % 2]); });
+    try {
+      consumer.Rows(chunk, chunks_[i].first_row);
+    } catch (...) {
+      if (next.valid()) next.wait();  // the read ahead writes into buffers: let it end first
+      throw;
     }
-    consumer.Rows(chunk, k.first_row);
   }
 }
 

@@ -8,9 +8,11 @@
 /// the SHA-256 of the bytes parsed) and writes each chunk's columns, as the doubles parsed, to a
 /// file opened with O_TMPFILE in the spill directory (SpillDirectory; where O_TMPFILE is not
 /// supported, a mkstemp file unlinked at once): the file has no name, so nothing is left behind
-/// whatever ends the process, and its blocks are freed when the SpilledLog goes. Replay hands the
-/// rows to a RowConsumer in the chunks they were parsed in, read back with pread into one chunk's
-/// buffers: the same doubles, bit for bit, as the parse gave, and the memory of one chunk.
+/// whatever ends the process, and its blocks are freed when the SpilledLog goes. The rows are
+/// written in pieces of kStreamChunkRows rows or more (the parse's chunks gathered), each column
+/// after column; Replay hands them to a RowConsumer piece by piece, read back with pread (the next
+/// piece on a second thread while the consumer has one): the same doubles, bit for bit, as the
+/// parse gave, and the memory of two pieces (5 MiB for 10 columns).
 ///
 /// Why not parse again: parsing is about 90 % of a streamed pass's time (from_chars on every
 /// field); reading the doubles back costs a copy from the page cache. And every pass sees the
@@ -59,9 +61,9 @@ class SpilledLog {
   /// Bytes of the spill.
   std::uint64_t bytes() const { return bytes_; }
 
-  /// Hands every row, in order, to `consumer` in the chunks of the parse: each chunk holds the
-  /// columns only (no metadata, no report: those are log()'s). Throws std::runtime_error when the
-  /// spill cannot be read back.
+  /// Hands every row, in order, to `consumer` in pieces of kStreamChunkRows rows or more (the
+  /// last may be shorter): each holds the columns only (no metadata, no report: those are
+  /// log()'s). Throws std::runtime_error when the spill cannot be read back.
   void Replay(RowConsumer& consumer) const;
 
  private:
@@ -73,6 +75,7 @@ class SpilledLog {
 
   SpilledLog() = default;
   void Close() noexcept;
+  void ReadChunk(const Chunk& k, ChamberLog* chunk) const;
 
   int fd_ = -1;
   std::string dir_;
