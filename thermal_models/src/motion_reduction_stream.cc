@@ -228,39 +228,54 @@ void MotionReductionStream::Add(const FitRowsChunk& chunk) {
     for (const auto& c : chunk.channels) sizes = sizes && c.size() == n;
   }
   if (!sizes) throw std::invalid_argument("MotionReductionStream: arrays of different lengths");
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::size_t q = next_row_ + k;
+  for (std::size_t k = 0; k < n;) {
     if (passes_ == 1) {
-      reducer_->Row(q, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k,
-                    true);
+      reducer_->Row(next_row_ + k, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k],
+                    chunk.channels, k, true);
+      ++k;
       continue;
     }
-    AddMotionRow(chunk, k);
+    k = AddMotionRun(chunk, k);
   }
   next_row_ += n;
 }
 
-void MotionReductionStream::AddMotionRow(const FitRowsChunk& chunk, std::size_t k) {
+std::size_t MotionReductionStream::AddMotionRun(const FitRowsChunk& chunk, std::size_t k) {
+  const std::size_t n = chunk.time_s.size();
   const std::size_t q = next_row_ + k;
-  const double t = chunk.time_s[k];
   const bool reduce = ReductionPass();
   while (span_ < spans_.size() && q >= spans_[span_].end_row) ++span_;
-  if (span_ == spans_.size() || q < spans_[span_].begin_row) {  // not checked, not reduced
+  if (span_ == spans_.size() || q < spans_[span_].begin_row) {  // not checked: up to the span
+    const std::size_t stop =
+        span_ == spans_.size() ? n : std::min(n, spans_[span_].begin_row - next_row_);
     if (reduce)
-      reducer_->Row(q, t, chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k, true);
-    return;
+      for (std::size_t i = k; i < stop; ++i)
+        reducer_->Row(next_row_ + i, chunk.time_s[i], chunk.temp_c[i], chunk.dtdt_c_per_s[i],
+                      chunk.channels, i, true);
+    return stop;
   }
   // RejectMotion's windows: from a row to the last one less than window_s after it, in a span.
-  if (!wt_.empty() && !(t - wt_.front() < motion_options_.window_s)) CloseWindow();
+  const double w = motion_options_.window_s;
+  if (!wt_.empty() && !(chunk.time_s[k] - wt_.front() < w)) CloseWindow();
   if (wt_.empty()) window_first_ = q;
-  wt_.push_back(t);
-  for (std::size_t m = 0; m < nm_; ++m) wx_[m].push_back(chunk.motion[m][k]);
+  const double t0 = wt_.empty() ? chunk.time_s[k] : wt_.front();
+  const std::size_t span_stop = std::min(n, spans_[span_].end_row - next_row_);
+  std::size_t e = k;
+  while (e < span_stop && chunk.time_s[e] - t0 < w) ++e;
+  if (e == k) e = k + 1;  // the window's first row (its own time is 0 s after it)
+  auto append = [&](std::vector<double>& to, std::span<const double> from) {
+    to.insert(to.end(), from.begin() + static_cast<std::ptrdiff_t>(k),
+              from.begin() + static_cast<std::ptrdiff_t>(e));
+  };
+  append(wt_, chunk.time_s);
+  for (std::size_t m = 0; m < nm_; ++m) append(wx_[m], chunk.motion[m]);
   if (reduce) {
-    rtemp_.push_back(chunk.temp_c[k]);
-    rdtdt_.push_back(chunk.dtdt_c_per_s[k]);
-    for (std::size_t c = 0; c < nf_; ++c) rx_[c].push_back(chunk.channels[c][k]);
+    append(rtemp_, chunk.temp_c);
+    append(rdtdt_, chunk.dtdt_c_per_s);
+    for (std::size_t c = 0; c < nf_; ++c) append(rx_[c], chunk.channels[c]);
   }
-  if (q + 1 == spans_[span_].end_row) CloseWindow();
+  if (next_row_ + e == spans_[span_].end_row) CloseWindow();
+  return e;
 }
 
 void MotionReductionStream::CloseWindow() {

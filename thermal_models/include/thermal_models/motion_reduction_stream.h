@@ -79,7 +79,9 @@ class MotionReductionStream {
  private:
   class Reducer;
   struct Scratch;  // per motion channel: the window code's buffers
-  void AddMotionRow(const FitRowsChunk& chunk, std::size_t k);
+  // Rows k.. of the chunk up to the end of the run they begin (rows outside the spans, or rows
+  // of one motion window); returns the row after it.
+  std::size_t AddMotionRun(const FitRowsChunk& chunk, std::size_t k);
   void CloseWindow();
   void Forward(const std::vector<std::uint8_t>& flags);
 
