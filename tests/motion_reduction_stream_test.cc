@@ -150,7 +150,7 @@ TEST(MotionReductionStream, SameAsWholeColumnsBitForBit) {
   for (unsigned seed : {1u, 2u}) {
     const Whole s = RunStream(r, spans, mo, ro, 2, seed);
     ExpectSame(whole, s);
-    EXPECT_EQ(s.passes, 2);  // no deviation within 2^-15 of a threshold
+    EXPECT_EQ(s.passes, 2);  // no deviation within 2^-13 of a threshold
   }
 }
 
@@ -176,7 +176,7 @@ TEST(MotionReductionStream, ADecisionLeftOpenByTheMediansBinTakesAThirdPass) {
   const MotionOptions mo;
   const ReductionOptions ro;
   // Median 1: the threshold is the float of 8 robust sigmas; a spike one float above it is
-  // flagged, but only the exact median tells (any median in its 24-bit bin could put the
+  // flagged, but only the exact median tells (any median in its 22-bit bin could put the
   // threshold above the spike).
   const float threshold = static_cast<float>(mo.threshold_sigma * kMadToSigma * 1.0);
   const double just_above = std::nextafter(threshold, 1e9f);

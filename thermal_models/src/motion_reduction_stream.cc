@@ -17,8 +17,14 @@ namespace thermocal::models {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr int kPageBits = 15;  // bins per page of the 24-bit histogram: 2^15
-constexpr std::size_t kPages = std::size_t{1} << (24 - kPageBits);
+// Pass 1 counts the upper kHighBits bits of the deviations, one page per exponent (2^kPageBits
+// bins: a page a few times smaller than L2, the bins a real channel hits in a few pages); pass 2
+// the lower kLowBits bits of those in the median's bin.
+constexpr int kHighBits = 22;
+constexpr int kLowBits = 32 - kHighBits;
+constexpr std::uint32_t kLowMask = (1u << kLowBits) - 1;
+constexpr int kPageBits = kHighBits - 9;  // 9: the sign and exponent bits
+constexpr std::size_t kPages = std::size_t{1} << 9;
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
 std::uint32_t Bits(float f) {
@@ -42,7 +48,7 @@ std::pair<std::uint32_t, std::uint64_t> BinOfRank(const std::vector<std::uint64_
   return {static_cast<std::uint32_t>(bin), below};
 }
 
-// The same over the pages of the 24-bit histogram (k below the count of all its values).
+// The same over the pages of the kHighBits-bit histogram (k below the count of all its values).
 std::pair<std::uint32_t, std::uint64_t> BinOfRank(
     const std::vector<std::vector<std::uint32_t>>& pages, std::uint64_t k) {
   std::uint64_t below = 0;
@@ -200,7 +206,7 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
     throw std::invalid_argument("MotionReductionStream: more than 2^32 checked rows");
   scratch_->window.resize(nm_);
   pages_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::vector<std::uint32_t>>(kPages));
-  low_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::uint64_t>(256, 0));
+  low_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::uint64_t>(std::size_t{1} << kLowBits, 0));
   high_.assign(nm_, 0);
   below_.assign(nm_, 0);
   threshold_lo_.assign(nm_, kNaNf);
@@ -286,14 +292,14 @@ void MotionReductionStream::CloseWindow() {
     detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
     if (pass_ == 0) {
       for (float d : dev) {
-        const std::uint32_t key = Bits(d) >> 8;
+        const std::uint32_t key = Bits(d) >> kLowBits;
         std::vector<std::uint32_t>& page = pages_[m][key >> kPageBits];
         if (page.empty()) page.assign(std::size_t{1} << kPageBits, 0);
         ++page[key & ((1u << kPageBits) - 1)];
       }
     } else if (pass_ == 1) {
       for (float d : dev)
-        if ((Bits(d) >> 8) == high_[m]) ++low_[m][Bits(d) & 0xffu];
+        if ((Bits(d) >> kLowBits) == high_[m]) ++low_[m][Bits(d) & kLowMask];
     }
   });
   if (ReductionPass()) {
@@ -346,8 +352,8 @@ void MotionReductionStream::EndPass() {
       // holding 0 may mean no flagging at all: pass 2 flags nothing there (NaN), and only the
       // exact median tells whether a third pass must.
       const bool zero_bin = bin == 0;
-      threshold_lo_[m] = zero_bin ? kNaNf : Threshold(FromBits(bin << 8), ts);
-      threshold_hi_[m] = zero_bin ? kNaNf : Threshold(FromBits((bin << 8) | 0xffu), ts);
+      threshold_lo_[m] = zero_bin ? kNaNf : Threshold(FromBits(bin << kLowBits), ts);
+      threshold_hi_[m] = zero_bin ? kNaNf : Threshold(FromBits((bin << kLowBits) | kLowMask), ts);
     }
     pages_.clear();
     pages_.shrink_to_fit();
@@ -355,7 +361,7 @@ void MotionReductionStream::EndPass() {
     bool open = undecided_ > 0;
     for (std::size_t m = 0; m < nm_; ++m) {
       const std::uint32_t low = BinOfRank(low_[m], k - below_[m]).first;
-      const float median = FromBits((high_[m] << 8) | low);
+      const float median = FromBits((high_[m] << kLowBits) | low);
       summary_.robust_sigma[m] = kMadToSigma * static_cast<double>(median);
       // a noiseless channel cannot tell motion from signal: NaN, no flagging
       threshold_[m] = Threshold(median, ts);

@@ -7,11 +7,12 @@
 /// RejectMotion's robust sigma of a channel is the median of its deviations over every checked
 /// row, so no row can be flagged before the last row was seen. Its exact value comes from
 /// histograms of the deviations' float bit patterns (non-negative floats order like their bits):
-/// pass 1 counts the upper 24 bits (in pages of 2^15 bins, made when a deviation first falls in
-/// one: a few dozen pages for a real channel) and picks the bin of the median. That bin bounds
-/// the median to 2^-15 of itself, so the threshold (threshold_sigma robust sigmas) to an interval
-/// as narrow. Pass 2 computes the deviations again (the same floats: the same window code,
-/// motion_window.h), counts the lower 8 bits of those in the median's bin (the median's bits, the
+/// pass 1 counts the upper 22 bits (a page of 2^13 bins per exponent, made when a deviation first
+/// falls in it: a few dozen pages for a real channel, the few in use within L2) and picks the bin
+/// of the median. That bin bounds the median to 2^-13 of itself, so the threshold
+/// (threshold_sigma robust sigmas) to an interval as narrow. Pass 2 computes the deviations again
+/// (the same floats: the same window code, motion_window.h), counts the lower 10 bits of those in
+/// the median's bin (the median's bits, the
 /// same float SpanMedian selects), flags the rows beyond the interval, keeps those below it, and
 /// reduces as ReduceRows does (the same sums in the same order). Only when a row's deviation fell
 /// inside the interval (or the median's bin is that of 0) is its decision open until the end of
@@ -19,7 +20,7 @@
 /// rejection (disabled, no motion channel, no checked row) one pass reduces.
 ///
 /// Memory: one motion window (MotionOptions::window_s) of rows of the motion channels and of the
-/// reduction's inputs, one reduction window of the fitted channels, 128 KiB per histogram page
+/// reduction's inputs, one reduction window of the fitted channels, 32 KiB per histogram page
 /// (pass 1), and the observations; not the rows of the log.
 
 #include <cstddef>
@@ -101,10 +102,10 @@ class MotionReductionStream {
   std::vector<double> rtemp_, rdtdt_;
   std::vector<std::vector<double>> rx_;
   std::vector<std::vector<float>> dev_;  // per channel: the window's deviations
-  // Per channel: pass 1's pages of 2^15 bins of the upper 24 bits (empty: no deviation there).
+  // Per channel: pass 1's pages of 2^13 bins of the upper 22 bits (empty: no deviation there).
   std::vector<std::vector<std::vector<std::uint32_t>>> pages_;
-  std::vector<std::vector<std::uint64_t>> low_;  // per channel: pass 2's 256 bins, lower 8 bits
-  std::vector<std::uint32_t> high_;              // per channel: the median's upper 24 bits
+  std::vector<std::vector<std::uint64_t>> low_;  // per channel: pass 2's 1024 bins, lower 10 bits
+  std::vector<std::uint32_t> high_;              // per channel: the median's upper 22 bits
   std::vector<std::uint64_t> below_;             // per channel: the rows below that bin
   // Per channel, the flag thresholds: pass 2's interval [lo, hi] (NaN: the median's bin is that
   // of 0, nothing flagged in pass 2), then the exact one (NaN: no flagging).
