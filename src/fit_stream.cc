@@ -3,11 +3,13 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <span>
 #include <stdexcept>
 #include <utility>
 
 #include "chamber/input_error.h"
+#include "chamber/log_spill.h"
 #include "fit_prior.h"
 #include "thermal_models/motion_reduction_stream.h"
 
@@ -106,6 +108,23 @@ class Decimate : public chamber::RowConsumer {
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
   std::size_t n_ = 0, next_break_ = 0;
   double t_first_ = 0.0, t_last_ = 0.0;
+};
+
+// The first motion pass's deviations in an unnamed temporary file (chamber::SpillFile: 4 bytes
+// per checked row and motion channel), read back by the later passes.
+class FileDeviations : public models::DeviationStore {
+ public:
+  explicit FileDeviations(const std::string& path) : file_("the motion deviations of " + path) {}
+  void Append(std::span<const float> d) override { file_.Append(d.data(), d.size_bytes()); }
+  void ReadNext(std::span<float> d) override {
+    file_.ReadAt(next_, d.data(), d.size_bytes());
+    next_ += d.size_bytes();
+  }
+  void Rewind() override { next_ = 0; }
+
+ private:
+  chamber::SpillFile file_;
+  std::uint64_t next_ = 0;
 };
 
 // The motion channels of a log: every gyro/accelerometer column present (FitLogs's order).
@@ -248,8 +267,9 @@ models::MotionSummary FitFileRows::Reduce(
       throw std::invalid_argument("FitFileRows: a fitted channel the log does not have");
   if (!survey_.Has(temperature))
     throw std::invalid_argument("FitFileRows: no such temperature column");
+  FileDeviations deviations(survey_.log.report.path);
   models::MotionReductionStream stream(rows(), spans, motion_cols.size(), channels.size(), motion,
-                                       reduction, *next_segment, *next_block);
+                                       reduction, *next_segment, *next_block, &deviations);
   chamber::DerivativeOptions d;
   d.window_s = window_s;
   d.poly_order = poly_order;

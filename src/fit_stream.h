@@ -13,8 +13,9 @@
 ///    statistics), and the window statistics of every temperature
 ///    column (chamber::WindowStats: ChooseDerivativeWindow's, exactly). FitLogs finds the static
 ///    positions and the segments on the decimated rows;
-/// 3.–5. motion rejection and reduction (models::MotionReductionStream: 3 passes with motion
-///    rejection, 1 without), the model's T and dT/dt smoothed in the last
+/// 3.–4. motion rejection and reduction (models::MotionReductionStream: 2 passes with motion
+///    rejection, rarely 3, 1 without; the first pass's deviations kept in a chamber::SpillFile
+///    for the others), the model's T and dT/dt smoothed in the last
 ///    (chamber::SmoothDerivativeStream: the whole-log smoothing's doubles).
 ///
 /// The same observations as the whole-log path for the same segments, bit for bit; the segments
@@ -24,7 +25,9 @@
 /// "Streaming" states the effect on the coefficients (tests/fit_stream_test.cc bounds it).
 ///
 /// Memory: the decimated rows (8 bytes per column and second of log, whatever the sample rate), one
-/// motion window (300 s) and one smoothing half-window of rows, the observations.
+/// motion window (300 s) and one smoothing half-window of rows, the observations. On disk (the
+/// spill directory, chamber/log_spill.h, unnamed files freed at the end): 8 bytes per row and
+/// column, and 4 per checked row and motion channel.
 ///
 /// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
 /// (positions in several orientations: the triad, --orientation dominant), --orientation triad,

@@ -67,10 +67,26 @@ Whole RunWhole(const Rows& r, const std::vector<RowSpan>& spans, const MotionOpt
   return w;
 }
 
+// The deviations of the first pass kept in memory, read back by the later passes.
+class MemoryStore : public DeviationStore {
+ public:
+  void Append(std::span<const float> d) override { data.insert(data.end(), d.begin(), d.end()); }
+  void ReadNext(std::span<float> d) override {
+    ASSERT_LE(next + d.size(), data.size());
+    std::copy_n(data.begin() + static_cast<std::ptrdiff_t>(next), d.size(), d.begin());
+    next += d.size();
+    read += d.size();
+  }
+  void Rewind() override { next = 0; }
+  std::vector<float> data;
+  std::size_t next = 0, read = 0;
+};
+
 Whole RunStream(const Rows& r, const std::vector<RowSpan>& spans, const MotionOptions& mo,
-                const ReductionOptions& ro, std::size_t fitted, unsigned seed) {
+                const ReductionOptions& ro, std::size_t fitted, unsigned seed,
+                DeviationStore* store = nullptr) {
   const std::size_t n = r.t.size();
-  MotionReductionStream s(n, spans, r.ch.size(), fitted, mo, ro, 3, 7);
+  MotionReductionStream s(n, spans, r.ch.size(), fitted, mo, ro, 3, 7, store);
   std::mt19937 rng(seed);
   std::uniform_int_distribution<std::size_t> len(1, 5000);
   while (s.pass() < s.passes()) {
@@ -152,6 +168,11 @@ TEST(MotionReductionStream, SameAsWholeColumnsBitForBit) {
     ExpectSame(whole, s);
     EXPECT_EQ(s.passes, 2);  // no deviation within 2^-13 of a threshold
   }
+  // With the deviations stored by the first pass: the same, and read back once.
+  MemoryStore store;
+  ExpectSame(whole, RunStream(r, spans, mo, ro, 2, 3, &store));
+  EXPECT_EQ(store.data.size(), 3 * whole.motion.rows_checked);  // 3 motion channels
+  EXPECT_EQ(store.read, store.data.size());
 }
 
 // One channel of 100 Hz rows whose values are unit * {0, 1, -1, 2, -2, 1, -1, 0} in turn (the
@@ -187,6 +208,9 @@ TEST(MotionReductionStream, ADecisionLeftOpenByTheMediansBinTakesAThirdPass) {
   const Whole s = RunStream(open, spans, mo, ro, 1, 7);
   ExpectSame(whole, s);
   EXPECT_EQ(s.passes, 3);
+  MemoryStore store;  // read back by both later passes
+  ExpectSame(whole, RunStream(open, spans, mo, ro, 1, 7, &store));
+  EXPECT_EQ(store.read, 2 * store.data.size());
   // A spike well beyond the interval is decided in pass 2.
   const Rows decided = IntegerRows(n, 1.0, 2.0 * threshold);
   const Whole d = RunStream(decided, spans, mo, ro, 1, 8);

@@ -20,7 +20,7 @@ namespace {
 constexpr std::size_t kBytesPerValue = sizeof(double);
 
 // An unnamed file in `dir` for reading and writing: O_TMPFILE, else mkstemp and unlink.
-int OpenUnnamed(const std::string& dir) {
+int OpenUnnamed(const std::string& dir, const std::string& what) {
   int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
   if (fd >= 0) return fd;
   const int tmpfile_errno = errno;
@@ -28,9 +28,9 @@ int OpenUnnamed(const std::string& dir) {
   fd = ::mkostemp(name.data(), O_CLOEXEC);
   if (fd < 0) {
     throw std::runtime_error(fmt::format(
-        "cannot create the spill of a log in {} ({}; O_TMPFILE: {}): set THERMOCAL_SPILL_DIR to a "
+        "cannot create the spill of {} in {} ({}; O_TMPFILE: {}): set THERMOCAL_SPILL_DIR to a "
         "writable directory",
-        dir, std::strerror(errno), std::strerror(tmpfile_errno)));
+        what, dir, std::strerror(errno), std::strerror(tmpfile_errno)));
   }
   ::unlink(name.c_str());
   return fd;
@@ -43,6 +43,60 @@ std::string SpillDirectory() {
   std::error_code ec;
   const std::filesystem::path p = std::filesystem::temp_directory_path(ec);
   return ec ? std::string("/tmp") : p.string();
+}
+
+SpillFile::SpillFile(std::string what) : dir_(SpillDirectory()), what_(std::move(what)) {
+  fd_ = OpenUnnamed(dir_, what_);
+}
+
+SpillFile::SpillFile(SpillFile&& other) noexcept { *this = std::move(other); }
+
+SpillFile& SpillFile::operator=(SpillFile&& other) noexcept {
+  if (this == &other) return *this;
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = std::exchange(other.fd_, -1);
+  dir_ = std::move(other.dir_);
+  what_ = std::move(other.what_);
+  size_ = std::exchange(other.size_, 0);
+  return *this;
+}
+
+SpillFile::~SpillFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void SpillFile::Append(const void* data, std::size_t bytes) {
+  if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
+  const char* p = static_cast<const char*>(data);
+  while (bytes > 0) {
+    const ssize_t n = ::pwrite(fd_, p, bytes, static_cast<off_t>(size_));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      throw std::runtime_error(fmt::format(
+          "cannot write the spill of {} in {} after {} MB ({}): set THERMOCAL_SPILL_DIR to a "
+          "directory with room",
+          what_, dir_, size_ >> 20, n < 0 ? std::strerror(errno) : "no progress"));
+    }
+    p += n;
+    bytes -= static_cast<std::size_t>(n);
+    size_ += static_cast<std::uint64_t>(n);
+  }
+}
+
+void SpillFile::ReadAt(std::uint64_t offset, void* data, std::size_t bytes) const {
+  if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
+  char* p = static_cast<char*>(data);
+  while (bytes > 0) {
+    const ssize_t n = ::pread(fd_, p, bytes, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})", what_,
+                                           dir_, n < 0 ? std::strerror(errno) : "it is shorter"));
+    }
+    p += n;
+    bytes -= static_cast<std::size_t>(n);
+    offset += static_cast<std::uint64_t>(n);
+  }
 }
 
 /// The parse's consumer: gathers the chunks' columns into pieces of kStreamChunkRows rows or
@@ -71,10 +125,10 @@ class SpilledLog::Writer : public RowConsumer {
   void Flush() {
     SpilledLog& s = *spill_;
     if (rows_ == 0) return;
-    const Chunk k{s.bytes_, first_row_, rows_};
+    const Chunk k{s.file_.size(), first_row_, rows_};
     for (int c = 0; c < kNumColumns; ++c) {
       if (!s.has_[c]) continue;
-      Write(pending_[c].data(), rows_ * kBytesPerValue);
+      s.file_.Append(pending_[c].data(), rows_ * kBytesPerValue);
       pending_[c].clear();
     }
     s.chunks_.push_back(k);
@@ -82,63 +136,22 @@ class SpilledLog::Writer : public RowConsumer {
   }
 
  private:
-  void Write(const double* data, std::size_t bytes) {
-    SpilledLog& s = *spill_;
-    const char* p = reinterpret_cast<const char*>(data);
-    while (bytes > 0) {
-      const ssize_t n = ::pwrite(s.fd_, p, bytes, static_cast<off_t>(s.bytes_));
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) {
-        throw std::runtime_error(fmt::format(
-            "cannot write the spill of {} in {} after {} MB ({}): the log's rows need 8 bytes per "
-            "row and column; set THERMOCAL_SPILL_DIR to a directory with room",
-            s.log_.report.path, s.dir_, s.bytes_ >> 20,
-            n < 0 ? std::strerror(errno) : "no progress"));
-      }
-      p += n;
-      bytes -= static_cast<std::size_t>(n);
-      s.bytes_ += static_cast<std::uint64_t>(n);
-    }
-  }
-
   SpilledLog* spill_;
   RowConsumer* next_;
   std::array<std::vector<double>, kNumColumns> pending_;  // rows [first_row_, first_row_ + rows_)
   std::size_t first_row_ = 0, rows_ = 0;
 };
 
+SpilledLog::SpilledLog(const std::string& path) : file_("the rows of " + path) {}
+
 SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
                             RowConsumer* first_pass) {
-  SpilledLog s;
-  s.dir_ = SpillDirectory();
-  s.fd_ = OpenUnnamed(s.dir_);
-  s.log_.report.path = path;
+  SpilledLog s(path);
   Writer writer(&s, first_pass);
   ChamberLog log = StreamLog(path, options, writer);
   writer.Flush();
   s.log_ = std::move(log);
   return s;
-}
-
-SpilledLog::SpilledLog(SpilledLog&& other) noexcept { *this = std::move(other); }
-
-SpilledLog& SpilledLog::operator=(SpilledLog&& other) noexcept {
-  if (this == &other) return *this;
-  Close();
-  fd_ = std::exchange(other.fd_, -1);
-  dir_ = std::move(other.dir_);
-  log_ = std::move(other.log_);
-  has_ = other.has_;
-  chunks_ = std::move(other.chunks_);
-  bytes_ = std::exchange(other.bytes_, 0);
-  return *this;
-}
-
-SpilledLog::~SpilledLog() { Close(); }
-
-void SpilledLog::Close() noexcept {
-  if (fd_ >= 0) ::close(fd_);
-  fd_ = -1;
 }
 
 void SpilledLog::ReadChunk(const Chunk& k, ChamberLog* chunk) const {
@@ -150,32 +163,19 @@ void SpilledLog::ReadChunk(const Chunk& k, ChamberLog* chunk) const {
       continue;
     }
     col.resize(k.rows);
-    char* p = reinterpret_cast<char*>(col.data());
-    std::size_t left = k.rows * kBytesPerValue;
-    while (left > 0) {
-      const ssize_t n = ::pread(fd_, p, left, static_cast<off_t>(offset));
-      if (n < 0 && errno == EINTR) continue;
-      if (n <= 0) {
-        throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})",
-                                             log_.report.path, dir_,
-                                             n < 0 ? std::strerror(errno) : "it is shorter"));
-      }
-      p += n;
-      left -= static_cast<std::size_t>(n);
-      offset += static_cast<std::uint64_t>(n);
-    }
+    file_.ReadAt(offset, col.data(), k.rows * kBytesPerValue);
+    offset += k.rows * kBytesPerValue;
   }
 }
 
 void SpilledLog::Replay(RowConsumer& consumer) const {
-  if (fd_ < 0) throw std::logic_error("SpilledLog::Replay: no spill (moved from)");
-  // Chunk i + 1 is read on a second thread while the consumer has chunk i.
+  // Piece i + 1 is read on a second thread while the consumer has piece i.
   std::array<ChamberLog, 2> buffers;
   std::future<void> next;
   if (!chunks_.empty()) ReadChunk(chunks_[0], &buffers[0]);
   for (std::size_t i = 0; i < chunks_.size(); ++i) {
     ChamberLog& chunk = buffers[i % 2];
-    if (next.valid()) next.get();  // chunk i, read ahead (rethrows its error)
+    if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
     if (i + 1 < chunks_.size())
       next = std::async(std::launch::async,
                         [this, &buffers, i] { ReadChunk(chunks_[i + 1], &buffers[(i + 1) % 2]); });

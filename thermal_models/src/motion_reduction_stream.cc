@@ -174,7 +174,8 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
                                              std::size_t motion_channels, std::size_t fit_channels,
                                              const MotionOptions& motion,
                                              const ReductionOptions& reduction,
-                                             int first_segment_id, int first_block_id)
+                                             int first_segment_id, int first_block_id,
+                                             DeviationStore* store)
     : rows_(rows),
       spans_(std::move(spans)),
       nm_(motion_channels),
@@ -186,7 +187,8 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
       wx_(motion_channels),
       rx_(fit_channels),
       dev_(motion_channels),
-      scratch_(std::make_unique<Scratch>()) {
+      scratch_(std::make_unique<Scratch>()),
+      store_(store) {
   std::string why;
   if (!motion.IsValid(&why)) throw std::invalid_argument("MotionOptions: " + why);
   if (!reduction.IsValid(&why)) throw std::invalid_argument("ReductionOptions: " + why);
@@ -286,10 +288,17 @@ std::size_t MotionReductionStream::AddMotionRun(const FitRowsChunk& chunk, std::
 
 void MotionReductionStream::CloseWindow() {
   const std::size_t n = wt_.size();
+  const bool stored = store_ != nullptr && pass_ > 0;  // the first pass's deviations, read back
+  for (std::size_t m = 0; m < nm_ && stored; ++m) {
+    dev_[m].resize(n);
+    store_->ReadNext(dev_[m]);
+  }
   ParallelFor(nm_, DefaultThreads(), [&](std::size_t m) {
     std::vector<float>& dev = dev_[m];
-    dev.resize(n);
-    detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
+    if (!stored) {
+      dev.resize(n);
+      detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
+    }
     if (pass_ == 0) {
       for (float d : dev) {
         const std::uint32_t key = Bits(d) >> kLowBits;
@@ -302,6 +311,7 @@ void MotionReductionStream::CloseWindow() {
         if ((Bits(d) >> kLowBits) == high_[m]) ++low_[m][Bits(d) & kLowMask];
     }
   });
+  for (std::size_t m = 0; m < nm_ && store_ != nullptr && pass_ == 0; ++m) store_->Append(dev_[m]);
   if (ReductionPass()) {
     std::vector<std::uint8_t> flags(n, 0);
     for (std::size_t m = 0; m < nm_; ++m) {
@@ -379,6 +389,7 @@ void MotionReductionStream::EndPass() {
   ++pass_;
   next_row_ = 0;
   span_ = 0;
+  if (store_ != nullptr) store_->Rewind();
   if (pass_ == passes_ - 1 && !reducer_)
     reducer_ =
         std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);

@@ -38,6 +38,29 @@ namespace thermocal::chamber {
 /// directory (std::filesystem::temp_directory_path: $TMPDIR, else /tmp).
 std::string SpillDirectory();
 
+/// An unnamed temporary file in SpillDirectory() (O_TMPFILE; where that is not supported, a
+/// mkstemp file unlinked at once): bytes appended, read back at any offset, freed when it goes.
+/// `what` names its content in the errors (std::runtime_error: the directory, the bytes written,
+/// the system's reason, THERMOCAL_SPILL_DIR).
+class SpillFile {
+ public:
+  explicit SpillFile(std::string what);
+  SpillFile(SpillFile&& other) noexcept;
+  SpillFile& operator=(SpillFile&& other) noexcept;
+  SpillFile(const SpillFile&) = delete;
+  SpillFile& operator=(const SpillFile&) = delete;
+  ~SpillFile();
+
+  void Append(const void* data, std::size_t bytes);
+  void ReadAt(std::uint64_t offset, void* data, std::size_t bytes) const;
+  std::uint64_t size() const { return size_; }
+
+ private:
+  int fd_ = -1;
+  std::string dir_, what_;
+  std::uint64_t size_ = 0;
+};
+
 class SpilledLog {
  public:
   /// Parses the text log `path` as StreamLog does (throws its InputError, UnlistedGapsError and
@@ -47,19 +70,13 @@ class SpilledLog {
   static SpilledLog Read(const std::string& path, const ReadOptions& options,
                          RowConsumer* first_pass = nullptr);
 
-  SpilledLog(SpilledLog&& other) noexcept;
-  SpilledLog& operator=(SpilledLog&& other) noexcept;
-  SpilledLog(const SpilledLog&) = delete;
-  SpilledLog& operator=(const SpilledLog&) = delete;
-  ~SpilledLog();
-
   /// The log without rows: its metadata and final report (StreamLog's return value).
   const ChamberLog& log() const { return log_; }
   std::size_t rows() const { return log_.report.rows_read; }
   /// Whether column c is present (every chunk has the first chunk's columns).
   bool Has(Column c) const { return has_[static_cast<int>(c)]; }
   /// Bytes of the spill.
-  std::uint64_t bytes() const { return bytes_; }
+  std::uint64_t bytes() const { return file_.size(); }
 
   /// Hands every row, in order, to `consumer` in pieces of kStreamChunkRows rows or more (the
   /// last may be shorter): each holds the columns only (no metadata, no report: those are
@@ -73,16 +90,13 @@ class SpilledLog {
   };
   class Writer;
 
-  SpilledLog() = default;
-  void Close() noexcept;
+  explicit SpilledLog(const std::string& path);
   void ReadChunk(const Chunk& k, ChamberLog* chunk) const;
 
-  int fd_ = -1;
-  std::string dir_;
+  SpillFile file_;
   ChamberLog log_;
   std::array<bool, kNumColumns> has_{};
   std::vector<Chunk> chunks_;
-  std::uint64_t bytes_ = 0;
 };
 
 }  // namespace thermocal::chamber

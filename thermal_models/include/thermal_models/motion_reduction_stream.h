@@ -46,15 +46,28 @@ struct FitRowsChunk {
   std::size_t first_row = 0;
 };
 
+/// Where the first pass of a MotionReductionStream keeps the deviations for the later ones (the
+/// caller's storage: a file, memory), which then read them back instead of computing the
+/// windows' medians again: the same floats. They are appended window after window, channel after
+/// channel, and read back in that order once per later pass, Rewind() before each.
+class DeviationStore {
+ public:
+  virtual ~DeviationStore() = default;
+  virtual void Append(std::span<const float> deviations) = 0;
+  virtual void ReadNext(std::span<float> deviations) = 0;
+  virtual void Rewind() = 0;
+};
+
 class MotionReductionStream {
  public:
   /// A log of `rows` rows; `spans` (sorted, disjoint, inside the rows), the options and the ids
-  /// the observations continue from as for RejectMotion and ReduceRows. Throws
-  /// std::invalid_argument for invalid options or spans.
+  /// the observations continue from as for RejectMotion and ReduceRows; `store`, when given,
+  /// keeps the first pass's deviations for the later passes (it must outlive the stream).
+  /// Throws std::invalid_argument for invalid options or spans.
   MotionReductionStream(std::size_t rows, std::vector<RowSpan> spans, std::size_t motion_channels,
                         std::size_t fit_channels, const MotionOptions& motion,
-                        const ReductionOptions& reduction, int first_segment_id,
-                        int first_block_id);
+                        const ReductionOptions& reduction, int first_segment_id, int first_block_id,
+                        DeviationStore* store = nullptr);
   ~MotionReductionStream();
   MotionReductionStream(const MotionReductionStream&) = delete;
   MotionReductionStream& operator=(const MotionReductionStream&) = delete;
@@ -112,6 +125,7 @@ class MotionReductionStream {
   std::vector<float> threshold_lo_, threshold_hi_, threshold_;
   std::size_t undecided_ = 0;  // pass 2: rows whose decision the interval left open
   std::unique_ptr<Scratch> scratch_;
+  DeviationStore* store_ = nullptr;
   std::unique_ptr<Reducer> reducer_;  // made for the reduction pass
 };
 
