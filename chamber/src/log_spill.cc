@@ -99,47 +99,31 @@ void SpillFile::ReadAt(std::uint64_t offset, void* data, std::size_t bytes) cons
   }
 }
 
-/// The parse's consumer: gathers the chunks' columns into pieces of kStreamChunkRows rows or
-/// more, each written to the spill column after column; hands every chunk on.
+/// The parse's consumer: writes each chunk's columns to the spill, column after column (as
+/// parsed: no copy), then hands the chunk on.
 class SpilledLog::Writer : public RowConsumer {
  public:
   Writer(SpilledLog* spill, RowConsumer* next) : spill_(spill), next_(next) {}
 
   void Rows(ChamberLog& chunk, std::size_t first_row) override {
     SpilledLog& s = *spill_;
-    if (rows_ == 0 && s.chunks_.empty())
+    if (s.chunks_.empty())
       for (int c = 0; c < kNumColumns; ++c) s.has_[c] = !chunk.columns[c].empty();
-    if (rows_ == 0) first_row_ = first_row;
-    if (first_row != first_row_ + rows_) throw std::logic_error("SpilledLog: chunks out of order");
+    const Chunk k{s.file_.size(), first_row, chunk.rows()};
+    if (!s.chunks_.empty() && first_row != s.chunks_.back().first_row + s.chunks_.back().rows)
+      throw std::logic_error("SpilledLog: chunks out of order");
     for (int c = 0; c < kNumColumns; ++c) {
-      if (chunk.columns[c].size() != (s.has_[c] ? chunk.rows() : 0))
+      if (chunk.columns[c].size() != (s.has_[c] ? k.rows : 0))
         throw std::logic_error("SpilledLog: a chunk's columns differ in length or presence");
-      pending_[c].insert(pending_[c].end(), chunk.columns[c].begin(), chunk.columns[c].end());
+      if (s.has_[c]) s.file_.Append(chunk.columns[c].data(), k.rows * kBytesPerValue);
     }
-    rows_ += chunk.rows();
-    if (rows_ >= kStreamChunkRows) Flush();
+    if (k.rows > 0) s.chunks_.push_back(k);
     if (next_) next_->Rows(chunk, first_row);
-  }
-
-  /// Writes the rows gathered (after the parse: the last piece).
-  void Flush() {
-    SpilledLog& s = *spill_;
-    if (rows_ == 0) return;
-    const Chunk k{s.file_.size(), first_row_, rows_};
-    for (int c = 0; c < kNumColumns; ++c) {
-      if (!s.has_[c]) continue;
-      s.file_.Append(pending_[c].data(), rows_ * kBytesPerValue);
-      pending_[c].clear();
-    }
-    s.chunks_.push_back(k);
-    rows_ = 0;
   }
 
  private:
   SpilledLog* spill_;
   RowConsumer* next_;
-  std::array<std::vector<double>, kNumColumns> pending_;  // rows [first_row_, first_row_ + rows_)
-  std::size_t first_row_ = 0, rows_ = 0;
 };
 
 SpilledLog::SpilledLog(const std::string& path) : file_("the rows of " + path) {}
@@ -148,23 +132,38 @@ SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
                             RowConsumer* first_pass) {
   SpilledLog s(path);
   Writer writer(&s, first_pass);
-  ChamberLog log = StreamLog(path, options, writer);
-  writer.Flush();
-  s.log_ = std::move(log);
+  s.log_ = StreamLog(path, options, writer);
+  // Replay's pieces: consecutive chunks of kStreamChunkRows rows or more together.
+  for (std::size_t i = 0, rows = 0; i < s.chunks_.size(); ++i) {
+    rows += s.chunks_[i].rows;
+    if (rows >= kStreamChunkRows || i + 1 == s.chunks_.size()) {
+      s.pieces_.push_back(i + 1);
+      rows = 0;
+    }
+  }
   return s;
 }
 
-void SpilledLog::ReadChunk(const Chunk& k, ChamberLog* chunk) const {
-  std::uint64_t offset = k.offset;
+void SpilledLog::ReadPiece(std::size_t piece, ChamberLog* rows) const {
+  const std::size_t begin = piece == 0 ? 0 : pieces_[piece - 1], end = pieces_[piece];
+  const std::size_t n =
+      chunks_[end - 1].first_row + chunks_[end - 1].rows - chunks_[begin].first_row;
+  int column = 0;  // the column's index among those present: its place in each chunk
   for (int c = 0; c < kNumColumns; ++c) {
-    std::vector<double>& col = chunk->columns[c];
+    std::vector<double>& col = rows->columns[c];
     if (!has_[c]) {
       col.clear();
       continue;
     }
-    col.resize(k.rows);
-    file_.ReadAt(offset, col.data(), k.rows * kBytesPerValue);
-    offset += k.rows * kBytesPerValue;
+    col.resize(n);
+    double* to = col.data();
+    for (std::size_t i = begin; i < end; ++i) {
+      const Chunk& k = chunks_[i];
+      file_.ReadAt(k.offset + static_cast<std::uint64_t>(column) * k.rows * kBytesPerValue, to,
+                   k.rows * kBytesPerValue);
+      to += k.rows;
+    }
+    ++column;
   }
 }
 
@@ -172,15 +171,15 @@ void SpilledLog::Replay(RowConsumer& consumer) const {
   // Piece i + 1 is read on a second thread while the consumer has piece i.
   std::array<ChamberLog, 2> buffers;
   std::future<void> next;
-  if (!chunks_.empty()) ReadChunk(chunks_[0], &buffers[0]);
-  for (std::size_t i = 0; i < chunks_.size(); ++i) {
-    ChamberLog& chunk = buffers[i % 2];
+  if (!pieces_.empty()) ReadPiece(0, &buffers[0]);
+  for (std::size_t i = 0; i < pieces_.size(); ++i) {
+    ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
-    if (i + 1 < chunks_.size())
+    if (i + 1 < pieces_.size())
       next = std::async(std::launch::async,
-                        [this, &buffers, i] { ReadChunk(chunks_[i + 1], &buffers[(i + 1) % 2]); });
+                        [this, &buffers, i] { ReadPiece(i + 1, &buffers[(i + 1) % 2]); });
     try {
-      consumer.Rows(chunk, chunks_[i].first_row);
+      consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
     } catch (...) {
       if (next.valid()) next.wait();  // the read ahead writes into buffers: let it end first
       throw;

@@ -8,11 +8,11 @@
 /// the SHA-256 of the bytes parsed) and writes each chunk's columns, as the doubles parsed, to a
 /// file opened with O_TMPFILE in the spill directory (SpillDirectory; where O_TMPFILE is not
 /// supported, a mkstemp file unlinked at once): the file has no name, so nothing is left behind
-/// whatever ends the process, and its blocks are freed when the SpilledLog goes. The rows are
-/// written in pieces of kStreamChunkRows rows or more (the parse's chunks gathered), each column
-/// after column; Replay hands them to a RowConsumer piece by piece, read back with pread (the next
+/// whatever ends the process, and its blocks are freed when the SpilledLog goes. Each chunk of the
+/// parse is written as parsed, column after column; Replay hands the rows to a RowConsumer in
+/// pieces of consecutive chunks of kStreamChunkRows rows or more, read back with pread (the next
 /// piece on a second thread while the consumer has one): the same doubles, bit for bit, as the
-/// parse gave, and the memory of two pieces (5 MiB for 10 columns).
+/// parse gave, and the memory of two pieces (about 10 MiB for 10 columns).
 ///
 /// Why not parse again: parsing is about 90 % of a streamed pass's time (from_chars on every
 /// field); reading the doubles back costs a copy from the page cache. And every pass sees the
@@ -91,12 +91,14 @@ class SpilledLog {
   class Writer;
 
   explicit SpilledLog(const std::string& path);
-  void ReadChunk(const Chunk& k, ChamberLog* chunk) const;
+  // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows.
+  void ReadPiece(std::size_t piece, ChamberLog* rows) const;
 
   SpillFile file_;
   ChamberLog log_;
   std::array<bool, kNumColumns> has_{};
-  std::vector<Chunk> chunks_;
+  std::vector<Chunk> chunks_;        // as parsed and written
+  std::vector<std::size_t> pieces_;  // per piece of Replay, the chunk after its last
 };
 
 }  // namespace thermocal::chamber
