@@ -83,10 +83,12 @@ struct RunResult {
 
 /// Runs `THERMOCAL_BINARY <args>` through the shell, with stdout and stderr captured in files of
 /// `dir`. `args` is pasted verbatim (quote paths with spaces yourself).
-inline RunResult RunThermocal(const std::string& args, const TempDir& dir) {
+/// `env`, when given, is put before the command (shell assignments: "NAME='value' ...").
+inline RunResult RunThermocal(const std::string& args, const TempDir& dir,
+                              const std::string& env = "") {
   const std::string out = dir / ".run.out", err = dir / ".run.err";
-  const std::string cmd =
-      std::string(THERMOCAL_BINARY) + " " + args + " > '" + out + "' 2> '" + err + "'";
+  const std::string cmd = (env.empty() ? "" : env + " ") + std::string(THERMOCAL_BINARY) + " " +
+                          args + " > '" + out + "' 2> '" + err + "'";
   RunResult r;
   r.exit_code = ShellExitCode(cmd);
   r.out = Slurp(out);

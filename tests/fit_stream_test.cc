@@ -265,6 +265,27 @@ TEST(FitStreamCli, AFailingReadLeavesNoModel) {
   EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
 }
 
+// The rows' spill goes to THERMOCAL_SPILL_DIR: one that does not exist is exit 2 naming it, and
+// no model; one that does is left as it was (the spills have no name).
+TEST(FitStreamCli, TheSpillDirectoryIsNamedWhenItCannotBeUsedAndLeftClean) {
+  const TempDir dir("fit-stream-spill");
+  const std::string missing = dir / "no-such-dir";
+  const testing::RunResult r =
+      testing::RunThermocal("fit --read streamed " + kSample + " --out " + (dir / "model.json"),
+                            dir, "THERMOCAL_SPILL_DIR='" + missing + "'");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("cannot create the spill"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
+  const std::string spills = dir / "spills";
+  std::filesystem::create_directory(spills);
+  const testing::RunResult ok =
+      testing::RunThermocal("fit --read streamed " + kSample + " --out " + (dir / "model.json"),
+                            dir, "THERMOCAL_SPILL_DIR='" + spills + "'");
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(std::filesystem::is_empty(spills));
+}
+
 // Rows of a 100 Hz run written in blocks (never held): a triangle between -20 and 60 degC at
 // 4 degC/min with 10 min soaks, three gyros and accel_z = offset(T) + noise.
 void WriteLongRun(const std::string& path, std::size_t rows) {
