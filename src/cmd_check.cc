@@ -38,6 +38,13 @@ struct CheckArgs {
   chamber::PositionOptions positions;
 };
 
+// Whether the positions found were found on 1 s block means rather than on the rows: a streamed
+// read of a log sampled faster than 1 Hz (check_summary.h).
+bool FromBlockMeans(const CheckSummary& log) {
+  return log.streamed && !log.positions.positions.empty() && log.report.median_dt_s > 0.0 &&
+         log.report.median_dt_s < 1.0;
+}
+
 nlohmann::json LogJson(const CheckSummary& log, const chamber::PositionOptions& po) {
   const chamber::ReadReport& r = log.report;
   nlohmann::json j;
@@ -64,6 +71,7 @@ nlohmann::json LogJson(const CheckSummary& log, const chamber::PositionOptions& 
   j["double_compensation_warning"] = DoubleCompensationWarning(log.sensor, r.path);
   j["read_report"] = chamber::ToJson(r);
   j["positions"] = chamber::PositionsToJson(log.positions, po);
+  if (FromBlockMeans(log)) j["positions_from"] = "block_means_1s";
   return j;
 }
 
@@ -137,6 +145,10 @@ void PrintText(const CheckSummary& log) {
       fmt::print("    {} parameters of the log (param.*; listed by --json)\n", params);
   }
   PrintPositions(log.positions, 2);
+  if (FromBlockMeans(log))
+    fmt::print(
+        "  (positions from 1 s block means, the log streamed: their rows and times those of their "
+        "blocks, their sigma and noise those of the means)\n");
   if (!r.sha256.empty()) fmt::print("  sha256:          {}\n", r.sha256);
 }
 
@@ -151,7 +163,7 @@ CheckSummary Summarise(const std::string& path, const CheckArgs& args,
       PrintReadNotes(read_log, global);
       return s;
     } catch (const chamber::UnlistedGapsError& e) {
-      fmt::print(stderr, "[thermocal] {}; reading the log whole\n", e.what());
+      if (!global.quiet) fmt::print(stderr, "[thermocal] {}; reading the log whole\n", e.what());
     }
   }
   return SummariseLog(LoadLog(path, options, global), args.positions);

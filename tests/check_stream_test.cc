@@ -170,6 +170,28 @@ TEST(CheckStream, FiftyHzTurnedRunWithAGapSameStatisticsAndPositions) {
   }
 }
 
+// Positions found on 1 s block means are said so (text and JSON), only where they were.
+TEST(CheckStreamCli, PositionsFromBlockMeansAreSaidSo) {
+  const TempDir dir("check-stream-said");
+  const std::string path = WriteTurnedRun(dir);
+  for (const std::string mode : {"streamed", "whole"}) {
+    const testing::RunResult json =
+        testing::RunThermocal("check --json --read " + mode + " " + path, dir);
+    ASSERT_EQ(json.exit_code, 0) << json.err;
+    const nlohmann::json log = nlohmann::json::parse(json.out).at("logs").at(0);
+    const testing::RunResult text = testing::RunThermocal("check --read " + mode + " " + path, dir);
+    ASSERT_EQ(text.exit_code, 0) << text.err;
+    const bool said = text.out.find("positions from 1 s block means") != std::string::npos;
+    if (mode == "streamed") {
+      EXPECT_EQ(log.value("positions_from", ""), "block_means_1s");
+      EXPECT_TRUE(said) << text.out;
+    } else {
+      EXPECT_FALSE(log.contains("positions_from"));
+      EXPECT_FALSE(said) << text.out;
+    }
+  }
+}
+
 TEST(CheckStreamCli, ABadLineFarIntoTheFileExitsTwoWithTheWholeReadsOutput) {
   const TempDir dir("check-stream-bad");
   const std::string bad = dir / "bad.csv";
