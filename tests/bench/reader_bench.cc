@@ -2,7 +2,10 @@
 // temporary file. Reports rows/s (items) and MB/s (bytes), with and without the SHA-256, with the
 // data lines parsed on 1 thread (threads:1, the serial parse) or in byte ranges on 2 (threads:2,
 // ReadOptions::threads), and StreamLog of the same file (BM_StreamLogCanonical: the rows handed to
-// a consumer in chunks, not kept). THERMOCAL_BENCH_ROWS overrides the row count.
+// a consumer in chunks, not kept; with the SHA-256 too: the parse floor of the streamed commands),
+// SpilledLog::Read (chamber/log_spill.h: the same with the rows spilled) and a replay of the
+// spill. THERMOCAL_BENCH_ROWS overrides the row count; THERMOCAL_BENCH_LOG names a log to read
+// instead (not written, not removed: e.g. the 24 h 100 Hz log of docs/performance.md).
 #include <benchmark/benchmark.h>
 #include <fmt/format.h>
 #include <unistd.h>
@@ -14,6 +17,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "chamber/log_spill.h"
 #include "chamber/reader.h"
 
 namespace {
@@ -23,6 +27,17 @@ namespace fs = std::filesystem;
 class BenchLog {
  public:
   BenchLog() {
+    if (const char* given = std::getenv("THERMOCAL_BENCH_LOG"); given != nullptr && *given) {
+      path_ = given;
+      owned_ = false;
+      bytes_ = fs::file_size(path_);
+      thermocal::chamber::ReadOptions o;
+      o.compute_hash = false;
+      CountRows count;
+      thermocal::chamber::StreamLog(path_, o, count);
+      rows_ = count.rows;
+      return;
+    }
     const char* env = std::getenv("THERMOCAL_BENCH_ROWS");
     rows_ = env ? std::strtoull(env, nullptr, 10) : 10'000'000ull;
     path_ = (fs::temp_directory_path() /
@@ -54,14 +69,20 @@ class BenchLog {
   }
   ~BenchLog() {
     std::error_code ec;
-    fs::remove(path_, ec);
+    if (owned_) fs::remove(path_, ec);
   }
   const std::string& path() const { return path_; }
   unsigned long long rows() const { return rows_; }
   std::uintmax_t bytes() const { return bytes_; }
 
  private:
+  struct CountRows : thermocal::chamber::RowConsumer {
+    void Rows(thermocal::chamber::ChamberLog& chunk, std::size_t) override { rows += chunk.rows(); }
+    unsigned long long rows = 0;
+  };
+
   std::string path_;
+  bool owned_ = true;
   unsigned long long rows_ = 0;
   std::uintmax_t bytes_ = 0;
 };
@@ -69,6 +90,13 @@ class BenchLog {
 const BenchLog& Log() {
   static const BenchLog log;
   return log;
+}
+
+void Counters(benchmark::State& state, const BenchLog& log) {
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * log.rows()));
+  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * log.bytes()));
+  state.counters["rows"] = static_cast<double>(log.rows());
+  state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
 }
 
 void Read(benchmark::State& state, bool hash) {
@@ -81,10 +109,7 @@ void Read(benchmark::State& state, bool hash) {
     if (result.rows() != log.rows()) state.SkipWithError("row count mismatch");
     benchmark::DoNotOptimize(result.columns.data());
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * log.rows()));
-  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * log.bytes()));
-  state.counters["rows"] = static_cast<double>(log.rows());
-  state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
+  Counters(state, log);
 }
 
 /// StreamLog (chamber/reader.h) into a consumer that only sums the sensor temperature: the
@@ -99,10 +124,28 @@ class SumSensor : public thermocal::chamber::RowConsumer {
   std::size_t rows = 0;
 };
 
+/// The streamed parse with the SHA-256 and every column spilled (what SurveyLog does), then (arg
+/// 1) a replay of the spill as well, into SumSensor.
+void BM_SpilledLog(benchmark::State& state) {
+  const BenchLog& log = Log();
+  for (auto _ : state) {
+    SumSensor first;
+    const auto spill = thermocal::chamber::SpilledLog::Read(log.path(), {}, &first);
+    if (spill.rows() != log.rows()) state.SkipWithError("row count mismatch");
+    if (state.range(0) == 1) {
+      SumSensor again;
+      spill.Replay(again);
+      if (again.sum != first.sum) state.SkipWithError("replay differs");
+    }
+    benchmark::DoNotOptimize(first.sum);
+  }
+  Counters(state, log);
+}
+
 void BM_StreamLogCanonical(benchmark::State& state) {
   const BenchLog& log = Log();
   thermocal::chamber::ReadOptions o;
-  o.compute_hash = false;
+  o.compute_hash = state.range(1) == 1;
   o.threads = static_cast<unsigned>(state.range(0));
   for (auto _ : state) {
     SumSensor sink;
@@ -110,10 +153,7 @@ void BM_StreamLogCanonical(benchmark::State& state) {
     if (sink.rows != log.rows()) state.SkipWithError("row count mismatch");
     benchmark::DoNotOptimize(sink.sum);
   }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * log.rows()));
-  state.SetBytesProcessed(static_cast<std::int64_t>(state.iterations() * log.bytes()));
-  state.counters["rows"] = static_cast<double>(log.rows());
-  state.counters["file_MB"] = static_cast<double>(log.bytes()) / 1e6;
+  Counters(state, log);
 }
 
 void BM_ReadLogCanonical(benchmark::State& state) { Read(state, false); }
@@ -127,9 +167,17 @@ BENCHMARK(BM_ReadLogCanonical)
     ->Iterations(3)
     ->UseRealTime();
 BENCHMARK(BM_StreamLogCanonical)
-    ->ArgName("threads")
+    ->ArgNames({"threads", "sha256"})
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(3)
+    ->UseRealTime();
+BENCHMARK(BM_SpilledLog)
+    ->ArgName("replay")
+    ->Arg(0)
     ->Arg(1)
-    ->Arg(2)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3)
     ->UseRealTime();
