@@ -6,16 +6,21 @@
 # a few MB), then the median wall time of RUNS runs (default 3). With MODEL set (a model.json),
 # also `thermocal compensate` of the regular file (streamed: two reads, the rows written as they
 # are read; compensate_stream.h) beside the same through a pipe (read whole). The fit pair:
-# `thermocal fit --read streamed` of the regular file (streamed passes, fit_stream.h) beside the same bytes
-# through a pipe (read whole). A benchmark, not a test: it asserts nothing about the times.
+# `thermocal fit --read streamed` of the regular file (one parse, the spill replayed: fit_stream.h)
+# beside `--read whole` of the same file (the parallel parse, every column in memory) and the same
+# bytes through a pipe (read whole, the serial parse). STEPS "check": `thermocal check --json`
+# streamed and whole. STEPS "parse": the parse floor measured the same way, reader_bench's streamed
+# parse with the SHA-256 (threads:2, no columns kept; THERMOCAL_BENCH_LOG=LOG). A benchmark, not a
+# test: it asserts nothing about the times.
 #
 # Usage: scripts/bench-stream.sh LOG [RUNS] [BIN]
 #   LOG: a CSV with case_temp_c and sensor_temp_c (e.g. fit_bench's 24 h 100 Hz log, see
 #        scripts/bench-24h.sh)
 #   BIN: the thermocal binary (default build/src/thermocal)
 # Environment: MODEL = a model.json for LOG (e.g. `thermocal fit LOG --out model.json`): adds the
-#   compensate pair; STEPS = any of "lag", "fit", "compensate" (default: "lag fit", and
-#   compensate when MODEL is set).
+#   compensate pair; STEPS = any of "parse", "lag", "fit", "check", "compensate" (default: "lag
+#   fit", and compensate when MODEL is set); BENCH = the reader_bench binary for "parse" (default
+#   build/tests/reader_bench).
 # Exit 0 ok, 2 usage error or a failed run.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -46,10 +51,25 @@ run() { timed_run bench-stream 22 "$@"; }
 
 : >"$work/times.txt"
 labels=()
+bench=${BENCH:-$root/build/tests/reader_bench}
+if [[ "$steps" == *parse* ]] && [ ! -x "$bench" ]; then
+  echo "bench-stream: the parse step needs reader_bench ($bench; BENCH=...)" >&2
+  exit 2
+fi
+[[ "$steps" == *parse* ]] && labels+=("parse floor")
 [[ "$steps" == *lag* ]] && labels+=("lag streamed" "lag whole (pipe)")
-[[ "$steps" == *fit* ]] && labels+=("fit streamed" "fit whole (pipe)")
+[[ "$steps" == *fit* ]] && labels+=("fit streamed" "fit whole (file)" "fit whole (pipe)")
+[[ "$steps" == *check* ]] && labels+=("check streamed" "check whole (file)")
 [[ "$steps" == *compensate* ]] && labels+=("compensate streamed" "compensate whole (pipe)")
 for ((i = 1; i <= runs; i++)); do
+  if [[ "$steps" == *parse* ]]; then
+    # 3 iterations in one process: the wall time recorded is the benchmark's own per-iteration
+    # real time; the peak RSS is that of any one of them.
+    run "parse floor (x3)" env THERMOCAL_BENCH_LOG="$log" "$bench" \
+      --benchmark_filter='BM_StreamLogCanonical/threads:2/sha256:1/'
+    awk '/BM_StreamLogCanonical/ {printf "%-22s wall %6.2f s per parse (reader_bench)\n", "parse floor", $2 / 1000;
+      print "parse floor " $2 / 1000 >> "'"$work"'/times.txt"}' "$work/out.txt"
+  fi
   if [[ "$steps" == *lag* ]]; then
     run "lag streamed" "$bin" -q lag "$log" --drive case --out "$work/lag-streamed.json"
     # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
@@ -58,8 +78,13 @@ for ((i = 1; i <= runs; i++)); do
   fi
   if [[ "$steps" == *fit* ]]; then
     run "fit streamed" "$bin" -q fit --read streamed "$log" --out "$work/fit-streamed.json"
+    run "fit whole (file)" "$bin" -q fit --read whole "$log" --out "$work/fit-file.json"
     run "fit whole (pipe)" bash -c 'cat "$1" | "$2" -q fit /dev/stdin --out "$3"' _ "$log" "$bin" \
       "$work/fit-whole.json"
+  fi
+  if [[ "$steps" == *check* ]]; then
+    run "check streamed" "$bin" -q check --json --read streamed "$log"
+    run "check whole (file)" "$bin" -q check --json --read whole "$log"
   fi
   if [[ "$steps" == *compensate* ]]; then
     run "compensate streamed" "$bin" -q compensate "$model" "$log" --out "$work/c-streamed.csv"
