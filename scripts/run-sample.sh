@@ -6,7 +6,8 @@
 #   -> compensate -> lut -> export (PX4, ArduPilot) -> validate (report.json + report.html)
 #   -> a flight-controller log -> batch -> a multi-position run: the accelerometer triad
 #      (scale factors, non-orthogonality, offsets against temperature) fitted, compensated on a
-#      held-out run, as LUT, C header and flight-stack parameters, validated
+#      held-out run, as LUT, C header and flight-stack parameters, validated -> a long 100 Hz log
+#      streamed (one parse, the rows replayed from a spill)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/install-deps.sh"
@@ -19,14 +20,14 @@ rm -rf "$out"
 mkdir -p "$out"
 step() { echo; echo "[sample] $*"; }
 
-step "1/13 check: read and validate $log"
+step "1/14 check: read and validate $log"
 "$tc" check "$log" | tee "$out/check.txt"
 
-step "2/13 segment: soaks, heating and cooling ramps"
+step "2/14 segment: soaks, heating and cooling ramps"
 "$tc" segment "$log" | tee "$out/segments.txt"
 "$tc" --quiet segment "$log" --json --out "$out/segments.json" >/dev/null
 
-step "3/13 simulate: a held-out run of the same unit (other ramp rates and range)"
+step "3/14 simulate: a held-out run of the same unit (other ramp rates and range)"
 "$tc" simulate --profile "$root/data/profiles/mixed-rates.json" \
   --sensor "$root/data/sensors/consumer-mems.json" --rate-hz 1 --seed 2 \
   --out "$out/heldout.csv" --truth "$out/heldout-truth.json"
@@ -37,38 +38,38 @@ awk -F, 'BEGIN { OFS = "," }
   { n = 0; line = ""; for (i = 1; i <= NF; ++i) if (i != s) line = line (n++ ? "," : "") $i; print line }' \
   "$out/heldout.csv" > "$out/heldout-case-only.csv"
 
-step "4/13 fit: offset models (polynomial, dT/dt, RBF, drift; chosen by cross-validation)"
+step "4/14 fit: offset models (polynomial, dT/dt, RBF, drift; chosen by cross-validation)"
 "$tc" fit "$log" --out "$out/model.json" | tee "$out/fit.txt"
 
-step "5/13 lag: case -> die thermal lag (CVODES + Ceres), and a fit on the lag-predicted temperature"
+step "5/14 lag: case -> die thermal lag (CVODES + Ceres), and a fit on the lag-predicted temperature"
 "$tc" lag "$log" --drive case --nodes 1 --out "$out/lag.json" | tee "$out/lag.txt"
 "$tc" fit --temperature lag --lag "$out/lag.json" "$log" --out "$out/model-lag.json" \
   > "$out/fit-lag.txt"
 echo "fit on the lag-predicted temperature: $out/model-lag.json (summary in fit-lag.txt)"
 
-step "6/13 compensate: the held-out run, and its case-only copy with the lag model"
+step "6/14 compensate: the held-out run, and its case-only copy with the lag model"
 "$tc" compensate "$out/model.json" "$out/heldout.csv" --out "$out/heldout-compensated.csv"
 "$tc" compensate "$out/model-lag.json" "$out/heldout-case-only.csv" \
   --out "$out/heldout-case-only-compensated.csv"
 
-step "7/13 lut: lookup tables (automatic step for 0.1 % interpolation error)"
+step "7/14 lut: lookup tables (automatic step for 0.1 % interpolation error)"
 "$tc" lut "$out/model.json" --format csv --band --out "$out/lut.csv"
 "$tc" lut "$out/model.json" --format json --out "$out/lut.json"
 "$tc" lut "$out/model.json" --format c-header --c-type float --out "$out/thermocal_lut.h"
 
-step "8/13 export: flight-stack parameter files"
+step "8/14 export: flight-stack parameter files"
 "$tc" export "$out/model.json" --format px4 --out "$out/px4-tc.params"
 "$tc" export "$out/model.json" --format ardupilot --out "$out/ardupilot-tcal.parm"
 
-step "9/13 validate: hysteresis and residuals on both runs against data/specs/consumer-mems.json"
+step "9/14 validate: hysteresis and residuals on both runs against data/specs/consumer-mems.json"
 "$tc" validate "$out/model.json" "$log" "$out/heldout.csv" \
   --spec "$root/data/specs/consumer-mems.json" --report "$out/report"
 
-step "10/13 validate: the case-only calibration on the case-only held-out run"
+step "10/14 validate: the case-only calibration on the case-only held-out run"
 "$tc" validate "$out/model-lag.json" "$out/heldout-case-only.csv" \
   --spec "$root/data/specs/consumer-mems.json" --report "$out/report-case-only"
 
-step "11/13 flight-controller log: a run written as a PX4 ULog, fitted and exported as it is"
+step "11/14 flight-controller log: a run written as a PX4 ULog, fitted and exported as it is"
 # The simulator writes a ULog as PX4's logger does (sensor_gyro every row, sensor_accel every
 # second row, device id 0x2F0022): fit reads it directly (gyro and accel averaged onto one time
 # base) and export takes TC_G0_ID / TC_A0_ID from the log.
@@ -79,7 +80,7 @@ step "11/13 flight-controller log: a run written as a PX4 ULog, fitted and expor
 "$tc" export "$out/model-ulog.json" --format px4 --out "$out/px4-tc-ulog.params"
 grep -E "TC_[GA]0_ID" "$out/px4-tc-ulog.params"
 
-step "12/13 batch: a simulated fleet of 8 units (2 with a planted defect) through the whole pipeline, out-of-family units"
+step "12/14 batch: a simulated fleet of 8 units (2 with a planted defect) through the whole pipeline, out-of-family units"
 # simulate --fleet draws 8 units of the sensor type (the description as the population's mean,
 # a spread per coefficient; docs/simulator.md) through a 2.8 h profile at 1 Hz; seed 3 plants a
 # bump (unit-02, gyro_x) and a 5x dT/dt term (unit-07, gyro_x). fleet-truth.json says which.
@@ -96,7 +97,7 @@ echo "planted (fleet-sim/fleet-truth.json):"
 grep -E '"(unit|kind|channel)": ' "$out/fleet-sim/fleet-truth.json" | grep -B1 -A1 '"kind"' | sed 's/^ */  /'
 echo "fleet summary: $out/fleet/fleet.json and $out/fleet/fleet.html"
 
-step "13/13 multi-position: the accelerometer triad against temperature (the scalar |g| method)"
+step "13/14 multi-position: the accelerometer triad against temperature (the scalar |g| method)"
 # The unit turned by hand through 12 orientations at each of five soaks (data/profiles/
 # multi-position.json; a sensor with scale-factor errors and non-orthogonality drifting with
 # temperature, and gyros that feel gravity: g-sensitivity G): fit detects the positions, fits
@@ -121,6 +122,23 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" export "$tri/model.json" --format ardupilot --out "$tri/ardupilot-tcal.parm"
 "$tc" validate "$tri/model.json" "$tri/heldout.csv" \
   --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
+
+step "14/14 a long high-rate log streamed: 2 h at 100 Hz, parsed once and replayed from a spill"
+# --read streamed (the default from 256 MiB): the rows spilled to an unnamed temporary file
+# ($THERMOCAL_SPILL_DIR or $TMPDIR) and replayed; memory independent of the rows. The models of
+# the two reads agree (the segments on 1 s block means: docs/model-format.md "Fitting a long log").
+long="$out/long"
+mkdir -p "$long"
+bash "$root/scripts/gen-long-log.sh" "$long/run-2h-100hz.csv" 2 100
+TIMEFORMAT="  %R s"
+for mode in streamed whole; do
+  echo "fit --read $mode:"
+  time "$tc" -q fit --read "$mode" "$long/run-2h-100hz.csv" --out "$long/model-$mode.json" \
+    > "$long/fit-$mode.txt"
+  grep -E "^[a-z0-9_]+ \[|  model:" "$long/fit-$mode.txt" | paste - - | sed 's/^/  /'
+done
+"$tc" check --read streamed "$long/run-2h-100hz.csv" | grep -E "rows|sha256" | sed 's/^/  /'
+rm -f "$long/run-2h-100hz.csv"  # 32 MB
 
 echo
 echo "[sample] results in $out:"
