@@ -12,6 +12,8 @@
 /// order (so that a time series drawn as a line goes through its extremes in time order); one row
 /// when the minimum and the maximum are the same row.
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <span>
@@ -22,6 +24,39 @@ namespace thermocal::cli {
 struct Decimated {
   std::vector<std::size_t> rows;     ///< kept rows, by column, then row order
   std::vector<std::size_t> columns;  ///< the column of each kept row
+  std::vector<double> x, y;          ///< the kept rows' x and y
+};
+
+/// MinMaxDecimate of rows given one at a time (a log streamed: validate_stream.h), the rows
+/// numbered by the caller in increasing order: the same rows kept as MinMaxDecimate of them all.
+class MinMaxDecimator {
+ public:
+  /// Throws std::invalid_argument when columns is 0.
+  MinMaxDecimator(double x_lo, double x_hi, std::size_t columns);
+  /// Row `row` (not drawn when x or y is not finite or x is outside [x_lo, x_hi]).
+  void Add(std::size_t row, double x, double y) {
+    if (!std::isfinite(x) || !std::isfinite(y) || x < x_lo_ || x > x_hi_) return;
+    const double f = std::floor((x - x_lo_) * scale_);
+    const std::size_t c = std::min(columns_ - 1, static_cast<std::size_t>(std::max(0.0, f)));
+    Kept& k = kept_[c];
+    if (!k.any || y < k.lo.y) k.lo = {row, x, y};
+    if (!k.any || y > k.hi.y) k.hi = {row, x, y};
+    k.any = true;
+  }
+  Decimated Finish() const;
+
+ private:
+  struct Point {
+    std::size_t row = 0;
+    double x = 0.0, y = 0.0;
+  };
+  struct Kept {
+    bool any = false;
+    Point lo, hi;
+  };
+  double x_lo_, x_hi_, scale_;
+  std::size_t columns_;
+  std::vector<Kept> kept_;
 };
 
 /// The min/max decimation of (x, y) (see the file comment). `include`, when not empty, has one

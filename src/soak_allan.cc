@@ -62,7 +62,8 @@ double MedianStep(std::span<const double> time_s) {
 }  // namespace
 
 SoakAllan AnalyseSoakAllan(std::span<const double> residual, std::span<const double> time_s,
-                           std::span<const RowRange> soaks, const SoakAllanOptions& options) {
+                           std::span<const RowRange> soaks, const SoakAllanOptions& options,
+                           std::optional<double> tau0_s) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("soak Allan options: " + why);
   if (residual.size() != time_s.size())
@@ -70,7 +71,7 @@ SoakAllan AnalyseSoakAllan(std::span<const double> residual, std::span<const dou
                                 " residuals for " + std::to_string(time_s.size()) + " times");
   SoakAllan out;
   out.soaks = soaks.size();
-  out.tau0_s = MedianStep(time_s);
+  out.tau0_s = tau0_s ? *tau0_s : MedianStep(time_s);
   if (soaks.empty()) {
     out.reason = "no soak segment in this log (the Allan deviation is computed on the soaks)";
     return out;

@@ -56,8 +56,11 @@ std::vector<RowRange> ContiguousPieces(std::span<const double> residual,
                                        double gap_factor, SoakAllan* out);
 
 /// The Allan deviation of `residual` (one value per log row, time_s the rows' times) over the
-/// soak segments `soaks`. Throws std::invalid_argument for invalid options or mismatched sizes.
+/// soak segments `soaks`. `tau0_s`, when given, is the log's median time step (when `residual`
+/// and `time_s` hold only the soaks' rows, one soak after the other: validate of a streamed log).
+/// Throws std::invalid_argument for invalid options or mismatched sizes.
 SoakAllan AnalyseSoakAllan(std::span<const double> residual, std::span<const double> time_s,
-                           std::span<const RowRange> soaks, const SoakAllanOptions& options = {});
+                           std::span<const RowRange> soaks, const SoakAllanOptions& options = {},
+                           std::optional<double> tau0_s = std::nullopt);
 
 }  // namespace thermocal::cli

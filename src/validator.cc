@@ -6,9 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdint>
 #include <limits>
 #include <optional>
+#include <tuple>
 #include <stdexcept>
 #include <utility>
 
@@ -17,7 +17,7 @@
 #include "chamber/reader.h"
 #include "lag_io.h"
 #include "model_inputs.h"
-#include "plot_decimation.h"
+#include "validate_plot.h"
 
 namespace thermocal::cli {
 using chamber::Column;
@@ -71,58 +71,6 @@ void SummariseSource(const SourceData& src, LogSummary* summary) {
   summary->temp_max_c = *hi;
 }
 
-/// The min/max decimation (plot_decimation.h) of y against x per branch, over the x range of
-/// all rows.
-std::array<DrawnSeries, 3> DrawnByBranch(const std::vector<double>& x, const std::vector<double>& y,
-                                         const std::vector<models::Branch>& branch,
-                                         std::size_t columns) {
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (double v : x)
-    if (std::isfinite(v)) lo = std::min(lo, v), hi = std::max(hi, v);
-  std::array<DrawnSeries, 3> out;
-  if (!(lo <= hi)) return out;
-  std::vector<std::uint8_t> include(x.size());
-  for (std::size_t slot = 0; slot < 3; ++slot) {
-    for (std::size_t i = 0; i < x.size(); ++i) include[i] = BranchSlot(branch[i]) == slot;
-    const Decimated d = MinMaxDecimate(x, y, lo, hi, columns, include);
-    DrawnSeries& s = out[slot];
-    s.column = d.columns;
-    for (std::size_t r : d.rows) {
-      s.x.push_back(x[r]);
-      s.y.push_back(y[r]);
-    }
-  }
-  return out;
-}
-
-/// The decimated series of one channel and log for the plots.
-PlotSeries MakePlotSeries(const std::vector<double>& t, const std::vector<double>& temp_c,
-                          const std::vector<double>& raw, const std::vector<double>& corrected,
-                          const std::vector<models::Branch>& branch, const ValidateOptions& o) {
-  PlotSeries p;
-  const std::size_t n = raw.size();
-  p.time0_s = n > 0 ? t.front() : 0.0;
-  const std::size_t half_columns = o.plot_columns * 3 / 4;  // the halves of the offset plot
-  p.raw_vs_temp = DrawnByBranch(temp_c, raw, branch, half_columns);
-  p.compensated_vs_temp = DrawnByBranch(temp_c, corrected, branch, half_columns);
-  p.compensated_vs_time = DrawnByBranch(t, corrected, branch, o.plot_columns);
-  const std::size_t block = std::max<std::size_t>(1, (n + o.plot_blocks - 1) / o.plot_blocks);
-  for (std::size_t b = 0; b < n; b += block) {
-    const std::size_t e = std::min(n, b + block);
-    double st = 0, sT = 0, sc = 0;
-    for (std::size_t i = b; i < e; ++i) {
-      st += t[i];
-      sT += temp_c[i];
-      sc += corrected[i];
-    }
-    const double k = static_cast<double>(e - b);
-    p.block_time_s.push_back(st / k);
-    p.block_temp_c.push_back(sT / k);
-    p.block_compensated.push_back(sc / k);
-  }
-  return p;
-}
-
 /// The rows a channel is analysed on: the source's temperature, branches and soaks and the time,
 /// all rows or a subset (StaticRows).
 struct AnalysisRows {
@@ -153,7 +101,12 @@ ChannelLogResult AnalyseChannel(const std::vector<double>& corrected,
                                     r.compensated.floor.noise_sigma);
   r.values = LogMetricValues(r.compensated, r.raw);
   r.allan = AnalyseSoakAllan(corrected, time, *rows.soaks, o.allan);
-  r.plot = MakePlotSeries(time, temp_c, raw, corrected, *rows.branch, o);
+  PlotRanges ranges;
+  std::tie(ranges.time_lo_s, ranges.time_hi_s) = FiniteRange(time);
+  std::tie(ranges.temp_lo_c, ranges.temp_hi_c) = FiniteRange(temp_c);
+  PlotSeriesBuilder plot(ranges, raw.size(), o);
+  plot.Add(time, temp_c, raw, corrected, *rows.branch);
+  r.plot = plot.Finish();
   return r;
 }
 

@@ -17,25 +17,8 @@ namespace thermocal::models {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-/// Welford accumulator.
-struct Accumulator {
-  std::size_t n = 0;
-  double mean = 0.0, m2 = 0.0;
-  void Add(double x) {
-    ++n;
-    const double d = x - mean;
-    mean += d / static_cast<double>(n);
-    m2 += d * (x - mean);
-  }
-  BranchStats Stats() const {
-    BranchStats s;
-    s.count = n;
-    s.mean = n > 0 ? mean : 0.0;
-    s.sigma = n > 1 ? std::sqrt(m2 / static_cast<double>(n - 1)) : 0.0;
-    return s;
-  }
-};
+/// The noise sigma is taken from the soak differences when there are at least this many.
+constexpr std::size_t kMinSoakPairs = 16;
 
 /// MAD sigma / sqrt(2) of the differences (thermal_models/robust_stats.h).
 double RobustSigmaOfDifferences(std::vector<double> d) {
@@ -70,6 +53,14 @@ double LogCdfMax(std::span<const double> scales, double x) {
 }
 
 }  // namespace
+
+BranchStats WelfordSum::Stats() const {
+  BranchStats s;
+  s.count = n;
+  s.mean = n > 0 ? mean : 0.0;
+  s.sigma = n > 1 ? std::sqrt(m2 / static_cast<double>(n - 1)) : 0.0;
+  return s;
+}
 
 std::string_view BranchName(Branch b) {
   switch (b) {
@@ -142,8 +133,7 @@ double EstimateWhiteNoise(std::span<const double> residual, std::span<const Bran
     all.push_back(d);
     if (branch[i] == Branch::kSoak && branch[i - 1] == Branch::kSoak) soak.push_back(d);
   }
-  constexpr std::size_t kMinPairs = 16;
-  const bool use_soak = soak.size() >= kMinPairs;
+  const bool use_soak = soak.size() >= kMinSoakPairs;
   if (pairs) *pairs = use_soak ? soak.size() : all.size();
   if (from_soak) *from_soak = use_soak;
   return RobustSigmaOfDifferences(use_soak ? std::move(soak) : std::move(all));
@@ -227,33 +217,14 @@ double QuantileMaxAbsStandardNormal(std::size_t count, double q) {
   return 0.5 * (lo + hi);
 }
 
-void CheckInputs(std::span<const double> residual, std::span<const double> temp_c,
-                 std::span<const Branch> branch, std::span<const double> time_s) {
+void CheckSizes(std::span<const double> residual, std::span<const double> temp_c,
+                std::span<const Branch> branch, std::span<const double> time_s) {
   if (residual.size() != temp_c.size() || residual.size() != branch.size() ||
       residual.size() != time_s.size())
     throw std::invalid_argument(
         "AnalyseHysteresis: residual, temperature, branch and time sizes differ (" +
         std::to_string(residual.size()) + ", " + std::to_string(temp_c.size()) + ", " +
         std::to_string(branch.size()) + ", " + std::to_string(time_s.size()) + ")");
-  if (residual.size() < 2)
-    throw std::invalid_argument("AnalyseHysteresis: at least 2 samples are needed");
-  for (std::size_t i = 0; i < residual.size(); ++i) {
-    if (!std::isfinite(residual[i]) || !std::isfinite(temp_c[i]) || !std::isfinite(time_s[i]))
-      throw std::invalid_argument("AnalyseHysteresis: non-finite value at sample " +
-                                  std::to_string(i));
-    if (i > 0 && time_s[i] < time_s[i - 1])
-      throw std::invalid_argument("AnalyseHysteresis: time decreases at sample " +
-                                  std::to_string(i));
-  }
-}
-
-/// Median of the positive time steps (the sample period); 0 when time never advances.
-double SamplePeriod(std::span<const double> time_s) {
-  std::vector<double> dt;
-  dt.reserve(time_s.size());
-  for (std::size_t i = 1; i < time_s.size(); ++i)
-    if (time_s[i] > time_s[i - 1]) dt.push_back(time_s[i] - time_s[i - 1]);
-  return dt.empty() ? 0.0 : MedianInPlace(dt);
 }
 
 /// Why a bin with enough of neither/either branch is not counted ("" when it is).
@@ -276,13 +247,9 @@ std::string NotCountedReason(const BranchStats& h, const BranchStats& c,
   return why;
 }
 
-struct BinAcc {
-  Accumulator h, c, s, all;
-  double temp_sum = 0.0;
-};
-
 // One bin's edges, branch statistics and durations, D_b, s_b, z_b and why it is not counted.
-HysteresisBin MakeBin(long k, const BinAcc& b, double sigma, double period_s,
+template <class Sums>
+HysteresisBin MakeBin(long k, const Sums& b, double sigma, double period_s,
                       const HysteresisOptions& options) {
   HysteresisBin bin;
   bin.index = k;
@@ -396,56 +363,93 @@ void ResidualMetrics(const std::vector<double>& resid_var, HysteresisAnalysis* a
 
 }  // namespace
 
-HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
-                                     std::span<const double> temp_c, std::span<const Branch> branch,
-                                     std::span<const double> time_s,
-                                     const HysteresisOptions& options,
-                                     std::optional<double> noise_sigma) {
+HysteresisAccumulator::HysteresisAccumulator(const HysteresisOptions& options,
+                                             const HysteresisSampling& sampling)
+    : options_(options),
+      sampling_(sampling),
+      soak_diffs_(sampling.cap),
+      all_diffs_(sampling.cap),
+      steps_(sampling.cap) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument("HysteresisOptions: " + why);
-  CheckInputs(residual, temp_c, branch, time_s);
+}
 
-  HysteresisAnalysis out;
-  out.samples = residual.size();
-  out.sample_period_s = SamplePeriod(time_s);
-
-  std::map<long, BinAcc> acc;
-  Accumulator total;
-  for (std::size_t i = 0; i < residual.size(); ++i) {
-    const double kd = std::floor((temp_c[i] - options.bin_origin_c) / options.bin_width_c);
+void HysteresisAccumulator::Add(std::span<const double> residual, std::span<const double> temp_c,
+                                std::span<const Branch> branch, std::span<const double> time_s) {
+  CheckSizes(residual, temp_c, branch, time_s);
+  for (std::size_t j = 0; j < residual.size(); ++j) {
+    const std::size_t i = samples_ + j;  // in the whole stream
+    const double r = residual[j], t = time_s[j];
+    if (!std::isfinite(r) || !std::isfinite(temp_c[j]) || !std::isfinite(t))
+      throw std::invalid_argument("AnalyseHysteresis: non-finite value at sample " +
+                                  std::to_string(i));
+    if (i > 0 && t < last_time_)
+      throw std::invalid_argument("AnalyseHysteresis: time decreases at sample " +
+                                  std::to_string(i));
+    const double kd = std::floor((temp_c[j] - options_.bin_origin_c) / options_.bin_width_c);
     if (!(std::abs(kd) <= 1e15))  // beyond what a long holds exactly (and NaN): no bin
       throw std::invalid_argument(fmt::format(
-          "AnalyseHysteresis: temperature {} degC is out of the bins' range", temp_c[i]));
-    const auto k = static_cast<long>(kd);
-    BinAcc& b = acc[k];
-    const double r = residual[i];
+          "AnalyseHysteresis: temperature {} degC is out of the bins' range", temp_c[j]));
+    BinSums& b = bins_[static_cast<long>(kd)];
     b.all.Add(r);
-    b.temp_sum += temp_c[i];
-    total.Add(r);
-    switch (branch[i]) {
+    b.temp_sum += temp_c[j];
+    total_.Add(r);
+    switch (branch[j]) {
       case Branch::kHeating:
         b.h.Add(r);
-        ++out.heating_samples;
+        ++heating_;
         break;
       case Branch::kCooling:
         b.c.Add(r);
-        ++out.cooling_samples;
+        ++cooling_;
         break;
       case Branch::kSoak:
         b.s.Add(r);
-        ++out.soak_samples;
+        ++soak_;
         break;
     }
+    if (i > 0) {
+      if (sampling_.estimate_noise) {  // EstimateWhiteNoise's differences
+        const double d = r - last_residual_;
+        all_diffs_.Add(d);
+        if (branch[j] == Branch::kSoak && last_branch_ == Branch::kSoak) soak_diffs_.Add(d);
+      }
+      if (sampling_.measure_period && t > last_time_) steps_.Add(t - last_time_);
+    }
+    last_residual_ = r;
+    last_time_ = t;
+    last_branch_ = branch[j];
   }
+  samples_ += residual.size();
+}
 
-  // Noise.
+HysteresisAnalysis HysteresisAccumulator::Finish(std::optional<double> noise_sigma,
+                                                 std::optional<double> sample_period_s) {
+  if (samples_ < 2) throw std::invalid_argument("AnalyseHysteresis: at least 2 samples are needed");
+  if ((!noise_sigma && !sampling_.estimate_noise) ||
+      (!sample_period_s && !sampling_.measure_period))
+    throw std::invalid_argument(
+        "HysteresisAccumulator::Finish: the noise sigma or sample period was neither held nor "
+        "given");
+  HysteresisAnalysis out;
+  out.samples = samples_;
+  out.heating_samples = heating_;
+  out.cooling_samples = cooling_;
+  out.soak_samples = soak_;
+  out.sample_period_s = sample_period_s ? *sample_period_s
+                        : steps_.values().empty() ? 0.0
+                                                  : MedianInPlace(steps_.values());
+
+  // Noise (EstimateWhiteNoise on the held differences).
   NoiseFloor& fl = out.floor;
   if (noise_sigma) {
     fl.noise_sigma = *noise_sigma;
     fl.noise_method = "given";
   } else {
-    bool from_soak = false;
-    fl.noise_sigma = EstimateWhiteNoise(residual, branch, &fl.noise_pairs, &from_soak);
+    const bool from_soak = soak_diffs_.seen() >= kMinSoakPairs;
+    StridedSample& d = from_soak ? soak_diffs_ : all_diffs_;
+    fl.noise_pairs = d.seen();
+    fl.noise_sigma = RobustSigmaOfDifferences(std::move(d.values()));
     fl.noise_method = from_soak ? "soak first differences (MAD)" : "all first differences (MAD)";
   }
   const double sigma = fl.noise_sigma;
@@ -453,8 +457,8 @@ HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
 
   // Bins.
   std::vector<double> hyst_scales, resid_var;
-  for (const auto& [k, b] : acc) {
-    HysteresisBin bin = MakeBin(k, b, sigma, out.sample_period_s, options);
+  for (const auto& [k, b] : bins_) {
+    HysteresisBin bin = MakeBin(k, b, sigma, out.sample_period_s, options_);
     if (bin.not_counted_reason.empty()) {
       bin.has_hysteresis = true;
       bin.hysteresis_floor = std::sqrt(2.0 / std::numbers::pi) * bin.hysteresis_sd;
@@ -462,7 +466,7 @@ HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
     } else if (bin.has_both_branches) {
       ++out.thin_bins;
     }
-    if (b.all.n >= options.min_bin_samples) {
+    if (b.all.n >= options_.min_bin_samples) {
       bin.in_residual = true;
       resid_var.push_back(sigma * sigma / static_cast<double>(b.all.n));
     }
@@ -470,11 +474,26 @@ HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
   }
 
   // Metrics.
-  out.metrics.mean = total.Stats().mean;
-  out.metrics.sigma = total.Stats().sigma;
-  HysteresisMetrics(hyst_scales, options, &out);
+  out.metrics.mean = total_.Stats().mean;
+  out.metrics.sigma = total_.Stats().sigma;
+  HysteresisMetrics(hyst_scales, options_, &out);
   ResidualMetrics(resid_var, &out);
   return out;
+}
+
+HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
+                                     std::span<const double> temp_c, std::span<const Branch> branch,
+                                     std::span<const double> time_s,
+                                     const HysteresisOptions& options,
+                                     std::optional<double> noise_sigma) {
+  HysteresisSampling sampling;
+  sampling.estimate_noise = !noise_sigma;
+  HysteresisAccumulator acc(options, sampling);
+  CheckSizes(residual, temp_c, branch, time_s);
+  if (residual.size() < 2)
+    throw std::invalid_argument("AnalyseHysteresis: at least 2 samples are needed");
+  acc.Add(residual, temp_c, branch, time_s);
+  return acc.Finish(noise_sigma);
 }
 
 Repeatability AnalyseRepeatability(std::span<const HysteresisAnalysis* const> runs) {
@@ -504,7 +523,7 @@ Repeatability AnalyseRepeatability(std::span<const HysteresisAnalysis* const> ru
   double s2_sum = 0.0, floor2_sum = 0.0;
   std::vector<double> offsets(L, 0.0);
   for (const auto& [k, c] : cells) {
-    Accumulator acc;
+    WelfordSum acc;
     double lo = std::numeric_limits<double>::infinity(), hi = -lo;
     for (const auto& v : c.means)
       if (v) {
@@ -542,7 +561,7 @@ Repeatability AnalyseRepeatability(std::span<const HysteresisAnalysis* const> ru
     rep.spread_rms_floor = std::sqrt(floor2_sum / nb);
   }
   if (rep.common_bins > 0 && L >= 2) {
-    Accumulator acc;
+    WelfordSum acc;
     for (double& o : offsets) {
       o /= static_cast<double>(rep.common_bins);
       acc.Add(o);

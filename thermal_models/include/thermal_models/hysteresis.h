@@ -87,6 +87,8 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
+#include <map>
 #include <optional>
 #include <span>
 #include <string>
@@ -94,6 +96,7 @@
 #include <vector>
 
 #include "thermal_models/offset_fit.h"
+#include "thermal_models/robust_stats.h"
 
 namespace thermocal::models {
 
@@ -198,6 +201,67 @@ HysteresisAnalysis AnalyseHysteresis(std::span<const double> residual,
                                      std::span<const double> time_s,
                                      const HysteresisOptions& options,
                                      std::optional<double> noise_sigma = std::nullopt);
+
+/// Welford's running mean and sum of squared deviations (the bins' statistics, in row order).
+struct WelfordSum {
+  std::size_t n = 0;
+  double mean = 0.0, m2 = 0.0;
+  void Add(double x) {
+    ++n;
+    const double d = x - mean;
+    mean += d / static_cast<double>(n);
+    m2 += d * (x - mean);
+  }
+  BranchStats Stats() const;  ///< count, mean, sample sigma (duration 0)
+};
+
+/// What a HysteresisAccumulator holds for the estimates taken after the rows (StridedSample of
+/// thermal_models/robust_stats.h): the first differences of the noise sigma (none when the sigma
+/// will be given to Finish), the time steps of the sample period (none when it will be given).
+struct HysteresisSampling {
+  /// The most first differences (of each kind: soak, all) and time steps held; with no more than
+  /// that, Finish gives AnalyseHysteresis' result bit for bit. Beyond, the estimates are those of
+  /// the evenly thinned sample (robust_stats.h: the sigma's relative error about 1.25 /
+  /// sqrt(cap / 2) for Gaussian differences: 0.25 % at cap = 2^19).
+  std::size_t cap = std::numeric_limits<std::size_t>::max();
+  bool estimate_noise = true;
+  bool measure_period = true;
+};
+
+/// AnalyseHysteresis of rows given in consecutive pieces (a log streamed: src/validate_stream.h):
+/// the bins' accumulators (Welford, in row order: the same doubles however the rows are cut), the
+/// first differences across the pieces, the checks of AnalyseHysteresis with the row index in the
+/// whole stream. AnalyseHysteresis is one Add of every row and Finish.
+class HysteresisAccumulator {
+ public:
+  /// Throws std::invalid_argument for invalid options.
+  explicit HysteresisAccumulator(const HysteresisOptions& options,
+                                 const HysteresisSampling& sampling = {});
+  /// The next rows (equal sizes, finite values, time not decreasing from the previous rows);
+  /// std::invalid_argument as AnalyseHysteresis otherwise.
+  void Add(std::span<const double> residual, std::span<const double> temp_c,
+           std::span<const Branch> branch, std::span<const double> time_s);
+  std::size_t samples() const { return samples_; }
+  /// The analysis of every row added (at least 2, else std::invalid_argument); `noise_sigma` and
+  /// `sample_period_s` replace the estimates (required when the sampling did not hold them:
+  /// std::invalid_argument otherwise). Consumes the held samples: call once.
+  HysteresisAnalysis Finish(std::optional<double> noise_sigma = std::nullopt,
+                            std::optional<double> sample_period_s = std::nullopt);
+
+ private:
+  struct BinSums {
+    WelfordSum h, c, s, all;
+    double temp_sum = 0.0;
+  };
+  HysteresisOptions options_;
+  HysteresisSampling sampling_;
+  std::map<long, BinSums> bins_;
+  WelfordSum total_;
+  std::size_t samples_ = 0, heating_ = 0, cooling_ = 0, soak_ = 0;
+  StridedSample soak_diffs_, all_diffs_, steps_;
+  double last_residual_ = 0.0, last_time_ = 0.0;
+  Branch last_branch_ = Branch::kSoak;
+};
 
 /// White-noise sigma from first differences (see the file comment). `pairs` receives the number of
 /// differences used and `from_soak` whether only soak pairs were used.

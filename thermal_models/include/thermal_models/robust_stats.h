@@ -68,4 +68,37 @@ inline double QnSigma(std::span<const double> v) {
   return 2.2219 * c * d[k - 1];
 }
 
+/// A deterministic, bounded sample of a stream of values for a median or MAD taken after the
+/// stream (validate of a log longer than memory): every value while at most `cap` have come; when
+/// the sample is full, every other kept value is dropped and the stride doubles, so it holds the
+/// values at stream indices 0, s, 2s, ... (s a power of 2), between cap / 2 and cap of them, spread
+/// evenly over the stream. With no more than `cap` values it is the stream itself, in order (a
+/// median of it is then the stream's, exactly); beyond, the median of the thinned sample (of n'
+/// >= cap / 2 values) differs from the stream's by its sampling error, about 1.25 sigma / sqrt(n')
+/// for Gaussian values (and less for a stream whose values repeat, such as time steps).
+class StridedSample {
+ public:
+  explicit StridedSample(std::size_t cap = std::numeric_limits<std::size_t>::max())
+      : cap_(std::max<std::size_t>(cap, 2)) {}
+  void Add(double x) {
+    if (seen_++ % stride_ != 0) return;
+    if (values_.size() == cap_) {
+      std::size_t k = 0;
+      for (std::size_t i = 0; i < values_.size(); i += 2) values_[k++] = values_[i];
+      values_.resize(k);
+      stride_ *= 2;
+      if ((seen_ - 1) % stride_ != 0) return;
+    }
+    values_.push_back(x);
+  }
+  std::size_t seen() const { return seen_; }      ///< values added
+  std::size_t stride() const { return stride_; }  ///< 1 while the sample is the stream
+  /// The kept values, in stream order (a median may reorder them).
+  std::vector<double>& values() { return values_; }
+
+ private:
+  std::size_t cap_, seen_ = 0, stride_ = 1;
+  std::vector<double> values_;
+};
+
 }  // namespace thermocal::models
