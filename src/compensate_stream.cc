@@ -28,13 +28,6 @@ chamber::ExtraColumn ClampedColumn(const CompensationResult& r) {
   return {kClampedColumn, std::vector<double>(r.clamped.begin(), r.clamped.end())};
 }
 
-/// The smoothed sources and structure lags Compensate asks LogModelInputs for on a log with the
-/// survey's columns (a source whose column is absent is left to Compensate: it throws the error).
-struct NeededInputs {
-  std::vector<TemperatureSource> sources;
-  std::vector<std::pair<TemperatureSource, double>> lags;  ///< (source, structure tau)
-};
-
 NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
   NeededInputs n;
   auto has_source = [&](TemperatureSource src) {
@@ -65,102 +58,25 @@ NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
   return n;
 }
 
-/// Pass 2: the rows to the smoothings, the rows whose inputs are complete compensated and
-/// written.
+/// Pass 2 of compensate: the compensated rows written and summarised.
 class CompensatePass : public chamber::RowConsumer {
  public:
   CompensatePass(const ModelFile& model, const CompensateOptions& options, const LogSurvey& survey,
                  chamber::CanonicalCsvWriter& writer, CompensateSummary& summary)
-      : model_(model), options_(options), survey_(survey), writer_(writer), summary_(summary) {
-    needs_ = FindNeededInputs(model, survey);
-    chamber::DerivativeOptions d;
-    d.window_s = model.derivative_window_s;
-    d.poly_order = model.derivative_poly_order;
-    d.break_rows = survey.breaks;
-    for (std::size_t i = 0; i < needs_.sources.size(); ++i)
-      smoothers_.emplace_back(survey.rows(), d);
-    lags_.resize(needs_.lags.size());
-  }
-
+      : stream_(model, options, survey, kTwice,
+                [&](const chamber::ChamberLog& block, std::size_t, const LogModelInputs&,
+                    const CompensationResult& r) {
+                  RequireSomeChannel(r, survey.log.report.path);
+                  summary.Add(block, r);
+                  writer.Write(r.corrected, {ClampedColumn(r)});
+                }) {}
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    if (first_row + chunk.rows() > survey_.rows()) Changed();
-    for (int c = 0; c < chamber::kNumColumns; ++c) {
-      if (chunk.columns[c].empty() != !survey_.has[c]) Changed();
-      std::vector<double>& p = pending_.columns[c];
-      p.insert(p.end(), chunk.columns[c].begin(), chunk.columns[c].end());
-    }
-    for (std::size_t i = 0; i < smoothers_.size(); ++i)
-      smoothers_[i].Add(chunk.time(), chunk[*TemperatureColumn(needs_.sources[i])]);
-    Process();
+    stream_.Rows(chunk, first_row);
   }
-
-  /// After the read: the last rows (every smoothing is complete).
-  void Finish() {
-    Process();
-    if (summary_.rows != survey_.rows() || pending_.rows() != 0) Changed();
-  }
+  void Finish() { stream_.Finish(); }
 
  private:
-  [[noreturn]] void Changed() const {
-    throw chamber::InputError(
-        survey_.log.report.path,
-        std::string("the file changed while it was being read (") + std::string(kTwice) + ")");
-  }
-
-  // The first `rows` pending rows, moved out.
-  chamber::ChamberLog TakeRows(std::size_t rows) {
-    chamber::ChamberLog block;
-    block.report.path = survey_.log.report.path;
-    for (int c = 0; c < chamber::kNumColumns; ++c) {
-      std::vector<double>& p = pending_.columns[c];
-      if (p.empty()) continue;
-      const auto n = static_cast<std::ptrdiff_t>(rows);
-      block.columns[c].assign(p.begin(), p.begin() + n);
-      p.erase(p.begin(), p.begin() + n);
-    }
-    return block;
-  }
-
-  void Process() {
-    std::size_t ready = pending_.rows();
-    for (const chamber::SmoothDerivativeStream& s : smoothers_)
-      ready = std::min(ready, s.available());
-    if (ready == 0) return;
-    const chamber::ChamberLog block = TakeRows(ready);
-    LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
-    for (std::size_t i = 0; i < smoothers_.size(); ++i) {
-      chamber::SmoothedSignal s;
-      smoothers_[i].Take(ready, &s);
-      inputs.Provide(needs_.sources[i], ModelInputsFromSmoothed(needs_.sources[i], std::move(s)));
-    }
-    for (std::size_t i = 0; i < lags_.size(); ++i) {
-      const auto [source, tau] = needs_.lags[i];
-      const ModelInputs& in = inputs.Smoothed(source);
-      // model_inputs.h WithStructureLag over the whole log, in pieces.
-      if (!lags_[i])
-        lags_[i] = std::make_unique<models::StructureLagFilter>(tau, in.dtdt_c_per_s[0]);
-      ModelInputs out;
-      out.source = source;
-      out.temp_c.resize(ready);
-      out.dtdt_c_per_s.resize(ready);
-      lags_[i]->Run(block.time(), in.temp_c, out.temp_c, out.dtdt_c_per_s);
-      inputs.ProvideLagged(source, tau, std::move(out));
-    }
-    const CompensationResult r = Compensate(model_, block, options_, inputs);
-    RequireSomeChannel(r, survey_.log.report.path);
-    summary_.Add(block, r);
-    writer_.Write(r.corrected, {ClampedColumn(r)});
-  }
-
-  const ModelFile& model_;
-  const CompensateOptions& options_;
-  const LogSurvey& survey_;
-  chamber::CanonicalCsvWriter& writer_;
-  CompensateSummary& summary_;
-  NeededInputs needs_;
-  std::vector<chamber::SmoothDerivativeStream> smoothers_;         // one per needs_.sources
-  std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
-  chamber::ChamberLog pending_;                                    // rows read, not yet compensated
+  CompensationStream stream_;
 };
 
 }  // namespace
@@ -211,6 +127,89 @@ bool CanStreamCompensation(const ModelFile& model) {
   if (model.accel_triad && model.accel_triad->temperature_source == TemperatureSource::kLag)
     return false;
   return !(model.gyro_scale && model.gyro_scale->temperature_source == TemperatureSource::kLag);
+}
+
+CompensationStream::CompensationStream(const ModelFile& model, const CompensateOptions& options,
+                                       const LogSurvey& survey, std::string_view passes, Sink sink)
+    : model_(model),
+      options_(options),
+      survey_(survey),
+      passes_(passes),
+      sink_(std::move(sink)),
+      needs_(FindNeededInputs(model, survey)) {
+  chamber::DerivativeOptions d;
+  d.window_s = model.derivative_window_s;
+  d.poly_order = model.derivative_poly_order;
+  d.break_rows = survey.breaks;
+  for (std::size_t i = 0; i < needs_.sources.size(); ++i) smoothers_.emplace_back(survey.rows(), d);
+  lags_.resize(needs_.lags.size());
+}
+
+CompensationStream::~CompensationStream() = default;
+
+void CompensationStream::Rows(chamber::ChamberLog& chunk, std::size_t first_row) {
+  if (first_row + chunk.rows() > survey_.rows()) Changed();
+  for (int c = 0; c < chamber::kNumColumns; ++c) {
+    if (chunk.columns[c].empty() != !survey_.has[c]) Changed();
+    std::vector<double>& p = pending_.columns[c];
+    p.insert(p.end(), chunk.columns[c].begin(), chunk.columns[c].end());
+  }
+  for (std::size_t i = 0; i < smoothers_.size(); ++i)
+    smoothers_[i].Add(chunk.time(), chunk[*TemperatureColumn(needs_.sources[i])]);
+  Process();
+}
+
+void CompensationStream::Finish() {
+  Process();
+  if (done_ != survey_.rows() || pending_.rows() != 0) Changed();
+}
+
+void CompensationStream::Changed() const {
+  throw chamber::InputError(
+      survey_.log.report.path,
+      std::string("the file changed while it was being read (") + std::string(passes_) + ")");
+}
+
+chamber::ChamberLog CompensationStream::TakeRows(std::size_t rows) {
+  chamber::ChamberLog block;
+  block.report.path = survey_.log.report.path;
+  for (int c = 0; c < chamber::kNumColumns; ++c) {
+    std::vector<double>& p = pending_.columns[c];
+    if (p.empty()) continue;
+    const auto n = static_cast<std::ptrdiff_t>(rows);
+    block.columns[c].assign(p.begin(), p.begin() + n);
+    p.erase(p.begin(), p.begin() + n);
+  }
+  return block;
+}
+
+void CompensationStream::Process() {
+  std::size_t ready = pending_.rows();
+  for (const chamber::SmoothDerivativeStream& s : smoothers_)
+    ready = std::min(ready, s.available());
+  if (ready == 0) return;
+  const chamber::ChamberLog block = TakeRows(ready);
+  LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
+  for (std::size_t i = 0; i < smoothers_.size(); ++i) {
+    chamber::SmoothedSignal s;
+    smoothers_[i].Take(ready, &s);
+    inputs.Provide(needs_.sources[i], ModelInputsFromSmoothed(needs_.sources[i], std::move(s)));
+  }
+  for (std::size_t i = 0; i < lags_.size(); ++i) {
+    const auto [source, tau] = needs_.lags[i];
+    const ModelInputs& in = inputs.Smoothed(source);
+    // model_inputs.h WithStructureLag over the whole log, in pieces.
+    if (!lags_[i]) lags_[i] = std::make_unique<models::StructureLagFilter>(tau, in.dtdt_c_per_s[0]);
+    ModelInputs out;
+    out.source = source;
+    out.temp_c.resize(ready);
+    out.dtdt_c_per_s.resize(ready);
+    lags_[i]->Run(block.time(), in.temp_c, out.temp_c, out.dtdt_c_per_s);
+    inputs.ProvideLagged(source, tau, std::move(out));
+  }
+  const CompensationResult r = Compensate(model_, block, options_, inputs);
+  sink_(block, done_, inputs, r);
+  done_ += ready;
 }
 
 CompensateSummary CompensateWholeLog(const ModelFile& model, const chamber::ChamberLog& log,

@@ -24,15 +24,23 @@
 /// after) is accumulated in one pass on both paths (SigmaSum: sums about the first value).
 
 #include <cstddef>
+#include <functional>
+#include <memory>
 #include <span>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
+#include "chamber/derivative.h"
 #include "chamber/log.h"
 #include "chamber/reader.h"
 #include "chamber/writer.h"
 #include "compensate.h"
+#include "log_passes.h"
+#include "model_inputs.h"
 #include "model_io.h"
+#include "thermal_models/structure_lag.h"
 
 namespace thermocal::cli {
 
@@ -56,6 +64,49 @@ struct CompensateSummary {
   std::vector<SigmaSum> raw, corrected;  ///< per compensated channel, before and after
   /// Accumulates the compensation `r` of the rows `raw_rows` (the next rows of the log).
   void Add(const chamber::ChamberLog& raw_rows, const CompensationResult& r);
+};
+
+/// The smoothed sources and structure lags Compensate asks LogModelInputs for on a log with a
+/// survey's columns (a source whose column is absent is left to Compensate: it throws the error).
+struct NeededInputs {
+  std::vector<TemperatureSource> sources;
+  std::vector<std::pair<TemperatureSource, double>> lags;  ///< (source, structure tau)
+};
+
+/// The compensation of a streamed pass's rows (compensate's pass 2, validate's last pass: see the
+/// file comment): each chunk to the smoothings and structure lags, and every block of rows whose
+/// inputs are complete compensated by Compensate and handed to the sink with the model inputs on
+/// it (LogModelInputs::Smoothed of every source a fitted channel in the log uses). Throws
+/// chamber::InputError "the file changed while it was being read (<passes>)" when the chunks do
+/// not match the survey.
+class CompensationStream : public chamber::RowConsumer {
+ public:
+  /// `block` holds every column of the rows [first_row, first_row + block.rows()).
+  using Sink = std::function<void(const chamber::ChamberLog& block, std::size_t first_row,
+                                  const LogModelInputs& inputs, const CompensationResult& r)>;
+  /// `model`, `options` and `survey` must outlive the stream; `options` without a lag temperature.
+  CompensationStream(const ModelFile& model, const CompensateOptions& options,
+                     const LogSurvey& survey, std::string_view passes, Sink sink);
+  ~CompensationStream() override;
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
+  /// After the read: the last rows (every smoothing is complete).
+  void Finish();
+
+ private:
+  [[noreturn]] void Changed() const;
+  chamber::ChamberLog TakeRows(std::size_t rows);  // the first `rows` pending rows, moved out
+  void Process();
+
+  const ModelFile& model_;
+  const CompensateOptions& options_;
+  const LogSurvey& survey_;
+  std::string_view passes_;
+  Sink sink_;
+  NeededInputs needs_;
+  std::vector<chamber::SmoothDerivativeStream> smoothers_;         // one per needs_.sources
+  std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
+  chamber::ChamberLog pending_;                                    // rows read, not yet compensated
+  std::size_t done_ = 0;                                           // rows handed to the sink
 };
 
 /// The output CSV's options: 10 significant digits and the temp_clamped column (no values).

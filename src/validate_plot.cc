@@ -26,8 +26,7 @@ PlotSeriesBuilder::PlotSeriesBuilder(const PlotRanges& r, std::size_t rows,
              MinMaxDecimator(r.time_lo_s, r.time_hi_s, o.plot_columns),
              MinMaxDecimator(r.time_lo_s, r.time_hi_s, o.plot_columns)},
       block_(std::max<std::size_t>(1, (rows + o.plot_blocks - 1) / o.plot_blocks)) {
-  drawable_ = {r.temp_lo_c <= r.temp_hi_c, r.temp_lo_c <= r.temp_hi_c,
-               r.time_lo_s <= r.time_hi_s};
+  drawable_ = {r.temp_lo_c <= r.temp_hi_c, r.temp_lo_c <= r.temp_hi_c, r.time_lo_s <= r.time_hi_s};
 }
 
 void PlotSeriesBuilder::Add(std::span<const double> t, std::span<const double> temp_c,
@@ -58,8 +57,8 @@ void PlotSeriesBuilder::FlushBlock() {
 
 PlotSeries PlotSeriesBuilder::Finish() {
   FlushBlock();
-  std::array<std::array<DrawnSeries, 3>*, 3> plots = {
-      &out_.raw_vs_temp, &out_.compensated_vs_temp, &out_.compensated_vs_time};
+  std::array<std::array<DrawnSeries, 3>*, 3> plots = {&out_.raw_vs_temp, &out_.compensated_vs_temp,
+                                                      &out_.compensated_vs_time};
   for (std::size_t p = 0; p < 3; ++p) {
     if (!drawable_[p]) continue;
     for (std::size_t slot = 0; slot < 3; ++slot) {

@@ -8,8 +8,8 @@
 #include <cmath>
 #include <limits>
 #include <optional>
-#include <tuple>
 #include <stdexcept>
+#include <tuple>
 #include <utility>
 
 #include "chamber/input_error.h"

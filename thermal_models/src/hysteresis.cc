@@ -436,7 +436,7 @@ HysteresisAnalysis HysteresisAccumulator::Finish(std::optional<double> noise_sig
   out.heating_samples = heating_;
   out.cooling_samples = cooling_;
   out.soak_samples = soak_;
-  out.sample_period_s = sample_period_s ? *sample_period_s
+  out.sample_period_s = sample_period_s           ? *sample_period_s
                         : steps_.values().empty() ? 0.0
                                                   : MedianInPlace(steps_.values());
 
