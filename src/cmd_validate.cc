@@ -18,7 +18,10 @@
 #include "chamber/output_guard.h"
 #include "chamber/reader.h"
 #include "commands.h"
+#include "enum_option.h"
+#include "fit_pipeline.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "model_io.h"
 #include "progress.h"
 #include "report_dir.h"
@@ -41,6 +44,7 @@ struct ValidateArgs {
   bool apply_drift = false, no_html = false;
   chamber::SegmentationOptions segmentation;
   LogReadArgs read;
+  LogRead read_mode = LogRead::kAuto;
 };
 
 std::string CommandLine(const ValidateArgs& a) {
@@ -91,12 +95,37 @@ std::optional<Spec> ReadSpec(const ValidateArgs& a, const ModelFile& model, Repo
   return spec;
 }
 
+// A log validated as it is read (validate_stream.h) when --read and the file allow it
+// (StreamsFile); false when it is to be read whole (also when it turns out that it needs the whole
+// log: WholeLogNeeded, or its gaps cannot be listed from a streamed read).
+bool AddStreamed(const std::string& path, const chamber::ReadOptions& read, LogRead mode,
+                 const GlobalOptions& global, const Progress& progress, Validator* validator) {
+  if (!StreamsFile(mode, path)) {
+    if (mode == LogRead::kStreamed)
+      progress.Step("not streamed: {} is not a regular text file; reading it whole", path);
+    return false;
+  }
+  try {
+    progress.Step("validating {} as it is read (streamed passes)", path);
+    chamber::ChamberLog read_log;
+    validator->AddFile(path, read, &read_log);
+    PrintReadNotes(read_log, global);
+    return true;
+  } catch (const chamber::UnlistedGapsError& e) {
+    progress.Step("{}; reading the log whole", e.what());
+  } catch (const WholeLogNeeded& e) {
+    progress.Step("not streamed: {}; reading the log whole", e.what());
+  }
+  return false;
+}
+
 ValidationResult ValidateLogs(const ValidateArgs& a, const GlobalOptions& global,
                               const ModelFile& model, const ValidateOptions& opt, const Spec* spec,
                               const Progress& progress) {
   const chamber::ReadOptions read = MakeReadOptions(a.read);
   Validator validator(model, opt);
   for (const auto& path : a.logs) {
+    if (AddStreamed(path, read, a.read_mode, global, progress, &validator)) continue;
     progress.Step("reading {}", path);
     const chamber::ChamberLog log = LoadLog(path, read, global);
     progress.Step("validating {} ({} rows)", path, log.rows());
@@ -198,6 +227,14 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
   sub->add_option("--min-ramp-c", o.min_ramp_c,
                   "Segmentation: a ramp changes the temperature by at least this, degC")
       ->capture_default_str();
+  AddEnumOption(sub, "--read", &args->read_mode,
+                "How each log is read: streamed (passes over a regular file, memory independent of "
+                "its rows but for its soaks; segments from 1 s block means: identical at 1 Hz or "
+                "slower, docs/report-format.md \"Validating a long log\"), whole (every column in "
+                "memory: ~1.1 bytes per byte of CSV), auto (streamed from 2 GiB; the default). "
+                "Read whole anyway: pipes, flight-controller logs, a model with the accelerometer "
+                "triad or a \"lag\" temperature source",
+                EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunValidate(*args, global); });
 }

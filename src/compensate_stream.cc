@@ -64,7 +64,7 @@ class CompensatePass : public chamber::RowConsumer {
   CompensatePass(const ModelFile& model, const CompensateOptions& options, const LogSurvey& survey,
                  chamber::CanonicalCsvWriter& writer, CompensateSummary& summary)
       : stream_(model, options, survey, kTwice,
-                [&](const chamber::ChamberLog& block, std::size_t, const LogModelInputs&,
+                [&](const chamber::ChamberLog& block, std::size_t, LogModelInputs&,
                     const CompensationResult& r) {
                   RequireSomeChannel(r, survey.log.report.path);
                   summary.Add(block, r);

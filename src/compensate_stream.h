@@ -83,7 +83,7 @@ class CompensationStream : public chamber::RowConsumer {
  public:
   /// `block` holds every column of the rows [first_row, first_row + block.rows()).
   using Sink = std::function<void(const chamber::ChamberLog& block, std::size_t first_row,
-                                  const LogModelInputs& inputs, const CompensationResult& r)>;
+                                  LogModelInputs& inputs, const CompensationResult& r)>;
   /// `model`, `options` and `survey` must outlive the stream; `options` without a lag temperature.
   CompensationStream(const ModelFile& model, const CompensateOptions& options,
                      const LogSurvey& survey, std::string_view passes, Sink sink);

@@ -208,6 +208,10 @@ bool ValidateOptions::IsValid(std::string* why) const {
     if (why) *why = "plot_columns = " + std::to_string(plot_columns) + ": must be >= 10";
     return false;
   }
+  if (stream_sample_cap < 16) {
+    if (why) *why = "stream_sample_cap = " + std::to_string(stream_sample_cap) + ": must be >= 16";
+    return false;
+  }
   if (plot_blocks < 10) {
     if (why) *why = "plot_blocks = " + std::to_string(plot_blocks) + ": must be >= 10";
     return false;

@@ -31,6 +31,7 @@
 #include <nlohmann/json.hpp>
 
 #include "chamber/log.h"
+#include "chamber/reader.h"
 #include "chamber/segmentation.h"
 #include "compensate.h"
 #include "gyro_validate.h"
@@ -55,6 +56,10 @@ struct ValidateOptions {
   /// offset-against-temperature plot (about 345 px) 3/4 of it.
   std::size_t plot_columns = 480;
   std::size_t plot_blocks = 600;  ///< block means kept per channel and log (time plot)
+  /// A streamed log (validate_stream.h): the most first differences (per channel and kind) and
+  /// time steps held for the noise sigma and the sample period (models::StridedSample); 2^20: exact
+  /// up to about 1 M rows (2.9 h at 100 Hz), 8 MB each.
+  std::size_t stream_sample_cap = std::size_t{1} << 20;
   bool IsValid(std::string* why) const;
 };
 
@@ -143,6 +148,13 @@ class Validator {
   /// Compensates and analyses one log. Throws chamber::InputError (missing temperature column, no
   /// fitted channel in the log, too few rows).
   void AddLog(const chamber::ChamberLog& log);
+  /// The same for the regular file `path` read in streamed passes (validate_stream.h, where the
+  /// results may differ). Throws WholeLogNeeded (fit_pipeline.h; nothing was added: the caller
+  /// reads it whole), chamber::UnlistedGapsError (the same) and chamber::InputError as AddLog and
+  /// chamber::StreamLog. `read_log`, when given, receives the log without rows (metadata, report)
+  /// for the read notes.
+  void AddFile(const std::string& path, const chamber::ReadOptions& read,
+               chamber::ChamberLog* read_log = nullptr);
   /// Channel metrics over the logs, repeatability, verdicts. `spec` may be null (verdict "no
   /// spec"). Throws chamber::InputError when no log was added.
   ValidationResult Finish(const Spec* spec) const;

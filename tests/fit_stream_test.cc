@@ -33,6 +33,7 @@
 #include "memory_test_util.h"
 #include "model_io.h"
 #include "profile_test_util.h"
+#include "simulated_run_util.h"
 
 namespace thermocal::cli {
 namespace {
@@ -74,44 +75,7 @@ TEST(FitStream, SampleGivesTheWholeLogModelBitForBit) {
   }
 }
 
-// A simulated run at `rate_hz` with spikes on the gyro (motion) and a 90 s gap, written as CSV.
-std::string WriteSimulated(const TempDir& dir, double rate_hz, std::uint64_t seed) {
-  chamber::SensorDescription s;
-  s.name = "stream-imu";
-  s.thermal.case_tau_s = 120;
-  s.thermal.die_tau_s = 10;
-  s.sensor_thermometer.noise_c = 0.01;
-  s.sensor_thermometer.quantisation_c = 1.0 / 256;
-  chamber::ChannelSpec g;
-  g.reference_c = 25;
-  g.offset_coefficients = {2e-3, 8e-5, 1e-6, -1e-8};
-  g.rate_coefficients = {0.05};
-  g.noise_sigma = 1e-3;
-  g.spike_probability = 2e-5;
-  g.spike_amplitude_sigma = 40;
-  s.channels[0] = g;
-  chamber::ChannelSpec a;
-  a.reference_c = 25;
-  a.offset_coefficients = {9.80665 + 0.05, 1e-3, 1e-5, -5e-8};
-  a.noise_sigma = 5e-3;
-  s.channels[5] = a;
-  chamber::SimulationOptions so;
-  so.rate_hz = rate_hz;
-  so.seed = seed;
-  const chamber::Profile p = thermocal::testing::ProfileFromSteps(
-      25, {{10, 0}, {-10, 2.0}, {15, 0}, {60, 2.0}, {15, 0}, {25, 2.0}, {10, 0}});
-  chamber::ChamberLog log = chamber::Simulate(p, s, so).log;
-  // A gap of 90 s in the middle of the hot soak.
-  const std::size_t n = log.rows(), cut = n * 55 / 100,
-                    drop = static_cast<std::size_t>(90 * rate_hz);
-  for (auto& col : log.columns)
-    if (!col.empty())
-      col.erase(col.begin() + static_cast<std::ptrdiff_t>(cut),
-                col.begin() + static_cast<std::ptrdiff_t>(cut + drop));
-  const std::string path = dir / fmt::format("sim-{}hz.csv", rate_hz);
-  chamber::WriteCanonicalCsvFile(path, log, {});
-  return path;
-}
+using thermocal::testing::WriteSimulatedRun;
 
 // The cross-validation score of `terms` among a channel's candidates (NaN when not scored).
 double CvRms(const ChannelModel& c, const std::string& terms) {
@@ -171,7 +135,7 @@ TEST(FitStream, SimulatedTenAndHundredHzWithGapsAndMotionAgreeWithinTheirErrors)
   o.auto_model_window = true;
   for (const double rate : {10.0, 100.0}) {
     SCOPED_TRACE(fmt::format("{} Hz", rate));
-    const std::string path = WriteSimulated(dir, rate, 11);
+    const std::string path = WriteSimulatedRun(dir, rate, 11);
     const FitPipelineResult whole = FitWhole(path, o);
     ASSERT_EQ(chamber::ReadLog(path, {}).report.gaps.size(), 1u);
     ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), whole, true);
@@ -184,7 +148,7 @@ TEST(FitStream, FixedWindowWithoutLagOrMotionRejectionAgreesToo) {
   o.segmentation.derivative_window_s = 120;
   o.structure_tau_s = 0.0;
   o.motion.enabled = false;
-  const std::string path = WriteSimulated(dir, 10.0, 12);
+  const std::string path = WriteSimulatedRun(dir, 10.0, 12);
   ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), FitWhole(path, o), false);
 }
 

@@ -390,7 +390,12 @@ void HysteresisAccumulator::Add(std::span<const double> residual, std::span<cons
     if (!(std::abs(kd) <= 1e15))  // beyond what a long holds exactly (and NaN): no bin
       throw std::invalid_argument(fmt::format(
           "AnalyseHysteresis: temperature {} degC is out of the bins' range", temp_c[j]));
-    BinSums& b = bins_[static_cast<long>(kd)];
+    const auto k = static_cast<long>(kd);
+    if (!last_bin_ || k != last_k_) {  // consecutive rows mostly share a bin
+      last_bin_ = &bins_[k];
+      last_k_ = k;
+    }
+    BinSums& b = *last_bin_;
     b.all.Add(r);
     b.temp_sum += temp_c[j];
     total_.Add(r);

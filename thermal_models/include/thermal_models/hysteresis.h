@@ -237,6 +237,10 @@ class HysteresisAccumulator {
   /// Throws std::invalid_argument for invalid options.
   explicit HysteresisAccumulator(const HysteresisOptions& options,
                                  const HysteresisSampling& sampling = {});
+  HysteresisAccumulator(const HysteresisAccumulator&) = delete;  // holds a pointer into bins_
+  HysteresisAccumulator& operator=(const HysteresisAccumulator&) = delete;
+  HysteresisAccumulator(HysteresisAccumulator&&) = default;
+  HysteresisAccumulator& operator=(HysteresisAccumulator&&) = default;
   /// The next rows (equal sizes, finite values, time not decreasing from the previous rows);
   /// std::invalid_argument as AnalyseHysteresis otherwise.
   void Add(std::span<const double> residual, std::span<const double> temp_c,
@@ -256,6 +260,8 @@ class HysteresisAccumulator {
   HysteresisOptions options_;
   HysteresisSampling sampling_;
   std::map<long, BinSums> bins_;
+  BinSums* last_bin_ = nullptr;  // the bin of the previous row (map nodes do not move)
+  long last_k_ = 0;
   WelfordSum total_;
   std::size_t samples_ = 0, heating_ = 0, cooling_ = 0, soak_ = 0;
   StridedSample soak_diffs_, all_diffs_, steps_;

@@ -81,13 +81,13 @@ class StridedSample {
   explicit StridedSample(std::size_t cap = std::numeric_limits<std::size_t>::max())
       : cap_(std::max<std::size_t>(cap, 2)) {}
   void Add(double x) {
-    if (seen_++ % stride_ != 0) return;
+    if ((seen_++ & (stride_ - 1)) != 0) return;  // stride_ is a power of 2
     if (values_.size() == cap_) {
       std::size_t k = 0;
       for (std::size_t i = 0; i < values_.size(); i += 2) values_[k++] = values_[i];
       values_.resize(k);
       stride_ *= 2;
-      if ((seen_ - 1) % stride_ != 0) return;
+      if (((seen_ - 1) & (stride_ - 1)) != 0) return;
     }
     values_.push_back(x);
   }

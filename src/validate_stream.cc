@@ -1,0 +1,265 @@
+// Validator::AddFile: validate of a regular file in streamed passes (validate_stream.h).
+#include "validate_stream.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <map>
+#include <optional>
+#include <span>
+#include <string_view>
+#include <utility>
+
+#include "chamber/input_error.h"
+#include "chamber/segmentation.h"
+#include "compensate_stream.h"
+#include "fit_pipeline.h"
+#include "fit_stream.h"
+#include "log_passes.h"
+#include "thermal_models/robust_stats.h"
+#include "validate_plot.h"
+#include "validator.h"
+
+namespace thermocal::cli {
+using chamber::Column;
+using chamber::InputError;
+
+namespace {
+
+constexpr std::string_view kPasses = "validate reads it more than once";
+
+/// One temperature source on the streamed log: its segments in rows, the branch of each row as
+/// the rows come, the soaks' rows' times.
+struct StreamedSource {
+  struct Range {
+    std::size_t begin = 0, end = 0;
+    models::Branch kind = models::Branch::kSoak;
+  };
+  std::vector<Range> segments;
+  std::size_t heating = 0, cooling = 0, soak = 0, count = 0;
+  std::vector<RowRange> soaks;  ///< the soak segments in the indices of soak_time
+  std::vector<double> soak_time;
+  std::size_t cursor = 0;              // the segment of the current row
+  std::vector<models::Branch> branch;  // of the current block's rows
+  std::vector<std::uint8_t> in_soak;   // of the current block's rows: in a soak segment
+
+  /// The branch and soak flags of rows [first, first + n) (after those of the previous block).
+  void Label(std::size_t first, std::size_t n, std::span<const double> time) {
+    branch.assign(n, models::Branch::kSoak);
+    in_soak.assign(n, 0);
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t q = first + i;
+      while (cursor < segments.size() && q >= segments[cursor].end) ++cursor;
+      if (cursor == segments.size() || q < segments[cursor].begin) continue;
+      branch[i] = segments[cursor].kind;
+      if (branch[i] == models::Branch::kSoak) {
+        in_soak[i] = 1;
+        soak_time.push_back(time[i]);
+      }
+    }
+  }
+};
+
+StreamedSource SegmentStreamed(const FitFileRows& rows, TemperatureSource source,
+                               const chamber::SegmentationOptions& segmentation) {
+  const chamber::ChamberLog& decimated = rows.decimated();
+  const Column column = *TemperatureColumn(source);
+  RequireModelInputColumn(decimated, column);
+  chamber::SegmentationOptions so = segmentation;
+  so.temperature = column;
+  const chamber::Segmentation seg = chamber::SegmentLog(decimated, so);
+  StreamedSource s;
+  s.count = seg.segments.size();
+  std::size_t soak_rows = 0;
+  for (const chamber::Segment& g : seg.segments) {
+    const std::size_t begin = rows.FirstRow(std::min(g.begin_row, decimated.rows()));
+    const std::size_t end = rows.FirstRow(std::min(g.end_row, decimated.rows()));
+    s.segments.push_back({begin, end, g.kind});
+    (g.kind == models::Branch::kHeating   ? s.heating
+     : g.kind == models::Branch::kCooling ? s.cooling
+                                          : s.soak) += end - begin;
+    if (g.kind == models::Branch::kSoak) {
+      s.soaks.emplace_back(soak_rows, soak_rows + (end - begin));
+      soak_rows += end - begin;
+    }
+  }
+  return s;
+}
+
+/// One channel on the streamed log: what its analyses accumulate.
+struct StreamedChannel {
+  StreamedChannel(const ValidateOptions& o, double raw_centre, const PlotRanges& ranges,
+                  std::size_t rows, TemperatureSource s)
+      : source(s),
+        centre(raw_centre),
+        compensated(o.hysteresis, {o.stream_sample_cap, true, false}),
+        raw(o.hysteresis, {o.stream_sample_cap, false, false}),
+        plot(ranges, rows, o) {}
+  TemperatureSource source;
+  double centre;
+  models::HysteresisAccumulator compensated, raw;
+  PlotSeriesBuilder plot;
+  std::vector<double> soak_residual;  ///< the compensated residual on the soak rows
+};
+
+/// The model channels the survey's log has, in the model's order, and their sources.
+std::vector<const ChannelModel*> ChannelsInLog(const ModelFile& model, const LogSurvey& survey) {
+  std::vector<const ChannelModel*> out;
+  for (const ChannelModel& c : model.channels)
+    if (survey.Has(c.channel)) out.push_back(&c);
+  return out;
+}
+
+/// The last pass's state and the sink that feeds it.
+class ValidatePass {
+ public:
+  ValidatePass(const ModelFile& model, const ValidateOptions& o, const FitFileRows& rows)
+      : model_(model), o_(o), rows_(rows), steps_(o.stream_sample_cap) {
+    for (const ChannelModel* c : ChannelsInLog(model, rows.survey()))
+      if (!sources_.count(c->temperature_source))
+        sources_.emplace(c->temperature_source,
+                         SegmentStreamed(rows, c->temperature_source, o.segmentation));
+    const double n = static_cast<double>(rows.rows());
+    ranges_.time_lo_s = rows.totals(Column::kTime).min;
+    ranges_.time_hi_s = rows.totals(Column::kTime).max;
+    for (const ChannelModel* c : ChannelsInLog(model, rows.survey())) {
+      const ColumnTotals& temp = rows.totals(*TemperatureColumn(c->temperature_source));
+      PlotRanges r = ranges_;
+      r.temp_lo_c = temp.min;
+      r.temp_hi_c = temp.max;
+      channels_.emplace(c->channel, StreamedChannel(o, rows.totals(c->channel).sum / n, r,
+                                                    rows.rows(), c->temperature_source));
+    }
+  }
+
+  void Block(const chamber::ChamberLog& block, std::size_t first_row, LogModelInputs& inputs,
+             const CompensationResult& r) {
+    if (r.compensated.empty())
+      throw InputError(rows_.log().report.path,
+                       "none of the model's fitted channels is in this log");
+    if (first_row == 0) {
+      compensated_ = r.compensated;
+      not_in_log_ = r.not_in_log;
+    }
+    rows_clamped_ += r.rows_clamped;
+    const std::vector<double>& t = block.time();
+    for (double x : t) {
+      if (any_time_ && x > last_time_ && std::isfinite(x - last_time_)) steps_.Add(x - last_time_);
+      last_time_ = x;
+      any_time_ = true;
+    }
+    for (auto& [source, s] : sources_) s.Label(first_row, block.rows(), t);
+    bool first = true;
+    for (Column ch : compensated_) {
+      const ChannelModel* cm = model_.Find(ch);
+      if (!cm) continue;
+      StreamedChannel& c = channels_.at(ch);
+      StreamedSource& src = sources_.at(cm->temperature_source);
+      const std::vector<double>& temp = inputs.Smoothed(cm->temperature_source).temp_c;
+      if (first) Range(temp);
+      first = false;
+      const std::vector<double>& corrected = r.corrected[ch];
+      raw_.resize(block.rows());
+      for (std::size_t i = 0; i < raw_.size(); ++i) raw_[i] = block[ch][i] - c.centre;
+      c.compensated.Add(corrected, temp, src.branch, t);
+      c.raw.Add(raw_, temp, src.branch, t);
+      c.plot.Add(t, temp, raw_, corrected, src.branch);
+      for (std::size_t i = 0; i < raw_.size(); ++i)
+        if (src.in_soak[i]) c.soak_residual.push_back(corrected[i]);
+    }
+  }
+
+  /// The log's summary and the channels' results.
+  void Finish(std::size_t log_index, LogSummary* summary,
+              std::map<Column, std::vector<ChannelLogResult>>* per_channel) {
+    std::vector<double>& steps = steps_.values();
+    const double period = steps.empty() ? 0.0 : models::MedianInPlace(steps);
+    const std::optional<double> tau0 =
+        period > 0 ? std::optional<double>(period)
+                   : std::optional<double>(std::numeric_limits<double>::quiet_NaN());
+    summary->rows = rows_.rows();
+    summary->rows_clamped = rows_clamped_;
+    summary->not_in_log = not_in_log_;
+    summary->temp_min_c = temp_min_;
+    summary->temp_max_c = temp_max_;
+    bool first = true;
+    for (Column ch : compensated_) {
+      const ChannelModel* cm = model_.Find(ch);
+      if (!cm) continue;
+      StreamedChannel& c = channels_.at(ch);
+      const StreamedSource& src = sources_.at(cm->temperature_source);
+      if (first) {
+        summary->heating_rows = src.heating;
+        summary->cooling_rows = src.cooling;
+        summary->soak_rows = src.soak;
+        summary->segments = src.count;
+      }
+      first = false;
+      ChannelLogResult r;
+      r.log = log_index;
+      r.raw_centre = c.centre;
+      r.compensated = c.compensated.Finish(std::nullopt, period);
+      r.raw = c.raw.Finish(r.compensated.floor.noise_sigma, period);
+      r.values = LogMetricValues(r.compensated, r.raw);
+      r.allan = AnalyseSoakAllan(c.soak_residual, src.soak_time, src.soaks, o_.allan, tau0);
+      r.plot = c.plot.Finish();
+      (*per_channel)[ch].push_back(std::move(r));
+    }
+  }
+
+ private:
+  // The first source's smoothed temperature range (SummariseSource's picks).
+  void Range(const std::vector<double>& temp) {
+    for (double x : temp) {
+      if (!any_temp_ || x < temp_min_) temp_min_ = x;
+      if (!any_temp_ || !(x < temp_max_)) temp_max_ = x;
+      any_temp_ = true;
+    }
+  }
+
+  const ModelFile& model_;
+  const ValidateOptions& o_;
+  const FitFileRows& rows_;
+  PlotRanges ranges_;
+  std::map<TemperatureSource, StreamedSource> sources_;
+  std::map<Column, StreamedChannel> channels_;
+  std::vector<Column> compensated_, not_in_log_;
+  std::size_t rows_clamped_ = 0;
+  models::StridedSample steps_;
+  double last_time_ = 0.0, temp_min_ = 0.0, temp_max_ = 0.0;
+  bool any_time_ = false, any_temp_ = false;
+  std::vector<double> raw_;  // the current block's centred raw signal of one channel
+};
+
+}  // namespace
+
+void Validator::AddFile(const std::string& path, const chamber::ReadOptions& read,
+                        chamber::ChamberLog* read_log) {
+  if (!CanStreamCompensation(model_))
+    throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
+  if (model_.accel_triad)
+    throw WholeLogNeeded("the accelerometer triad (static positions, triad and gyro checks)");
+  if (options_.compensate.lag_temperature_c)
+    throw WholeLogNeeded("a lag-predicted temperature was given");
+  const FitFileRows rows(path, read);
+  if (rows.rows() < 2) throw InputError(path, "at least 2 rows are needed to validate");
+  if (ChannelsInLog(model_, rows.survey()).empty())
+    throw InputError(path, "none of the model's fitted channels is in this log");
+  CompensateOptions copt = options_.compensate;
+  copt.sensor_channels_only = true;
+  ValidatePass pass(model_, options_, rows);
+  CompensationStream stream(
+      model_, copt, rows.survey(), kPasses,
+      [&](const chamber::ChamberLog& block, std::size_t first_row, LogModelInputs& inputs,
+          const CompensationResult& r) { pass.Block(block, first_row, inputs, r); });
+  StreamLogAgain(rows.survey(), path, read, stream, kPasses);
+  stream.Finish();
+  LogSummary summary;
+  summary.read_report = chamber::ToJson(rows.log().report);
+  pass.Finish(logs_.size(), &summary, &per_channel_);
+  logs_.push_back(std::move(summary));
+  if (read_log) *read_log = rows.log();
+}
+
+}  // namespace thermocal::cli

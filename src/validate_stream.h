@@ -1,0 +1,38 @@
+#pragma once
+/// \file validate_stream.h
+/// \brief `thermocal validate` of a regular file without holding its rows (issue 14):
+/// Validator::AddFile (validator.h) reads the log in streamed passes (log_passes.h), each checking
+/// the file's SHA-256 and rows.
+///
+/// 1.–2. FitFileRows (fit_stream.h): the survey, then the 1 s block means of every column and
+///    every column's totals (the raw signal's mean, the centre of its analysis, is the totals'
+///    sum / rows: the whole path's double). Per temperature source the channels use, SegmentLog on
+///    the block means, its segments mapped back to rows (FitFileRows::FirstRow), as fit does;
+/// 3. CompensationStream (compensate_stream.h: Compensate's doubles, the smoothed temperature of
+///    each source with them): per channel, the rows to a models::HysteresisAccumulator for the
+///    compensated residual and one for the centred raw signal, to a PlotSeriesBuilder
+///    (validate_plot.h) and, on the soak rows, to the soak Allan's rows.
+///
+/// Equal to the whole path (validator.cc AddLog) where it can be, and what differs:
+/// - a log sampled at 1 Hz or slower: its block means are its rows, the segments the same, and
+///   report.json the same as the whole path's (tests/validate_stream_test.cc) while the log has
+///   at most ValidateOptions::stream_sample_cap rows;
+/// - faster: the segments come from the block means, so each boundary may move by up to a block
+///   (1 s) against the whole-log segmentation's, which moves the rows of up to a second per
+///   boundary between branches (the branch counts, bins and metrics change by that much);
+/// - the noise sigma (first differences' MAD) and the sample period (median time step) are taken
+///   from at most stream_sample_cap differences / steps each (models::StridedSample: exact up to
+///   that many rows, an evenly thinned sample beyond);
+/// - report.html only: the offset-against-temperature plots are decimated over the range of the
+///   source's measured column (its totals) instead of the smoothed temperature's (not known before
+///   the last pass): the same points in slightly different pixel columns.
+///
+/// Memory: the block means (8 bytes per column and second of log), the accumulators (bins, plot
+/// columns), 2 x stream_sample_cap doubles per channel and stream_sample_cap per log, one smoothing
+/// window of rows, and the soaks' rows for their Allan deviation (8 bytes per soak row and channel,
+/// plus 8 for its time: bounded by the soak time, not the log's length).
+///
+/// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
+/// a "lag" temperature source (its prediction integrates the lag model over every row), a model
+/// with the accelerometer triad (its static positions, triad and gyro checks work on the whole
+/// log); pipes, standard input and flight-controller logs (cmd_validate.cc decides).

@@ -1,0 +1,262 @@
+// `thermocal validate` of a regular file streamed (src/validate_stream.h; issue 14 item 3)
+// against the log read whole (Validator::AddLog):
+// - the bundled 1 Hz sample: its 1 s block means are its rows, so the segments are the same and
+//   report.json is the same document, every number to the bit, for chunks of any size (the CLI's
+//   --read streamed and --read whole too);
+// - a simulated 50 Hz run with a 90 s gap and gyro spikes: the segments come from 1 s block means,
+//   so each boundary may move by up to a block (50 rows); the same verdicts against a spec, the
+//   same bins, and the metrics within the tolerances stated at ExpectCloseMetrics; with the noise
+//   and period samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 5 %;
+// - a bad line far into the file: exit 2, file:line:column, no report directory;
+// - what cannot stream (a model with the accelerometer triad) says so (WholeLogNeeded);
+// - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
+#include <gtest/gtest.h>
+
+#include <fmt/core.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "chamber/reader.h"
+#include "cli_test_util.h"
+#include "fit_pipeline.h"
+#include "fit_stream.h"
+#include "memory_test_util.h"
+#include "metrics.h"
+#include "model_io.h"
+#include "report_json.h"
+#include "simulated_run_util.h"
+#include "spec.h"
+#include "validator.h"
+
+namespace thermocal::cli {
+namespace {
+
+using thermocal::testing::PeakRss;
+using thermocal::testing::TempDir;
+
+const std::string kSample = std::string(THERMOCAL_SOURCE_DIR) + "/data/sample/standard-1hz.csv";
+
+ModelFile FitWhole(const std::string& path) {
+  const chamber::ChamberLog log = chamber::ReadLog(path, {});
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  return FitLogs({&log}, o, "fit").model;
+}
+
+// report.json of one log, without what differs between two runs (creation time).
+nlohmann::json Report(const ValidationResult& r, const ModelFile& model, const ValidateOptions& o) {
+  ReportInputs in;
+  in.model = &model;
+  in.options = o;
+  nlohmann::json j = ReportToJson(r, in);
+  j.erase("created_utc");
+  return j;
+}
+
+ValidationResult Whole(const std::string& path, const ModelFile& model, const ValidateOptions& o,
+                       const Spec* spec = nullptr) {
+  Validator v(model, o);
+  v.AddLog(chamber::ReadLog(path, {}));
+  return v.Finish(spec);
+}
+
+ValidationResult Streamed(const std::string& path, const ModelFile& model, const ValidateOptions& o,
+                          const chamber::ReadOptions& read = {}, const Spec* spec = nullptr) {
+  Validator v(model, o);
+  v.AddFile(path, read);
+  return v.Finish(spec);
+}
+
+TEST(ValidateStream, SampleGivesTheWholeLogReportBitForBit) {
+  const ModelFile model = FitWhole(kSample);
+  const ValidateOptions o;
+  const nlohmann::json whole = Report(Whole(kSample, model, o), model, o);
+  chamber::ReadOptions small;  // chunks of a few hundred rows on two threads
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+    EXPECT_EQ(Report(Streamed(kSample, model, o, read), model, o), whole);
+}
+
+TEST(ValidateStreamCli, SampleStreamedWritesTheWholeReadsReport) {
+  const TempDir dir("validate-stream-cli");
+  const std::string model = dir / "model.json";
+  ASSERT_EQ(testing::RunThermocal("fit " + kSample + " -o " + model, dir).exit_code, 0);
+  for (const std::string mode : {"streamed", "whole"}) {
+    const testing::RunResult r =
+        testing::RunThermocal("validate " + model + " " + kSample + " --no-html --read " + mode +
+                                  " --report " + (dir / mode),
+                              dir);
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+  }
+  auto load = [&](const std::string& mode) {
+    nlohmann::json j = nlohmann::json::parse(testing::Slurp((dir / mode) + "/report.json"));
+    j.erase("created_utc");
+    j.erase("command_line");  // names the report directory
+    return j;
+  };
+  EXPECT_EQ(load("streamed"), load("whole"));
+  EXPECT_EQ(
+      testing::RunThermocal(
+          "validate " + model + " " + kSample + " --read sometimes --report " + (dir / "x"), dir)
+          .exit_code,
+      2);
+}
+
+// The streamed metrics against the whole-log ones on the 50 Hz run. The boundaries of the 16
+// segments move by up to a block (50 rows, measured below) between branches; a bin's branch mean
+// then changes by at most (moved rows / branch rows in the bin) x the spread of the signal in the
+// bin (about the noise plus the residual's slope across the bin), which is a few percent of the
+// smallest metrics here. Tolerances: the hysteresis and residual metrics within 10 % of the
+// whole-log value plus 3 % of the noise sigma (the metrics at the noise floor are differences of
+// noisy means); sigma and the noise sigma within 0.5 % (the same rows, a few relabelled).
+void ExpectCloseMetrics(const models::HysteresisAnalysis& s, const models::HysteresisAnalysis& w,
+                        const std::string& what) {
+  const double sigma = w.floor.noise_sigma;
+  EXPECT_NEAR(s.floor.noise_sigma, sigma, 5e-3 * sigma) << what;
+  EXPECT_NEAR(s.metrics.sigma, w.metrics.sigma, 5e-3 * w.metrics.sigma) << what;
+  EXPECT_EQ(s.metrics.mean, w.metrics.mean) << what;  // the same rows
+  EXPECT_EQ(s.samples, w.samples) << what;
+  EXPECT_EQ(s.sample_period_s, w.sample_period_s) << what;
+  EXPECT_EQ(s.bins.size(), w.bins.size()) << what;
+  EXPECT_EQ(s.hysteresis_bins, w.hysteresis_bins) << what;
+  for (auto [a, b, name] : {std::tuple{s.metrics.hysteresis_max, w.metrics.hysteresis_max, "max"},
+                            {s.metrics.hysteresis_rms, w.metrics.hysteresis_rms, "rms"},
+                            {s.metrics.residual_rms, w.metrics.residual_rms, "residual_rms"},
+                            {s.metrics.residual_peak, w.metrics.residual_peak, "residual_peak"}})
+    EXPECT_NEAR(a, b, 0.10 * std::abs(b) + 0.03 * sigma) << what << " " << name;
+}
+
+TEST(ValidateStream, FiftyHzRunWithAGapSameVerdictsAndCloseMetrics) {
+  const TempDir dir("validate-stream-50hz");
+  const std::string path = testing::WriteSimulatedRun(dir, 50.0, 21);
+  const ModelFile model = FitWhole(path);
+  ValidateOptions o;
+  // A residual limit the gyro (1.3e-5 rad/s) meets and the accelerometer (5.2e-5 m/s^2) does not.
+  Spec spec;
+  spec.all["residual_rms"].max = 3e-5;
+  spec.all["hysteresis_max_significant"].max = 1.0;
+  const ValidationResult w = Whole(path, model, o, &spec);
+  ASSERT_EQ(w.channels.size(), 2u);
+  EXPECT_EQ(w.channels[0].verdict, Verdict::kPass);
+  EXPECT_EQ(w.channels[1].verdict, Verdict::kFail);
+  chamber::ReadOptions small;
+  small.threads = 2;
+  small.range_bytes = 256 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small}) {
+    const ValidationResult s = Streamed(path, model, o, read, &spec);
+    EXPECT_EQ(s.overall, w.overall);
+    ASSERT_EQ(s.logs.size(), 1u);
+    const LogSummary &sl = s.logs[0], &wl = w.logs[0];
+    EXPECT_EQ(sl.read_report, wl.read_report);
+    EXPECT_EQ(sl.rows, wl.rows);
+    EXPECT_EQ(sl.segments, wl.segments);
+    const double moved = 50.0 * static_cast<double>(wl.segments);  // a block per boundary
+    EXPECT_LE(std::abs(double(sl.heating_rows) - double(wl.heating_rows)), moved);
+    EXPECT_LE(std::abs(double(sl.cooling_rows) - double(wl.cooling_rows)), moved);
+    EXPECT_LE(std::abs(double(sl.soak_rows) - double(wl.soak_rows)), moved);
+    std::printf("rows heating %zu vs %zu, cooling %zu vs %zu, soak %zu vs %zu\n", sl.heating_rows,
+                wl.heating_rows, sl.cooling_rows, wl.cooling_rows, sl.soak_rows, wl.soak_rows);
+    EXPECT_NEAR(sl.temp_min_c, wl.temp_min_c, 0.0);  // the same smoothed temperature
+    EXPECT_NEAR(sl.temp_max_c, wl.temp_max_c, 0.0);
+    ASSERT_EQ(s.channels.size(), w.channels.size());
+    for (std::size_t c = 0; c < w.channels.size(); ++c) {
+      const ChannelResult &sc = s.channels[c], &wc = w.channels[c];
+      const std::string name(chamber::ColumnName(wc.channel));
+      EXPECT_EQ(sc.channel, wc.channel);
+      EXPECT_EQ(sc.verdict, wc.verdict) << name;
+      const ChannelLogResult &a = sc.logs.at(0), &b = wc.logs.at(0);
+      EXPECT_EQ(a.raw_centre, b.raw_centre) << name;
+      ExpectCloseMetrics(a.compensated, b.compensated, name + " compensated");
+      ExpectCloseMetrics(a.raw, b.raw, name + " raw");
+      std::printf("%s: hysteresis_max %.6g vs %.6g, residual_rms %.6g vs %.6g\n", name.c_str(),
+                  a.compensated.metrics.hysteresis_max, b.compensated.metrics.hysteresis_max,
+                  a.compensated.metrics.residual_rms, b.compensated.metrics.residual_rms);
+      ASSERT_TRUE(a.allan.result.has_value()) << a.allan.reason;
+      ASSERT_TRUE(b.allan.result.has_value()) << b.allan.reason;
+      EXPECT_EQ(a.allan.tau0_s, b.allan.tau0_s);
+      EXPECT_EQ(a.allan.soaks, b.allan.soaks);
+      EXPECT_LE(std::abs(double(a.allan.samples_used) - double(b.allan.samples_used)), moved);
+      // The soak Allan deviation at tau0: the same noise on almost the same rows.
+      const double sa = a.allan.result->points.front().adev,
+                   sb = b.allan.result->points.front().adev;
+      EXPECT_NEAR(sa, sb, 5e-3 * sb) << name;
+    }
+  }
+  // Thinned noise and period samples (4096 of ~350 k) against all of them: the noise sigma of the
+  // thinned sample within its sampling error (1.25 / sqrt(2048) = 2.8 % for Gaussian
+  // differences; 5 % here), the period the same (the steps repeat), the pairs counted alike.
+  ValidateOptions thin = o;
+  thin.stream_sample_cap = 4096;
+  const ValidationResult t = Streamed(path, model, thin), full = Streamed(path, model, o);
+  for (std::size_t c = 0; c < w.channels.size(); ++c) {
+    const models::HysteresisAnalysis &a = t.channels[c].logs.at(0).compensated,
+                                     &b = full.channels[c].logs.at(0).compensated;
+    EXPECT_NEAR(a.floor.noise_sigma, b.floor.noise_sigma, 0.05 * b.floor.noise_sigma);
+    EXPECT_EQ(a.sample_period_s, b.sample_period_s);
+    EXPECT_EQ(a.floor.noise_pairs, b.floor.noise_pairs);
+    EXPECT_EQ(a.metrics.hysteresis_max, b.metrics.hysteresis_max);  // no noise in it
+    std::printf("thinned noise sigma %.6g vs %.6g\n", a.floor.noise_sigma, b.floor.noise_sigma);
+  }
+}
+
+TEST(ValidateStreamCli, ABadLineFarIntoTheFileExitsTwoWithNoReport) {
+  const TempDir dir("validate-stream-bad");
+  const std::string model = dir / "model.json", bad = dir / "bad.csv";
+  ASSERT_EQ(testing::RunThermocal("fit " + kSample + " -o " + model, dir).exit_code, 0);
+  ASSERT_TRUE(testing::WriteWithBadLineFarIn(kSample, bad));
+  const testing::RunResult s = testing::RunThermocal(
+      "validate " + model + " " + bad + " --read streamed --report " + (dir / "report"), dir);
+  EXPECT_EQ(s.exit_code, 2) << s.err;
+  EXPECT_NE(s.err.find("bad.csv:"), std::string::npos) << s.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "report"));
+  const testing::RunResult w = testing::RunThermocal(
+      "validate " + model + " " + bad + " --read whole --report " + (dir / "report"), dir);
+  EXPECT_EQ(w.exit_code, 2);
+  EXPECT_EQ(s.err.substr(s.err.find("error:")), w.err.substr(w.err.find("error:")));
+}
+
+TEST(ValidateStream, ATriadModelNeedsTheWholeLog) {
+  ModelFile model = FitWhole(kSample);
+  model.accel_triad.emplace();
+  Validator v(model, {});
+  EXPECT_THROW(v.AddFile(kSample, {}), WholeLogNeeded);
+}
+
+// The peak RSS of a streamed validate of 2 M rows (5.6 h at 100 Hz) over that of one of 0.5 M
+// rows just before it in the same process: what the longer log adds. The noise and period
+// samples are capped below both logs' rows (stream_sample_cap 2^16: at the default 2^20 they
+// grow up to 1 M rows, 8 MB per channel and kind); the soaks (held for their Allan deviation) are
+// a few rows of this log's sawtooth temperature. The whole-log path would add at least the 84 MB
+// of extra columns.
+TEST(ValidateStream, MemoryDoesNotGrowWithTheRows) {
+  THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
+  constexpr std::size_t kShort = 500'000, kLong = 2'000'000;
+  const TempDir dir("validate-stream-memory");
+  const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";
+  testing::WriteLongLog(short_log, kShort, 0.01, 2, 1e-4);
+  testing::WriteLongLog(long_log, kLong, 0.01, 2, 1e-4);
+  if (HasFatalFailure()) return;
+  FitPipelineOptions fo;
+  fo.auto_model_window = true;
+  fo.structure_tau_s = 0.0;
+  const ModelFile model = FitFileStreamed(short_log, {}, fo, "fit").model;
+  ValidateOptions o;
+  o.stream_sample_cap = std::size_t{1} << 16;
+  EXPECT_EQ(Streamed(short_log, model, o).logs.at(0).rows, kShort);
+  const std::size_t before = PeakRss();
+  const ValidationResult r = Streamed(long_log, model, o);
+  const std::size_t growth = PeakRss() - std::min(PeakRss(), before);
+  EXPECT_EQ(r.logs.at(0).rows, kLong);
+  const std::size_t extra_columns = (kLong - kShort) * 7 * sizeof(double);
+  EXPECT_LT(growth, extra_columns / 8) << growth << " bytes of peak RSS growth";
+  std::printf("peak RSS growth %.1f MB for %.1f MB of extra columns; soak rows %zu\n", growth / 1e6,
+              extra_columns / 1e6, r.logs.at(0).soak_rows);
+}
+
+}  // namespace
+}  // namespace thermocal::cli
