@@ -10,6 +10,7 @@
 #include "chamber/input_error.h"
 #include "fit_prior.h"
 #include "thermal_models/motion_reduction_stream.h"
+#include "thermal_models/robust_stats.h"
 
 namespace thermocal::cli {
 namespace {
@@ -68,6 +69,7 @@ class Decimate : public chamber::RowConsumer {
         if (q == 0 || !(x < tot.max)) tot.max = x;
         tot.sum += x;
       }
+      if (q > 0 && t[k] > t_last_) steps_.Add(t[k] - t_last_);  // t_last_: the previous row's
       t_last_ = t[k];
       ++n_;
     }
@@ -76,6 +78,7 @@ class Decimate : public chamber::RowConsumer {
   }
 
   void Finish() { Flush(); }
+  double MedianPositiveStep() const { return steps_.Median(); }
 
  private:
   void Start(const chamber::ChamberLog& chunk, std::size_t k, std::size_t q) {
@@ -108,6 +111,7 @@ class Decimate : public chamber::RowConsumer {
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
   std::size_t n_ = 0, next_break_ = 0;
   double t_first_ = 0.0, t_last_ = 0.0;
+  models::CountedMedian steps_;  // the positive time steps
 };
 
 // The motion channels of a log: every gyro/accelerometer column present (FitLogs's order).
@@ -218,6 +222,7 @@ FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& re
                     {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
   StreamLogAgain(survey_, path_, read_, decimate, kPasses);
   decimate.Finish();
+  median_positive_step_s_ = decimate.MedianPositiveStep();
   // The gaps on the decimated rows: every break row begins a block.
   for (chamber::TimeGap& g : decimated_.report.gaps) {
     const auto it = std::lower_bound(first_row_.begin(), first_row_.end(), g.row);

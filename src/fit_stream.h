@@ -72,6 +72,10 @@ class FitFileRows : public StreamedRows {
   /// Per column present (survey().Has), its totals over every row (the decimation pass's).
   const ColumnTotals& totals(chamber::Column c) const { return totals_[static_cast<int>(c)]; }
   /// The times of the first and the last row of decimated row (block) `i`.
+  /// The median of the positive time steps between consecutive rows (gaps included; the
+  /// decimation pass's, exact: models::CountedMedian), NaN when time never advances: the sample
+  /// period of validate's analyses (thermal_models/hysteresis.h, soak_allan.h).
+  double median_positive_step_s() const { return median_positive_step_s_; }
   double BlockStartS(std::size_t i) const { return block_time_s_.at(2 * i); }
   double BlockEndS(std::size_t i) const { return block_time_s_.at(2 * i + 1); }
 
@@ -94,6 +98,7 @@ class FitFileRows : public StreamedRows {
   std::vector<std::size_t> first_row_;  // per decimated row, then rows()
   std::vector<double> block_time_s_;    // per decimated row: its first and last rows' times
   std::array<ColumnTotals, chamber::kNumColumns> totals_{};
+  double median_positive_step_s_ = 0.0;
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns> window_stats_;
 };
 

@@ -21,31 +21,71 @@ bool SoakAllanOptions::IsValid(std::string* why) const {
   return allan.IsValid(why);
 }
 
-std::vector<RowRange> ContiguousPieces(std::span<const double> residual,
-                                       std::span<const double> time_s,
-                                       std::span<const RowRange> soaks, double tau0_s,
-                                       double gap_factor, SoakAllan* out) {
-  std::vector<RowRange> pieces;
-  const double max_step = gap_factor * tau0_s;
-  for (const RowRange& s : soaks) {
-    const std::size_t end = std::min(s.second, residual.size());
-    std::size_t begin = s.first;
-    for (std::size_t r = s.first; r < end; ++r) {
-      if (!std::isfinite(residual[r])) {  // left out: the piece ends before it
-        ++out->non_finite;
-        if (r > begin) pieces.emplace_back(begin, r);
-        begin = r + 1;
-        continue;
-      }
-      if (r > begin && !(time_s[r] - time_s[r - 1] <= max_step)) {
-        ++out->gap_cuts;
-        pieces.emplace_back(begin, r);
-        begin = r;
-      }
-    }
-    if (end > begin) pieces.emplace_back(begin, end);
+SoakAllanStream::SoakAllanStream(const SoakAllanOptions& options, double tau0_s)
+    : options_(options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("soak Allan options: " + why);
+  out_.tau0_s = tau0_s;
+  if (std::isfinite(tau0_s) && tau0_s > 0) allan_.emplace(tau0_s, options.allan);
+}
+
+void SoakAllanStream::BeginSoak() {
+  ++out_.soaks;
+  piece_.clear();
+}
+
+void SoakAllanStream::Add(double time_s, double y) {
+  if (!allan_) return;      // no sample period: nothing is cut or analysed (Finish says why)
+  if (!std::isfinite(y)) {  // left out: the piece ends before it
+    ++out_.non_finite;
+    ClosePiece();
+    return;
   }
-  return pieces;
+  if (!piece_.empty() && !(time_s - last_time_s_ <= options_.gap_factor * out_.tau0_s)) {
+    ++out_.gap_cuts;
+    ClosePiece();
+  }
+  piece_.push_back(y);
+  last_time_s_ = time_s;
+}
+
+void SoakAllanStream::EndSoak() { ClosePiece(); }
+
+void SoakAllanStream::ClosePiece() {
+  if (piece_.empty()) return;
+  const std::size_t n = piece_.size();
+  ++out_.pieces;
+  if (n < options_.min_samples) {
+    ++out_.pieces_short;
+    out_.samples_short += n;
+  } else {
+    allan_->AddSegment(piece_);
+    ++out_.pieces_used;
+    out_.samples_used += n;
+  }
+  piece_.clear();
+}
+
+SoakAllan SoakAllanStream::Finish() {
+  ClosePiece();
+  SoakAllan out = out_;
+  if (out.soaks == 0) {
+    out.reason = "no soak segment in this log (the Allan deviation is computed on the soaks)";
+    return out;
+  }
+  if (!allan_) {
+    out.reason = "no positive time step: the sample period is unknown";
+    return out;
+  }
+  if (out.pieces_used == 0) {
+    out.reason = std::to_string(out.pieces) + " contiguous soak piece" +
+                 (out.pieces == 1 ? "" : "s") + " (" + std::to_string(out.soaks) + " soak" +
+                 (out.soaks == 1 ? "" : "s") + "), all shorter than " +
+                 std::to_string(options_.min_samples) + " samples";
+    return out;
+  }
+  out.result = allan_->Finish();
+  return out;
 }
 
 namespace {
@@ -69,41 +109,14 @@ SoakAllan AnalyseSoakAllan(std::span<const double> residual, std::span<const dou
   if (residual.size() != time_s.size())
     throw std::invalid_argument("soak Allan: " + std::to_string(residual.size()) +
                                 " residuals for " + std::to_string(time_s.size()) + " times");
-  SoakAllan out;
-  out.soaks = soaks.size();
-  out.tau0_s = tau0_s ? *tau0_s : MedianStep(time_s);
-  if (soaks.empty()) {
-    out.reason = "no soak segment in this log (the Allan deviation is computed on the soaks)";
-    return out;
+  SoakAllanStream stream(options, tau0_s ? *tau0_s : MedianStep(time_s));
+  for (const RowRange& s : soaks) {
+    stream.BeginSoak();
+    for (std::size_t r = s.first; r < std::min(s.second, residual.size()); ++r)
+      stream.Add(time_s[r], residual[r]);
+    stream.EndSoak();
   }
-  if (!std::isfinite(out.tau0_s)) {
-    out.reason = "no positive time step: the sample period is unknown";
-    return out;
-  }
-  const std::vector<RowRange> pieces =
-      ContiguousPieces(residual, time_s, soaks, out.tau0_s, options.gap_factor, &out);
-  out.pieces = pieces.size();
-  std::vector<std::span<const double>> used;
-  for (const RowRange& p : pieces) {
-    const std::size_t n = p.second - p.first;
-    if (n < options.min_samples) {
-      ++out.pieces_short;
-      out.samples_short += n;
-      continue;
-    }
-    used.push_back(residual.subspan(p.first, n));
-    out.samples_used += n;
-  }
-  out.pieces_used = used.size();
-  if (used.empty()) {
-    out.reason = std::to_string(out.pieces) + " contiguous soak piece" +
-                 (out.pieces == 1 ? "" : "s") + " (" + std::to_string(out.soaks) + " soak" +
-                 (out.soaks == 1 ? "" : "s") + "), all shorter than " +
-                 std::to_string(options.min_samples) + " samples";
-    return out;
-  }
-  out.result = models::AnalyseAllan(used, out.tau0_s, options.allan);
-  return out;
+  return stream.Finish();
 }
 
 }  // namespace thermocal::cli

@@ -11,7 +11,8 @@
 /// than min_samples are skipped and counted (one cluster of m = 1 needs 2 samples, but a piece
 /// that short adds nothing to the curve beyond its shortest tau and only noise to it). When no
 /// piece is left, the result is empty and `reason` says why (no soak, all too short, ...): a
-/// log is never dropped silently.
+/// log is never dropped silently. SoakAllanStream does this as the rows come (AnalyseSoakAllan is
+/// it over the soaks of rows held whole).
 
 #include <cstddef>
 #include <optional>
@@ -48,12 +49,28 @@ struct SoakAllan {
   std::size_t samples_used = 0;
 };
 
-/// The contiguous pieces of the soaks (see the file comment), as row ranges; `out` counts the
-/// cuts and non-finite rows.
-std::vector<RowRange> ContiguousPieces(std::span<const double> residual,
-                                       std::span<const double> time_s,
-                                       std::span<const RowRange> soaks, double tau0_s,
-                                       double gap_factor, SoakAllan* out);
+/// AnalyseSoakAllan of a log's rows as they come (validate of a streamed log, and the whole
+/// path): each soak is cut into pieces as its rows pass, each piece handed to a
+/// models::AllanAccumulator when it ends, so only the piece at hand is held (8 bytes per row of
+/// the longest piece, not of all the soaks).
+class SoakAllanStream {
+ public:
+  /// `tau0_s`: the log's median positive time step (NaN when there is none). Throws
+  /// std::invalid_argument for invalid options.
+  SoakAllanStream(const SoakAllanOptions& options, double tau0_s);
+  void BeginSoak();                   ///< before the first row of a soak segment
+  void Add(double time_s, double y);  ///< the next row of the soak
+  void EndSoak();                     ///< after its last row
+  SoakAllan Finish();                 ///< after the last soak
+
+ private:
+  void ClosePiece();
+  SoakAllanOptions options_;
+  SoakAllan out_;
+  std::optional<models::AllanAccumulator> allan_;  // when tau0 is finite and positive
+  std::vector<double> piece_;
+  double last_time_s_ = 0.0;
+};
 
 /// The Allan deviation of `residual` (one value per log row, time_s the rows' times) over the
 /// soak segments `soaks`. `tau0_s`, when given, is the log's median time step (when `residual`

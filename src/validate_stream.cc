@@ -4,11 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 #include <map>
 #include <optional>
 #include <span>
 #include <string_view>
+#include <tuple>
 #include <utility>
 
 #include "chamber/input_error.h"
@@ -17,7 +17,6 @@
 #include "fit_pipeline.h"
 #include "fit_stream.h"
 #include "log_passes.h"
-#include "thermal_models/robust_stats.h"
 #include "validate_plot.h"
 #include "validator.h"
 
@@ -30,33 +29,29 @@ namespace {
 constexpr std::string_view kPasses = "validate reads it more than once";
 
 /// One temperature source on the streamed log: its segments in rows, the branch of each row as
-/// the rows come, the soaks' rows' times.
+/// the rows come and the soak segment it is in.
 struct StreamedSource {
+  static constexpr std::size_t kNoSoak = static_cast<std::size_t>(-1);
   struct Range {
     std::size_t begin = 0, end = 0;
     models::Branch kind = models::Branch::kSoak;
   };
   std::vector<Range> segments;
-  std::size_t heating = 0, cooling = 0, soak = 0, count = 0;
-  std::vector<RowRange> soaks;  ///< the soak segments in the indices of soak_time
-  std::vector<double> soak_time;
-  std::size_t cursor = 0;              // the segment of the current row
-  std::vector<models::Branch> branch;  // of the current block's rows
-  std::vector<std::uint8_t> in_soak;   // of the current block's rows: in a soak segment
+  std::size_t heating = 0, cooling = 0, soak = 0;  ///< rows
+  std::size_t cursor = 0;                          // the segment of the current row
+  std::vector<models::Branch> branch;              // of the current block's rows
+  std::vector<std::size_t> soak_segment;           // of the current block's rows, or kNoSoak
 
-  /// The branch and soak flags of rows [first, first + n) (after those of the previous block).
-  void Label(std::size_t first, std::size_t n, std::span<const double> time) {
+  /// The branches and soak segments of rows [first, first + n) (after the previous block's).
+  void Label(std::size_t first, std::size_t n) {
     branch.assign(n, models::Branch::kSoak);
-    in_soak.assign(n, 0);
+    soak_segment.assign(n, kNoSoak);
     for (std::size_t i = 0; i < n; ++i) {
       const std::size_t q = first + i;
       while (cursor < segments.size() && q >= segments[cursor].end) ++cursor;
       if (cursor == segments.size() || q < segments[cursor].begin) continue;
       branch[i] = segments[cursor].kind;
-      if (branch[i] == models::Branch::kSoak) {
-        in_soak[i] = 1;
-        soak_time.push_back(time[i]);
-      }
+      if (branch[i] == models::Branch::kSoak) soak_segment[i] = cursor;
     }
   }
 };
@@ -70,8 +65,6 @@ StreamedSource SegmentStreamed(const FitFileRows& rows, TemperatureSource source
   so.temperature = column;
   const chamber::Segmentation seg = chamber::SegmentLog(decimated, so);
   StreamedSource s;
-  s.count = seg.segments.size();
-  std::size_t soak_rows = 0;
   for (const chamber::Segment& g : seg.segments) {
     const std::size_t begin = rows.FirstRow(std::min(g.begin_row, decimated.rows()));
     const std::size_t end = rows.FirstRow(std::min(g.end_row, decimated.rows()));
@@ -79,10 +72,6 @@ StreamedSource SegmentStreamed(const FitFileRows& rows, TemperatureSource source
     (g.kind == models::Branch::kHeating   ? s.heating
      : g.kind == models::Branch::kCooling ? s.cooling
                                           : s.soak) += end - begin;
-    if (g.kind == models::Branch::kSoak) {
-      s.soaks.emplace_back(soak_rows, soak_rows + (end - begin));
-      soak_rows += end - begin;
-    }
   }
   return s;
 }
@@ -90,17 +79,17 @@ StreamedSource SegmentStreamed(const FitFileRows& rows, TemperatureSource source
 /// One channel on the streamed log: what its analyses accumulate.
 struct StreamedChannel {
   StreamedChannel(const ValidateOptions& o, double raw_centre, const PlotRanges& ranges,
-                  std::size_t rows, TemperatureSource s)
-      : source(s),
-        centre(raw_centre),
+                  std::size_t rows, double tau0_s)
+      : centre(raw_centre),
         compensated(o.hysteresis, {o.stream_sample_cap, true, false}),
         raw(o.hysteresis, {o.stream_sample_cap, false, false}),
-        plot(ranges, rows, o) {}
-  TemperatureSource source;
+        plot(ranges, rows, o),
+        allan(o.allan, tau0_s) {}
   double centre;
   models::HysteresisAccumulator compensated, raw;
   PlotSeriesBuilder plot;
-  std::vector<double> soak_residual;  ///< the compensated residual on the soak rows
+  SoakAllanStream allan;
+  std::size_t open_soak = StreamedSource::kNoSoak;  // the soak segment of the last row
 };
 
 /// The model channels the survey's log has, in the model's order, and their sources.
@@ -115,7 +104,7 @@ std::vector<const ChannelModel*> ChannelsInLog(const ModelFile& model, const Log
 class ValidatePass {
  public:
   ValidatePass(const ModelFile& model, const ValidateOptions& o, const FitFileRows& rows)
-      : model_(model), o_(o), rows_(rows), steps_(o.stream_sample_cap) {
+      : model_(model), o_(o), rows_(rows) {
     for (const ChannelModel* c : ChannelsInLog(model, rows.survey()))
       if (!sources_.count(c->temperature_source))
         sources_.emplace(c->temperature_source,
@@ -128,8 +117,9 @@ class ValidatePass {
       PlotRanges r = ranges_;
       r.temp_lo_c = temp.min;
       r.temp_hi_c = temp.max;
-      channels_.emplace(c->channel, StreamedChannel(o, rows.totals(c->channel).sum / n, r,
-                                                    rows.rows(), c->temperature_source));
+      channels_.emplace(std::piecewise_construct, std::forward_as_tuple(c->channel),
+                        std::forward_as_tuple(o, rows.totals(c->channel).sum / n, r, rows.rows(),
+                                              rows.median_positive_step_s()));
     }
   }
 
@@ -144,12 +134,7 @@ class ValidatePass {
     }
     rows_clamped_ += r.rows_clamped;
     const std::vector<double>& t = block.time();
-    for (double x : t) {
-      if (any_time_ && x > last_time_ && std::isfinite(x - last_time_)) steps_.Add(x - last_time_);
-      last_time_ = x;
-      any_time_ = true;
-    }
-    for (auto& [source, s] : sources_) s.Label(first_row, block.rows(), t);
+    for (auto& [source, s] : sources_) s.Label(first_row, block.rows());
     bool first = true;
     for (Column ch : compensated_) {
       const ChannelModel* cm = model_.Find(ch);
@@ -165,19 +150,15 @@ class ValidatePass {
       c.compensated.Add(corrected, temp, src.branch, t);
       c.raw.Add(raw_, temp, src.branch, t);
       c.plot.Add(t, temp, raw_, corrected, src.branch);
-      for (std::size_t i = 0; i < raw_.size(); ++i)
-        if (src.in_soak[i]) c.soak_residual.push_back(corrected[i]);
+      Soaks(src, t, corrected, &c);
     }
   }
 
   /// The log's summary and the channels' results.
   void Finish(std::size_t log_index, LogSummary* summary,
               std::map<Column, std::vector<ChannelLogResult>>* per_channel) {
-    std::vector<double>& steps = steps_.values();
-    const double period = steps.empty() ? 0.0 : models::MedianInPlace(steps);
-    const std::optional<double> tau0 =
-        period > 0 ? std::optional<double>(period)
-                   : std::optional<double>(std::numeric_limits<double>::quiet_NaN());
+    const double step = rows_.median_positive_step_s();
+    const double period = std::isnan(step) ? 0.0 : step;  // SamplePeriod's 0 without a step
     summary->rows = rows_.rows();
     summary->rows_clamped = rows_clamped_;
     summary->not_in_log = not_in_log_;
@@ -193,7 +174,7 @@ class ValidatePass {
         summary->heating_rows = src.heating;
         summary->cooling_rows = src.cooling;
         summary->soak_rows = src.soak;
-        summary->segments = src.count;
+        summary->segments = src.segments.size();
       }
       first = false;
       ChannelLogResult r;
@@ -202,13 +183,27 @@ class ValidatePass {
       r.compensated = c.compensated.Finish(std::nullopt, period);
       r.raw = c.raw.Finish(r.compensated.floor.noise_sigma, period);
       r.values = LogMetricValues(r.compensated, r.raw);
-      r.allan = AnalyseSoakAllan(c.soak_residual, src.soak_time, src.soaks, o_.allan, tau0);
+      r.allan = c.allan.Finish();
       r.plot = c.plot.Finish();
       (*per_channel)[ch].push_back(std::move(r));
     }
   }
 
  private:
+  // The block's soak rows to the channel's soak Allan, soak segment by soak segment.
+  static void Soaks(const StreamedSource& src, const std::vector<double>& t,
+                    const std::vector<double>& corrected, StreamedChannel* c) {
+    for (std::size_t i = 0; i < t.size(); ++i) {
+      const std::size_t soak = src.soak_segment[i];
+      if (soak != c->open_soak) {
+        if (c->open_soak != StreamedSource::kNoSoak) c->allan.EndSoak();
+        if (soak != StreamedSource::kNoSoak) c->allan.BeginSoak();
+        c->open_soak = soak;
+      }
+      if (soak != StreamedSource::kNoSoak) c->allan.Add(t[i], corrected[i]);
+    }
+  }
+
   // The first source's smoothed temperature range (SummariseSource's picks).
   void Range(const std::vector<double>& temp) {
     for (double x : temp) {
@@ -226,9 +221,8 @@ class ValidatePass {
   std::map<Column, StreamedChannel> channels_;
   std::vector<Column> compensated_, not_in_log_;
   std::size_t rows_clamped_ = 0;
-  models::StridedSample steps_;
-  double last_time_ = 0.0, temp_min_ = 0.0, temp_max_ = 0.0;
-  bool any_time_ = false, any_temp_ = false;
+  double temp_min_ = 0.0, temp_max_ = 0.0;
+  bool any_temp_ = false;
   std::vector<double> raw_;  // the current block's centred raw signal of one channel
 };
 

@@ -20,17 +20,19 @@
 /// - faster: the segments come from the block means, so each boundary may move by up to a block
 ///   (1 s) against the whole-log segmentation's, which moves the rows of up to a second per
 ///   boundary between branches (the branch counts, bins and metrics change by that much);
-/// - the noise sigma (first differences' MAD) and the sample period (median time step) are taken
-///   from at most stream_sample_cap differences / steps each (models::StridedSample: exact up to
-///   that many rows, an evenly thinned sample beyond);
+/// - the noise sigma (the first differences' MAD) is taken from at most stream_sample_cap
+///   differences of each kind (models::StridedSample: exact up to that many rows, an evenly thinned
+///   sample beyond: 0.1 % off on the 24 h 100 Hz log); the sample period (the median positive time
+///   step, of the hysteresis durations and the soak Allan's tau0) is exact (FitFileRows counts the
+///   steps' distinct values);
 /// - report.html only: the offset-against-temperature plots are decimated over the range of the
 ///   source's measured column (its totals) instead of the smoothed temperature's (not known before
 ///   the last pass): the same points in slightly different pixel columns.
 ///
 /// Memory: the block means (8 bytes per column and second of log), the accumulators (bins, plot
-/// columns), 2 x stream_sample_cap doubles per channel and stream_sample_cap per log, one smoothing
-/// window of rows, and the soaks' rows for their Allan deviation (8 bytes per soak row and channel,
-/// plus 8 for its time: bounded by the soak time, not the log's length).
+/// columns), 2 x stream_sample_cap doubles per channel, one smoothing window of rows, and per
+/// channel the soak piece at hand (SoakAllanStream: 8 bytes per row of the longest contiguous soak
+/// piece, not of the log). Measured on the 24 h 100 Hz log: 249 MB peak (whole: 1.66 GB).
 ///
 /// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
 /// a "lag" temperature source (its prediction integrates the lag model over every row), a model

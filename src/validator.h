@@ -56,9 +56,9 @@ struct ValidateOptions {
   /// offset-against-temperature plot (about 345 px) 3/4 of it.
   std::size_t plot_columns = 480;
   std::size_t plot_blocks = 600;  ///< block means kept per channel and log (time plot)
-  /// A streamed log (validate_stream.h): the most first differences (per channel and kind) and
-  /// time steps held for the noise sigma and the sample period (models::StridedSample); 2^20: exact
-  /// up to about 1 M rows (2.9 h at 100 Hz), 8 MB each.
+  /// A streamed log (validate_stream.h): the most first differences held per channel and kind
+  /// (soak, all) for the noise sigma (models::StridedSample): 2^20, 8 MB each, exact up to about
+  /// 1 M rows (2.9 h at 100 Hz), an evenly thinned sample beyond.
   std::size_t stream_sample_cap = std::size_t{1} << 20;
   bool IsValid(std::string* why) const;
 };

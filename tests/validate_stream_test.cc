@@ -6,7 +6,7 @@
 // - a simulated 50 Hz run with a 90 s gap and gyro spikes: the segments come from 1 s block means,
 //   so each boundary may move by up to a block (50 rows); the same verdicts against a spec, the
 //   same bins, and the metrics within the tolerances stated at ExpectCloseMetrics; with the noise
-//   and period samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 5 %;
+//   samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 5 %;
 // - a bad line far into the file: exit 2, file:line:column, no report directory;
 // - what cannot stream (a model with the accelerometer triad) says so (WholeLogNeeded);
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
@@ -187,9 +187,9 @@ TEST(ValidateStream, FiftyHzRunWithAGapSameVerdictsAndCloseMetrics) {
       EXPECT_NEAR(sa, sb, 5e-3 * sb) << name;
     }
   }
-  // Thinned noise and period samples (4096 of ~350 k) against all of them: the noise sigma of the
-  // thinned sample within its sampling error (1.25 / sqrt(2048) = 2.8 % for Gaussian
-  // differences; 5 % here), the period the same (the steps repeat), the pairs counted alike.
+  // Thinned noise samples (4096 of ~350 k) against all of them: the noise sigma of the thinned
+  // sample within its sampling error (1.25 / sqrt(2048) = 2.8 % for Gaussian differences; 5 %
+  // here), the period the same (never sampled), the pairs counted alike.
   ValidateOptions thin = o;
   thin.stream_sample_cap = 4096;
   const ValidationResult t = Streamed(path, model, thin), full = Streamed(path, model, o);
@@ -228,11 +228,10 @@ TEST(ValidateStream, ATriadModelNeedsTheWholeLog) {
 }
 
 // The peak RSS of a streamed validate of 2 M rows (5.6 h at 100 Hz) over that of one of 0.5 M
-// rows just before it in the same process: what the longer log adds. The noise and period
-// samples are capped below both logs' rows (stream_sample_cap 2^16: at the default 2^20 they
-// grow up to 1 M rows, 8 MB per channel and kind); the soaks (held for their Allan deviation) are
-// a few rows of this log's sawtooth temperature. The whole-log path would add at least the 84 MB
-// of extra columns.
+// rows just before it in the same process: what the longer log adds. The noise samples are
+// capped below both logs' rows (stream_sample_cap 2^16: at the default 2^20 they grow up to 1 M
+// rows, 8 MB per channel and kind). The whole-log path would add at least the 84 MB of extra
+// columns.
 TEST(ValidateStream, MemoryDoesNotGrowWithTheRows) {
   THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   constexpr std::size_t kShort = 500'000, kLong = 2'000'000;

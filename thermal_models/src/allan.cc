@@ -64,11 +64,9 @@ double EdfRateRandomWalk(double N, double m) {
          ((N - 1.0) * (N - 1.0) - 3.0 * m * (N - 1.0) + 4.0 * m * m);
 }
 
-/// Cluster sizes: octave or log-spaced, 1 <= m <= max(1, fraction x longest), 2m <= longest.
-std::vector<std::size_t> ClusterSizes(std::size_t longest, const AllanOptions& o) {
-  const auto by_fraction =
-      static_cast<std::size_t>(std::floor(o.max_cluster_fraction * static_cast<double>(longest)));
-  const std::size_t m_max = std::min(std::max<std::size_t>(1, by_fraction), longest / 2);
+/// The octave or log-spaced cluster sizes 1 <= m <= max(1, m_max).
+std::vector<std::size_t> ClusterGrid(std::size_t m_max, const AllanOptions& o) {
+  m_max = std::max<std::size_t>(1, m_max);
   std::vector<std::size_t> ms;
   if (o.points_per_decade == 0) {
     for (std::size_t m = 1; m <= m_max; m *= 2) ms.push_back(m);
@@ -81,6 +79,13 @@ std::vector<std::size_t> ClusterSizes(std::size_t longest, const AllanOptions& o
     if (ms.empty() || m > ms.back()) ms.push_back(m);
   }
   return ms;
+}
+
+/// Cluster sizes: octave or log-spaced, 1 <= m <= max(1, fraction x longest), 2m <= longest.
+std::vector<std::size_t> ClusterSizes(std::size_t longest, const AllanOptions& o) {
+  const auto by_fraction =
+      static_cast<std::size_t>(std::floor(o.max_cluster_fraction * static_cast<double>(longest)));
+  return ClusterGrid(std::min(std::max<std::size_t>(1, by_fraction), longest / 2), o);
 }
 
 /// Checks the input; returns the longest segment's length.
@@ -111,22 +116,18 @@ std::size_t CheckInput(std::span<const std::span<const double>> segments, double
   return longest;
 }
 
-/// Cumulative sums of each segment with its mean removed, c_0 = 0, c_k = sum_{i<k} (y_i - mean),
-/// in units of samples (the angle is tau0 c).
-std::vector<std::vector<double>> CumulativeSums(std::span<const std::span<const double>> segs) {
-  std::vector<std::vector<double>> out(segs.size());
-  for (std::size_t j = 0; j < segs.size(); ++j) {
-    const auto& s = segs[j];
-    if (s.size() < 2) continue;
-    double mean = 0.0;
-    for (double y : s) mean += y;
-    mean /= static_cast<double>(s.size());
-    auto& c = out[j];
-    c.resize(s.size() + 1);
-    c[0] = 0.0;
-    for (std::size_t i = 0; i < s.size(); ++i) c[i + 1] = c[i] + (s[i] - mean);
-  }
-  return out;
+/// The cumulative sum of a segment with its mean removed, c_0 = 0, c_k = sum_{i<k} (y_i - mean),
+/// in units of samples (the angle is tau0 c); empty for fewer than 2 samples.
+std::vector<double> CumulativeSum(std::span<const double> s) {
+  std::vector<double> c;
+  if (s.size() < 2) return c;
+  double mean = 0.0;
+  for (double y : s) mean += y;
+  mean /= static_cast<double>(s.size());
+  c.resize(s.size() + 1);
+  c[0] = 0.0;
+  for (std::size_t i = 0; i < s.size(); ++i) c[i + 1] = c[i] + (s[i] - mean);
+  return c;
 }
 
 /// Sum over k in [k0, k1) of (c[k+2m] - 2 c[k+m] + c[k])^2 (the caller keeps k1 <= n - 2m + 1,
@@ -158,42 +159,37 @@ double SumSquaredSecondDifferences(const std::vector<double>& c, std::size_t m, 
 /// small m instead of once per m). The sums are added chunk by chunk in a fixed order, so the
 /// result does not depend on the thread count.
 constexpr std::size_t kChunk = std::size_t{1} << 14;
-struct Chunk {
-  std::size_t segment = 0, k0 = 0;
-};
 
-/// Sums of squared second differences per cluster size, pooled over segments (index as ms).
-std::vector<double> PooledSums(const std::vector<std::vector<double>>& sums,
-                               const std::vector<std::size_t>& ms, unsigned threads) {
-  std::vector<Chunk> chunks;
-  for (std::size_t j = 0; j < sums.size(); ++j)
-    if (sums[j].size() >= 3)  // n >= 2: at least the m = 1 terms k = 0 .. n - 2
-      for (std::size_t k0 = 0; k0 < sums[j].size() - 2; k0 += kChunk) chunks.push_back({j, k0});
-  std::vector<double> partial(chunks.size() * ms.size(), 0.0);
-  ParallelFor(chunks.size(), threads, [&](std::size_t ci) {
-    const auto& c = sums[chunks[ci].segment];
-    const std::size_t n = c.size() - 1, k0 = chunks[ci].k0;
+/// Adds one segment's sums of squared second differences per cluster size (index as ms) to
+/// `total`, chunk by chunk in order (the pooled sums are these additions over the segments in
+/// order, whatever the thread count).
+void AddSegmentSums(const std::vector<double>& c, const std::vector<std::size_t>& ms,
+                    unsigned threads, std::vector<double>* total) {
+  if (c.size() < 3) return;  // n >= 2: at least the m = 1 terms k = 0 .. n - 2
+  std::vector<std::size_t> starts;
+  for (std::size_t k0 = 0; k0 < c.size() - 2; k0 += kChunk) starts.push_back(k0);
+  std::vector<double> partial(starts.size() * ms.size(), 0.0);
+  const std::size_t n = c.size() - 1;
+  ParallelFor(starts.size(), threads, [&](std::size_t ci) {
+    const std::size_t k0 = starts[ci];
     for (std::size_t mi = 0; mi < ms.size() && 2 * ms[mi] <= n; ++mi) {
       const std::size_t k1 = std::min(k0 + kChunk, n - 2 * ms[mi] + 1);
       if (k1 > k0) partial[ci * ms.size() + mi] = SumSquaredSecondDifferences(c, ms[mi], k0, k1);
     }
   });
-  std::vector<double> total(ms.size(), 0.0);
-  for (std::size_t ci = 0; ci < chunks.size(); ++ci)
-    for (std::size_t mi = 0; mi < ms.size(); ++mi) total[mi] += partial[ci * ms.size() + mi];
-  return total;
+  for (std::size_t ci = 0; ci < starts.size(); ++ci)
+    for (std::size_t mi = 0; mi < ms.size(); ++mi) (*total)[mi] += partial[ci * ms.size() + mi];
 }
 
 /// The point at cluster size m pooled over the segments from its sum of squares (counts, edf).
-AllanPoint PoolPoint(const std::vector<std::vector<double>>& sums, std::size_t m, double sum_sq,
+AllanPoint PoolPoint(const std::vector<std::size_t>& lengths, std::size_t m, double sum_sq,
                      double tau0_s, const AllanOptions& o) {
   AllanPoint p;
   p.m = m;
   p.tau_s = static_cast<double>(m) * tau0_s;
   double edf_denominator = 0.0;
-  for (const auto& c : sums) {
-    if (c.size() < 2 * m + 1) continue;  // fewer than 2m samples
-    const std::size_t n = c.size() - 1;
+  for (const std::size_t n : lengths) {
+    if (n < 2 * m) continue;  // fewer than 2m samples
     const std::size_t t = n - 2 * m + 1;
     p.terms += t;
     p.clusters += n / m;
@@ -396,20 +392,20 @@ double AllanEdf(std::size_t n, std::size_t m, AllanEdfModel model) {
   return std::max(1.0, edf);
 }
 
-AllanResult AnalyseAllan(std::span<const std::span<const double>> segments, double tau0_s,
-                         const AllanOptions& options) {
-  const std::size_t longest = CheckInput(segments, tau0_s, options);
+namespace {
+
+/// The result from the segments' lengths and pooled sums (index as ClusterSizes(longest)).
+AllanResult Pooled(const std::vector<std::size_t>& lengths, std::size_t longest,
+                   const std::vector<double>& sum_sq, double tau0_s, const AllanOptions& options) {
   AllanResult r;
   r.tau0_s = tau0_s;
-  r.segments = segments.size();
-  for (const auto& s : segments) r.samples += s.size();
+  r.segments = lengths.size();
+  for (std::size_t n : lengths) r.samples += n;
   r.confidence = options.confidence;
   r.edf_model = options.edf_model;
-  const auto sums = CumulativeSums(segments);
   const auto ms = ClusterSizes(longest, options);
-  const auto sum_sq = PooledSums(sums, ms, options.threads);
   for (std::size_t i = 0; i < ms.size(); ++i)
-    r.points.push_back(PoolPoint(sums, ms[i], sum_sq[i], tau0_s, options));
+    r.points.push_back(PoolPoint(lengths, ms[i], sum_sq[i], tau0_s, options));
   BoundsAndSlopes(r.points, options.confidence);
   r.random_walk = SlopeLine(r.points, -0.5, 1.0, false, options);
   r.random_walk.upper_limit = r.points.front().adev_hi * std::sqrt(r.points.front().tau_s);
@@ -417,6 +413,60 @@ AllanResult AnalyseAllan(std::span<const std::span<const double>> segments, doub
   r.rate_random_walk.upper_limit = r.points.back().adev_hi * std::sqrt(3.0 / r.points.back().tau_s);
   r.bias_instability = BiasInstability(r.points, r.random_walk);
   return r;
+}
+
+}  // namespace
+
+AllanResult AnalyseAllan(std::span<const std::span<const double>> segments, double tau0_s,
+                         const AllanOptions& options) {
+  const std::size_t longest = CheckInput(segments, tau0_s, options);
+  const auto ms = ClusterSizes(longest, options);
+  std::vector<double> sum_sq(ms.size(), 0.0);
+  std::vector<std::size_t> lengths;
+  for (const auto& s : segments) {
+    AddSegmentSums(CumulativeSum(s), ms, options.threads, &sum_sq);
+    lengths.push_back(s.size());
+  }
+  return Pooled(lengths, longest, sum_sq, tau0_s, options);
+}
+
+AllanAccumulator::AllanAccumulator(double tau0_s, const AllanOptions& options)
+    : tau0_s_(tau0_s), options_(options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("Allan deviation: " + why);
+  if (!(std::isfinite(tau0_s) && tau0_s > 0.0))
+    throw std::invalid_argument(
+        fmt::format("Allan deviation: sample period tau0_s = {} must be finite and > 0", tau0_s));
+}
+
+void AllanAccumulator::AddSegment(std::span<const double> s) {
+  for (std::size_t i = 0; i < s.size(); ++i)
+    if (!std::isfinite(s[i]))
+      throw std::invalid_argument(fmt::format(
+          "Allan deviation: segment {}, sample {} (of {}) is {}: only finite samples can be "
+          "analysed (cut the segment there instead)",
+          lengths_.size(), i, s.size(), s[i]));
+  lengths_.push_back(s.size());
+  if (s.size() < 2) return;
+  // Every cluster size a later Finish can use for this segment (2m <= its samples): the grid up
+  // to the longest segment / 2, of which ClusterSizes(longest) is a prefix.
+  if (s.size() / 2 > grid_to_) {
+    grid_to_ = s.size() / 2;
+    ms_ = ClusterGrid(grid_to_, options_);
+    sums_.resize(ms_.size(), 0.0);
+  }
+  AddSegmentSums(CumulativeSum(s), ms_, options_.threads, &sums_);
+}
+
+AllanResult AllanAccumulator::Finish() const {
+  if (lengths_.empty()) throw std::invalid_argument("Allan deviation: no segment given");
+  const std::size_t longest = *std::max_element(lengths_.begin(), lengths_.end());
+  if (longest < 2)
+    throw std::invalid_argument(fmt::format(
+        "Allan deviation: too few samples: the longest of {} segment(s) has {} sample(s); one "
+        "Allan term needs two adjacent clusters, at least 2 contiguous samples",
+        lengths_.size(), longest));
+  return Pooled(lengths_, longest, sums_, tau0_s_, options_);
 }
 
 AllanResult AnalyseAllan(std::span<const double> samples, double tau0_s,

@@ -204,6 +204,29 @@ AllanResult AnalyseAllan(std::span<const std::span<const double>> segments, doub
 AllanResult AnalyseAllan(std::span<const double> samples, double tau0_s,
                          const AllanOptions& options = {});
 
+/// AnalyseAllan of segments given one at a time (validate of a streamed log: src/soak_allan.h):
+/// each segment's sums at every cluster size it allows (2m <= its samples) are pooled as it comes,
+/// so only the segment at hand is held; Finish keeps the sizes of the longest segment
+/// (ClusterSizes' rule) and gives AnalyseAllan's result of all the segments, bit for bit.
+class AllanAccumulator {
+ public:
+  /// std::invalid_argument as AnalyseAllan for invalid options or tau0_s.
+  explicit AllanAccumulator(double tau0_s, const AllanOptions& options = {});
+  /// The next segment (std::invalid_argument for a non-finite sample, naming it).
+  void AddSegment(std::span<const double> samples);
+  std::size_t segments() const { return lengths_.size(); }
+  /// std::invalid_argument as AnalyseAllan (no segment, the longest shorter than 2 samples).
+  AllanResult Finish() const;
+
+ private:
+  double tau0_s_;
+  AllanOptions options_;
+  std::vector<std::size_t> lengths_;  // samples per segment
+  std::size_t grid_to_ = 0;           // ms_: the cluster sizes up to this
+  std::vector<std::size_t> ms_;
+  std::vector<double> sums_;  // per ms_: the pooled sums of squared second differences
+};
+
 /// The p-quantile of the chi-squared distribution with nu > 0 (possibly non-integer) degrees of
 /// freedom, 0 < p < 1 (the regularized incomplete gamma, inverted by
 /// bisection to double precision). Exposed for the tests.

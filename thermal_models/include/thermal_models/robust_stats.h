@@ -18,6 +18,8 @@
 #include <cstddef>
 #include <limits>
 #include <span>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace thermocal::models {
@@ -99,6 +101,46 @@ class StridedSample {
  private:
   std::size_t cap_, seen_ = 0, stride_ = 1;
   std::vector<double> values_;
+};
+
+/// The median (MedianInPlace's element n/2 in order) of a stream of values that mostly repeat,
+/// such as the time steps of a clocked log, exactly, from the counts of its distinct values
+/// (about 32 bytes per distinct value: a clocked log has tens to thousands; chamber's reader
+/// lists its median step the same way).
+class CountedMedian {
+ public:
+  CountedMedian() = default;
+  CountedMedian(const CountedMedian&) = delete;  // holds a pointer into counts_
+  CountedMedian& operator=(const CountedMedian&) = delete;
+  void Add(double x) {
+    ++n_;
+    if (last_ && x == last_value_) {
+      ++*last_;
+      return;
+    }
+    last_ = &counts_[x];  // references to elements survive rehashing
+    ++*last_;
+    last_value_ = x;
+  }
+  std::size_t count() const { return n_; }
+  /// NaN when empty.
+  double Median() const {
+    if (n_ == 0) return std::numeric_limits<double>::quiet_NaN();
+    std::vector<std::pair<double, std::size_t>> sorted(counts_.begin(), counts_.end());
+    std::sort(sorted.begin(), sorted.end());
+    std::size_t below = 0;
+    for (const auto& [value, count] : sorted) {
+      if (n_ / 2 < below + count) return value;
+      below += count;
+    }
+    return sorted.back().first;
+  }
+
+ private:
+  std::unordered_map<double, std::size_t> counts_;
+  std::size_t n_ = 0;
+  std::size_t* last_ = nullptr;
+  double last_value_ = 0.0;
 };
 
 }  // namespace thermocal::models
