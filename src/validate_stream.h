@@ -11,7 +11,7 @@
 /// 3. CompensationStream (compensate_stream.h: Compensate's doubles, the smoothed temperature of
 ///    each source with them): per channel, the rows to a models::HysteresisAccumulator for the
 ///    compensated residual and one for the centred raw signal, to a PlotSeriesBuilder
-///    (validate_plot.h) and, on the soak rows, to the soak Allan's rows.
+///    (validate_plot.h) and, on the soak rows, to a SoakAllanStream (soak_allan.h).
 ///
 /// Equal to the whole path (validator.cc AddLog) where it can be, and what differs:
 /// - a log sampled at 1 Hz or slower: its block means are its rows, the segments the same, and

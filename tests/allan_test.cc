@@ -333,4 +333,41 @@ TEST(AllanTest, EdfModelNamesRoundTrip) {
   EXPECT_FALSE(thermocal::models::ParseAllanEdfModel("white").has_value());
 }
 
+// AllanAccumulator (segments one at a time, as validate streams the soaks) gives AnalyseAllan's
+// result of the same segments bit for bit: every point and read-off, octave and log-spaced,
+// the longest segment last (its cluster sizes reach beyond the earlier segments').
+TEST(AllanAccumulator, SegmentsOneAtATimeGiveTheWholeResultBitForBit) {
+  Gauss g(5);
+  std::vector<std::vector<double>> segs;
+  for (std::size_t n : {1u, 50u, 20000u, 3u, 70000u}) {
+    std::vector<double> y(n);
+    for (double& v : y) v = 1e-3 * g() + 2.0;
+    segs.push_back(std::move(y));
+  }
+  for (int ppd : {0, 5}) {
+    AllanOptions o;
+    o.points_per_decade = ppd;
+    std::vector<std::span<const double>> spans(segs.begin(), segs.end());
+    const AllanResult whole = AnalyseAllan(spans, kTau0, o);
+    thermocal::models::AllanAccumulator acc(kTau0, o);
+    for (const auto& y : segs) acc.AddSegment(y);
+    const AllanResult r = acc.Finish();
+    ASSERT_EQ(r.points.size(), whole.points.size());
+    EXPECT_EQ(r.samples, whole.samples);
+    EXPECT_EQ(r.segments, whole.segments);
+    for (std::size_t i = 0; i < r.points.size(); ++i) {
+      EXPECT_EQ(r.points[i].m, whole.points[i].m);
+      EXPECT_EQ(r.points[i].adev, whole.points[i].adev) << i;
+      EXPECT_EQ(r.points[i].edf, whole.points[i].edf) << i;
+      EXPECT_EQ(r.points[i].terms, whole.points[i].terms) << i;
+    }
+    EXPECT_EQ(r.random_walk.value, whole.random_walk.value);
+    EXPECT_EQ(r.random_walk.observed, whole.random_walk.observed);
+    EXPECT_EQ(r.bias_instability.upper_limit, whole.bias_instability.upper_limit);
+  }
+  thermocal::models::AllanAccumulator none(kTau0);
+  EXPECT_THROW(none.Finish(), std::invalid_argument);
+  EXPECT_THROW(thermocal::models::AllanAccumulator(0.0), std::invalid_argument);
+}
+
 }  // namespace

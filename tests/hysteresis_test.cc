@@ -12,6 +12,9 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <span>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "chamber/input_error.h"
@@ -407,6 +410,102 @@ TEST(Hysteresis, RepeatabilityMeasuresTurnOnShift) {
   // One run: nothing to compare.
   const std::vector<const models::HysteresisAnalysis*> p1 = {&a0};
   EXPECT_TRUE(std::isnan(models::AnalyseRepeatability(p1).spread_rms));
+}
+
+// HysteresisAccumulator fed in pieces of any size (a streamed log) gives AnalyseHysteresis'
+// result bit for bit; with its noise differences thinned (StridedSample) the noise sigma stays
+// within 3 standard errors of the thinned MAD sigma against the full one's (1.17 sqrt(1/n' - 1/n)
+// relative for Gaussian differences, n' of the n kept).
+TEST(HysteresisAccumulator, PiecesGiveTheWholeAnalysisBitForBit) {
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const std::size_t n = 30000;
+  std::vector<double> x(n), temp(n), time(n);
+  std::vector<Branch> branch(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    time[i] = 0.1 * static_cast<double>(i);
+    const double phase = static_cast<double>(i % 10000) / 10000.0;
+    branch[i] = phase < 0.4 ? Branch::kHeating : phase < 0.8 ? Branch::kCooling : Branch::kSoak;
+    temp[i] = branch[i] == Branch::kHeating   ? 10 + 100 * phase
+              : branch[i] == Branch::kCooling ? 50 - 100 * (phase - 0.4)
+                                              : 50.0;
+    x[i] = 1e-3 * n01(rng) + (branch[i] == Branch::kHeating ? 2e-4 : 0.0);
+  }
+  const auto whole = models::AnalyseHysteresis(x, temp, branch, time, {});
+  models::HysteresisAccumulator acc({});
+  for (std::size_t b = 0, len = 1; b < n; b += len, len = len * 3 % 4999 + 1) {
+    const std::size_t e = std::min(n, b + len);
+    acc.Add(std::span(x).subspan(b, e - b), std::span(temp).subspan(b, e - b),
+            std::span(branch).subspan(b, e - b), std::span(time).subspan(b, e - b));
+  }
+  const auto a = acc.Finish();
+  ASSERT_GT(whole.hysteresis_bins, 10u);
+  ASSERT_TRUE(std::isfinite(whole.metrics.hysteresis_max));
+  EXPECT_EQ(a.floor.noise_sigma, whole.floor.noise_sigma);
+  EXPECT_EQ(a.floor.noise_pairs, whole.floor.noise_pairs);
+  EXPECT_EQ(a.sample_period_s, whole.sample_period_s);
+  EXPECT_EQ(a.metrics.hysteresis_max, whole.metrics.hysteresis_max);
+  EXPECT_EQ(a.metrics.hysteresis_max_significant, whole.metrics.hysteresis_max_significant);
+  EXPECT_EQ(a.metrics.residual_rms, whole.metrics.residual_rms);
+  EXPECT_EQ(a.metrics.sigma, whole.metrics.sigma);
+  EXPECT_EQ(a.floor.hysteresis_max, whole.floor.hysteresis_max);
+  ASSERT_EQ(a.bins.size(), whole.bins.size());
+  for (std::size_t k = 0; k < a.bins.size(); ++k) {
+    EXPECT_EQ(a.bins[k].all.mean, whole.bins[k].all.mean) << k;
+    EXPECT_EQ(a.bins[k].heating.sigma, whole.bins[k].heating.sigma) << k;
+    EXPECT_EQ(a.bins[k].mean_temp_c, whole.bins[k].mean_temp_c) << k;
+  }
+  // The noise from a thinned sample of the differences, the period given.
+  models::HysteresisSampling thin;
+  thin.cap = 1024;
+  thin.measure_period = false;
+  models::HysteresisAccumulator t({}, thin);
+  t.Add(x, temp, branch, time);
+  EXPECT_THROW(models::HysteresisAccumulator({}, thin).Finish(), std::invalid_argument);
+  const auto b = t.Finish(std::nullopt, 0.1);
+  EXPECT_EQ(b.floor.noise_pairs, whole.floor.noise_pairs);  // counted, not all held
+  const double kept = 1024 / 2, all = static_cast<double>(whole.floor.noise_pairs);
+  EXPECT_NEAR(b.floor.noise_sigma, whole.floor.noise_sigma,
+              3 * 1.17 * std::sqrt(1 / kept - 1 / all) * whole.floor.noise_sigma);
+  EXPECT_EQ(b.metrics.hysteresis_max, whole.metrics.hysteresis_max);
+  // Time going back across two pieces names the sample in the whole stream.
+  models::HysteresisAccumulator back({});
+  back.Add(std::span(x).first(5), std::span(temp).first(5), std::span(branch).first(5),
+           std::span(time).first(5));
+  try {
+    back.Add(std::span(x).first(3), std::span(temp).first(3), std::span(branch).first(3),
+             std::span(time).first(3));
+    ADD_FAILURE() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("time decreases at sample 5"), std::string::npos)
+        << e.what();
+  }
+}
+
+// StridedSample keeps every value up to its cap, then every 2nd, 4th, ... evenly; CountedMedian
+// is MedianInPlace's element n/2 of the values.
+TEST(RobustStats, StridedSampleAndCountedMedian) {
+  models::StridedSample s(8);
+  for (int i = 0; i < 8; ++i) s.Add(i);
+  EXPECT_EQ(s.stride(), 1u);
+  EXPECT_EQ(s.values(), (std::vector<double>{0, 1, 2, 3, 4, 5, 6, 7}));
+  for (int i = 8; i < 20; ++i) s.Add(i);
+  EXPECT_EQ(s.seen(), 20u);
+  EXPECT_EQ(s.stride(), 4u);
+  EXPECT_EQ(s.values(), (std::vector<double>{0, 4, 8, 12, 16}));
+  models::CountedMedian m;
+  EXPECT_TRUE(std::isnan(m.Median()));
+  std::vector<double> v;
+  std::mt19937_64 rng(3);
+  for (int i = 0; i < 1001; ++i) {
+    const double x = 0.01 * static_cast<double>(rng() % 7);
+    m.Add(x);
+    v.push_back(x);
+  }
+  EXPECT_EQ(m.Median(), models::MedianInPlace(v));
+  m.Add(5.0);  // even count: the upper middle
+  v.push_back(5.0);
+  EXPECT_EQ(m.Median(), models::MedianInPlace(v));
 }
 
 }  // namespace

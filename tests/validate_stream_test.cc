@@ -6,7 +6,7 @@
 // - a simulated 50 Hz run with a 90 s gap and gyro spikes: the segments come from 1 s block means,
 //   so each boundary may move by up to a block (50 rows); the same verdicts against a spec, the
 //   same bins, and the metrics within the tolerances stated at ExpectCloseMetrics; with the noise
-//   samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 5 %;
+//   samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 7.5 %;
 // - a bad line far into the file: exit 2, file:line:column, no report directory;
 // - what cannot stream (a model with the accelerometer triad) says so (WholeLogNeeded);
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
@@ -187,16 +187,17 @@ TEST(ValidateStream, FiftyHzRunWithAGapSameVerdictsAndCloseMetrics) {
       EXPECT_NEAR(sa, sb, 5e-3 * sb) << name;
     }
   }
-  // Thinned noise samples (4096 of ~350 k) against all of them: the noise sigma of the thinned
-  // sample within its sampling error (1.25 / sqrt(2048) = 2.8 % for Gaussian differences; 5 %
-  // here), the period the same (never sampled), the pairs counted alike.
+  // Thinned noise samples (4096 of ~150 k soak differences: ~2300 kept) against all of them: the
+  // noise sigma within 3 standard errors of the thinned MAD sigma (1.17 sqrt(1/2300 - 1/150000)
+  // = 2.4 % for Gaussian differences: 7.5 %), the period the same (never sampled), the pairs
+  // counted alike.
   ValidateOptions thin = o;
   thin.stream_sample_cap = 4096;
   const ValidationResult t = Streamed(path, model, thin), full = Streamed(path, model, o);
   for (std::size_t c = 0; c < w.channels.size(); ++c) {
     const models::HysteresisAnalysis &a = t.channels[c].logs.at(0).compensated,
                                      &b = full.channels[c].logs.at(0).compensated;
-    EXPECT_NEAR(a.floor.noise_sigma, b.floor.noise_sigma, 0.05 * b.floor.noise_sigma);
+    EXPECT_NEAR(a.floor.noise_sigma, b.floor.noise_sigma, 0.075 * b.floor.noise_sigma);
     EXPECT_EQ(a.sample_period_s, b.sample_period_s);
     EXPECT_EQ(a.floor.noise_pairs, b.floor.noise_pairs);
     EXPECT_EQ(a.metrics.hysteresis_max, b.metrics.hysteresis_max);  // no noise in it

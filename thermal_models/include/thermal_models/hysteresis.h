@@ -221,8 +221,9 @@ struct WelfordSum {
 struct HysteresisSampling {
   /// The most first differences (of each kind: soak, all) and time steps held; with no more than
   /// that, Finish gives AnalyseHysteresis' result bit for bit. Beyond, the estimates are those of
-  /// the evenly thinned sample (robust_stats.h: the sigma's relative error about 1.25 /
-  /// sqrt(cap / 2) for Gaussian differences: 0.25 % at cap = 2^19).
+  /// the evenly thinned sample of n' >= cap / 2 of the n values (robust_stats.h): the MAD sigma's
+  /// relative standard error against the full sample's is about 1.17 sqrt(1/n' - 1/n) for
+  /// Gaussian differences (at most 0.16 % at cap = 2^20).
   std::size_t cap = std::numeric_limits<std::size_t>::max();
   bool estimate_noise = true;
   bool measure_period = true;

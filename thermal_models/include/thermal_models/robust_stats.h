@@ -76,8 +76,9 @@ inline double QnSigma(std::span<const double> v) {
 /// values at stream indices 0, s, 2s, ... (s a power of 2), between cap / 2 and cap of them, spread
 /// evenly over the stream. With no more than `cap` values it is the stream itself, in order (a
 /// median of it is then the stream's, exactly); beyond, the median of the thinned sample (of n'
-/// >= cap / 2 values) differs from the stream's by its sampling error, about 1.25 sigma / sqrt(n')
-/// for Gaussian values (and less for a stream whose values repeat, such as time steps).
+/// >= cap / 2 of the n values) differs from the stream's by its sampling error, about
+/// 1.25 sigma sqrt(1/n' - 1/n) for Gaussian values (1.17 sqrt(1/n' - 1/n) relative for a MAD
+/// sigma).
 class StridedSample {
  public:
   explicit StridedSample(std::size_t cap = std::numeric_limits<std::size_t>::max())
