@@ -104,7 +104,7 @@ std::vector<const ChannelModel*> ChannelsInLog(const ModelFile& model, const Log
 class ValidatePass {
  public:
   ValidatePass(const ModelFile& model, const ValidateOptions& o, const FitFileRows& rows)
-      : model_(model), o_(o), rows_(rows) {
+      : model_(model), rows_(rows) {
     for (const ChannelModel* c : ChannelsInLog(model, rows.survey()))
       if (!sources_.count(c->temperature_source))
         sources_.emplace(c->temperature_source,
@@ -214,7 +214,6 @@ class ValidatePass {
   }
 
   const ModelFile& model_;
-  const ValidateOptions& o_;
   const FitFileRows& rows_;
   PlotRanges ranges_;
   std::map<TemperatureSource, StreamedSource> sources_;
