@@ -228,12 +228,13 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                   "Segmentation: a ramp changes the temperature by at least this, degC")
       ->capture_default_str();
   AddEnumOption(sub, "--read", &args->read_mode,
-                "How each log is read: streamed (passes over a regular file, memory independent of "
-                "its rows but for its soaks; segments from 1 s block means: identical at 1 Hz or "
-                "slower, docs/report-format.md \"Validating a long log\"), whole (every column in "
-                "memory: ~1.1 bytes per byte of CSV), auto (streamed from 2 GiB; the default). "
-                "Read whole anyway: pipes, flight-controller logs, a model with the accelerometer "
-                "triad or a \"lag\" temperature source",
+                "How each log is read: streamed (one parse of a regular file and replays of its "
+                "spill, memory independent of its rows but for its longest soak piece; segments "
+                "from 1 s block means: identical at 1 Hz or slower, docs/report-format.md "
+                "\"Validating a long log\"), whole (every column in memory: ~1.1 bytes per byte "
+                "of CSV), auto (streamed from 256 MiB; the default). Read whole anyway: pipes, "
+                "flight-controller logs, a model with the accelerometer triad or a \"lag\" "
+                "temperature source",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunValidate(*args, global); });

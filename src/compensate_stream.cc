@@ -4,7 +4,7 @@
 #include <cmath>
 #include <memory>
 #include <optional>
-#include <string_view>
+#include <stdexcept>
 #include <utility>
 
 #include "chamber/derivative.h"
@@ -16,8 +16,6 @@
 
 namespace thermocal::cli {
 namespace {
-
-constexpr std::string_view kTwice = "compensate reads it twice";
 
 void RequireSomeChannel(const CompensationResult& r, const std::string& path) {
   if (r.compensated.empty())
@@ -63,7 +61,7 @@ class CompensatePass : public chamber::RowConsumer {
  public:
   CompensatePass(const ModelFile& model, const CompensateOptions& options, const LogSurvey& survey,
                  chamber::CanonicalCsvWriter& writer, CompensateSummary& summary)
-      : stream_(model, options, survey, kTwice,
+      : stream_(model, options, survey,
                 [&](const chamber::ChamberLog& block, std::size_t, LogModelInputs&,
                     const CompensationResult& r) {
                   RequireSomeChannel(r, survey.log.report.path);
@@ -130,11 +128,10 @@ bool CanStreamCompensation(const ModelFile& model) {
 }
 
 CompensationStream::CompensationStream(const ModelFile& model, const CompensateOptions& options,
-                                       const LogSurvey& survey, std::string_view passes, Sink sink)
+                                       const LogSurvey& survey, Sink sink)
     : model_(model),
       options_(options),
       survey_(survey),
-      passes_(passes),
       sink_(std::move(sink)),
       needs_(FindNeededInputs(model, survey)) {
   chamber::DerivativeOptions d;
@@ -164,10 +161,9 @@ void CompensationStream::Finish() {
   if (done_ != survey_.rows() || pending_.rows() != 0) Changed();
 }
 
-void CompensationStream::Changed() const {
-  throw chamber::InputError(
-      survey_.log.report.path,
-      std::string("the file changed while it was being read (") + std::string(passes_) + ")");
+void CompensationStream::Changed() {
+  // The replay (log_passes.h) hands on the survey's rows: anything else is a bug.
+  throw std::logic_error("CompensationStream: the replayed rows are not the survey's");
 }
 
 chamber::ChamberLog CompensationStream::TakeRows(std::size_t rows) {
@@ -240,7 +236,7 @@ CompensateSummary CompensateFileStreamed(const ModelFile& model, const std::stri
   chamber::CanonicalCsvWriter writer(file.stream(), layout, CompensatedCsvOptions());
   CompensateSummary summary;
   CompensatePass pass(model, options, survey, writer, summary);
-  StreamLogAgain(survey, path, read, pass, kTwice);
+  ReplayLog(survey, pass);
   pass.Finish();
   writer.Flush();
   file.Commit();

@@ -76,9 +76,8 @@ struct NeededInputs {
 /// The compensation of a streamed pass's rows (compensate's pass 2, validate's last pass: see the
 /// file comment): each chunk to the smoothings and structure lags, and every block of rows whose
 /// inputs are complete compensated by Compensate and handed to the sink with the model inputs on
-/// it (LogModelInputs::Smoothed of every source a fitted channel in the log uses). Throws
-/// chamber::InputError "the file changed while it was being read (<passes>)" when the chunks do
-/// not match the survey.
+/// it (LogModelInputs::Smoothed of every source a fitted channel in the log uses). Rows that are
+/// not the survey's (only a bug: the replay hands on the survey's rows) throw std::logic_error.
 class CompensationStream : public chamber::RowConsumer {
  public:
   /// `block` holds every column of the rows [first_row, first_row + block.rows()).
@@ -86,21 +85,20 @@ class CompensationStream : public chamber::RowConsumer {
                                   LogModelInputs& inputs, const CompensationResult& r)>;
   /// `model`, `options` and `survey` must outlive the stream; `options` without a lag temperature.
   CompensationStream(const ModelFile& model, const CompensateOptions& options,
-                     const LogSurvey& survey, std::string_view passes, Sink sink);
+                     const LogSurvey& survey, Sink sink);
   ~CompensationStream() override;
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
   /// After the read: the last rows (every smoothing is complete).
   void Finish();
 
  private:
-  [[noreturn]] void Changed() const;
+  [[noreturn]] static void Changed();
   chamber::ChamberLog TakeRows(std::size_t rows);  // the first `rows` pending rows, moved out
   void Process();
 
   const ModelFile& model_;
   const CompensateOptions& options_;
   const LogSurvey& survey_;
-  std::string_view passes_;
   Sink sink_;
   NeededInputs needs_;
   std::vector<chamber::SmoothDerivativeStream> smoothers_;         // one per needs_.sources

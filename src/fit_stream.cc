@@ -3,11 +3,13 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <span>
-#include <string_view>
+#include <stdexcept>
 #include <utility>
 
 #include "chamber/input_error.h"
+#include "chamber/log_spill.h"
 #include "fit_prior.h"
 #include "thermal_models/motion_reduction_stream.h"
 #include "thermal_models/robust_stats.h"
@@ -15,11 +17,9 @@
 namespace thermocal::cli {
 namespace {
 
-constexpr std::string_view kPasses = "fit reads it more than once";
-
+// The replays (log_passes.h) hand on the survey's rows: anything else is a bug.
 [[noreturn]] void Changed(const std::string& path) {
-  throw chamber::InputError(path,
-                            fmt::format("the file changed while it was being read ({})", kPasses));
+  throw std::logic_error(fmt::format("fit of {}: the replayed rows are not the survey's", path));
 }
 
 // The columns of a chunk are the survey's.
@@ -112,6 +112,23 @@ class Decimate : public chamber::RowConsumer {
   std::size_t n_ = 0, next_break_ = 0;
   double t_first_ = 0.0, t_last_ = 0.0;
   models::CountedMedian steps_;  // the positive time steps
+};
+
+// The first motion pass's deviations in an unnamed temporary file (chamber::SpillFile: 4 bytes
+// per checked row and motion channel), read back by the later passes.
+class FileDeviations : public models::DeviationStore {
+ public:
+  explicit FileDeviations(const std::string& path) : file_("the motion deviations of " + path) {}
+  void Append(std::span<const float> d) override { file_.Append(d.data(), d.size_bytes()); }
+  void ReadNext(std::span<float> d) override {
+    file_.ReadAt(next_, d.data(), d.size_bytes());
+    next_ += d.size_bytes();
+  }
+  void Rewind() override { next_ = 0; }
+
+ private:
+  chamber::SpillFile file_;
+  std::uint64_t next_ = 0;
 };
 
 // The motion channels of a log: every gyro/accelerometer column present (FitLogs's order).
@@ -212,7 +229,7 @@ class ReductionPass : public chamber::RowConsumer {
 }  // namespace
 
 FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read, double block_s)
-    : path_(path), read_(read), survey_(SurveyLog(path, read)) {
+    : survey_(SurveyLog(path, read)) {
   decimated_.metadata = survey_.log.metadata;
   decimated_.report = survey_.log.report;
   for (chamber::Column c : chamber::kTemperatureColumns)
@@ -220,7 +237,7 @@ FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& re
       window_stats_[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>(rows());
   Decimate decimate(survey_, block_s,
                     {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
-  StreamLogAgain(survey_, path_, read_, decimate, kPasses);
+  ReplayLog(survey_, decimate);
   decimate.Finish();
   median_positive_step_s_ = decimate.MedianPositiveStep();
   // The gaps on the decimated rows: every break row begins a block.
@@ -255,8 +272,9 @@ models::MotionSummary FitFileRows::Reduce(
       throw std::invalid_argument("FitFileRows: a fitted channel the log does not have");
   if (!survey_.Has(temperature))
     throw std::invalid_argument("FitFileRows: no such temperature column");
+  FileDeviations deviations(survey_.log.report.path);
   models::MotionReductionStream stream(rows(), spans, motion_cols.size(), channels.size(), motion,
-                                       reduction, *next_segment, *next_block);
+                                       reduction, *next_segment, *next_block, &deviations);
   chamber::DerivativeOptions d;
   d.window_s = window_s;
   d.poly_order = poly_order;
@@ -264,11 +282,11 @@ models::MotionSummary FitFileRows::Reduce(
   while (stream.pass() < stream.passes()) {
     if (stream.ReductionPass()) {
       ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
-      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+      ReplayLog(survey_, pass);
       pass.Finish();
     } else {
       MotionPass pass(stream, motion_cols, survey_);
-      StreamLogAgain(survey_, path_, read_, pass, kPasses);
+      ReplayLog(survey_, pass);
     }
     stream.EndPass();
   }

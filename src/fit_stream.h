@@ -4,7 +4,8 @@
 /// in streamed passes (log_passes.h) and FitLogs (fit_pipeline.h) is given its decimated form and
 /// a StreamedRows for the rest.
 ///
-/// Passes over the file, each checking its SHA-256 and rows (StreamLogAgain):
+/// One parse (log_passes.h SurveyLog, the rows spilled: chamber/log_spill.h), then replays of
+/// the spilled rows (ReplayLog):
 /// 1. the survey: the read report (gaps, so the break rows), the columns, the metadata;
 /// 2. the decimation: every column's mean over blocks of consecutive rows less than block_s
 ///    (1 s) apart, never across a gap (a log sampled at 1 Hz or slower keeps one row per block:
@@ -12,8 +13,9 @@
 ///    statistics), and the window statistics of every temperature
 ///    column (chamber::WindowStats: ChooseDerivativeWindow's, exactly). FitLogs finds the static
 ///    positions and the segments on the decimated rows;
-/// 3.–5. motion rejection and reduction (models::MotionReductionStream: 3 passes with motion
-///    rejection, 1 without), the model's T and dT/dt smoothed in the last
+/// 3.–4. motion rejection and reduction (models::MotionReductionStream: 2 passes with motion
+///    rejection, rarely 3, 1 without; the first pass's deviations kept in a chamber::SpillFile
+///    for the others), the model's T and dT/dt smoothed in the last
 ///    (chamber::SmoothDerivativeStream: the whole-log smoothing's doubles).
 ///
 /// The same observations as the whole-log path for the same segments, bit for bit; the segments
@@ -23,7 +25,9 @@
 /// "Streaming" states the effect on the coefficients (tests/fit_stream_test.cc bounds it).
 ///
 /// Memory: the decimated rows (8 bytes per column and second of log, whatever the sample rate), one
-/// motion window (300 s) and one smoothing half-window of rows, the observations.
+/// motion window (300 s) and one smoothing half-window of rows, the observations. On disk (the
+/// spill directory, chamber/log_spill.h, unnamed files freed at the end): 8 bytes per row and
+/// column, and 4 per checked row and motion channel.
 ///
 /// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
 /// (positions in several orientations: the triad, --orientation dominant), --orientation triad,
@@ -91,8 +95,6 @@ class FitFileRows : public StreamedRows {
                                int* next_block, std::vector<models::FitData>* out) override;
 
  private:
-  std::string path_;
-  chamber::ReadOptions read_;
   LogSurvey survey_;
   chamber::ChamberLog decimated_;
   std::vector<std::size_t> first_row_;  // per decimated row, then rows()

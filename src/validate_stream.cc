@@ -26,8 +26,6 @@ using chamber::InputError;
 
 namespace {
 
-constexpr std::string_view kPasses = "validate reads it more than once";
-
 /// One temperature source on the streamed log: its segments in rows, the branch of each row as
 /// the rows come and the soak segment it is in.
 struct StreamedSource {
@@ -243,10 +241,10 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
   copt.sensor_channels_only = true;
   ValidatePass pass(model_, options_, rows);
   CompensationStream stream(
-      model_, copt, rows.survey(), kPasses,
+      model_, copt, rows.survey(),
       [&](const chamber::ChamberLog& block, std::size_t first_row, LogModelInputs& inputs,
           const CompensationResult& r) { pass.Block(block, first_row, inputs, r); });
-  StreamLogAgain(rows.survey(), path, read, stream, kPasses);
+  ReplayLog(rows.survey(), stream);
   stream.Finish();
   LogSummary summary;
   summary.read_report = chamber::ToJson(rows.log().report);

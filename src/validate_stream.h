@@ -1,8 +1,8 @@
 #pragma once
 /// \file validate_stream.h
 /// \brief `thermocal validate` of a regular file without holding its rows (issue 14):
-/// Validator::AddFile (validator.h) reads the log in streamed passes (log_passes.h), each checking
-/// the file's SHA-256 and rows.
+/// Validator::AddFile (validator.h) reads the log in streamed passes (log_passes.h: one parse,
+/// spilled, the later passes replayed from the spill).
 ///
 /// 1.–2. FitFileRows (fit_stream.h): the survey, then the 1 s block means of every column and
 ///    every column's totals (the raw signal's mean, the centre of its analysis, is the totals'

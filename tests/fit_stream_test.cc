@@ -192,7 +192,7 @@ TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
   EXPECT_EQ(model("file.json"), model("pipe.json"));
 }
 
-// --read auto (the default) reads a file under 2 GiB whole, as --read whole does: the same model
+// --read auto (the default) reads a file under 256 MiB whole, as --read whole does: the same model
 // as streamed (the sample is 1 Hz: each 1 s block is one row), without the streamed passes.
 TEST(FitStreamCli, AutoReadsASmallFileWhole) {
   const TempDir dir("fit-read-auto");
@@ -227,6 +227,27 @@ TEST(FitStreamCli, AFailingReadLeavesNoModel) {
   EXPECT_EQ(r.exit_code, 2) << r.err;
   EXPECT_NE(r.err.find("bad.csv:"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
+}
+
+// The rows' spill goes to THERMOCAL_SPILL_DIR: one that does not exist is exit 2 naming it, and
+// no model; one that does is left as it was (the spills have no name).
+TEST(FitStreamCli, TheSpillDirectoryIsNamedWhenItCannotBeUsedAndLeftClean) {
+  const TempDir dir("fit-stream-spill");
+  const std::string missing = dir / "no-such-dir";
+  const testing::RunResult r =
+      testing::RunThermocal("fit --read streamed " + kSample + " --out " + (dir / "model.json"),
+                            dir, "THERMOCAL_SPILL_DIR='" + missing + "'");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("cannot create the spill"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(missing), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "model.json"));
+  const std::string spills = dir / "spills";
+  std::filesystem::create_directory(spills);
+  const testing::RunResult ok =
+      testing::RunThermocal("fit --read streamed " + kSample + " --out " + (dir / "model.json"),
+                            dir, "THERMOCAL_SPILL_DIR='" + spills + "'");
+  EXPECT_EQ(ok.exit_code, 0) << ok.err;
+  EXPECT_TRUE(std::filesystem::is_empty(spills));
 }
 
 // Rows of a 100 Hz run written in blocks (never held): a triangle between -20 and 60 degC at

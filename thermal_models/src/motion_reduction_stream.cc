@@ -17,7 +17,15 @@ namespace thermocal::models {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::size_t kBins = std::size_t{1} << 16;
+// Pass 1 counts the upper kHighBits bits of the deviations, one page per exponent (2^kPageBits
+// bins: a page a few times smaller than L2, the bins a real channel hits in a few pages); pass 2
+// the lower kLowBits bits of those in the median's bin.
+constexpr int kHighBits = 22;
+constexpr int kLowBits = 32 - kHighBits;
+constexpr std::uint32_t kLowMask = (1u << kLowBits) - 1;
+constexpr int kPageBits = kHighBits - 9;  // 9: the sign and exponent bits
+constexpr std::size_t kPages = std::size_t{1} << 9;
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
 std::uint32_t Bits(float f) {
   std::uint32_t u;
@@ -38,6 +46,24 @@ std::pair<std::uint32_t, std::uint64_t> BinOfRank(const std::vector<std::uint64_
   std::size_t bin = 0;
   for (; bin + 1 < hist.size() && below + hist[bin] <= k; ++bin) below += hist[bin];
   return {static_cast<std::uint32_t>(bin), below};
+}
+
+// The same over the pages of the kHighBits-bit histogram (k below the count of all its values).
+std::pair<std::uint32_t, std::uint64_t> BinOfRank(
+    const std::vector<std::vector<std::uint32_t>>& pages, std::uint64_t k) {
+  std::uint64_t below = 0;
+  for (std::size_t p = 0; p < pages.size(); ++p)
+    for (std::size_t b = 0; b < pages[p].size(); ++b) {
+      if (below + pages[p][b] > k) return {static_cast<std::uint32_t>((p << kPageBits) | b), below};
+      below += pages[p][b];
+    }
+  throw std::logic_error("MotionReductionStream: a rank beyond the histogram");
+}
+
+// The flag threshold of a median deviation (RejectMotion's float); NaN for no flagging.
+float Threshold(float median, double threshold_sigma) {
+  const double sigma = kMadToSigma * static_cast<double>(median);
+  return sigma > 0 ? static_cast<float>(threshold_sigma * sigma) : kNaNf;
 }
 
 }  // namespace
@@ -148,7 +174,8 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
                                              std::size_t motion_channels, std::size_t fit_channels,
                                              const MotionOptions& motion,
                                              const ReductionOptions& reduction,
-                                             int first_segment_id, int first_block_id)
+                                             int first_segment_id, int first_block_id,
+                                             DeviationStore* store)
     : rows_(rows),
       spans_(std::move(spans)),
       nm_(motion_channels),
@@ -160,7 +187,8 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
       wx_(motion_channels),
       rx_(fit_channels),
       dev_(motion_channels),
-      scratch_(std::make_unique<Scratch>()) {
+      scratch_(std::make_unique<Scratch>()),
+      store_(store) {
   std::string why;
   if (!motion.IsValid(&why)) throw std::invalid_argument("MotionOptions: " + why);
   if (!reduction.IsValid(&why)) throw std::invalid_argument("ReductionOptions: " + why);
@@ -175,12 +203,17 @@ MotionReductionStream::MotionReductionStream(std::size_t rows, std::vector<RowSp
   }
   summary_.flagged_per_channel.assign(nm_, 0);
   summary_.robust_sigma.assign(nm_, 0.0);
-  if (motion.enabled && nm_ > 0 && summary_.rows_checked > 0) passes_ = 3;
+  if (motion.enabled && nm_ > 0 && summary_.rows_checked > 0) passes_ = 2;
+  if (summary_.rows_checked > std::numeric_limits<std::uint32_t>::max())
+    throw std::invalid_argument("MotionReductionStream: more than 2^32 checked rows");
   scratch_->window.resize(nm_);
-  hist_.assign(passes_ == 3 ? nm_ : 0, std::vector<std::uint64_t>(kBins, 0));
+  pages_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::vector<std::uint32_t>>(kPages));
+  low_.assign(passes_ > 1 ? nm_ : 0, std::vector<std::uint64_t>(std::size_t{1} << kLowBits, 0));
   high_.assign(nm_, 0);
   below_.assign(nm_, 0);
-  threshold_.assign(nm_, std::numeric_limits<float>::quiet_NaN());
+  threshold_lo_.assign(nm_, kNaNf);
+  threshold_hi_.assign(nm_, kNaNf);
+  threshold_.assign(nm_, kNaNf);
   if (ReductionPass())
     reducer_ =
         std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);
@@ -195,7 +228,7 @@ void MotionReductionStream::Add(const FitRowsChunk& chunk) {
   if (chunk.first_row != next_row_ || n > rows_ - next_row_)
     throw std::invalid_argument("MotionReductionStream: rows out of order or more than announced");
   const bool reduce = ReductionPass();
-  bool sizes = chunk.motion.size() == (passes_ == 3 ? nm_ : chunk.motion.size());
+  bool sizes = chunk.motion.size() == (passes_ > 1 ? nm_ : chunk.motion.size());
   for (const auto& m : chunk.motion) sizes = sizes && m.size() == n;
   if (reduce) {
     sizes = sizes && chunk.temp_c.size() == n && chunk.dtdt_c_per_s.size() == n &&
@@ -203,62 +236,99 @@ void MotionReductionStream::Add(const FitRowsChunk& chunk) {
     for (const auto& c : chunk.channels) sizes = sizes && c.size() == n;
   }
   if (!sizes) throw std::invalid_argument("MotionReductionStream: arrays of different lengths");
-  for (std::size_t k = 0; k < n; ++k) {
-    const std::size_t q = next_row_ + k;
+  for (std::size_t k = 0; k < n;) {
     if (passes_ == 1) {
-      reducer_->Row(q, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k,
-                    true);
+      reducer_->Row(next_row_ + k, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k],
+                    chunk.channels, k, true);
+      ++k;
       continue;
     }
-    AddMotionRow(chunk, k);
+    k = AddMotionRun(chunk, k);
   }
   next_row_ += n;
 }
 
-void MotionReductionStream::AddMotionRow(const FitRowsChunk& chunk, std::size_t k) {
+std::size_t MotionReductionStream::AddMotionRun(const FitRowsChunk& chunk, std::size_t k) {
+  const std::size_t n = chunk.time_s.size();
   const std::size_t q = next_row_ + k;
-  const double t = chunk.time_s[k];
   const bool reduce = ReductionPass();
   while (span_ < spans_.size() && q >= spans_[span_].end_row) ++span_;
-  if (span_ == spans_.size() || q < spans_[span_].begin_row) {  // not checked, not reduced
+  if (span_ == spans_.size() || q < spans_[span_].begin_row) {  // not checked: up to the span
+    const std::size_t stop =
+        span_ == spans_.size() ? n : std::min(n, spans_[span_].begin_row - next_row_);
     if (reduce)
-      reducer_->Row(q, t, chunk.temp_c[k], chunk.dtdt_c_per_s[k], chunk.channels, k, true);
-    return;
+      for (std::size_t i = k; i < stop; ++i)
+        reducer_->Row(next_row_ + i, chunk.time_s[i], chunk.temp_c[i], chunk.dtdt_c_per_s[i],
+                      chunk.channels, i, true);
+    return stop;
   }
   // RejectMotion's windows: from a row to the last one less than window_s after it, in a span.
-  if (!wt_.empty() && !(t - wt_.front() < motion_options_.window_s)) CloseWindow();
+  const double w = motion_options_.window_s;
+  if (!wt_.empty() && !(chunk.time_s[k] - wt_.front() < w)) CloseWindow();
   if (wt_.empty()) window_first_ = q;
-  wt_.push_back(t);
-  for (std::size_t m = 0; m < nm_; ++m) wx_[m].push_back(chunk.motion[m][k]);
+  const double t0 = wt_.empty() ? chunk.time_s[k] : wt_.front();
+  const std::size_t span_stop = std::min(n, spans_[span_].end_row - next_row_);
+  std::size_t e = k;
+  while (e < span_stop && chunk.time_s[e] - t0 < w) ++e;
+  if (e == k) e = k + 1;  // the window's first row (its own time is 0 s after it)
+  auto append = [&](std::vector<double>& to, std::span<const double> from) {
+    to.insert(to.end(), from.begin() + static_cast<std::ptrdiff_t>(k),
+              from.begin() + static_cast<std::ptrdiff_t>(e));
+  };
+  append(wt_, chunk.time_s);
+  for (std::size_t m = 0; m < nm_; ++m) append(wx_[m], chunk.motion[m]);
   if (reduce) {
-    rtemp_.push_back(chunk.temp_c[k]);
-    rdtdt_.push_back(chunk.dtdt_c_per_s[k]);
-    for (std::size_t c = 0; c < nf_; ++c) rx_[c].push_back(chunk.channels[c][k]);
+    append(rtemp_, chunk.temp_c);
+    append(rdtdt_, chunk.dtdt_c_per_s);
+    for (std::size_t c = 0; c < nf_; ++c) append(rx_[c], chunk.channels[c]);
   }
-  if (q + 1 == spans_[span_].end_row) CloseWindow();
+  if (next_row_ + e == spans_[span_].end_row) CloseWindow();
+  return e;
 }
 
 void MotionReductionStream::CloseWindow() {
   const std::size_t n = wt_.size();
+  const bool stored = store_ != nullptr && pass_ > 0;  // the first pass's deviations, read back
+  for (std::size_t m = 0; m < nm_ && stored; ++m) {
+    dev_[m].resize(n);
+    store_->ReadNext(dev_[m]);
+  }
   ParallelFor(nm_, DefaultThreads(), [&](std::size_t m) {
     std::vector<float>& dev = dev_[m];
-    dev.resize(n);
-    detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
-    if (pass_ == 0)
-      for (float d : dev) ++hist_[m][Bits(d) >> 16];
-    else if (pass_ == 1)
+    if (!stored) {
+      dev.resize(n);
+      detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
+    }
+    if (pass_ == 0) {
+      for (float d : dev) {
+        const std::uint32_t key = Bits(d) >> kLowBits;
+        std::vector<std::uint32_t>& page = pages_[m][key >> kPageBits];
+        if (page.empty()) page.assign(std::size_t{1} << kPageBits, 0);
+        ++page[key & ((1u << kPageBits) - 1)];
+      }
+    } else if (pass_ == 1) {
       for (float d : dev)
-        if ((Bits(d) >> 16) == high_[m]) ++hist_[m][Bits(d) & 0xffffu];
+        if ((Bits(d) >> kLowBits) == high_[m]) ++low_[m][Bits(d) & kLowMask];
+    }
   });
+  for (std::size_t m = 0; m < nm_ && store_ != nullptr && pass_ == 0; ++m) store_->Append(dev_[m]);
   if (ReductionPass()) {
     std::vector<std::uint8_t> flags(n, 0);
     for (std::size_t m = 0; m < nm_; ++m) {
-      if (std::isnan(threshold_[m])) continue;
-      for (std::size_t i = 0; i < n; ++i)
-        if (dev_[m][i] > threshold_[m]) {
+      // Pass 2 flags beyond the interval and leaves open what lies in it; pass 3 is exact.
+      const bool exact = pass_ == 2;
+      const float hi = exact ? threshold_[m] : threshold_hi_[m];
+      const float lo = exact ? threshold_[m] : threshold_lo_[m];
+      if (std::isnan(hi)) continue;
+      for (std::size_t i = 0; i < n; ++i) {
+        const float d = dev_[m][i];
+        if (d > hi) {
           ++summary_.flagged_per_channel[m];
           flags[i] = 1;
+        } else if (d > lo) {
+          ++undecided_;
         }
+      }
     }
     Forward(flags);
   }
@@ -282,27 +352,44 @@ void MotionReductionStream::EndPass() {
   if (pass_ >= passes_ || next_row_ != rows_)
     throw std::invalid_argument("MotionReductionStream: a pass ended before its last row");
   const std::uint64_t k = summary_.rows_checked / 2;  // SpanMedian's rank
-  if (passes_ == 3 && pass_ == 0) {
+  const double ts = motion_options_.threshold_sigma;
+  if (passes_ > 1 && pass_ == 0) {
     for (std::size_t m = 0; m < nm_; ++m) {
-      const auto [bin, below] = BinOfRank(hist_[m], k);
+      const auto [bin, below] = BinOfRank(pages_[m], k);
       high_[m] = bin;
       below_[m] = below;
-      std::fill(hist_[m].begin(), hist_[m].end(), 0);
+      // Any median in the bin gives a threshold in [lo, hi] (Threshold is monotone). The bin
+      // holding 0 may mean no flagging at all: pass 2 flags nothing there (NaN), and only the
+      // exact median tells whether a third pass must.
+      const bool zero_bin = bin == 0;
+      threshold_lo_[m] = zero_bin ? kNaNf : Threshold(FromBits(bin << kLowBits), ts);
+      threshold_hi_[m] = zero_bin ? kNaNf : Threshold(FromBits((bin << kLowBits) | kLowMask), ts);
     }
-  } else if (passes_ == 3 && pass_ == 1) {
+    pages_.clear();
+    pages_.shrink_to_fit();
+  } else if (pass_ == 1) {
+    bool open = undecided_ > 0;
     for (std::size_t m = 0; m < nm_; ++m) {
-      const std::uint32_t low = BinOfRank(hist_[m], k - below_[m]).first;
-      const double sigma = kMadToSigma * static_cast<double>(FromBits((high_[m] << 16) | low));
-      summary_.robust_sigma[m] = sigma;
-      if (sigma > 0)  // a noiseless channel cannot tell motion from signal
-        threshold_[m] = static_cast<float>(motion_options_.threshold_sigma * sigma);
+      const std::uint32_t low = BinOfRank(low_[m], k - below_[m]).first;
+      const float median = FromBits((high_[m] << kLowBits) | low);
+      summary_.robust_sigma[m] = kMadToSigma * static_cast<double>(median);
+      // a noiseless channel cannot tell motion from signal: NaN, no flagging
+      threshold_[m] = Threshold(median, ts);
+      // a bin holding 0 flagged nothing in pass 2: exact when the median is 0
+      if (high_[m] == 0 && !std::isnan(threshold_[m])) open = true;
     }
-    hist_.clear();
-    hist_.shrink_to_fit();
+    low_.clear();
+    if (open) {  // a third pass, with the exact thresholds
+      passes_ = 3;
+      reducer_.reset();
+      summary_.rows_rejected = 0;
+      summary_.flagged_per_channel.assign(nm_, 0);
+    }
   }
   ++pass_;
   next_row_ = 0;
   span_ = 0;
+  if (store_ != nullptr) store_->Rewind();
   if (pass_ == passes_ - 1 && !reducer_)
     reducer_ =
         std::make_unique<Reducer>(spans_, nf_, reduction_, first_segment_id_, first_block_id_);

@@ -5,18 +5,23 @@
 /// the rows): the same decisions, the same observations, bit for bit.
 ///
 /// RejectMotion's robust sigma of a channel is the median of its deviations over every checked
-/// row, so no row can be flagged before the last row was seen. Its exact value comes from two
-/// passes of histograms of the deviations' float bit patterns (non-negative floats order like
-/// their bits): pass 1 counts the upper 16 bits and picks the bin of the median, pass 2 counts the
-/// lower 16 bits of the deviations in that bin: the median's bits, the same float SpanMedian
-/// selects. Pass 3 computes the deviations again (the same floats: the same window code,
-/// motion_window.h), flags the rows beyond threshold_sigma robust sigmas, and reduces the kept
-/// rows as ReduceRows does (the same sums in the same order). Without motion rejection (disabled,
-/// no motion channel, no checked row) one pass reduces.
+/// row, so no row can be flagged before the last row was seen. Its exact value comes from
+/// histograms of the deviations' float bit patterns (non-negative floats order like their bits):
+/// pass 1 counts the upper 22 bits (a page of 2^13 bins per exponent, made when a deviation first
+/// falls in it: a few dozen pages for a real channel, the few in use within L2) and picks the bin
+/// of the median. That bin bounds the median to 2^-13 of itself, so the threshold
+/// (threshold_sigma robust sigmas) to an interval as narrow. Pass 2 computes the deviations again
+/// (the same floats: the same window code, motion_window.h), counts the lower 10 bits of those in
+/// the median's bin (the median's bits, the
+/// same float SpanMedian selects), flags the rows beyond the interval, keeps those below it, and
+/// reduces as ReduceRows does (the same sums in the same order). Only when a row's deviation fell
+/// inside the interval (or the median's bin is that of 0) is its decision open until the end of
+/// pass 2: then a third pass flags with the exact threshold and reduces again. Without motion
+/// rejection (disabled, no motion channel, no checked row) one pass reduces.
 ///
 /// Memory: one motion window (MotionOptions::window_s) of rows of the motion channels and of the
-/// reduction's inputs, one reduction window of the fitted channels, 1 MiB of histograms per motion
-/// channel, and the observations; not the rows of the log.
+/// reduction's inputs, one reduction window of the fitted channels, 32 KiB per histogram page
+/// (pass 1), and the observations; not the rows of the log.
 
 #include <cstddef>
 #include <cstdint>
@@ -41,21 +46,34 @@ struct FitRowsChunk {
   std::size_t first_row = 0;
 };
 
+/// Where the first pass of a MotionReductionStream keeps the deviations for the later ones (the
+/// caller's storage: a file, memory), which then read them back instead of computing the
+/// windows' medians again: the same floats. They are appended window after window, channel after
+/// channel, and read back in that order once per later pass, Rewind() before each.
+class DeviationStore {
+ public:
+  virtual ~DeviationStore() = default;
+  virtual void Append(std::span<const float> deviations) = 0;
+  virtual void ReadNext(std::span<float> deviations) = 0;
+  virtual void Rewind() = 0;
+};
+
 class MotionReductionStream {
  public:
   /// A log of `rows` rows; `spans` (sorted, disjoint, inside the rows), the options and the ids
-  /// the observations continue from as for RejectMotion and ReduceRows. Throws
-  /// std::invalid_argument for invalid options or spans.
+  /// the observations continue from as for RejectMotion and ReduceRows; `store`, when given,
+  /// keeps the first pass's deviations for the later passes (it must outlive the stream).
+  /// Throws std::invalid_argument for invalid options or spans.
   MotionReductionStream(std::size_t rows, std::vector<RowSpan> spans, std::size_t motion_channels,
                         std::size_t fit_channels, const MotionOptions& motion,
-                        const ReductionOptions& reduction, int first_segment_id,
-                        int first_block_id);
+                        const ReductionOptions& reduction, int first_segment_id, int first_block_id,
+                        DeviationStore* store = nullptr);
   ~MotionReductionStream();
   MotionReductionStream(const MotionReductionStream&) = delete;
   MotionReductionStream& operator=(const MotionReductionStream&) = delete;
 
-  /// The passes over the rows needed (3 with motion rejection, else 1) and the pass under way
-  /// (0-based; == passes() when done).
+  /// The passes over the rows needed (2 with motion rejection, 3 when pass 2 left a decision
+  /// open: known at its end; else 1) and the pass under way (0-based; == passes() when done).
   int passes() const { return passes_; }
   int pass() const { return pass_; }
   /// True when the pass under way reads temp_c, dtdt_c_per_s and channels (the last).
@@ -75,7 +93,9 @@ class MotionReductionStream {
  private:
   class Reducer;
   struct Scratch;  // per motion channel: the window code's buffers
-  void AddMotionRow(const FitRowsChunk& chunk, std::size_t k);
+  // Rows k.. of the chunk up to the end of the run they begin (rows outside the spans, or rows
+  // of one motion window); returns the row after it.
+  std::size_t AddMotionRun(const FitRowsChunk& chunk, std::size_t k);
   void CloseWindow();
   void Forward(const std::vector<std::uint8_t>& flags);
 
@@ -94,12 +114,18 @@ class MotionReductionStream {
   std::vector<std::vector<double>> wx_;
   std::vector<double> rtemp_, rdtdt_;
   std::vector<std::vector<double>> rx_;
-  std::vector<std::vector<float>> dev_;           // per channel: the window's deviations
-  std::vector<std::vector<std::uint64_t>> hist_;  // per channel: the pass's 2^16 bins
-  std::vector<std::uint32_t> high_;               // per channel: the median's upper 16 bits
-  std::vector<std::uint64_t> below_;              // per channel: the rows below that bin
-  std::vector<float> threshold_;                  // per channel (flag pass); NaN: no flagging
+  std::vector<std::vector<float>> dev_;  // per channel: the window's deviations
+  // Per channel: pass 1's pages of 2^13 bins of the upper 22 bits (empty: no deviation there).
+  std::vector<std::vector<std::vector<std::uint32_t>>> pages_;
+  std::vector<std::vector<std::uint64_t>> low_;  // per channel: pass 2's 1024 bins, lower 10 bits
+  std::vector<std::uint32_t> high_;              // per channel: the median's upper 22 bits
+  std::vector<std::uint64_t> below_;             // per channel: the rows below that bin
+  // Per channel, the flag thresholds: pass 2's interval [lo, hi] (NaN: the median's bin is that
+  // of 0, nothing flagged in pass 2), then the exact one (NaN: no flagging).
+  std::vector<float> threshold_lo_, threshold_hi_, threshold_;
+  std::size_t undecided_ = 0;  // pass 2: rows whose decision the interval left open
   std::unique_ptr<Scratch> scratch_;
+  DeviationStore* store_ = nullptr;
   std::unique_ptr<Reducer> reducer_;  // made for the reduction pass
 };
 

@@ -1,0 +1,190 @@
+#include "chamber/log_spill.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <fmt/core.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <future>
+#include <stdexcept>
+#include <utility>
+
+namespace thermocal::chamber {
+namespace {
+
+constexpr std::size_t kBytesPerValue = sizeof(double);
+
+// An unnamed file in `dir` for reading and writing: O_TMPFILE, else mkstemp and unlink.
+int OpenUnnamed(const std::string& dir, const std::string& what) {
+  int fd = ::open(dir.c_str(), O_TMPFILE | O_RDWR | O_CLOEXEC, 0600);
+  if (fd >= 0) return fd;
+  const int tmpfile_errno = errno;
+  std::string name = (std::filesystem::path(dir) / "thermocal-spill-XXXXXX").string();
+  fd = ::mkostemp(name.data(), O_CLOEXEC);
+  if (fd < 0) {
+    throw std::runtime_error(fmt::format(
+        "cannot create the spill of {} in {} ({}; O_TMPFILE: {}): set THERMOCAL_SPILL_DIR to a "
+        "writable directory",
+        what, dir, std::strerror(errno), std::strerror(tmpfile_errno)));
+  }
+  ::unlink(name.c_str());
+  return fd;
+}
+
+}  // namespace
+
+std::string SpillDirectory() {
+  if (const char* d = std::getenv("THERMOCAL_SPILL_DIR"); d != nullptr && *d != '\0') return d;
+  std::error_code ec;
+  const std::filesystem::path p = std::filesystem::temp_directory_path(ec);
+  return ec ? std::string("/tmp") : p.string();
+}
+
+SpillFile::SpillFile(std::string what) : dir_(SpillDirectory()), what_(std::move(what)) {
+  fd_ = OpenUnnamed(dir_, what_);
+}
+
+SpillFile::SpillFile(SpillFile&& other) noexcept { *this = std::move(other); }
+
+SpillFile& SpillFile::operator=(SpillFile&& other) noexcept {
+  if (this == &other) return *this;
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = std::exchange(other.fd_, -1);
+  dir_ = std::move(other.dir_);
+  what_ = std::move(other.what_);
+  size_ = std::exchange(other.size_, 0);
+  return *this;
+}
+
+SpillFile::~SpillFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void SpillFile::Append(const void* data, std::size_t bytes) {
+  if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
+  const char* p = static_cast<const char*>(data);
+  while (bytes > 0) {
+    const ssize_t n = ::pwrite(fd_, p, bytes, static_cast<off_t>(size_));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      throw std::runtime_error(fmt::format(
+          "cannot write the spill of {} in {} after {} MB ({}): set THERMOCAL_SPILL_DIR to a "
+          "directory with room",
+          what_, dir_, size_ >> 20, n < 0 ? std::strerror(errno) : "no progress"));
+    }
+    p += n;
+    bytes -= static_cast<std::size_t>(n);
+    size_ += static_cast<std::uint64_t>(n);
+  }
+}
+
+void SpillFile::ReadAt(std::uint64_t offset, void* data, std::size_t bytes) const {
+  if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
+  char* p = static_cast<char*>(data);
+  while (bytes > 0) {
+    const ssize_t n = ::pread(fd_, p, bytes, static_cast<off_t>(offset));
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      throw std::runtime_error(fmt::format("cannot read back the spill of {} in {} ({})", what_,
+                                           dir_, n < 0 ? std::strerror(errno) : "it is shorter"));
+    }
+    p += n;
+    bytes -= static_cast<std::size_t>(n);
+    offset += static_cast<std::uint64_t>(n);
+  }
+}
+
+/// The parse's consumer: writes each chunk's columns to the spill, column after column (as
+/// parsed: no copy), then hands the chunk on.
+class SpilledLog::Writer : public RowConsumer {
+ public:
+  Writer(SpilledLog* spill, RowConsumer* next) : spill_(spill), next_(next) {}
+
+  void Rows(ChamberLog& chunk, std::size_t first_row) override {
+    SpilledLog& s = *spill_;
+    if (s.chunks_.empty())
+      for (int c = 0; c < kNumColumns; ++c) s.has_[c] = !chunk.columns[c].empty();
+    const Chunk k{s.file_.size(), first_row, chunk.rows()};
+    if (!s.chunks_.empty() && first_row != s.chunks_.back().first_row + s.chunks_.back().rows)
+      throw std::logic_error("SpilledLog: chunks out of order");
+    for (int c = 0; c < kNumColumns; ++c) {
+      if (chunk.columns[c].size() != (s.has_[c] ? k.rows : 0))
+        throw std::logic_error("SpilledLog: a chunk's columns differ in length or presence");
+      if (s.has_[c]) s.file_.Append(chunk.columns[c].data(), k.rows * kBytesPerValue);
+    }
+    if (k.rows > 0) s.chunks_.push_back(k);
+    if (next_) next_->Rows(chunk, first_row);
+  }
+
+ private:
+  SpilledLog* spill_;
+  RowConsumer* next_;
+};
+
+SpilledLog::SpilledLog(const std::string& path) : file_("the rows of " + path) {}
+
+SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
+                            RowConsumer* first_pass) {
+  SpilledLog s(path);
+  Writer writer(&s, first_pass);
+  s.log_ = StreamLog(path, options, writer);
+  // Replay's pieces: consecutive chunks of kStreamChunkRows rows or more together.
+  for (std::size_t i = 0, rows = 0; i < s.chunks_.size(); ++i) {
+    rows += s.chunks_[i].rows;
+    if (rows >= kStreamChunkRows || i + 1 == s.chunks_.size()) {
+      s.pieces_.push_back(i + 1);
+      rows = 0;
+    }
+  }
+  return s;
+}
+
+void SpilledLog::ReadPiece(std::size_t piece, ChamberLog* rows) const {
+  const std::size_t begin = piece == 0 ? 0 : pieces_[piece - 1], end = pieces_[piece];
+  const std::size_t n =
+      chunks_[end - 1].first_row + chunks_[end - 1].rows - chunks_[begin].first_row;
+  int column = 0;  // the column's index among those present: its place in each chunk
+  for (int c = 0; c < kNumColumns; ++c) {
+    std::vector<double>& col = rows->columns[c];
+    if (!has_[c]) {
+      col.clear();
+      continue;
+    }
+    col.resize(n);
+    double* to = col.data();
+    for (std::size_t i = begin; i < end; ++i) {
+      const Chunk& k = chunks_[i];
+      file_.ReadAt(k.offset + static_cast<std::uint64_t>(column) * k.rows * kBytesPerValue, to,
+                   k.rows * kBytesPerValue);
+      to += k.rows;
+    }
+    ++column;
+  }
+}
+
+void SpilledLog::Replay(RowConsumer& consumer) const {
+  // Piece i + 1 is read on a second thread while the consumer has piece i.
+  std::array<ChamberLog, 2> buffers;
+  std::future<void> next;
+  if (!pieces_.empty()) ReadPiece(0, &buffers[0]);
+  for (std::size_t i = 0; i < pieces_.size(); ++i) {
+    ChamberLog& piece = buffers[i % 2];
+    if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
+    if (i + 1 < pieces_.size())
+      next = std::async(std::launch::async,
+                        [this, &buffers, i] { ReadPiece(i + 1, &buffers[(i + 1) % 2]); });
+    try {
+      consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
+    } catch (...) {
+      if (next.valid()) next.wait();  // the read ahead writes into buffers: let it end first
+      throw;
+    }
+  }
+}
+
+}  // namespace thermocal::chamber
