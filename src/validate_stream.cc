@@ -17,6 +17,7 @@
 #include "fit_pipeline.h"
 #include "fit_stream.h"
 #include "log_passes.h"
+#include "thermal_models/parallel.h"
 #include "validate_plot.h"
 #include "validator.h"
 
@@ -88,6 +89,7 @@ struct StreamedChannel {
   PlotSeriesBuilder plot;
   SoakAllanStream allan;
   std::size_t open_soak = StreamedSource::kNoSoak;  // the soak segment of the last row
+  std::vector<double> raw_block;                    // the current block's centred raw signal
 };
 
 /// The model channels the survey's log has, in the model's order, and their sources.
@@ -133,23 +135,32 @@ class ValidatePass {
     rows_clamped_ += r.rows_clamped;
     const std::vector<double>& t = block.time();
     for (auto& [source, s] : sources_) s.Label(first_row, block.rows());
-    bool first = true;
+    // The channels side by side (each touches only its own accumulators: the same results on
+    // any number of threads); their inputs looked up first, on this thread.
+    struct Work {
+      StreamedChannel* c;
+      const StreamedSource* src;
+      const std::vector<double>*temp, *corrected, *raw;
+    };
+    std::vector<Work> work;
     for (Column ch : compensated_) {
       const ChannelModel* cm = model_.Find(ch);
       if (!cm) continue;
-      StreamedChannel& c = channels_.at(ch);
-      StreamedSource& src = sources_.at(cm->temperature_source);
-      const std::vector<double>& temp = inputs.Smoothed(cm->temperature_source).temp_c;
-      if (first) Range(temp);
-      first = false;
-      const std::vector<double>& corrected = r.corrected[ch];
-      raw_.resize(block.rows());
-      for (std::size_t i = 0; i < raw_.size(); ++i) raw_[i] = block[ch][i] - c.centre;
-      c.compensated.Add(corrected, temp, src.branch, t);
-      c.raw.Add(raw_, temp, src.branch, t);
-      c.plot.Add(t, temp, raw_, corrected, src.branch);
-      Soaks(src, t, corrected, &c);
+      work.push_back({&channels_.at(ch), &sources_.at(cm->temperature_source),
+                      &inputs.Smoothed(cm->temperature_source).temp_c, &r.corrected[ch],
+                      &block[ch]});
     }
+    if (!work.empty()) Range(*work.front().temp);
+    models::ParallelFor(work.size(), 0, [&](std::size_t k) {
+      const Work& w = work[k];
+      StreamedChannel& c = *w.c;
+      c.raw_block.resize(t.size());
+      for (std::size_t i = 0; i < t.size(); ++i) c.raw_block[i] = (*w.raw)[i] - c.centre;
+      c.compensated.Add(*w.corrected, *w.temp, w.src->branch, t);
+      c.raw.Add(c.raw_block, *w.temp, w.src->branch, t);
+      c.plot.Add(t, *w.temp, c.raw_block, *w.corrected, w.src->branch);
+      Soaks(*w.src, t, *w.corrected, &c);
+    });
   }
 
   /// The log's summary and the channels' results.
@@ -220,7 +231,6 @@ class ValidatePass {
   std::size_t rows_clamped_ = 0;
   double temp_min_ = 0.0, temp_max_ = 0.0;
   bool any_temp_ = false;
-  std::vector<double> raw_;  // the current block's centred raw signal of one channel
 };
 
 }  // namespace
