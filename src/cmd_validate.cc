@@ -102,7 +102,10 @@ bool AddStreamed(const std::string& path, const chamber::ReadOptions& read, LogR
                  const GlobalOptions& global, const Progress& progress, Validator* validator) {
   if (!StreamsFile(mode, path)) {
     if (mode == LogRead::kStreamed)
-      progress.Step("not streamed: {} is not a regular text file; reading it whole", path);
+      progress.Step(
+          "not streamed: {} is not a regular text file (a pipe or a flight-controller log); "
+          "reading it whole",
+          path);
     return false;
   }
   try {

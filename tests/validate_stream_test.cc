@@ -2,7 +2,7 @@
 // against the log read whole (Validator::AddLog):
 // - the bundled 1 Hz sample: its 1 s block means are its rows, so the segments are the same and
 //   report.json is the same document, every number to the bit, for chunks of any size (the CLI's
-//   --read streamed and --read whole too);
+//   --read streamed and --read whole too, with two logs: the repeatability);
 // - a simulated 50 Hz run with a 90 s gap and gyro spikes: the segments come from 1 s block means,
 //   so each boundary may move by up to a block (50 rows); the same verdicts against a spec, the
 //   same bins, and the metrics within the tolerances stated at ExpectCloseMetrics; with the noise
@@ -84,12 +84,14 @@ TEST(ValidateStream, SampleGivesTheWholeLogReportBitForBit) {
 
 TEST(ValidateStreamCli, SampleStreamedWritesTheWholeReadsReport) {
   const TempDir dir("validate-stream-cli");
-  const std::string model = dir / "model.json";
+  const std::string model = dir / "model.json", copy = dir / "again.csv";
   ASSERT_EQ(testing::RunThermocal("fit " + kSample + " -o " + model, dir).exit_code, 0);
+  std::filesystem::copy_file(kSample, copy);
+  // Two logs (each streamed, then the repeatability over them as the whole read's).
   for (const std::string mode : {"streamed", "whole"}) {
     const testing::RunResult r =
-        testing::RunThermocal("validate " + model + " " + kSample + " --no-html --read " + mode +
-                                  " --report " + (dir / mode),
+        testing::RunThermocal("validate " + model + " " + kSample + " " + copy +
+                                  " --no-html --read " + mode + " --report " + (dir / mode),
                               dir);
     ASSERT_EQ(r.exit_code, 0) << r.err;
   }
@@ -100,6 +102,7 @@ TEST(ValidateStreamCli, SampleStreamedWritesTheWholeReadsReport) {
     return j;
   };
   EXPECT_EQ(load("streamed"), load("whole"));
+  EXPECT_EQ(load("whole").at("provenance").at("logs").size(), 2u);
   EXPECT_EQ(
       testing::RunThermocal(
           "validate " + model + " " + kSample + " --read sometimes --report " + (dir / "x"), dir)
