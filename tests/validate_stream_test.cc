@@ -18,7 +18,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <string>
+#include <tuple>
+#include <utility>
+#include <vector>
 
 #include "chamber/reader.h"
 #include "cli_test_util.h"
@@ -30,6 +34,7 @@
 #include "report_json.h"
 #include "simulated_run_util.h"
 #include "spec.h"
+#include "validate_plot.h"
 #include "validator.h"
 
 namespace thermocal::cli {
@@ -222,6 +227,50 @@ TEST(ValidateStreamCli, ABadLineFarIntoTheFileExitsTwoWithNoReport) {
       "validate " + model + " " + bad + " --read whole --report " + (dir / "report"), dir);
   EXPECT_EQ(w.exit_code, 2);
   EXPECT_EQ(s.err.substr(s.err.find("error:")), w.err.substr(w.err.find("error:")));
+}
+
+// The plot series built from rows in pieces (a streamed log) are those of the rows in one piece
+// (the whole path), for the same x ranges: every drawn point, column and block mean.
+TEST(ValidateStream, PlotSeriesInPiecesEqualOnePiece) {
+  const std::size_t n = 20011;
+  std::vector<double> t(n), temp(n), raw(n), comp(n);
+  std::vector<models::Branch> branch(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    t[i] = 0.01 * static_cast<double>(i);
+    temp[i] = 20 + 30 * std::sin(1e-4 * static_cast<double>(i));
+    raw[i] = std::cos(0.37 * static_cast<double>(i)) + 1e-3 * temp[i];
+    comp[i] = std::sin(0.61 * static_cast<double>(i));
+    constexpr models::Branch kBranches[] = {models::Branch::kHeating, models::Branch::kCooling,
+                                            models::Branch::kSoak};
+    branch[i] = kBranches[i / 3000 % 3];
+  }
+  PlotRanges r;
+  std::tie(r.time_lo_s, r.time_hi_s) = FiniteRange(t);
+  std::tie(r.temp_lo_c, r.temp_hi_c) = FiniteRange(temp);
+  const ValidateOptions o;
+  PlotSeriesBuilder one(r, n, o), pieces(r, n, o);
+  one.Add(t, temp, raw, comp, branch);
+  for (std::size_t b = 0, len = 7; b < n; b += len, len = len * 5 % 1733 + 1) {
+    const std::size_t k = std::min(n, b + len) - b;
+    pieces.Add(std::span(t).subspan(b, k), std::span(temp).subspan(b, k),
+               std::span(raw).subspan(b, k), std::span(comp).subspan(b, k),
+               std::span(branch).subspan(b, k));
+  }
+  const PlotSeries a = one.Finish(), p = pieces.Finish();
+  EXPECT_EQ(p.block_time_s, a.block_time_s);
+  EXPECT_EQ(p.block_temp_c, a.block_temp_c);
+  EXPECT_EQ(p.block_compensated, a.block_compensated);
+  const std::size_t block = (n + o.plot_blocks - 1) / o.plot_blocks;  // rows per block mean
+  EXPECT_EQ(a.block_time_s.size(), (n + block - 1) / block);
+  for (std::size_t slot = 0; slot < 3; ++slot)
+    for (const auto& [x, y] : {std::pair{&a.raw_vs_temp, &p.raw_vs_temp},
+                               {&a.compensated_vs_temp, &p.compensated_vs_temp},
+                               {&a.compensated_vs_time, &p.compensated_vs_time}}) {
+      EXPECT_FALSE((*x)[slot].x.empty());
+      EXPECT_EQ((*y)[slot].x, (*x)[slot].x);
+      EXPECT_EQ((*y)[slot].y, (*x)[slot].y);
+      EXPECT_EQ((*y)[slot].column, (*x)[slot].column);
+    }
 }
 
 TEST(ValidateStream, ATriadModelNeedsTheWholeLog) {
