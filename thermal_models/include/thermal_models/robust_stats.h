@@ -18,6 +18,8 @@
 #include <cstddef>
 #include <limits>
 #include <span>
+#include <unordered_map>
+#include <utility>
 #include <vector>
 
 namespace thermocal::models {
@@ -67,5 +69,79 @@ inline double QnSigma(std::span<const double> v) {
   const double c = n <= 9 ? kSmall[n - 2] : (n % 2 ? x / (x + 1.4) : x / (x + 3.8));
   return 2.2219 * c * d[k - 1];
 }
+
+/// A deterministic, bounded sample of a stream of values for a median or MAD taken after the
+/// stream (validate of a log longer than memory): every value while at most `cap` have come; when
+/// the sample is full, every other kept value is dropped and the stride doubles, so it holds the
+/// values at stream indices 0, s, 2s, ... (s a power of 2), between cap / 2 and cap of them, spread
+/// evenly over the stream. With no more than `cap` values it is the stream itself, in order (a
+/// median of it is then the stream's, exactly); beyond, the median of the thinned sample (of n'
+/// >= cap / 2 of the n values) differs from the stream's by its sampling error, about
+/// 1.25 sigma sqrt(1/n' - 1/n) for Gaussian values (1.17 sqrt(1/n' - 1/n) relative for a MAD
+/// sigma).
+class StridedSample {
+ public:
+  explicit StridedSample(std::size_t cap = std::numeric_limits<std::size_t>::max())
+      : cap_(std::max<std::size_t>(cap, 2)) {}
+  void Add(double x) {
+    if ((seen_++ & (stride_ - 1)) != 0) return;  // stride_ is a power of 2
+    if (values_.size() == cap_) {
+      std::size_t k = 0;
+      for (std::size_t i = 0; i < values_.size(); i += 2) values_[k++] = values_[i];
+      values_.resize(k);
+      stride_ *= 2;
+      if (((seen_ - 1) & (stride_ - 1)) != 0) return;
+    }
+    values_.push_back(x);
+  }
+  std::size_t seen() const { return seen_; }      ///< values added
+  std::size_t stride() const { return stride_; }  ///< 1 while the sample is the stream
+  /// The kept values, in stream order (a median may reorder them).
+  std::vector<double>& values() { return values_; }
+
+ private:
+  std::size_t cap_, seen_ = 0, stride_ = 1;
+  std::vector<double> values_;
+};
+
+/// The median (MedianInPlace's element n/2 in order) of a stream of values that mostly repeat,
+/// such as the time steps of a clocked log, exactly, from the counts of its distinct values
+/// (about 32 bytes per distinct value: a clocked log has tens to thousands; chamber's reader
+/// lists its median step the same way).
+class CountedMedian {
+ public:
+  CountedMedian() = default;
+  CountedMedian(const CountedMedian&) = delete;  // holds a pointer into counts_
+  CountedMedian& operator=(const CountedMedian&) = delete;
+  void Add(double x) {
+    ++n_;
+    if (last_ && x == last_value_) {
+      ++*last_;
+      return;
+    }
+    last_ = &counts_[x];  // references to elements survive rehashing
+    ++*last_;
+    last_value_ = x;
+  }
+  std::size_t count() const { return n_; }
+  /// NaN when empty.
+  double Median() const {
+    if (n_ == 0) return std::numeric_limits<double>::quiet_NaN();
+    std::vector<std::pair<double, std::size_t>> sorted(counts_.begin(), counts_.end());
+    std::sort(sorted.begin(), sorted.end());
+    std::size_t below = 0;
+    for (const auto& [value, count] : sorted) {
+      if (n_ / 2 < below + count) return value;
+      below += count;
+    }
+    return sorted.back().first;
+  }
+
+ private:
+  std::unordered_map<double, std::size_t> counts_;
+  std::size_t n_ = 0;
+  std::size_t* last_ = nullptr;
+  double last_value_ = 0.0;
+};
 
 }  // namespace thermocal::models
