@@ -91,8 +91,10 @@ class SpilledLog {
   class Writer;
 
   explicit SpilledLog(const std::string& path);
-  // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows.
-  void ReadPiece(std::size_t piece, ChamberLog* rows) const;
+  // Piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ): *rows's columns sized to its
+  // rows, then filled from the spill.
+  void SizePiece(std::size_t piece, ChamberLog* rows) const;
+  void FillPiece(std::size_t piece, ChamberLog* rows) const;
 
   SpillFile file_;
   ChamberLog log_;
