@@ -298,9 +298,9 @@ TEST(FitStream, MemoryDoesNotGrowWithTheRows) {
   EXPECT_EQ(r.logs.at(0).rows, kLong);
   EXPECT_EQ(r.model.channels.size(), 4u);
   const std::size_t extra_columns = (kLong - kShort) * 6 * sizeof(double);
-  // Measured 7-11 MB since the spill (its two replay pieces of 65536 rows and the read-ahead
-  // thread, the motion window): bounded, not the columns' 86 MB (the 72 h 1 kHz log of 10.4 GB
-  // of columns peaks at about 110 MB in all: docs/performance.md "Streaming").
+  // Measured 7-11 MB since the spill (4.3 MB before it; the source of the difference not
+  // isolated): bounded all the same, not the columns' 86 MB (the 72 h 1 kHz log, 10.4 GB of
+  // columns, peaks at about 110 MB in all: docs/performance.md "Streaming").
   EXPECT_LT(growth, extra_columns / 6) << growth << " bytes of peak RSS growth";
   std::printf("peak RSS growth %.1f MB for %.1f MB of extra columns\n", growth / 1e6,
               extra_columns / 1e6);
