@@ -1,18 +1,19 @@
 #pragma once
 /// \file compensate_stream.h
-/// \brief `thermocal compensate` of a whole log, or of a regular file in two streamed passes
-/// that write the corrected rows as they are read (issue 14): the same CSV, byte for byte, and the
-/// same summary.
+/// \brief `thermocal compensate` of a whole log, or of a regular file parsed once and replayed,
+/// the corrected rows written as they are replayed (issue 14): the same CSV, byte for byte, and
+/// the same summary.
 ///
-/// The streamed path (CompensateFileStreamed): pass 1 (log_passes.h SurveyLog) keeps only the
-/// report (the gaps: the smoothing windows stop at them), the columns and the metadata; pass 2
+/// The streamed path (CompensateFileStreamed): the parse (log_passes.h SurveyLog) keeps only the
+/// report (the gaps: the smoothing windows stop at them), the columns and the metadata, and spills
+/// the rows (chamber/log_spill.h); the replay
 /// hands each chunk of rows to the smoothing of every temperature source the model uses
 /// (chamber::SmoothDerivativeStream: the values of chamber::SmoothDerivative, bit for bit) and,
 /// for the channels with a structure lag, to models::StructureLagFilter; the rows whose inputs
 /// are complete are compensated by Compensate (compensate.h, the same per-row code, the inputs
 /// handed in through LogModelInputs::Provide) and written (chamber::CanonicalCsvWriter) to the
-/// temporary of a chamber::OutputFile, renamed onto the target only when the read succeeded and
-/// the file kept its SHA-256 and rows. Memory: about one smoothing window of rows
+/// temporary of a chamber::OutputFile, renamed onto the target only when the read and the replay
+/// succeeded. Memory: about one smoothing window of rows
 /// (model.json derivative_window_s) and a chunk, whatever the length of the log.
 ///
 /// Models with a stage on the lag-predicted temperature (temperature_source "lag": the prediction
@@ -119,7 +120,7 @@ bool CanStreamCompensation(const ModelFile& model);
 CompensateSummary CompensateWholeLog(const ModelFile& model, const chamber::ChamberLog& log,
                                      const CompensateOptions& options, const std::string& out_path);
 
-/// The same for the regular file `path` read in two streamed passes (see the file comment);
+/// The same for the regular file `path` parsed once and replayed (see the file comment);
 /// `model` must CanStreamCompensation and `options` have no lag temperature. `read_log`, when
 /// given, receives the log without rows (metadata, report) for the read notes. Throws
 /// chamber::InputError as ReadLog and CompensateWholeLog (nothing is written then), and

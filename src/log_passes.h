@@ -20,10 +20,10 @@
 
 namespace thermocal::cli {
 
-/// How `fit` and `check` read a log (--read): streamed passes with memory independent of its rows
-/// (one parse, the later passes replay its spill), or whole (every column in memory, about 1.1
-/// bytes per byte of CSV; the reference, and what a log under kStreamFromBytes gets: the positions
-/// and segments from every row, not from block means), or auto.
+/// How `fit`, `check` and `validate` read a log (--read): streamed passes with memory independent
+/// of its rows (one parse, the later passes replay its spill), or whole (every column in memory,
+/// about 1.1 bytes per byte of CSV; the reference, and what a log under kStreamFromBytes gets: the
+/// positions and segments from every row, not from block means), or auto.
 enum class LogRead { kAuto, kStreamed, kWhole };
 
 std::string_view ToString(LogRead r);
