@@ -7,9 +7,11 @@
 #include <fmt/core.h>
 #include <stdlib.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "chamber/log_spill.h"
 #include "chamber/reader.h"
@@ -36,10 +38,12 @@ class Collect : public RowConsumer {
     for (int c = 0; c < kNumColumns; ++c)
       log.columns[c].insert(log.columns[c].end(), chunk.columns[c].begin(), chunk.columns[c].end());
     ++chunks;
+    sizes.push_back(chunk.rows());
   }
   bool replay = true;
   ChamberLog log;
   std::size_t chunks = 0;
+  std::vector<std::size_t> sizes;  // rows per chunk
 };
 
 /// `n` rows at 100 Hz, 4 columns, values whose doubles use every mantissa bit, a gap, a comment.
@@ -79,9 +83,14 @@ TEST_F(Spill, FirstPassAndEveryReplayAreReadLogsRows) {
   for (int replay = 0; replay < 2; ++replay) {
     Collect again;
     spill.Replay(again);
-    // The parse's chunks (64 KiB ranges: ~1000 rows) gathered into pieces of 65536 rows or more.
-    EXPECT_EQ(again.chunks, (whole.rows() + kStreamChunkRows - 1) / kStreamChunkRows)
-        << first.chunks;
+    // The parse's chunks (64 KiB ranges: ~1000 rows) gathered into pieces of kReplayPieceRows
+    // rows or more, each less than a chunk more (the last may be shorter).
+    const std::size_t largest = *std::max_element(first.sizes.begin(), first.sizes.end());
+    ASSERT_GE(again.sizes.size(), 2u);
+    for (std::size_t k = 0; k + 1 < again.sizes.size(); ++k) {
+      EXPECT_GE(again.sizes[k], kReplayPieceRows) << k;
+      EXPECT_LT(again.sizes[k], kReplayPieceRows + largest) << k;
+    }
     ExpectSameLog(With(again.log, spill.log()), whole, fmt::format("replay {}", replay));
   }
 }

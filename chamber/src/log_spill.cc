@@ -133,10 +133,10 @@ SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
   SpilledLog s(path);
   Writer writer(&s, first_pass);
   s.log_ = StreamLog(path, options, writer);
-  // Replay's pieces: consecutive chunks of kStreamChunkRows rows or more together.
+  // Replay's pieces: consecutive chunks of kReplayPieceRows rows or more together.
   for (std::size_t i = 0, rows = 0; i < s.chunks_.size(); ++i) {
     rows += s.chunks_[i].rows;
-    if (rows >= kStreamChunkRows || i + 1 == s.chunks_.size()) {
+    if (rows >= kReplayPieceRows || i + 1 == s.chunks_.size()) {
       s.pieces_.push_back(i + 1);
       rows = 0;
     }
@@ -144,24 +144,19 @@ SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
   return s;
 }
 
-void SpilledLog::SizePiece(std::size_t piece, ChamberLog* rows) const {
+void SpilledLog::ReadPiece(std::size_t piece, ChamberLog* rows) const {
   const std::size_t begin = piece == 0 ? 0 : pieces_[piece - 1], end = pieces_[piece];
   const std::size_t n =
       chunks_[end - 1].first_row + chunks_[end - 1].rows - chunks_[begin].first_row;
-  for (int c = 0; c < kNumColumns; ++c) {
-    if (has_[c])
-      rows->columns[c].resize(n);
-    else
-      rows->columns[c].clear();
-  }
-}
-
-void SpilledLog::FillPiece(std::size_t piece, ChamberLog* rows) const {
-  const std::size_t begin = piece == 0 ? 0 : pieces_[piece - 1], end = pieces_[piece];
   int column = 0;  // the column's index among those present: its place in each chunk
   for (int c = 0; c < kNumColumns; ++c) {
-    if (!has_[c]) continue;
-    double* to = rows->columns[c].data();
+    std::vector<double>& col = rows->columns[c];
+    if (!has_[c]) {
+      col.clear();
+      continue;
+    }
+    col.resize(n);
+    double* to = col.data();
     for (std::size_t i = begin; i < end; ++i) {
       const Chunk& k = chunks_[i];
       file_.ReadAt(k.offset + static_cast<std::uint64_t>(column) * k.rows * kBytesPerValue, to,
@@ -173,23 +168,16 @@ void SpilledLog::FillPiece(std::size_t piece, ChamberLog* rows) const {
 }
 
 void SpilledLog::Replay(RowConsumer& consumer) const {
-  // Piece i + 1 is read on a second thread while the consumer has piece i. Its buffers are sized
-  // here, on the calling thread (the memory stays in one malloc arena, reused piece after piece);
-  // the second thread only fills them.
+  // Piece i + 1 is read on a second thread while the consumer has piece i.
   std::array<ChamberLog, 2> buffers;
   std::future<void> next;
-  if (!pieces_.empty()) {
-    SizePiece(0, &buffers[0]);
-    FillPiece(0, &buffers[0]);
-  }
+  if (!pieces_.empty()) ReadPiece(0, &buffers[0]);
   for (std::size_t i = 0; i < pieces_.size(); ++i) {
     ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
-    if (i + 1 < pieces_.size()) {
-      ChamberLog* ahead = &buffers[(i + 1) % 2];
-      SizePiece(i + 1, ahead);
-      next = std::async(std::launch::async, [this, ahead, i] { FillPiece(i + 1, ahead); });
-    }
+    if (i + 1 < pieces_.size())
+      next = std::async(std::launch::async,
+                        [this, &buffers, i] { ReadPiece(i + 1, &buffers[(i + 1) % 2]); });
     try {
       consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
     } catch (...) {

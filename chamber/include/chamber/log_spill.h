@@ -10,9 +10,9 @@
 /// supported, a mkstemp file unlinked at once): the file has no name, so nothing is left behind
 /// whatever ends the process, and its blocks are freed when the SpilledLog goes. Each chunk of the
 /// parse is written as parsed, column after column; Replay hands the rows to a RowConsumer in
-/// pieces of consecutive chunks of kStreamChunkRows rows or more, read back with pread (the next
+/// pieces of consecutive chunks of kReplayPieceRows rows or more, read back with pread (the next
 /// piece on a second thread while the consumer has one): the same doubles, bit for bit, as the
-/// parse gave, and the memory of two pieces (about 10 MiB for 10 columns).
+/// parse gave, and the memory of two pieces (about 2.6 MiB for 10 columns).
 ///
 /// Why not parse again: parsing is about 90 % of a streamed pass's time (from_chars on every
 /// field); reading the doubles back costs a copy from the page cache. And every pass sees the
@@ -33,6 +33,10 @@
 #include "chamber/reader.h"
 
 namespace thermocal::chamber {
+
+/// Rows per piece of SpilledLog::Replay (at least; the parse's chunks gathered): few enough that
+/// two pieces (the one handed on, the one read ahead) stay small beside the consumers' windows.
+inline constexpr std::size_t kReplayPieceRows = std::size_t{1} << 14;
 
 /// Where spills go: $THERMOCAL_SPILL_DIR if set and not empty, else the system's temporary
 /// directory (std::filesystem::temp_directory_path: $TMPDIR, else /tmp).
@@ -78,7 +82,7 @@ class SpilledLog {
   /// Bytes of the spill.
   std::uint64_t bytes() const { return file_.size(); }
 
-  /// Hands every row, in order, to `consumer` in pieces of kStreamChunkRows rows or more (the
+  /// Hands every row, in order, to `consumer` in pieces of kReplayPieceRows rows or more (the
   /// last may be shorter): each holds the columns only (no metadata, no report: those are
   /// log()'s). Throws std::runtime_error when the spill cannot be read back.
   void Replay(RowConsumer& consumer) const;
@@ -91,10 +95,8 @@ class SpilledLog {
   class Writer;
 
   explicit SpilledLog(const std::string& path);
-  // Piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ): *rows's columns sized to its
-  // rows, then filled from the spill.
-  void SizePiece(std::size_t piece, ChamberLog* rows) const;
-  void FillPiece(std::size_t piece, ChamberLog* rows) const;
+  // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows.
+  void ReadPiece(std::size_t piece, ChamberLog* rows) const;
 
   SpillFile file_;
   ChamberLog log_;
