@@ -123,7 +123,7 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" validate "$tri/model.json" "$tri/heldout.csv" \
   --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
-step "14/14 a long high-rate log streamed: 2 h at 100 Hz, parsed once and replayed from a spill"
+step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted, checked and validated, parsed once and replayed from a spill"
 # --read streamed (the default from 256 MiB): the rows spilled to an unnamed temporary file
 # ($THERMOCAL_SPILL_DIR or $TMPDIR) and replayed; memory independent of the rows. The models of
 # the two reads agree (the segments on 1 s block means: docs/model-format.md "Fitting a long log").
@@ -138,6 +138,13 @@ for mode in streamed whole; do
   grep -E "^[a-z0-9_]+ \[|  model:" "$long/fit-$mode.txt" | paste - - | sed 's/^/  /'
 done
 "$tc" check --read streamed "$long/run-2h-100hz.csv" | grep -E "rows|sha256" | sed 's/^/  /'
+echo "validate --read streamed (report.json; exit 1 would be a failed verdict, not an error):"
+rc=0
+"$tc" -q validate "$long/model-streamed.json" "$long/run-2h-100hz.csv" --read streamed \
+  --no-html --spec "$root/data/specs/consumer-mems.json" --report "$long/report" \
+  > "$long/validate.txt" || rc=$?
+[ "$rc" -le 1 ] || exit "$rc"
+grep -E "^(metric|verdict|hysteresis_max |residual_rms)" "$long/validate.txt" | sed 's/^/  /'
 rm -f "$long/run-2h-100hz.csv"  # 32 MB
 
 echo
