@@ -223,9 +223,9 @@ TEST(CheckStream, MemoryDoesNotGrowWithTheRows) {
   THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   constexpr std::size_t kShort = 500'000, kLong = 2'000'000;
   const TempDir dir("check-stream-memory");
-  const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";
-  testing::WriteLongLog(short_log, kShort, 0.01, 2, 1e-4);
-  testing::WriteLongLog(long_log, kLong, 0.01, 2, 1e-4);
+  const testing::ShortAndLongLogs logs =
+      testing::WriteShortAndLongLogs(dir.path().string(), kShort, kLong);
+  const std::string &short_log = logs.short_log, &long_log = logs.long_log;
   if (HasFatalFailure()) return;
   EXPECT_EQ(SummariseFileStreamed(short_log, {}, {}).rows, kShort);
   const std::size_t before = PeakRss();

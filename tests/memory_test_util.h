@@ -77,4 +77,18 @@ inline void WriteLongLog(const std::string& path, std::size_t rows, double dt_s,
   ASSERT_EQ(std::fclose(f), 0);
 }
 
+/// The two logs of a test of memory against the rows: `short.csv` of `short_rows` rows and
+/// `long.csv` of `long_rows` rows in `dir`, as WriteLongLog at 100 Hz (time with 2 decimals, the
+/// case rising 1e-4 degC per row). Fails the test on a write error (check HasFatalFailure).
+struct ShortAndLongLogs {
+  std::string short_log, long_log;
+};
+inline ShortAndLongLogs WriteShortAndLongLogs(const std::string& dir, std::size_t short_rows,
+                                              std::size_t long_rows) {
+  ShortAndLongLogs logs{dir + "/short.csv", dir + "/long.csv"};
+  WriteLongLog(logs.short_log, short_rows, 0.01, 2, 1e-4);
+  if (!::testing::Test::HasFatalFailure()) WriteLongLog(logs.long_log, long_rows, 0.01, 2, 1e-4);
+  return logs;
+}
+
 }  // namespace thermocal::testing

@@ -289,9 +289,9 @@ TEST(ValidateStream, MemoryDoesNotGrowWithTheRows) {
   THERMOCAL_SKIP_PEAK_RSS_UNDER_ASAN();
   constexpr std::size_t kShort = 500'000, kLong = 2'000'000;
   const TempDir dir("validate-stream-memory");
-  const std::string short_log = dir / "short.csv", long_log = dir / "long.csv";
-  testing::WriteLongLog(short_log, kShort, 0.01, 2, 1e-4);
-  testing::WriteLongLog(long_log, kLong, 0.01, 2, 1e-4);
+  const testing::ShortAndLongLogs logs =
+      testing::WriteShortAndLongLogs(dir.path().string(), kShort, kLong);
+  const std::string &short_log = logs.short_log, &long_log = logs.long_log;
   if (HasFatalFailure()) return;
   FitPipelineOptions fo;
   fo.auto_model_window = true;
