@@ -1,14 +1,17 @@
 #!/usr/bin/env bash
 # Issue 14's streamed commands on one long log: `thermocal lag` of a regular file (streamed: the
 # block means built as the log is read; docs/lag-format.md "Memory") beside the same command on
-# the same bytes through a pipe (`cat LOG | thermocal lag /dev/stdin`: read whole, as before), each
-# run by GNU time: wall time, CPU (user + sys) and peak RSS (of the thermocal process; `cat` is
-# a few MB), then the median wall time of RUNS runs (default 3). With MODEL set (a model.json),
-# also `thermocal compensate` of the regular file (streamed: two reads, the rows written as they
-# are read; compensate_stream.h) beside the same through a pipe (read whole). The fit pair:
-# `thermocal fit --read streamed` of the regular file (one parse, the spill replayed: fit_stream.h)
-# beside `--read whole` of the same file (the parallel parse, every column in memory) and the same
-# bytes through a pipe (read whole, the serial parse). STEPS "check": `thermocal check --json`
+# the same bytes through a pipe (`cat LOG | thermocal lag /dev/stdin`: copied to a temporary file,
+# then streamed as the file: docs/log-format.md "Pipes"), each run by GNU time: wall time, CPU
+# (user + sys) and peak RSS (of the thermocal process; `cat` is a few MB), then the median wall
+# time of RUNS runs (default 3). With MODEL set (a model.json), also `thermocal compensate` of the
+# regular file (streamed: two reads, the rows written as they are read; compensate_stream.h)
+# beside the same through a pipe (copied, then streamed) and through a pipe to standard output
+# (read whole; the three CSVs compared). The fit runs: `thermocal fit --read streamed` of the
+# regular file (one parse, the spill replayed: fit_stream.h), `--read whole` of the same file (the
+# parallel parse, every column in memory), the same bytes through a pipe under the default
+# `--read auto` (copied, then streamed from 256 MiB) and under `--read whole` (read once, the
+# serial parse, no copy). STEPS "check": `thermocal check --json`
 # streamed and whole. STEPS "parse": the parse floor measured the same way, reader_bench's streamed
 # parse with the SHA-256 (threads:2, no columns kept; THERMOCAL_BENCH_LOG=LOG). A benchmark, not a
 # test: it asserts nothing about the times.
@@ -57,10 +60,12 @@ if [[ "$steps" == *parse* ]] && [ ! -x "$bench" ]; then
   exit 2
 fi
 [[ "$steps" == *parse* ]] && labels+=("parse floor")
-[[ "$steps" == *lag* ]] && labels+=("lag streamed" "lag whole (pipe)")
-[[ "$steps" == *fit* ]] && labels+=("fit streamed" "fit whole (file)" "fit whole (pipe)")
+[[ "$steps" == *lag* ]] && labels+=("lag streamed" "lag streamed (pipe)")
+[[ "$steps" == *fit* ]] &&
+  labels+=("fit streamed" "fit whole (file)" "fit auto (pipe)" "fit whole (pipe)")
 [[ "$steps" == *check* ]] && labels+=("check streamed" "check whole (file)")
-[[ "$steps" == *compensate* ]] && labels+=("compensate streamed" "compensate whole (pipe)")
+[[ "$steps" == *compensate* ]] &&
+  labels+=("compensate streamed" "compensate streamed (pipe)" "compensate whole (pipe)")
 for ((i = 1; i <= runs; i++)); do
   if [[ "$steps" == *parse* ]]; then
     # 3 iterations in one process: the wall time recorded is the benchmark's own per-iteration
@@ -73,14 +78,16 @@ for ((i = 1; i <= runs; i++)); do
   if [[ "$steps" == *lag* ]]; then
     run "lag streamed" "$bin" -q lag "$log" --drive case --out "$work/lag-streamed.json"
     # GNU time's peak RSS of the shell is the largest of its children's: thermocal's.
-    run "lag whole (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' _ \
-      "$log" "$bin" "$work/lag-whole.json"
+    run "lag streamed (pipe)" bash -c 'cat "$1" | "$2" -q lag /dev/stdin --drive case --out "$3"' \
+      _ "$log" "$bin" "$work/lag-pipe.json"
   fi
   if [[ "$steps" == *fit* ]]; then
     run "fit streamed" "$bin" -q fit --read streamed "$log" --out "$work/fit-streamed.json"
     run "fit whole (file)" "$bin" -q fit --read whole "$log" --out "$work/fit-file.json"
-    run "fit whole (pipe)" bash -c 'cat "$1" | "$2" -q fit /dev/stdin --out "$3"' _ "$log" "$bin" \
-      "$work/fit-whole.json"
+    run "fit auto (pipe)" bash -c 'cat "$1" | "$2" -q fit /dev/stdin --out "$3"' _ "$log" "$bin" \
+      "$work/fit-pipe.json"
+    run "fit whole (pipe)" bash -c 'cat "$1" | "$2" -q fit --read whole /dev/stdin --out "$3"' _ \
+      "$log" "$bin" "$work/fit-whole.json"
   fi
   if [[ "$steps" == *check* ]]; then
     run "check streamed" "$bin" -q check --json --read streamed "$log"
@@ -88,14 +95,19 @@ for ((i = 1; i <= runs; i++)); do
   fi
   if [[ "$steps" == *compensate* ]]; then
     run "compensate streamed" "$bin" -q compensate "$model" "$log" --out "$work/c-streamed.csv"
-    run "compensate whole (pipe)" bash -c \
+    run "compensate streamed (pipe)" bash -c \
       'cat "$1" | "$2" -q compensate "$3" /dev/stdin --out "$4"' _ "$log" "$bin" "$model" \
+      "$work/c-pipe.csv"
+    run "compensate whole (pipe)" bash -c \
+      'cat "$1" | "$2" -q compensate "$3" /dev/stdin --out - > "$4"' _ "$log" "$bin" "$model" \
       "$work/c-whole.csv"
-    cmp -s "$work/c-streamed.csv" "$work/c-whole.csv" || {
-      echo "bench-stream: the streamed and whole compensated CSVs differ" >&2
-      exit 2
-    }
-    rm -f "$work/c-streamed.csv" "$work/c-whole.csv"
+    for c in c-pipe c-whole; do
+      cmp -s "$work/c-streamed.csv" "$work/$c.csv" || {
+        echo "bench-stream: the streamed compensated CSV and $c.csv differ" >&2
+        exit 2
+      }
+    done
+    rm -f "$work/c-streamed.csv" "$work/c-pipe.csv" "$work/c-whole.csv"
   fi
 done
 echo "median wall of $runs runs:"

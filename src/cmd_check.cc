@@ -152,21 +152,25 @@ void PrintText(const CheckSummary& log) {
   if (!r.sha256.empty()) fmt::print("  sha256:          {}\n", r.sha256);
 }
 
-// The summary of one log: streamed when --read and the file allow it (StreamsFile), else (or
-// when its gaps cannot be listed from a streamed read) read whole.
+// The summary of one log: streamed when --read and the file (or the copy of a stream: LogInput)
+// allow it (StreamsFile), else (or when its gaps cannot be listed from a streamed read) read
+// whole.
 CheckSummary Summarise(const std::string& path, const CheckArgs& args,
                        const chamber::ReadOptions& options, const GlobalOptions& global) {
-  if (StreamsFile(args.read_mode, path)) {
+  const LogInput in(path, args.read_mode, options, [&](const std::string& s) {
+    if (!global.quiet) fmt::print(stderr, "[thermocal] {}\n", s);
+  });
+  if (StreamsFile(args.read_mode, in.path())) {
     try {
       chamber::ChamberLog read_log;
-      CheckSummary s = SummariseFileStreamed(path, options, args.positions, &read_log);
+      CheckSummary s = SummariseFileStreamed(in.path(), in.read(), args.positions, &read_log);
       PrintReadNotes(read_log, global);
       return s;
     } catch (const chamber::UnlistedGapsError& e) {
       if (!global.quiet) fmt::print(stderr, "[thermocal] {}; reading the log whole\n", e.what());
     }
   }
-  return SummariseLog(LoadLog(path, options, global), args.positions);
+  return SummariseLog(LoadLog(in.path(), in.read(), global), args.positions);
 }
 
 int RunCheck(const CheckArgs& args, const GlobalOptions& global) {
@@ -223,7 +227,8 @@ void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       "means: "
       "identical at 1 Hz or slower, their sigma and noise those of the means), whole "
       "(every column in memory: ~1.1 bytes per byte of CSV), auto (streamed from 256 MiB; "
-      "the default). Pipes and flight-controller logs are read whole",
+      "the default). A pipe is copied to a temporary file first (unless whole) and read as a "
+      "file of its size; flight-controller logs are read whole",
       EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   AddPositionOptions(sub, &args->positions);

@@ -2,8 +2,9 @@
 // fitted channel replaced by raw - offset(T, dT/dt); temperatures outside the calibrated range are
 // clamped (never extrapolated) and those rows marked in the extra column temp_clamped (1/0).
 // A regular file is read in two streamed passes and written as it is read (bounded memory:
-// compensate_stream.h); pipes, models on the lag-predicted temperature and outputs that are not
-// regular files take the whole log. Exit 0 ok, 2 on error (bad model file, unreadable log,
+// compensate_stream.h), and so is a pipe, copied to a temporary file first (log_passes.h
+// LogInput); models on the lag-predicted temperature and outputs that are not regular files take
+// the whole log. Exit 0 ok, 2 on error (bad model file, unreadable log,
 // missing temperature column); nothing is written on error.
 #include <fmt/core.h>
 
@@ -23,6 +24,7 @@
 #include "compensate_stream.h"
 #include "lag_io.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "model_io.h"
 #include "progress.h"
 
@@ -55,21 +57,23 @@ void PrintSummary(FILE* summary, const CompensateArgs& a, const ModelFile& model
   fmt::print(summary, "corrected log written to {}\n", a.out);
 }
 
-/// Streamed (compensate_stream.h) when the log is a regular file, the model has no stage on the
-/// lag-predicted temperature and the output is a file renamed into place (a pipe or standard
-/// output would receive rows before the read is known to succeed).
-bool StreamsCompensation(const CompensateArgs& a, const ModelFile& model) {
+/// Whether the log can be compensated as it is read (compensate_stream.h): the model has no stage
+/// on the lag-predicted temperature and the output is a file renamed into place (a pipe or
+/// standard output would receive rows before the read is known to succeed). It then is when the
+/// log is a regular file, or a stream copied into one (LogInput).
+bool CanStream(const CompensateArgs& a, const ModelFile& model) {
   std::error_code ec;
   const bool out_file =
       !chamber::IsStandardOutput(a.out) &&
       (std::filesystem::is_regular_file(a.out, ec) || !std::filesystem::exists(a.out, ec));
-  return CanStreamCompensation(model) && out_file && std::filesystem::is_regular_file(a.log, ec);
+  return CanStreamCompensation(model) && out_file;
 }
 
-CompensateSummary CompensateWhole(const CompensateArgs& a, const ModelFile& model,
-                                  const GlobalOptions& global, const Progress& progress) {
+CompensateSummary CompensateWhole(const CompensateArgs& a, const LogInput& in,
+                                  const ModelFile& model, const GlobalOptions& global,
+                                  const Progress& progress) {
   progress.Step("reading {}", a.log);
-  const chamber::ChamberLog log = LoadLog(a.log, a.read, global);
+  const chamber::ChamberLog log = LoadLog(in.path(), in.read(), global);
   CompensateOptions o;
   o.apply_drift = a.apply_drift;
   o.lag_temperature_c = ModelLagTemperature(model, a.model, log);
@@ -88,19 +92,23 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
   progress.Step("reading model {}", a.model);
   const ModelFile model = ReadModelFile(a.model);
   std::optional<CompensateSummary> r;
-  if (StreamsCompensation(a, model)) {
+  const bool stream = CanStream(a, model);
+  const LogInput in(a.log, stream ? LogRead::kStreamed : LogRead::kWhole, MakeReadOptions(a.read),
+                    [&](const std::string& s) { progress.Step("{}", s); });
+  std::error_code ec;
+  if (stream && std::filesystem::is_regular_file(in.path(), ec)) {
     try {
       progress.Step("compensating {} into {} as it is read (two passes)", a.log, a.out);
       CompensateOptions o;
       o.apply_drift = a.apply_drift;
       chamber::ChamberLog read;
-      r = CompensateFileStreamed(model, a.log, MakeReadOptions(a.read), o, a.out, &read);
+      r = CompensateFileStreamed(model, in.path(), in.read(), o, a.out, &read);
       PrintReadNotes(read, global);
     } catch (const chamber::UnlistedGapsError& e) {
       progress.Step("{}; reading the log whole", e.what());
     }
   }
-  if (!r) r = CompensateWhole(a, model, global, progress);
+  if (!r) r = CompensateWhole(a, in, model, global, progress);
   PrintSummary(summary, a, model, *r);
   return kExitOk;
 }
@@ -113,8 +121,9 @@ void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable
       "compensate",
       "Apply model.json to a log: each fitted channel becomes raw - offset. A regular file is "
       "read twice and written as it is read (memory bounded by the smoothing window, not the "
-      "log); a pipe, a model on the lag-predicted temperature or an output that is not a "
-      "regular file (-, a FIFO, a device) take the log whole");
+      "log; a pipe is copied to a temporary file first); a model on the lag-predicted "
+      "temperature or an output that is not a regular file (-, a FIFO, a device) take the log "
+      "whole");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
   sub->add_option("LOG", args->log, "Chamber log to compensate")->required();
   sub->add_option("--out,-o", args->out,

@@ -231,40 +231,46 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Streamed (fit_stream.h) when the one log is a regular text file, nothing asked for needs the
-// whole log (the triad, the rate-table gyro scale, the lag-predicted temperature) and --read is
-// streamed, or auto and the file holds at least kStreamFromBytes; FitLogs may still find that
-// it needs the whole log (a turned unit): WholeLogNeeded.
-bool StreamsFit(const FitArgs& a, const FitPipelineOptions& o) {
-  const bool can =
-      a.logs.size() == 1 && !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
-      o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
-  return can && StreamsFile(a.read_mode, a.logs.front());
+// Whether the log can be streamed (fit_stream.h): one log, and nothing asked for needs the whole
+// log (the triad, the rate-table gyro scale, the lag-predicted temperature). It is then streamed
+// when it is a regular text file (a stream staged into one: LogInput) and --read is streamed, or
+// auto and the file holds at least kStreamFromBytes; FitLogs may still find that it needs the
+// whole log (a turned unit): WholeLogNeeded.
+bool CanStreamFit(const FitArgs& a, const FitPipelineOptions& o) {
+  return a.logs.size() == 1 && !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
+         o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
 }
 
-// Reads the logs with `read` and fits them: one regular file streamed when it can be (else, or
-// when it turns out it cannot, read whole).
+// Reads the logs with `read` and fits them: one log streamed when it can be (else, or when it
+// turns out it cannot, read whole: from the file, or from the copy of a stream).
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
-  if (a.read_mode == LogRead::kStreamed && !StreamsFit(a, o))
+  const auto say = [&](const std::string& s) { progress.Step("{}", s); };
+  if (a.read_mode == LogRead::kStreamed && !CanStreamFit(a, o))
     progress.Step(
-        "not streamed: only one regular text file is (without --temperature lag, "
-        "--orientation triad or --rate-table-dps); reading whole");
-  if (StreamsFit(a, o)) {
-    try {
-      progress.Step("fitting {} as it is read (streamed passes)", a.logs.front());
-      chamber::ChamberLog read_log;
-      FitPipelineResult r = FitFileStreamed(
-          a.logs.front(), read, o, CommandLine(a),
-          [&](const std::string& s) { progress.Step("{}", s); }, &read_log);
-      PrintReadNotes(read_log, global);
-      return r;
-    } catch (const chamber::UnlistedGapsError& e) {
-      progress.Step("{}; reading the log whole", e.what());
-    } catch (const WholeLogNeeded& e) {
-      progress.Step("not streamed: {}; reading the log whole", e.what());
+        "not streamed: only one log is (without --temperature lag, --orientation triad or "
+        "--rate-table-dps); reading whole");
+  if (CanStreamFit(a, o)) {
+    const LogInput in(a.logs.front(), a.read_mode, read, say);
+    if (StreamsFile(a.read_mode, in.path())) {
+      try {
+        progress.Step("fitting {} as it is read (streamed passes)", in.name());
+        chamber::ChamberLog read_log;
+        FitPipelineResult r =
+            FitFileStreamed(in.path(), in.read(), o, CommandLine(a), say, &read_log);
+        PrintReadNotes(read_log, global);
+        return r;
+      } catch (const chamber::UnlistedGapsError& e) {
+        progress.Step("{}; reading the log whole", e.what());
+      } catch (const WholeLogNeeded& e) {
+        progress.Step("not streamed: {}; reading the log whole", e.what());
+      }
     }
+    progress.Step("reading {}", in.name());
+    const chamber::ChamberLog log = LoadLog(in.path(), in.read(), global);
+    CheckLogsAgainstPrior({&log}, o);
+    return FitLogs({&log}, o, CommandLine(a), say);
   }
   const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
   std::vector<chamber::ChamberLog> logs;
@@ -602,7 +608,8 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                          "regular file of 256 MiB or more (or any with --read streamed) is read in "
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
-                         "log\"); smaller files, several logs, pipes, flight-controller logs, "
+                         "log\"; a pipe is first copied to a temporary file and then read as a "
+                         "file of its size); smaller files, several logs, flight-controller logs, "
                          "--temperature lag, --orientation triad, --rate-table-dps and a turned "
                          "unit are read whole");
   sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();

@@ -22,6 +22,7 @@
 #include "lag_io.h"
 #include "lag_log_rows.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "progress.h"
 #include "thermal_models/lag_fit.h"
 #include "thermal_models/lag_rows.h"
@@ -69,8 +70,8 @@ models::LagFitOptions FitOptions(const LagArgs& args) {
 
 /// The logs of the fit: whole (series), or streamed (rows: regular files, lag_log_rows.h: read
 /// once for the report, then once for the block means and once for the prediction at every row;
-/// nothing grows with the rows). Pipes, and a fit without decimation (it integrates every row),
-/// read the logs whole.
+/// nothing grows with the rows; a pipe copied to a temporary file first: LogInput). A fit without
+/// decimation (it integrates every row) reads the logs whole.
 struct LagInputs {
   bool stream = false;
   std::vector<chamber::ChamberLog> logs;  ///< whole, or (streamed) without rows
@@ -81,17 +82,17 @@ struct LagInputs {
 };
 
 /// The logs read whole or streamed, the drive chosen, the series or rows made.
-LagInputs ReadLogs(const LagArgs& args, const GlobalOptions& global, const Progress& progress,
-                   bool stream) {
+LagInputs ReadLogs(const LagArgs& args, const std::vector<LogInput>& inputs,
+                   const GlobalOptions& global, const Progress& progress, bool stream) {
   LagInputs in;
   in.stream = stream;
-  for (const std::string& path : args.logs) {
-    progress.Step("reading {}", path);
+  for (const LogInput& log : inputs) {
+    progress.Step("reading {}", log.name());
     if (in.stream) {
-      in.streamed.push_back(std::make_unique<LogLagRows>(path, MakeReadOptions(args.read)));
+      in.streamed.push_back(std::make_unique<LogLagRows>(log.path(), log.read()));
       in.logs.push_back(in.streamed.back()->log());
     } else {
-      in.logs.push_back(LoadLog(path, args.read, global));
+      in.logs.push_back(LoadLog(log.path(), log.read(), global));
     }
   }
   if (in.stream)  // once every log is read (a log that cannot stream reads them all again)
@@ -121,24 +122,29 @@ LagInputs ReadLogs(const LagArgs& args, const GlobalOptions& global, const Progr
   return in;
 }
 
-/// Streamed when every log is a regular file and the fit decimates; a log whose gaps a streamed
-/// read cannot list (chamber::UnlistedGapsError: its first rows are sampled much slower than its
-/// median) makes every log be read whole.
+/// Streamed when the fit decimates and every log is a regular file (a stream is copied into one
+/// first: LogInput); a log whose gaps a streamed read cannot list (chamber::UnlistedGapsError:
+/// its first rows are sampled much slower than its median) makes every log be read whole (a
+/// stream from its copy).
 LagInputs ReadLagInputs(const LagArgs& args, const GlobalOptions& global,
                         const Progress& progress) {
   bool stream = args.decimate_s > 0.0;
+  std::vector<LogInput> inputs;
+  const chamber::ReadOptions read = MakeReadOptions(args.read);
   for (const std::string& path : args.logs) {
+    inputs.emplace_back(path, stream ? LogRead::kStreamed : LogRead::kWhole, read,
+                        [&](const std::string& s) { progress.Step("{}", s); });
     std::error_code ec;
-    stream = stream && std::filesystem::is_regular_file(path, ec);
+    stream = stream && std::filesystem::is_regular_file(inputs.back().path(), ec);
   }
   if (stream) {
     try {
-      return ReadLogs(args, global, progress, true);
+      return ReadLogs(args, inputs, global, progress, true);
     } catch (const chamber::UnlistedGapsError& e) {
       progress.Step("{}; reading the logs whole", e.what());
     }
   }
-  return ReadLogs(args, global, progress, false);
+  return ReadLogs(args, inputs, global, progress, false);
 }
 
 int RunLag(const LagArgs& args, const GlobalOptions& global, const std::string& command_line) {

@@ -98,20 +98,17 @@ std::optional<Spec> ReadSpec(const ValidateArgs& a, const ModelFile& model, Repo
 // A log validated as it is read (validate_stream.h) when --read and the file allow it
 // (StreamsFile); false when it is to be read whole (also when it turns out that it needs the whole
 // log: WholeLogNeeded, or its gaps cannot be listed from a streamed read).
-bool AddStreamed(const std::string& path, const chamber::ReadOptions& read, LogRead mode,
-                 const GlobalOptions& global, const Progress& progress, Validator* validator) {
-  if (!StreamsFile(mode, path)) {
+bool AddStreamed(const LogInput& in, LogRead mode, const GlobalOptions& global,
+                 const Progress& progress, Validator* validator) {
+  if (!StreamsFile(mode, in.path())) {
     if (mode == LogRead::kStreamed)
-      progress.Step(
-          "not streamed: {} is not a regular text file (a pipe or a flight-controller log); "
-          "reading it whole",
-          path);
+      progress.Step("not streamed: {} is a flight-controller log; reading it whole", in.name());
     return false;
   }
   try {
-    progress.Step("validating {} as it is read (streamed passes)", path);
+    progress.Step("validating {} as it is read (streamed passes)", in.name());
     chamber::ChamberLog read_log;
-    validator->AddFile(path, read, &read_log);
+    validator->AddFile(in.path(), in.read(), &read_log);
     PrintReadNotes(read_log, global);
     return true;
   } catch (const chamber::UnlistedGapsError& e) {
@@ -128,9 +125,11 @@ ValidationResult ValidateLogs(const ValidateArgs& a, const GlobalOptions& global
   const chamber::ReadOptions read = MakeReadOptions(a.read);
   Validator validator(model, opt);
   for (const auto& path : a.logs) {
-    if (AddStreamed(path, read, a.read_mode, global, progress, &validator)) continue;
+    const LogInput in(path, a.read_mode, read,
+                      [&](const std::string& s) { progress.Step("{}", s); });
+    if (AddStreamed(in, a.read_mode, global, progress, &validator)) continue;
     progress.Step("reading {}", path);
-    const chamber::ChamberLog log = LoadLog(path, read, global);
+    const chamber::ChamberLog log = LoadLog(in.path(), in.read(), global);
     progress.Step("validating {} ({} rows)", path, log.rows());
     validator.AddLog(log);
   }
@@ -235,8 +234,9 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                 "spill, memory independent of its rows but for its longest soak piece; segments "
                 "from 1 s block means: identical at 1 Hz or slower, docs/report-format.md "
                 "\"Validating a long log\"), whole (every column in memory: ~1.1 bytes per byte "
-                "of CSV), auto (streamed from 256 MiB; the default). Read whole anyway: pipes, "
-                "flight-controller logs, a model with the accelerometer triad or a \"lag\" "
+                "of CSV), auto (streamed from 256 MiB; the default). A pipe is copied to a "
+                "temporary file first (unless whole) and read as a file of its size. Read whole "
+                "anyway: flight-controller logs, a model with the accelerometer triad or a \"lag\" "
                 "temperature source",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);

@@ -18,8 +18,8 @@
 ///
 /// Models with a stage on the lag-predicted temperature (temperature_source "lag": the prediction
 /// integrates the lag model over the whole log) are compensated whole (CanStreamCompensation),
-/// as are pipes and standard input, and logs whose gaps a streamed read cannot list
-/// (chamber::UnlistedGapsError).
+/// as are logs whose gaps a streamed read cannot list (chamber::UnlistedGapsError); a pipe is
+/// copied into a regular file first (log_passes.h LogInput).
 ///
 /// The summary's sigma (population standard deviation of each compensated channel before and
 /// after) is accumulated in one pass on both paths (SigmaSum: sums about the first value).

@@ -31,8 +31,8 @@
 ///
 /// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
 /// (positions in several orientations: the triad, --orientation dominant), --orientation triad,
-/// --rate-table-dps, the lag-predicted temperature; nor several logs, pipes or standard input
-/// (cmd_fit.cc decides).
+/// --rate-table-dps, the lag-predicted temperature; nor several logs (cmd_fit.cc decides; a pipe
+/// is copied into a regular file first: log_passes.h LogInput).
 
 #include <array>
 #include <cstddef>

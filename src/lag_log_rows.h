@@ -3,7 +3,7 @@
 // once (log_passes.h SurveyLog: its report, so the gaps and the break rows, the columns it has,
 // and its rows spilled: chamber/log_spill.h), and the spill is replayed each time the fit visits
 // its rows (models::LagRows: for the block means, then for the prediction at every row).
-// `thermocal lag` reads pipes whole.
+// `thermocal lag` copies a pipe into a regular file first (log_passes.h LogInput).
 #include <array>
 #include <cstddef>
 #include <string>

@@ -1,5 +1,9 @@
 #include "log_passes.h"
 
+#include <sys/stat.h>
+
+#include <fmt/core.h>
+
 #include <filesystem>
 #include <memory>
 #include <stdexcept>
@@ -50,6 +54,25 @@ bool StreamsFile(LogRead mode, const std::string& path) {
   if (mode == LogRead::kStreamed) return true;
   const std::uintmax_t size = std::filesystem::file_size(path, ec);
   return !ec && size >= kStreamFromBytes;
+}
+
+LogInput::LogInput(const std::string& path, LogRead mode, const chamber::ReadOptions& read,
+                   const std::function<void(const std::string&)>& progress)
+    : name_(path), path_(path), read_(read) {
+  struct stat st {};
+  if (mode == LogRead::kWhole || ::stat(path.c_str(), &st) != 0 || S_ISREG(st.st_mode) ||
+      S_ISDIR(st.st_mode))
+    return;  // the reader names what is wrong with a path it cannot open
+  if (progress)
+    progress(
+        fmt::format("copying {} (not a regular file) to a temporary file in {}, to read it "
+                    "in passes",
+                    path, chamber::SpillDirectory()));
+  staged_ = std::make_shared<const chamber::StagedStream>(path, [&](std::uint64_t bytes) {
+    if (progress) progress(fmt::format("{}: {} MiB copied", path, bytes >> 20));
+  });
+  path_ = staged_->path();
+  if (read_.name.empty()) read_.name = path;
 }
 
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options) {

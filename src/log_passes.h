@@ -4,10 +4,12 @@
 // and keeps no rows, only the report (the gaps, so the break rows), the columns present and the
 // first and last time; each later pass (ReplayLog) hands the spilled rows to a consumer: the
 // same doubles as the parse, from one parse, so every pass sees the rows the SHA-256 was taken
-// of. Pipes and flight-controller logs are read whole by their commands.
+// of. A stream is first copied into a temporary file (LogInput) and then read as a regular
+// file; flight-controller logs are read whole by their commands.
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -34,9 +36,39 @@ std::string_view ToString(LogRead r);
 inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{256} << 20;
 
 /// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it
-/// is a regular file and not a flight-controller log (pipes cannot be read again); for auto, when
+/// is a regular file and not a flight-controller log (a stream cannot be read again: LogInput
+/// copies it into a regular file first); for auto, when
 /// moreover it holds at least kStreamFromBytes.
 bool StreamsFile(LogRead mode, const std::string& path);
+
+/// A log named on the command line, as fit, check and validate open it. A regular file (or a
+/// flight-controller log) is read where it is. A stream (a pipe, a FIFO, standard input from a
+/// pipe), unless `mode` is whole, is first copied to its end into an unnamed temporary file in
+/// the spill directory (chamber::StagedStream), then read from there as a regular file of its
+/// size: --read auto decides by that size, the passes and the parallel parse are a file's, and a
+/// fallback to the whole read reads the copy (the stream cannot be read again). Under whole, a
+/// stream is read once, serially, as before. read() is the caller's options with
+/// ReadOptions::name set to the name given, so the report, the messages and the SHA-256 are the
+/// stream's.
+class LogInput {
+ public:
+  /// `progress` gets one line before a copy and one per 256 MiB copied. Throws
+  /// chamber::InputError (the stream cannot be read) and std::runtime_error (the copy cannot be
+  /// written: chamber::StagedStream).
+  LogInput(const std::string& path, LogRead mode, const chamber::ReadOptions& read,
+           const std::function<void(const std::string&)>& progress = {});
+  /// What to open (the copy of a staged stream).
+  const std::string& path() const { return path_; }
+  /// What it is called: the path given.
+  const std::string& name() const { return name_; }
+  const chamber::ReadOptions& read() const { return read_; }
+  bool staged() const { return staged_ != nullptr; }
+
+ private:
+  std::string name_, path_;
+  chamber::ReadOptions read_;
+  std::shared_ptr<const chamber::StagedStream> staged_;
+};
 
 struct LogSurvey {
   chamber::ChamberLog log;  ///< metadata and final report; no rows

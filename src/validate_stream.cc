@@ -244,9 +244,10 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
   if (options_.compensate.lag_temperature_c)
     throw WholeLogNeeded("a lag-predicted temperature was given");
   const FitFileRows rows(path, read);
-  if (rows.rows() < 2) throw InputError(path, "at least 2 rows are needed to validate");
+  if (rows.rows() < 2)
+    throw InputError(rows.log().report.path, "at least 2 rows are needed to validate");
   if (ChannelsInLog(model_, rows.survey()).empty())
-    throw InputError(path, "none of the model's fitted channels is in this log");
+    throw InputError(rows.log().report.path, "none of the model's fitted channels is in this log");
   CompensateOptions copt = options_.compensate;
   copt.sensor_channels_only = true;
   ValidatePass pass(model_, options_, rows);

@@ -37,4 +37,5 @@
 /// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
 /// a "lag" temperature source (its prediction integrates the lag model over every row), a model
 /// with the accelerometer triad (its static positions, triad and gyro checks work on the whole
-/// log); pipes, standard input and flight-controller logs (cmd_validate.cc decides).
+/// log); flight-controller logs (cmd_validate.cc decides; a pipe is copied into a regular file
+/// first: log_passes.h LogInput).

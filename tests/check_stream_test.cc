@@ -53,6 +53,33 @@ TEST(CheckStreamCli, SampleStreamedPrintsTheWholeReadsDocument) {
   EXPECT_EQ(bad.exit_code, 2);
 }
 
+// Standard input from a pipe: copied to a temporary file (LogInput), then streamed or read whole
+// as the file; the same document with the stream's name.
+TEST(CheckStreamCli, APipeIsCheckedAsTheFile) {
+  const TempDir dir("check-stream-pipe");
+  const testing::RunResult file =
+      testing::RunThermocal("check --json --read streamed " + kSample, dir);
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  for (const std::string mode : {"streamed", "whole", "auto"}) {
+    const std::string out = dir / (mode + ".json"), err = dir / (mode + ".err");
+    const int rc = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
+                                          " check --json --read " + mode + " /dev/stdin > " + out +
+                                          " 2> " + err);
+    ASSERT_EQ(rc, 0) << testing::Slurp(err);
+    nlohmann::json j = nlohmann::json::parse(testing::Slurp(out));
+    nlohmann::json f = nlohmann::json::parse(file.out);
+    ASSERT_EQ(j.at("logs").size(), 1u);
+    for (nlohmann::json* log : {&j["logs"][0], &j["logs"][0]["read_report"]}) {
+      EXPECT_EQ(log->at("path"), "/dev/stdin") << mode;
+      log->erase("path");
+    }
+    f["logs"][0].erase("path");
+    f["logs"][0]["read_report"].erase("path");
+    EXPECT_TRUE(j == f) << mode;
+    EXPECT_EQ(testing::Slurp(err).find("copying") == std::string::npos, mode == "whole") << mode;
+  }
+}
+
 // A log too short for positions on its 1 s means (4 s at 100 Hz: 4 block means, FindPositions
 // needs 2 x 3 rows) says so with both counts, not as if it had 4 rows.
 TEST(CheckStream, TooFewBlockMeansForPositionsSaysSo) {

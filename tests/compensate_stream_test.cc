@@ -205,8 +205,9 @@ TEST(CompensateStream, AFailingReadLeavesNoOutput) {
   }
 }
 
-// The CLI: a regular file is streamed (said on stderr), the same bytes through a pipe are read
-// whole; the CSVs are the same bytes and the summaries the same but for the log's name.
+// The CLI: a regular file is streamed (said on stderr), and so are the same bytes through a pipe
+// (copied to a temporary file first: LogInput); the CSVs are the same bytes and the summaries the
+// same but for the log's name. To standard output the pipe is read whole: the same bytes again.
 TEST(CompensateStreamCli, FileAndPipeGiveTheSameBytesAndSummary) {
   const TempDir dir("compensate-stream-cli");
   const std::string model = kSource + "/tests/golden/sample/model.json";
@@ -221,8 +222,15 @@ TEST(CompensateStreamCli, FileAndPipeGiveTheSameBytesAndSummary) {
   pipe.out = Slurp(dir / "pipe.out");
   pipe.err = Slurp(dir / "pipe.err");
   ASSERT_EQ(pipe.exit_code, 0) << pipe.err;
-  EXPECT_EQ(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
+  EXPECT_NE(pipe.err.find("copying /dev/stdin"), std::string::npos) << pipe.err;
+  EXPECT_NE(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
   EXPECT_TRUE(Slurp(dir / "file.csv") == Slurp(dir / "pipe.csv"));
+  const int rc = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
+                                        " compensate " + model + " /dev/stdin --out - > " +
+                                        (dir / "stdout.csv") + " 2> " + (dir / "stdout.err"));
+  ASSERT_EQ(rc, 0) << Slurp(dir / "stdout.err");
+  EXPECT_EQ(Slurp(dir / "stdout.err").find("copying"), std::string::npos);
+  EXPECT_TRUE(Slurp(dir / "file.csv") == Slurp(dir / "stdout.csv"));
   auto body = [](std::string out) {  // without the first line's log name and the last line
     out = out.substr(out.find(':'));
     return out.substr(0, out.find("corrected log written"));

@@ -169,27 +169,110 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
   EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
 }
 
-TEST(FitStreamCli, FileStreamedPipeWholeSameModel) {
+// A pipe is copied to a temporary file (LogInput) unless --read whole: streamed, read whole under
+// auto (the sample is under 256 MiB) or whole from the pipe; the same model as the file's every
+// way.
+TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   const TempDir dir("fit-stream-cli");
   const testing::RunResult file = testing::RunThermocal(
       "fit --read streamed " + kSample + " --out " + (dir / "file.json"), dir);
   ASSERT_EQ(file.exit_code, 0) << file.err;
   EXPECT_NE(file.err.find("as it is read"), std::string::npos) << file.err;
-  testing::RunResult pipe;
-  pipe.exit_code = testing::ShellExitCode(
-      "cat " + kSample + " | " + THERMOCAL_BINARY + " fit --read streamed /dev/stdin --out " +
-      (dir / "pipe.json") + " > " + (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
-  pipe.err = Slurp(dir / "pipe.err");
-  ASSERT_EQ(pipe.exit_code, 0) << pipe.err;
-  EXPECT_EQ(pipe.err.find("as it is read"), std::string::npos) << pipe.err;
+  EXPECT_EQ(file.err.find("copying"), std::string::npos) << file.err;
+  auto piped = [&](const std::string& read, const std::string& name) {
+    testing::RunResult r;
+    r.exit_code = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY + " fit " +
+                                         read + " /dev/stdin --out " + (dir / name) + " > " +
+                                         (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
+    r.err = Slurp(dir / "pipe.err");
+    return r;
+  };
   auto model = [&](const std::string& name) {
     nlohmann::json j = nlohmann::json::parse(Slurp(dir / name));
     j["provenance"].erase("created_utc");
     j["provenance"].erase("command_line");
-    for (auto& in : j["provenance"]["inputs"]) in.erase("path");
     return j;
   };
-  EXPECT_EQ(model("file.json"), model("pipe.json"));
+  nlohmann::json expected = model("file.json");
+  expected["provenance"]["inputs"][0]["path"] = "/dev/stdin";
+  const testing::RunResult streamed = piped("--read streamed", "streamed.json");
+  ASSERT_EQ(streamed.exit_code, 0) << streamed.err;
+  EXPECT_NE(streamed.err.find("copying /dev/stdin (not a regular file) to a temporary file"),
+            std::string::npos)
+      << streamed.err;
+  EXPECT_NE(streamed.err.find("fitting /dev/stdin as it is read"), std::string::npos)
+      << streamed.err;
+  EXPECT_EQ(model("streamed.json"), expected);
+  const testing::RunResult autor = piped("", "auto.json");
+  ASSERT_EQ(autor.exit_code, 0) << autor.err;
+  EXPECT_NE(autor.err.find("copying"), std::string::npos) << autor.err;
+  EXPECT_EQ(autor.err.find("as it is read"), std::string::npos) << autor.err;
+  const testing::RunResult whole = piped("--read whole", "whole.json");
+  ASSERT_EQ(whole.exit_code, 0) << whole.err;
+  EXPECT_EQ(whole.err.find("copying"), std::string::npos) << whole.err;
+  EXPECT_EQ(model("auto.json"), model("whole.json"));
+  EXPECT_EQ(model("auto.json")["channels"], expected["channels"]);  // a 1 Hz log: blocks are rows
+}
+
+// A streamed pipe that needs the whole log (a turned unit) is read whole from its copy (the pipe
+// cannot be read again): the file's outcome. A bad line far into a pipe is exit 2 naming the
+// stream, its line and column, and no model.
+TEST(FitStreamCli, APipeFallsBackToItsCopyAndItsErrorsNameIt) {
+  const TempDir dir("fit-stream-pipe-fallback");
+  chamber::ChamberLog log = chamber::ReadLog(kSample, {});
+  using chamber::Column;
+  std::vector<double>& ax = log.columns[static_cast<int>(Column::kAccelX)];
+  std::vector<double>& az = log.columns[static_cast<int>(Column::kAccelZ)];
+  for (std::size_t i = log.rows() / 2; i < log.rows(); ++i) std::swap(ax[i], az[i]);
+  const std::string turned = dir / "turned.csv";
+  chamber::WriteCanonicalCsvFile(turned, log, {});
+  const testing::RunResult file =
+      testing::RunThermocal("fit --read streamed " + turned + " --out " + (dir / "file.json"), dir);
+  testing::RunResult pipe;
+  pipe.exit_code = testing::ShellExitCode("cat " + turned + " | " + THERMOCAL_BINARY +
+                                          " fit --read streamed /dev/stdin --out " +
+                                          (dir / "pipe.json") + " 2> " + (dir / "pipe.err"));
+  pipe.err = Slurp(dir / "pipe.err");
+  EXPECT_NE(pipe.err.find("not streamed: the unit changes orientation"), std::string::npos)
+      << pipe.err;
+  EXPECT_NE(pipe.err.find("reading /dev/stdin"), std::string::npos) << pipe.err;
+  EXPECT_EQ(pipe.exit_code, file.exit_code) << pipe.err << "\n" << file.err;
+  if (file.exit_code == 0) {
+    auto channels = [&](const std::string& name) {
+      return nlohmann::json::parse(Slurp(dir / name)).at("channels");
+    };
+    EXPECT_EQ(channels("pipe.json"), channels("file.json"));
+  }
+
+  const std::string bad = dir / "bad.csv";
+  ASSERT_TRUE(testing::WriteWithBadLineFarIn(kSample, bad));
+  const testing::RunResult from_file =
+      testing::RunThermocal("fit --read streamed " + bad + " --out " + (dir / "m.json"), dir);
+  ASSERT_EQ(from_file.exit_code, 2);
+  const std::size_t at = from_file.err.find("bad.csv:");
+  ASSERT_NE(at, std::string::npos) << from_file.err;
+  const std::string where = from_file.err.substr(at + 8, from_file.err.find(' ', at) - at - 8);
+  testing::RunResult bad_pipe;
+  bad_pipe.exit_code = testing::ShellExitCode("cat " + bad + " | " + THERMOCAL_BINARY +
+                                              " fit --read streamed /dev/stdin --out " +
+                                              (dir / "m.json") + " 2> " + (dir / "bad.err"));
+  bad_pipe.err = Slurp(dir / "bad.err");
+  EXPECT_EQ(bad_pipe.exit_code, 2) << bad_pipe.err;
+  EXPECT_NE(bad_pipe.err.find("/dev/stdin:" + where), std::string::npos)
+      << bad_pipe.err << " (the file's: " << where << ")";
+  EXPECT_EQ(bad_pipe.err.find("/proc/self/fd"), std::string::npos) << bad_pipe.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "m.json"));
+
+  // A copy that cannot be made: exit 2 naming the stream, the directory and THERMOCAL_SPILL_DIR.
+  const std::string missing = dir / "no-such-dir";
+  const int rc = testing::ShellExitCode("cat " + kSample + " | THERMOCAL_SPILL_DIR='" + missing +
+                                        "' " + THERMOCAL_BINARY + " fit /dev/stdin --out " +
+                                        (dir / "m.json") + " 2> " + (dir / "nodir.err"));
+  const std::string nodir = Slurp(dir / "nodir.err");
+  EXPECT_EQ(rc, 2) << nodir;
+  EXPECT_NE(nodir.find("the copy of /dev/stdin in " + missing), std::string::npos) << nodir;
+  EXPECT_NE(nodir.find("THERMOCAL_SPILL_DIR"), std::string::npos) << nodir;
+  EXPECT_FALSE(std::filesystem::exists(dir / "m.json"));
 }
 
 // --read auto (the default) reads a file under 256 MiB whole, as --read whole does: the same model

@@ -185,7 +185,7 @@ TEST(LagStream, LagOfAFileIsTheLagOfTheSameBytesReadWhole) {
     const std::string bin = THERMOCAL_BINARY;
     ASSERT_EQ(
         testing::ShellExitCode(bin + " --quiet lag " + log + " --drive case --out " + streamed), 0);
-    // Through a pipe the log cannot be read again: lag reads it whole.
+    // Through a pipe: copied to a temporary file (LogInput), then streamed as the file.
     ASSERT_EQ(testing::ShellExitCode("cat " + log + " | " + bin +
                                      " --quiet lag /dev/stdin --drive case --out " + whole),
               0);
@@ -198,7 +198,7 @@ TEST(LagStream, LagOfAFileIsTheLagOfTheSameBytesReadWhole) {
 TEST(LagStream, ALogThatCannotStreamIsReadWhole) {
   // The first 200 rows of a 1 Hz log thinned to one in 10: 20 steps of 10 s, gaps (> 5 x the
   // 1 s median) that a streamed read cannot list (chamber::UnlistedGapsError): lag reads the
-  // log whole instead, and writes what it writes from a pipe.
+  // log whole instead (a pipe from its copy), and writes the same from a file and a pipe.
   testing::TempDir dir("lag-slow-start");
   const std::string full = dir / "full.csv", slow = dir / "slow.csv";
   chamber::WriteCanonicalCsvFile(full, Simulate("mixed-rates.json", 1.0, 10).log);

@@ -139,5 +139,59 @@ TEST_F(Spill, ADirectoryItCannotBeMadeInIsOneErrorNamingIt) {
   }
 }
 
+// A stream staged into a temporary file (StagedStream): the copy is a regular file holding the
+// stream's bytes, with no name in the spill directory; read under the stream's name it is the
+// file's log (rows, report, SHA-256) with that name, and its errors name the stream with their
+// line and column.
+TEST_F(Spill, AStagedStreamIsReadAsTheFileUnderTheStreamsName) {
+  const std::filesystem::path dir = dir_ / "spills";
+  std::filesystem::create_directory(dir);
+  ::setenv("THERMOCAL_SPILL_DIR", dir.c_str(), 1);
+  const std::string p = Write("log.csv", Log(40'000));
+  ReadOptions o;
+  o.range_bytes = 64 << 10;  // the copy is parsed in parallel ranges, as a file is
+  ChamberLog file = ReadLog(p, o);
+  const std::string fifo = (dir_ / "fifo").string();
+  std::vector<std::uint64_t> reports;
+  const ChamberLog staged = testing::ThroughFifo(p, fifo, [&](const std::string& f) {
+    const StagedStream copy(f, [&](std::uint64_t b) { reports.push_back(b); });
+    EXPECT_TRUE(std::filesystem::is_regular_file(copy.path())) << copy.path();
+    EXPECT_EQ(copy.bytes(), std::filesystem::file_size(p));
+    EXPECT_TRUE(std::filesystem::is_empty(dir)) << "the copy has a name";
+    ReadOptions named = o;
+    named.name = f;
+    return ReadLog(copy.path(), named);
+  });
+  EXPECT_TRUE(reports.empty());  // under 256 MiB: no progress line
+  EXPECT_EQ(staged.report.path, fifo);
+  EXPECT_EQ(staged.report.sha256, file.report.sha256);
+  file.report.path = fifo;
+  ExpectSameLog(staged, file, "staged");
+  std::filesystem::remove(fifo);
+
+  // A bad value far in: the error names the stream, its line and column.
+  std::string bad = Log(30'000);
+  const std::size_t at = bad.find("\n", bad.size() / 2) + 1;
+  bad.insert(at, "12.5,x,1,2,3\n");
+  const std::string q = Write("bad.csv", bad);
+  const std::size_t line =
+      static_cast<std::size_t>(std::count(bad.begin(), bad.begin() + at, '\n')) + 1;
+  testing::ThroughFifo(q, fifo, [&](const std::string& f) {
+    const StagedStream copy(f);
+    ReadOptions named;
+    named.name = f;
+    try {
+      ReadLog(copy.path(), named);
+      ADD_FAILURE() << "no error";
+    } catch (const InputError& e) {
+      EXPECT_EQ(e.file(), fifo);
+      EXPECT_EQ(e.line(), line);
+      EXPECT_EQ(e.column(), 6u);  // the second field
+    }
+    return ChamberLog{};
+  });
+  EXPECT_TRUE(std::filesystem::is_empty(dir));
+}
+
 }  // namespace
 }  // namespace thermocal::chamber

@@ -115,6 +115,37 @@ TEST(ValidateStreamCli, SampleStreamedWritesTheWholeReadsReport) {
       2);
 }
 
+// Standard input from a pipe, streamed (copied to a temporary file first: LogInput): the file's
+// report, with the stream's name.
+TEST(ValidateStreamCli, APipeIsValidatedAsTheFile) {
+  const TempDir dir("validate-stream-pipe");
+  const std::string model = dir / "model.json";
+  ASSERT_EQ(testing::RunThermocal("fit " + kSample + " -o " + model, dir).exit_code, 0);
+  const testing::RunResult file = testing::RunThermocal(
+      "validate " + model + " " + kSample + " --no-html --read streamed --report " + (dir / "file"),
+      dir);
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  const int rc = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY + " validate " +
+                                        model + " /dev/stdin --no-html --read streamed --report " +
+                                        (dir / "pipe") + " 2> " + (dir / "pipe.err"));
+  const std::string err = testing::Slurp(dir / "pipe.err");
+  ASSERT_EQ(rc, 0) << err;
+  EXPECT_NE(err.find("validating /dev/stdin as it is read"), std::string::npos) << err;
+  auto load = [&](const std::string& name) {
+    nlohmann::json j = nlohmann::json::parse(testing::Slurp((dir / name) + "/report.json"));
+    j.erase("created_utc");
+    j.erase("command_line");
+    return j;
+  };
+  nlohmann::json f = load("file");
+  const std::string dump = load("pipe").dump();
+  EXPECT_NE(dump.find("/dev/stdin"), std::string::npos);
+  std::string expected = f.dump();
+  for (std::size_t at = 0; (at = expected.find(kSample, at)) != std::string::npos;)
+    expected.replace(at, kSample.size(), "/dev/stdin");
+  EXPECT_EQ(dump, expected);
+}
+
 // The streamed metrics against the whole-log ones on the 50 Hz run. The boundaries of the 16
 // segments move by up to a block (50 rows, measured below) between branches; a bin's branch mean
 // then changes by at most (moved rows / branch rows in the bin) x the spread of the signal in the

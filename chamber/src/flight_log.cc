@@ -280,32 +280,34 @@ std::vector<ImuInfo> ListImus(const std::string& path) {
 }
 
 ChamberLog ReadFlightLog(const std::string& path, const ReadOptions& options) {
+  const std::string& name = options.name.empty() ? path : options.name;
   const binary::MappedFile file(path);
   std::future<std::string> sha;
   if (options.compute_hash)
     sha = std::async(std::launch::async, [&] { return Sha256Hex(file.bytes()); });
   const Source src =
-      detail::ReadFlightLogSource(path, file.bytes(), [&](const std::vector<ImuInfo>& imus) {
-        return std::vector<int>{Pick(path, imus, options.flight_log)};
+      detail::ReadFlightLogSource(name, file.bytes(), [&](const std::vector<ImuInfo>& imus) {
+        return std::vector<int>{Pick(name, imus, options.flight_log)};
       });
-  return MakeLog(path, src, src.data.front(), options, sha.valid() ? sha.get() : "");
+  return MakeLog(name, src, src.data.front(), options, sha.valid() ? sha.get() : "");
 }
 
 std::vector<ChamberLog> ReadEveryImu(const std::string& path, const ReadOptions& options) {
+  const std::string& name = options.name.empty() ? path : options.name;
   const binary::MappedFile file(path);
   std::future<std::string> sha;
   if (options.compute_hash)
     sha = std::async(std::launch::async, [&] { return Sha256Hex(file.bytes()); });
   const Source src =
-      detail::ReadFlightLogSource(path, file.bytes(), [&](const std::vector<ImuInfo>& imus) {
-        if (imus.empty()) Pick(path, imus, {});  // throws: no IMU
+      detail::ReadFlightLogSource(name, file.bytes(), [&](const std::vector<ImuInfo>& imus) {
+        if (imus.empty()) Pick(name, imus, {});  // throws: no IMU
         std::vector<int> all;
         for (const auto& m : imus) all.push_back(m.instance);
         return all;
       });
   const std::string hash = sha.valid() ? sha.get() : "";
   std::vector<ChamberLog> logs;
-  for (const ImuData& d : src.data) logs.push_back(MakeLog(path, src, d, options, hash));
+  for (const ImuData& d : src.data) logs.push_back(MakeLog(name, src, d, options, hash));
   return logs;
 }
 

@@ -56,18 +56,19 @@ struct ByteSource::Hash {
   EvpCtx ctx = NewSha256();
 };
 
-ByteSource::ByteSource(const std::string& path) : path_(path) {
+ByteSource::ByteSource(const std::string& path, const std::string& name)
+    : path_(name.empty() ? path : name) {
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd_ < 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
+  if (fd_ < 0) throw InputError(path_, std::string("cannot open: ") + std::strerror(errno));
   struct stat st {};
   if (::fstat(fd_, &st) != 0) {
     const int err = errno;
     ::close(fd_);
-    throw InputError(path, std::string("cannot stat: ") + std::strerror(err));
+    throw InputError(path_, std::string("cannot stat: ") + std::strerror(err));
   }
   if (S_ISDIR(st.st_mode)) {
     ::close(fd_);
-    throw InputError(path, "is a directory, not a log file");
+    throw InputError(path_, "is a directory, not a log file");
   }
   regular_ = S_ISREG(st.st_mode);
   if (regular_) {

@@ -28,8 +28,9 @@ namespace thermocal::chamber::detail {
 /// The bytes of a file, read in order (and, for regular files, also at any offset).
 class ByteSource {
  public:
-  /// Opens `path`; InputError when it cannot be opened or is a directory.
-  explicit ByteSource(const std::string& path);
+  /// Opens `path`; InputError (naming `name`, or `path` when empty) when it cannot be opened or
+  /// is a directory, and for a read error.
+  explicit ByteSource(const std::string& path, const std::string& name = {});
   /// A view of the bytes [begin, end) of the regular file `file` (which must outlive it): Read
   /// returns them in order (pread, so views can be read on several threads at once).
   ByteSource(const ByteSource& file, std::size_t begin, std::size_t end);

@@ -13,6 +13,9 @@
 #include <future>
 #include <stdexcept>
 #include <utility>
+#include <vector>
+
+#include "chamber/input_error.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -83,6 +86,41 @@ void SpillFile::Append(const void* data, std::size_t bytes) {
   }
 }
 
+std::string SpillFile::ReopenPath() const {
+  if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
+  return fmt::format("/proc/self/fd/{}", fd_);
+}
+
+StagedStream::StagedStream(const std::string& path,
+                           const std::function<void(std::uint64_t)>& progress)
+    : file_("the copy of " + path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  std::vector<char> buffer(std::size_t{1} << 20);
+  std::uint64_t next_report = std::uint64_t{256} << 20;
+  while (true) {
+    const ssize_t n = ::read(fd, buffer.data(), buffer.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) throw InputError(path, std::string("read error: ") + std::strerror(errno));
+    if (n == 0) break;
+    file_.Append(buffer.data(), static_cast<std::size_t>(n));
+    if (progress && file_.size() >= next_report) {
+      progress(file_.size());
+      next_report += std::uint64_t{256} << 20;
+    }
+  }
+  path_ = file_.ReopenPath();
+  if (::access(path_.c_str(), R_OK) != 0)
+    throw std::runtime_error(fmt::format(
+        "cannot open the copy of {} again as {} ({}): /proc must be mounted to read a stream in "
+        "passes; read it whole (--read whole) instead",
+        path, path_, std::strerror(errno)));
+}
+
 void SpillFile::ReadAt(std::uint64_t offset, void* data, std::size_t bytes) const {
   if (fd_ < 0) throw std::logic_error("SpillFile: moved from");
   char* p = static_cast<char*>(data);
@@ -130,7 +168,7 @@ SpilledLog::SpilledLog(const std::string& path) : file_("the rows of " + path) {
 
 SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
                             RowConsumer* first_pass) {
-  SpilledLog s(path);
+  SpilledLog s(options.name.empty() ? path : options.name);
   Writer writer(&s, first_pass);
   s.log_ = StreamLog(path, options, writer);
   // Replay's pieces: consecutive chunks of kReplayPieceRows rows or more together.

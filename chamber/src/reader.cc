@@ -79,7 +79,7 @@ class LogParser {
                      kStreamChunkRows};
   }
 
-  const std::string& path_;
+  const std::string path_;  // the name (ReadOptions::name, else the path read)
   const ReadOptions& opt_;
   const ColumnMap* map_;
   std::size_t skip_lines_ = 0;
@@ -107,11 +107,11 @@ class LogParser {
 };
 
 LogParser::LogParser(const std::string& path, const ReadOptions& options, RowConsumer* consumer)
-    : path_(path),
+    : path_(options.name.empty() ? path : options.name),
       opt_(options),
       map_(options.column_map ? &*options.column_map : nullptr),
       rep_(log_.report),
-      src_(path),
+      src_(path, path_),
       lines_(&src_, options.window_bytes),
       consumer_(consumer),
       steps_(options.gap_factor) {
@@ -131,7 +131,7 @@ LogParser::LogParser(const std::string& path, const ReadOptions& options, RowCon
                      : (map_ && map_->encoding) ? *map_->encoding
                                                 : TextEncoding::kAuto;
   layout_.skip_bad = opt_.on_bad_line == BadLinePolicy::kSkip;
-  rep_.path = ValidUtf8(path);
+  rep_.path = ValidUtf8(path_);
 }
 
 ChamberLog LogParser::Run() {

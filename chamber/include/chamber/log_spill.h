@@ -26,6 +26,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -58,11 +59,35 @@ class SpillFile {
   void Append(const void* data, std::size_t bytes);
   void ReadAt(std::uint64_t offset, void* data, std::size_t bytes) const;
   std::uint64_t size() const { return size_; }
+  /// A path that opens the file again, for as long as it lives: /proc/self/fd/N.
+  std::string ReopenPath() const;
 
  private:
   int fd_ = -1;
   std::string dir_, what_;
   std::uint64_t size_ = 0;
+};
+
+/// A stream (a pipe, a FIFO, a terminal: standard input too, unless the shell redirected it from
+/// a regular file) copied to its end into a SpillFile, so that what reads a log in several passes
+/// or in parallel reads it as a regular file: open path() with ReadOptions::name set to the
+/// stream's name, and the report, the messages and the SHA-256 are those of the stream's bytes.
+/// The copy takes the stream's bytes on the spill directory's disk (beside the spill of its rows
+/// when it is then read in streamed passes).
+class StagedStream {
+ public:
+  /// Copies `path` (InputError naming it when it cannot be opened or read, std::runtime_error
+  /// when the copy cannot be written); `progress`, when given, is called every 256 MiB copied
+  /// with the bytes so far.
+  explicit StagedStream(const std::string& path,
+                        const std::function<void(std::uint64_t)>& progress = {});
+  /// Opens the copy (regular, read-only use).
+  const std::string& path() const { return path_; }
+  std::uint64_t bytes() const { return file_.size(); }
+
+ private:
+  SpillFile file_;
+  std::string path_;
 };
 
 class SpilledLog {

@@ -128,6 +128,10 @@ struct ReadOptions {
   /// thread. Non-zero: ranges of that size even on one thread; tests and fuzzers use small
   /// ranges so that range boundaries fall between every kind of line.
   std::size_t range_bytes = 0;
+  /// What the report and every message call the file (ReadReport::path, InputError); empty: the
+  /// path read. A stream staged into a temporary file (log_spill.h StagedStream) is read from
+  /// that file under the name it was given.
+  std::string name;
 
   /// False (with `why` naming the field, its value and the rule) when an option is out of range.
   bool IsValid(std::string* why) const;
