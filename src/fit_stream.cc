@@ -28,7 +28,13 @@ void CheckColumns(const chamber::ChamberLog& chunk, const LogSurvey& survey) {
     if (chunk.columns[c].empty() != !survey.has[c]) Changed(survey.log.report.path);
 }
 
-// Pass 2: the block means of every column, the window statistics of the temperature columns.
+// The parse's second consumer (after the survey): the block means of every column, the window
+// statistics of the temperature columns, every column's totals. A block is the rows less than
+// block_s after its first row; one also starts after every step that may be a gap, dt >
+// gap_factor x the smallest step so far: the read's gap candidates (chamber/src/time_steps.h),
+// among which are all the gaps of a streamed read that succeeds, so no block spans a gap (checked
+// at the end: FitFileRows). A candidate that is not a gap (a slower start) only cuts a block
+// short.
 class Decimate : public chamber::RowConsumer {
  public:
   struct Outputs {
@@ -39,27 +45,34 @@ class Decimate : public chamber::RowConsumer {
     std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats;
   };
 
-  Decimate(const LogSurvey& survey, double block_s, const Outputs& out)
-      : survey_(survey),
+  Decimate(const std::string& path, double block_s, double gap_factor, const Outputs& out)
+      : path_(path),
         block_s_(block_s),
+        gap_factor_(gap_factor),
         out_(out.log),
         first_row_(out.first_row),
         block_time_s_(out.block_time_s),
         totals_(out.totals),
-        stats_(out.stats) {
-    for (int c = 0; c < chamber::kNumColumns; ++c)
-      if (survey.has[c]) present_.push_back(c);
-  }
+        stats_(out.stats) {}
 
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    CheckColumns(chunk, survey_);
-    if (first_row + chunk.rows() > survey_.rows()) Changed(survey_.log.report.path);
+    if (first_row != rows_) Changed(path_);
+    if (first_row == 0) {
+      for (int c = 0; c < chamber::kNumColumns; ++c)
+        if (!chunk.columns[c].empty()) present_.push_back(c);
+      for (chamber::Column c : chamber::kTemperatureColumns)
+        if (chunk.Has(c)) (*stats_)[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>();
+    }
     const std::vector<double>& t = chunk.time();
     for (std::size_t k = 0; k < t.size(); ++k) {
       const std::size_t q = first_row + k;
-      const bool at_break = next_break_ < survey_.breaks.size() && survey_.breaks[next_break_] == q;
-      if (at_break) ++next_break_;
-      if (n_ == 0 || at_break || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
+      bool candidate = false;
+      if (q > 0) {  // chamber/src/time_steps.cc TimeSteps::Add's candidates, step for step
+        const double dt = t[k] - t_last_;
+        if (q == 1 || dt < min_dt_) min_dt_ = dt;
+        candidate = dt > gap_factor_ * min_dt_;
+      }
+      if (n_ == 0 || candidate || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
       for (std::size_t i = 0; i < present_.size(); ++i) {
         const double x = chunk.columns[present_[i]][k];
         sum_[i] += x - ref_[i];
@@ -75,6 +88,7 @@ class Decimate : public chamber::RowConsumer {
     }
     for (chamber::Column c : chamber::kTemperatureColumns)
       if (auto& s = (*stats_)[static_cast<int>(c)]) s->Add(t, chunk[c]);
+    rows_ += t.size();
   }
 
   void Finish() { Flush(); }
@@ -100,8 +114,8 @@ class Decimate : public chamber::RowConsumer {
     n_ = 0;
   }
 
-  const LogSurvey& survey_;
-  double block_s_;
+  const std::string& path_;
+  double block_s_, gap_factor_;
   chamber::ChamberLog* out_;
   std::vector<std::size_t>* first_row_;
   std::vector<double>* block_time_s_;
@@ -109,8 +123,8 @@ class Decimate : public chamber::RowConsumer {
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats_;
   std::vector<int> present_;
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
-  std::size_t n_ = 0, next_break_ = 0;
-  double t_first_ = 0.0, t_last_ = 0.0;
+  std::size_t n_ = 0, rows_ = 0;
+  double t_first_ = 0.0, t_last_ = 0.0, min_dt_ = 0.0;
   models::CountedMedian steps_;  // the positive time steps
 };
 
@@ -228,21 +242,21 @@ class ReductionPass : public chamber::RowConsumer {
 
 }  // namespace
 
-FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read, double block_s)
-    : survey_(SurveyLog(path, read)) {
+FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read,
+                         double block_s) {
+  Decimate decimate(path, block_s, read.gap_factor,
+                    {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
+  survey_ = SurveyLog(path, read, &decimate);
+  decimate.Finish();
   decimated_.metadata = survey_.log.metadata;
   decimated_.report = survey_.log.report;
-  for (chamber::Column c : chamber::kTemperatureColumns)
-    if (survey_.Has(c))
-      window_stats_[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>(rows());
-  Decimate decimate(survey_, block_s,
-                    {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
-  ReplayLog(survey_, decimate);
-  decimate.Finish();
   median_positive_step_s_ = decimate.MedianPositiveStep();
-  // The gaps on the decimated rows: every break row begins a block.
+  // The gaps on the decimated rows: every break row begins a block (Decimate).
   for (chamber::TimeGap& g : decimated_.report.gaps) {
     const auto it = std::lower_bound(first_row_.begin(), first_row_.end(), g.row);
+    if (g.row > 0 && g.row < rows() && (it == first_row_.end() || *it != g.row))
+      throw std::logic_error(
+          fmt::format("fit of {}: the gap at row {} is inside a block", path, g.row));
     g.row = static_cast<std::size_t>(it - first_row_.begin());
   }
   first_row_.push_back(rows());

@@ -4,16 +4,18 @@
 /// in streamed passes (log_passes.h) and FitLogs (fit_pipeline.h) is given its decimated form and
 /// a StreamedRows for the rest.
 ///
-/// One parse (log_passes.h SurveyLog, the rows spilled: chamber/log_spill.h), then replays of
-/// the spilled rows (ReplayLog):
-/// 1. the survey: the read report (gaps, so the break rows), the columns, the metadata;
-/// 2. the decimation: every column's mean over blocks of consecutive rows less than block_s
-///    (1 s) apart, never across a gap (a log sampled at 1 Hz or slower keeps one row per block:
-///    its decimated form is the log itself), every column's totals (ColumnTotals: `check`'s
-///    statistics), and the window statistics of every temperature
-///    column (chamber::WindowStats: ChooseDerivativeWindow's, exactly). FitLogs finds the static
-///    positions and the segments on the decimated rows;
-/// 3.–4. motion rejection and reduction (models::MotionReductionStream: 2 passes with motion
+/// One parse (log_passes.h SurveyLog, the rows spilled: chamber/log_spill.h) that also decimates,
+/// then replays of the spilled rows (ReplayLog):
+/// 1. the parse: the survey (the read report: gaps, so the break rows; the columns, the
+///    metadata) and, as the rows are parsed, the decimation: every column's mean over blocks of
+///    consecutive rows less than block_s (1 s) apart, never across a gap (a block also starts
+///    after every gap candidate of the read, chamber/src/time_steps.h, since the gaps are known
+///    only at the end; a log sampled at 1 Hz or slower keeps one row per block: its decimated form
+///    is the log itself), every column's totals (ColumnTotals: `check`'s statistics), and the
+///    window statistics of every temperature column (chamber::WindowStats:
+///    ChooseDerivativeWindow's, exactly). FitLogs finds the static positions and the segments on
+///    the decimated rows;
+/// 2.–3. motion rejection and reduction (models::MotionReductionStream: 2 passes with motion
 ///    rejection, rarely 3, 1 without; the first pass's deviations kept in a chamber::SpillFile
 ///    for the others), the model's T and dT/dt smoothed in the last
 ///    (chamber::SmoothDerivativeStream: the whole-log smoothing's doubles).
@@ -60,7 +62,7 @@ struct ColumnTotals {
 
 class FitFileRows : public StreamedRows {
  public:
-  /// Passes 1 and 2 (throws chamber::InputError as chamber::StreamLog, and
+  /// The parse (throws chamber::InputError as chamber::StreamLog, and
   /// chamber::UnlistedGapsError when the gaps cannot be listed from a streamed read).
   FitFileRows(const std::string& path, const chamber::ReadOptions& read,
               double block_s = kFitDecimationS);
@@ -73,11 +75,11 @@ class FitFileRows : public StreamedRows {
   const chamber::ChamberLog& log() const { return survey_.log; }
   /// The survey: the columns present, the first and last time.
   const LogSurvey& survey() const { return survey_; }
-  /// Per column present (survey().Has), its totals over every row (the decimation pass's).
+  /// Per column present (survey().Has), its totals over every row (the decimation's).
   const ColumnTotals& totals(chamber::Column c) const { return totals_[static_cast<int>(c)]; }
   /// The times of the first and the last row of decimated row (block) `i`.
   /// The median of the positive time steps between consecutive rows (gaps included; the
-  /// decimation pass's, exact: models::CountedMedian), NaN when time never advances: the sample
+  /// decimation's, exact: models::CountedMedian), NaN when time never advances: the sample
   /// period of validate's analyses (thermal_models/hysteresis.h, soak_allan.h).
   double median_positive_step_s() const { return median_positive_step_s_; }
   double BlockStartS(std::size_t i) const { return block_time_s_.at(2 * i); }

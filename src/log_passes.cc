@@ -19,17 +19,19 @@ namespace {
 /// The columns present and the first and last time.
 class Survey : public chamber::RowConsumer {
  public:
-  explicit Survey(LogSurvey* out) : out_(out) {}
+  Survey(LogSurvey* out, chamber::RowConsumer* next) : out_(out), next_(next) {}
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
     if (first_row == 0) {
       out_->first_s = chunk.time().front();
       for (int c = 0; c < chamber::kNumColumns; ++c) out_->has[c] = !chunk.columns[c].empty();
     }
     out_->last_s = chunk.time().back();
+    if (next_) next_->Rows(chunk, first_row);
   }
 
  private:
   LogSurvey* out_;
+  chamber::RowConsumer* next_;
 };
 
 }  // namespace
@@ -75,9 +77,10 @@ LogInput::LogInput(const std::string& path, LogRead mode, const chamber::ReadOpt
   if (read_.name.empty()) read_.name = path;
 }
 
-LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options) {
+LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options,
+                    chamber::RowConsumer* first_pass) {
   LogSurvey s;
-  Survey survey(&s);
+  Survey survey(&s, first_pass);
   auto spill =
       std::make_shared<chamber::SpilledLog>(chamber::SpilledLog::Read(path, options, &survey));
   s.log = spill->log();

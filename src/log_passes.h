@@ -83,7 +83,10 @@ struct LogSurvey {
 
 /// The first pass: the parse (throws chamber::InputError as chamber::StreamLog, and
 /// std::runtime_error when the spill cannot be written: chamber::SpilledLog::Read).
-LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options);
+/// `first_pass`, when given, also receives every chunk as parsed (a StreamLog consumer's view:
+/// what it made of the rows is provisional until SurveyLog returns).
+LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options,
+                    chamber::RowConsumer* first_pass = nullptr);
 
 /// A later pass: every row, in order, from the survey's spill.
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer);

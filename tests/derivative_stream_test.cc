@@ -13,6 +13,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "thermal_models/robust_stats.h"
+
 namespace thermocal::chamber {
 namespace {
 
@@ -112,7 +114,7 @@ TEST(SmoothDerivativeStream, RejectsWhatSmoothDerivativeRejects) {
 // WindowStats (ChooseDerivativeWindow in pieces): the same statistics to the bit and the same
 // choice, for logs short and long enough that the medians come from every 2nd..4th row.
 TEST(WindowStats, SameChoiceAsChooseDerivativeWindowForAnyPieces) {
-  for (const std::size_t n : {std::size_t{5}, std::size_t{20'000}, std::size_t{700'000}}) {
+  for (const std::size_t n : {std::size_t{5}, std::size_t{20'000}, std::size_t{1'700'000}}) {
     Signal s = MakeSignal(std::max<std::size_t>(n, 8), 10.0, 3);
     s.t.resize(n);
     s.y.resize(n);
@@ -120,7 +122,7 @@ TEST(WindowStats, SameChoiceAsChooseDerivativeWindowForAnyPieces) {
     for (const double rate : {0.0, 1.0 / 60, 0.5 / 60}) {
       const WindowChoice whole = ChooseDerivativeWindow(s.t, s.y, rate);
       for (const std::size_t piece : {std::size_t{1}, std::size_t{777}, std::size_t{65'536}}) {
-        WindowStats stats(n);
+        WindowStats stats;
         for (std::size_t i = 0; i < n; i += piece) {
           const std::size_t k = std::min(piece, n - i);
           stats.Add(std::span(s.t).subspan(i, k), std::span(s.y).subspan(i, k));
@@ -133,9 +135,31 @@ TEST(WindowStats, SameChoiceAsChooseDerivativeWindowForAnyPieces) {
       }
     }
   }
-  WindowStats stats(4);
-  const std::vector<double> t(5, 0.0);
-  EXPECT_THROW(stats.Add(t, t), std::invalid_argument);  // more rows than announced
+  WindowStats stats;
+  const std::vector<double> t(5, 0.0), y(4, 0.0);
+  EXPECT_THROW(stats.Add(t, y), std::invalid_argument);  // different lengths
+}
+
+// The medians of a long log come from evenly spread rows, between kWindowStatsCap / 2 and
+// kWindowStatsCap of them: a sample step that changes half way (10 Hz, then 20 Hz for 1.2 times
+// as many rows) has its median, 0.05 s, from the second half; the second differences of a
+// temperature that is a parabola in the row (constant second difference 2e-9, to the rounding
+// of values up to ~5000: a few 1e-12) are all that constant, so their median is too.
+TEST(WindowStats, LongLogsMedianComesFromEvenlySpreadRows) {
+  const std::size_t n1 = 1'000'000, n = n1 + 1'200'000;
+  std::vector<double> t(n), y(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    t[i] = i < n1 ? 0.1 * static_cast<double>(i)
+                  : 0.1 * static_cast<double>(n1) + 0.05 * static_cast<double>(i - n1);
+    const double r = static_cast<double>(i);
+    y[i] = 20.0 + 1e-9 * r * r;
+  }
+  WindowStats stats;
+  stats.Add(t, y);
+  const WindowChoice c = stats.Choose(1.0 / 60);
+  EXPECT_NEAR(c.rate_hz, 20.0, 1e-6);
+  const double noise = models::kMadToSigma * 2e-9 / std::sqrt(6.0);
+  EXPECT_NEAR(c.noise_c, noise, 0.01 * noise);
 }
 
 }  // namespace

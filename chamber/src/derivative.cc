@@ -276,20 +276,11 @@ std::vector<std::size_t> BreakRows(const ReadReport& report, std::size_t n) {
   return rows;
 }
 
-WindowStats::WindowStats(std::size_t rows)
-    : rows_(rows), stride_(std::max<std::size_t>(1, rows >> 18)) {
-  dt_.reserve(rows / stride_ + 1);
-  d2_.reserve(rows / stride_ + 1);
-}
-
 void WindowStats::Add(std::span<const double> time_s, std::span<const double> temp_c) {
   if (time_s.size() != temp_c.size())
     throw std::invalid_argument("ChooseDerivativeWindow: arrays of different lengths");
-  if (time_s.size() > rows_ - seen_)
-    throw std::invalid_argument("WindowStats: more rows than the " + std::to_string(rows_) +
-                                " announced");
-  // The medians from at most ~2^18 evenly spread samples (memory stays small on long logs); the
-  // step from every sample.
+  // The medians from at most kWindowStatsCap evenly spread samples (memory stays small on long
+  // logs); the step from every sample.
   for (std::size_t k = 0; k < time_s.size(); ++k, ++seen_) {
     const std::size_t i = seen_;
     const double t = time_s[k], y = temp_c[k];
@@ -297,8 +288,20 @@ void WindowStats::Add(std::span<const double> time_s, std::span<const double> te
       const double d = std::abs(y - y1_);
       if (d > 1e-9) q_ = std::min(q_, d);
       if (i % stride_ == 0) {
+        if (dt_.size() == kWindowStatsCap) {  // keep rows 2 s, 4 s, ...: samples 1, 3, ...
+          for (std::size_t j = 1; j < dt_.size(); j += 2) {
+            dt_[j / 2] = dt_[j];
+            d2_[j / 2] = d2_[j];
+          }
+          dt_.resize(dt_.size() / 2);
+          d2_.resize(d2_.size() / 2);
+          stride_ *= 2;
+        }
+      }
+      if (i % stride_ == 0) {
         dt_.push_back(t - t1_);
-        if (i >= 2) d2_.push_back(std::abs(y - 2 * y1_ + y2_));
+        d2_.push_back(i >= 2 ? std::abs(y - 2 * y1_ + y2_)
+                             : std::numeric_limits<double>::quiet_NaN());
       }
     }
     y2_ = y1_;
@@ -311,11 +314,11 @@ WindowChoice WindowStats::Choose(double ramp_rate_c_per_s, std::span<const doubl
   if (candidates_s.empty()) throw std::invalid_argument("ChooseDerivativeWindow: no candidates");
   WindowChoice c;
   c.window_s = candidates_s.back();
-  if (rows_ < 8 || !(ramp_rate_c_per_s > 0) || !std::isfinite(ramp_rate_c_per_s)) {
+  if (seen_ < 8 || !(ramp_rate_c_per_s > 0) || !std::isfinite(ramp_rate_c_per_s)) {
     c.reason = "too few samples or no ramp: the longest window";
     return c;
   }
-  if (seen_ != rows_) throw std::invalid_argument("WindowStats: rows missing");
+  if (!d2_.empty() && std::isnan(d2_.front())) d2_.erase(d2_.begin());  // row 1 has none
   const double mdt = models::MedianInPlace(dt_);
   // kMadToSigma * median |second difference| (about zero: a smooth temperature's second
   // differences are zero) / sqrt(6), the second difference's noise gain.
@@ -355,7 +358,7 @@ WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<co
   if (time_s.size() != temp_c.size())
     throw std::invalid_argument("ChooseDerivativeWindow: arrays of different lengths");
   if (candidates_s.empty()) throw std::invalid_argument("ChooseDerivativeWindow: no candidates");
-  WindowStats stats(time_s.size());
+  WindowStats stats;
   stats.Add(time_s, temp_c);
   return stats.Choose(ramp_rate_c_per_s, candidates_s);
 }

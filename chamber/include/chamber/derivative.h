@@ -136,13 +136,18 @@ WindowChoice ChooseDerivativeWindow(std::span<const double> time_s, std::span<co
                                     double ramp_rate_c_per_s,
                                     std::span<const double> candidates_s = kDerivativeWindowsS);
 
-/// ChooseDerivativeWindow of a temperature handed in pieces, in order (issue 14: a streamed fit):
-/// the same statistics (the medians from the same evenly spread rows: the stride depends on the
-/// length announced), so the same choice. Memory: at most ~2 x 2^18 doubles.
+/// ChooseDerivativeWindow of a temperature handed in pieces, in order (issue 14: a streamed fit,
+/// which does not know the row count until the end): ChooseDerivativeWindow is this class, so the
+/// same statistics and the same choice. The step q is the smallest over every row; the medians of
+/// the sample step and of the |second differences| are those of the rows i (i >= 1) that are
+/// multiples of a stride s, a power of 2 that doubles (every other sample dropped) whenever
+/// kWindowStatsCap samples are held: evenly spread rows, between kWindowStatsCap / 2 and
+/// kWindowStatsCap of them on a long log, every row on one of up to kWindowStatsCap rows.
+/// Memory: at most 2 x kWindowStatsCap doubles (4 MiB).
+inline constexpr std::size_t kWindowStatsCap = std::size_t{1} << 18;
 class WindowStats {
  public:
-  explicit WindowStats(std::size_t rows);
-  /// The next rows. Throws std::invalid_argument for mismatched sizes or more rows than announced.
+  /// The next rows. Throws std::invalid_argument for mismatched sizes.
   void Add(std::span<const double> time_s, std::span<const double> temp_c);
   /// After every row was added: ChooseDerivativeWindow's choice (once: the medians reorder the
   /// statistics).
@@ -150,9 +155,10 @@ class WindowStats {
                       std::span<const double> candidates_s = kDerivativeWindowsS);
 
  private:
-  std::size_t rows_, stride_, seen_ = 0;
+  std::size_t stride_ = 1, seen_ = 0;
   double t1_ = 0, y1_ = 0, y2_ = 0;  // the last row's time and the last two temperatures
   double q_ = std::numeric_limits<double>::infinity();
+  // Sample j is row (j + 1) * stride_: its step and |second difference| (NaN for row 1).
   std::vector<double> dt_, d2_;
 };
 
