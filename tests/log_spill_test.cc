@@ -4,11 +4,15 @@
 // it cannot be made in is one clear error naming it.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
 #include <fmt/core.h>
 #include <stdlib.h>
+#include <sys/mman.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -191,6 +195,66 @@ TEST_F(Spill, AStagedStreamIsReadAsTheFileUnderTheStreamsName) {
     return ChamberLog{};
   });
   EXPECT_TRUE(std::filesystem::is_empty(dir));
+}
+
+// The fraction of `path`'s pages in the page cache (mincore of a read-only mapping).
+double Resident(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY);
+  if (fd < 0) return -1.0;
+  const auto size = static_cast<std::size_t>(std::filesystem::file_size(path));
+  void* map = ::mmap(nullptr, size, PROT_READ, MAP_SHARED, fd, 0);
+  ::close(fd);
+  if (map == MAP_FAILED) return -1.0;
+  const long page = ::sysconf(_SC_PAGESIZE);
+  std::vector<unsigned char> in((size + page - 1) / page);
+  const int rc = ::mincore(map, size, in.data());
+  ::munmap(map, size);
+  if (rc != 0) return -1.0;
+  return static_cast<double>(
+             std::count_if(in.begin(), in.end(), [](unsigned char c) { return c & 1; })) /
+         static_cast<double>(in.size());
+}
+
+// A log at least ReadOptions::drop_cache_from_bytes long has its page cache released behind the
+// parse and the SHA-256 (the spill, read again, then keeps the memory): the same rows and hash,
+// and (where the file system caches the file at all) its pages gone; under the threshold they
+// stay.
+TEST_F(Spill, ALogOverTheThresholdLeavesItsPageCacheBehind) {
+  const std::string p = Write("log.csv", Log(1'500'000));  // ~110 MB: two 64 MiB steps
+  {  // written back: the kernel drops clean pages only (a chamber log is long written)
+    const int fd = ::open(p.c_str(), O_RDONLY);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(::fsync(fd), 0);
+    ::close(fd);
+  }
+  const ChamberLog whole = ReadLog(p, {});  // it is cached now, if it can be
+  const double cached = Resident(p);
+  ASSERT_GE(cached, 0.0) << "mincore";
+  ReadOptions keep;
+  keep.drop_cache_from_bytes = std::numeric_limits<std::uint64_t>::max();
+  ReadOptions drop;
+  drop.drop_cache_from_bytes = 0;
+  {
+    const SpilledLog spill = SpilledLog::Read(p, keep);
+    EXPECT_EQ(spill.log().report.sha256, whole.report.sha256);
+  }
+  const double kept = Resident(p);
+  for (const ReadOptions& o : {drop, [&] {
+                                 ReadOptions one = drop;  // the serial parse
+                                 one.threads = 1;
+                                 return one;
+                               }()}) {
+    ReadLog(p, keep);  // cached again
+    const SpilledLog spill = SpilledLog::Read(p, o);
+    EXPECT_EQ(spill.log().report.sha256, whole.report.sha256);
+    Collect again;
+    spill.Replay(again);
+    ExpectSameLog(With(again.log, spill.log()), whole, "dropped behind");
+    const double dropped = Resident(p);
+    if (cached < 0.5) continue;  // a file system that does not cache it: nothing to see
+    EXPECT_GT(kept, 0.9) << "the threshold not reached: the pages stay";
+    EXPECT_LT(dropped, 0.1) << o.threads << " threads";
+  }
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <mutex>
 #include <stdexcept>
 #include <system_error>
 #include <vector>
@@ -54,6 +55,23 @@ std::string Final(EVP_MD_CTX* ctx) {
 
 struct ByteSource::Hash {
   EvpCtx ctx = NewSha256();
+};
+
+struct ByteSource::Drop {
+  std::mutex mutex;
+  std::size_t parsed = 0, hashed = 0, dropped = 0;  // guarded by mutex
+
+  // Drops [dropped, min(parsed, hashed)) once it is a step long (or `all`).
+  void Release(int fd, bool all) {
+    const std::lock_guard<std::mutex> lock(mutex);
+    const std::size_t upto = std::min(parsed, hashed);
+    if (upto <= dropped || (!all && upto - dropped < kDropStepBytes)) return;
+#ifdef POSIX_FADV_DONTNEED
+    ::posix_fadvise(fd, static_cast<off_t>(dropped), static_cast<off_t>(upto - dropped),
+                    POSIX_FADV_DONTNEED);
+#endif
+    dropped = upto;
+  }
 };
 
 ByteSource::ByteSource(const std::string& path, const std::string& name)
@@ -109,6 +127,7 @@ std::size_t ByteSource::Read(char* out, std::size_t n) {
       const auto got = static_cast<std::size_t>(r);
       pos_ += got;
       if (stream_hash_) Update(stream_hash_->ctx.get(), out, got);
+      if (drop_) Parsed(pos_);  // what was read is in the caller's buffer
       return got;
     }
     if (errno == EINTR) continue;
@@ -126,6 +145,39 @@ std::size_t ByteSource::ReadAt(std::size_t offset, char* out, std::size_t n) con
 }
 
 std::string ByteSource::StreamSha256() { return Final(stream_hash_->ctx.get()); }
+
+void ByteSource::DropBehind(bool hashed_elsewhere) {
+  if (!regular_ || !owns_fd_) return;
+  drop_ = std::make_unique<Drop>();
+  if (!hashed_elsewhere) drop_->hashed = size_;
+}
+
+void ByteSource::Parsed(std::size_t upto) const {
+  if (!drop_) return;
+  {
+    const std::lock_guard<std::mutex> lock(drop_->mutex);
+    drop_->parsed = std::max(drop_->parsed, upto);
+  }
+  drop_->Release(fd_, false);
+}
+
+void ByteSource::Hashed(std::size_t upto) const {
+  if (!drop_) return;
+  {
+    const std::lock_guard<std::mutex> lock(drop_->mutex);
+    drop_->hashed = std::max(drop_->hashed, upto);
+  }
+  drop_->Release(fd_, false);
+}
+
+void ByteSource::DropAll() const {
+  if (!drop_) return;
+  {
+    const std::lock_guard<std::mutex> lock(drop_->mutex);
+    drop_->parsed = drop_->hashed = size_;
+  }
+  drop_->Release(fd_, true);
+}
 
 // ---------------------------------------------------------------------------------------------
 // BackgroundSha256
@@ -163,6 +215,7 @@ void BackgroundSha256::Run() {
       if (n == 0) break;  // the file shrank: what is left is what the parser saw too
       Update(ctx.get(), buf.get(), n);
       pos += n;
+      file_.Hashed(pos);
     }
     hex_ = Final(ctx.get());
   } catch (...) {

@@ -49,6 +49,18 @@ class ByteSource {
   /// Hex SHA-256 of what Read returned so far (streams only: regular files hash on a thread).
   std::string StreamSha256();
 
+  /// Releasing the page cache behind the reads (regular files; the parse of a log larger than a
+  /// fraction of memory: ReadOptions::drop_cache_from_bytes): once the parse (Parsed) and the
+  /// SHA-256 thread (Hashed, or at once when there is none) are both past a byte, its cached pages
+  /// are dropped (POSIX_FADV_DONTNEED), in steps of kDropStepBytes, so that the log read once does
+  /// not evict what the later passes read (the spill: log_spill.h). Only a cache: dropping a page
+  /// never changes what is read. Thread-safe.
+  void DropBehind(bool hashed_elsewhere);
+  void Parsed(std::size_t upto) const;
+  void Hashed(std::size_t upto) const;
+  /// After the parse and the hash: the rest.
+  void DropAll() const;
+
  private:
   std::string path_;
   int fd_ = -1;
@@ -58,7 +70,12 @@ class ByteSource {
   std::size_t pos_ = 0;
   struct Hash;
   std::unique_ptr<Hash> stream_hash_;
+  struct Drop;
+  std::unique_ptr<Drop> drop_;  // set by DropBehind
 };
+
+/// DropBehind's step: pages are released once this many bytes behind both readers are pending.
+inline constexpr std::size_t kDropStepBytes = std::size_t{64} << 20;
 
 /// SHA-256 of a regular file computed on a second thread with pread while the caller parses.
 /// The destructor stops and joins the thread.

@@ -1,11 +1,14 @@
 #include "chamber/reader.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <map>
 #include <new>
 #include <stdexcept>
@@ -149,13 +152,23 @@ ChamberLog LogParser::Run() {
   return std::move(log_);
 }
 
+// ReadOptions::drop_cache_from_bytes, by default a quarter of the physical memory.
+std::uint64_t DropCacheFrom(const ReadOptions& o) {
+  if (o.drop_cache_from_bytes) return *o.drop_cache_from_bytes;
+  const long pages = ::sysconf(_SC_PHYS_PAGES), page = ::sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return std::numeric_limits<std::uint64_t>::max();
+  return static_cast<std::uint64_t>(pages) * static_cast<std::uint64_t>(page) / 4;
+}
+
 void LogParser::Open() {
   const std::string_view head = lines_.Peek(kSniffBytes);
   if (head.empty()) throw InputError(path_, "empty file");
   if (auto binary = detail::SniffBinary(head)) throw InputError(path_, *binary);
   // The SHA-256 of the file bytes runs on a second thread while this one parses (streams are
   // hashed as they are read).
-  if (opt_.compute_hash && src_.regular()) sha_.emplace(src_);
+  const bool hash_on_thread = opt_.compute_hash && src_.regular();
+  if (src_.regular() && src_.size() >= DropCacheFrom(opt_)) src_.DropBehind(hash_on_thread);
+  if (hash_on_thread) sha_.emplace(src_);
   if (head.substr(0, 3) == "\xEF\xBB\xBF") lines_.Skip(3);  // UTF-8 byte-order mark
 }
 
@@ -367,6 +380,7 @@ void LogParser::Finish() {
     rep_.sha256 = sha_->Get();  // waits for the hasher
   else if (opt_.compute_hash && !src_.regular())
     rep_.sha256 = src_.StreamSha256();
+  src_.DropAll();
 }
 
 }  // namespace

@@ -178,6 +178,7 @@ void ParseRowRanges(const ByteSource& file, std::size_t begin, const RowLayout& 
         RowParser(layout, out).Run(&in.lines, carry->lines, nullptr, false, carry);
       }
       if (out.flush) (*out.flush)();
+      file.Parsed(range_begin(i + 1));  // its bytes are rows now: their pages may go
     } catch (...) {
       {
         const std::lock_guard<std::mutex> lock(mutex);

@@ -38,6 +38,7 @@
 /// times from a sample rate (the row's ordinal) are parsed serially; flight logs have their own
 /// reader.
 
+#include <cstdint>
 #include <optional>
 #include <string>
 
@@ -128,6 +129,11 @@ struct ReadOptions {
   /// thread. Non-zero: ranges of that size even on one thread; tests and fuzzers use small
   /// ranges so that range boundaries fall between every kind of line.
   std::size_t range_bytes = 0;
+  /// A regular file of at least this many bytes has its page cache released behind the parse
+  /// (and the SHA-256): a log that large, read once, would otherwise push out of memory what the
+  /// later passes read (the spill of its rows: log_spill.h). Unset: a quarter of the physical
+  /// memory. Never changes what is read.
+  std::optional<std::uint64_t> drop_cache_from_bytes;
   /// What the report and every message call the file (ReadReport::path, InputError); empty: the
   /// path read. A stream staged into a temporary file (log_spill.h StagedStream) is read from
   /// that file under the name it was given.
