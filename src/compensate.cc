@@ -5,12 +5,14 @@
 #include <algorithm>
 #include <array>
 #include <utility>
+#include <vector>
 
 #include <Eigen/Core>
 
 #include "chamber/input_error.h"
 #include "gyro_g_pipeline.h"
 #include "thermal_models/compensation.h"
+#include "thermal_models/parallel.h"
 
 namespace thermocal::cli {
 namespace {
@@ -121,6 +123,9 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
   }
   models::CompensationOptions co;
   co.apply_drift = options.apply_drift;
+  // The inputs of every channel first, on this thread (LogModelInputs caches them in maps: the
+  // references stay valid), then the channels side by side (each its own result), then in order.
+  std::vector<std::pair<const ChannelModel*, const ModelInputs*>> work;
   for (const ChannelModel& c : model.channels) {
     if (!log.Has(c.channel)) continue;
     if (c.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
@@ -128,12 +133,19 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
                                 fmt::format("channel {} uses the lag-predicted temperature: the "
                                             "lag prediction must be supplied",
                                             chamber::ColumnName(c.channel)));
-    const ModelInputs& in = inputs.ForChannel(c);
-    models::ChannelCompensation cc = models::CompensateChannel(c.model, in.temp_c, in.dtdt_c_per_s,
-                                                               log.time(), log[c.channel], co);
-    out.corrected[c.channel] = std::move(cc.corrected);
-    for (std::size_t r = 0; r < n; ++r) out.clamped[r] |= cc.clamped[r];
-    out.compensated.push_back(c.channel);
+    work.emplace_back(&c, &inputs.ForChannel(c));
+  }
+  std::vector<models::ChannelCompensation> done(work.size());
+  models::ParallelFor(work.size(), 0, [&](std::size_t k) {
+    const auto& [c, in] = work[k];
+    done[k] = models::CompensateChannel(c->model, in->temp_c, in->dtdt_c_per_s, log.time(),
+                                        log[c->channel], co);
+  });
+  for (std::size_t k = 0; k < work.size(); ++k) {
+    const chamber::Column ch = work[k].first->channel;
+    out.corrected[ch] = std::move(done[k].corrected);
+    for (std::size_t r = 0; r < n; ++r) out.clamped[r] |= done[k].clamped[r];
+    out.compensated.push_back(ch);
   }
   if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
   if (model.accel_triad && model.gyro_g) CompensateGyroG(model, log, options, &inputs, &out);

@@ -36,8 +36,10 @@ class MinMaxDecimator {
   /// Row `row` (not drawn when x or y is not finite or x is outside [x_lo, x_hi]).
   void Add(std::size_t row, double x, double y) {
     if (!std::isfinite(x) || !std::isfinite(y) || x < x_lo_ || x > x_hi_) return;
-    const double f = std::floor((x - x_lo_) * scale_);
-    const std::size_t c = std::min(columns_ - 1, static_cast<std::size_t>(std::max(0.0, f)));
+    // floor((x - x_lo) * scale), clamped to [0, columns - 1]: x >= x_lo, so f >= 0 (or NaN for a
+    // NaN bound: column 0) and the conversion's truncation is the floor.
+    const double f = (x - x_lo_) * scale_;
+    const std::size_t c = f >= 1.0 ? std::min(columns_ - 1, static_cast<std::size_t>(f)) : 0;
     Kept& k = kept_[c];
     if (!k.any || y < k.lo.y) k.lo = {row, x, y};
     if (!k.any || y > k.hi.y) k.hi = {row, x, y};
