@@ -123,7 +123,7 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" validate "$tri/model.json" "$tri/heldout.csv" \
   --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
-step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted, checked and validated, parsed once and replayed from a spill"
+step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted (from the file and from a pipe), checked and validated, parsed once and replayed from a spill"
 # --read streamed (the default from 256 MiB): the rows spilled to an unnamed temporary file
 # ($THERMOCAL_SPILL_DIR or $TMPDIR) and replayed; memory independent of the rows. The models of
 # the two reads agree (the segments on 1 s block means: docs/model-format.md "Fitting a long log").
@@ -138,6 +138,20 @@ for mode in streamed whole; do
   grep -E "^[a-z0-9_]+ \[|  model:" "$long/fit-$mode.txt" | paste - - | sed 's/^/  /'
 done
 "$tc" check --read streamed "$long/run-2h-100hz.csv" | grep -E "rows|sha256" | sed 's/^/  /'
+# A compressed log through a pipe: copied to a temporary file, then streamed as the file (the
+# same model but for the log's name: docs/log-format.md "Pipes").
+gzip -1 -c "$long/run-2h-100hz.csv" > "$long/run-2h-100hz.csv.gz"
+echo "fit --read streamed of the same log from zcat (a pipe):"
+time zcat "$long/run-2h-100hz.csv.gz" |
+  "$tc" -q fit --read streamed /dev/stdin --out "$long/model-pipe.json" > /dev/null
+if diff <(grep -v -e '"path"' -e created_utc -e command_line "$long/model-streamed.json") \
+  <(grep -v -e '"path"' -e created_utc -e command_line "$long/model-pipe.json") > /dev/null; then
+  echo "  the same model as from the file"
+else
+  echo "[sample] the piped log's model differs from the file's" >&2
+  exit 2
+fi
+rm -f "$long/run-2h-100hz.csv.gz"
 echo "validate --read streamed (report.json; exit 1 would be a failed verdict, not an error):"
 rc=0
 "$tc" -q validate "$long/model-streamed.json" "$long/run-2h-100hz.csv" --read streamed \
