@@ -6,10 +6,13 @@
 // is b(T) + d * dT/dt: +d r on heating, -d r on cooling, and the raw hysteresis per bin is 2 |d| r.
 #include "thermal_models/hysteresis.h"
 
+#include <fmt/core.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <numbers>
 #include <random>
 #include <span>
@@ -506,6 +509,37 @@ TEST(RobustStats, StridedSampleAndCountedMedian) {
   m.Add(5.0);  // even count: the upper middle
   v.push_back(5.0);
   EXPECT_EQ(m.Median(), models::MedianInPlace(v));
+}
+
+// DistinctCounts counts every value under ==, whatever its cache holds: the steps of times printed
+// in decimal (many neighbouring doubles, more than the cache's slots, so slots are taken over),
+// 0.0 and -0.0 together; At is the order statistic of every value added.
+TEST(RobustStats, DistinctCountsAreTheCountsOfEveryValue) {
+  models::DistinctCounts d;
+  std::map<double, std::uint64_t> expected;
+  std::vector<double> all;
+  double last = 0.0;
+  for (int i = 1; i <= 200'000; ++i) {
+    const double t = std::stod(fmt::format("{:.2f}", 0.01 * i));
+    const double dt = t - last;
+    last = t;
+    d.Add(dt);
+    ++expected[dt];
+    all.push_back(dt);
+  }
+  for (const double z : {0.0, -0.0, 0.0}) {
+    d.Add(z);
+    ++expected[z];
+    all.push_back(z);
+  }
+  EXPECT_GT(expected.size(), 16u);  // more distinct values than slots
+  const auto sorted = d.Sorted();
+  EXPECT_EQ(sorted,
+            (std::vector<std::pair<double, std::uint64_t>>(expected.begin(), expected.end())));
+  EXPECT_EQ(d.count(), all.size());
+  std::sort(all.begin(), all.end());
+  for (const std::size_t pos : {std::size_t{0}, std::size_t{2}, all.size() / 2, all.size() - 1})
+    EXPECT_EQ(models::DistinctCounts::At(sorted, pos), all[pos]) << pos;
 }
 
 }  // namespace

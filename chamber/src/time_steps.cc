@@ -38,11 +38,7 @@ void TimeSteps::Add(std::span<const double> t, std::size_t first_row, const RowL
       continue;
     }
     const double dt = now - last_t_;
-    if (dt != cached_dt_) {
-      cached_dt_ = dt;
-      cached_count_ = &counts_[dt];  // unordered_map nodes do not move on rehash
-    }
-    ++*cached_count_;
+    counts_.Add(dt);
     if (steps_ == 0 || dt < min_dt_) min_dt_ = dt;
     ++steps_;
     if (dt > factor_ * min_dt_)
@@ -55,17 +51,9 @@ void TimeSteps::Add(std::span<const double> t, std::size_t first_row, const RowL
 
 bool TimeSteps::Finish(ReadReport* report) const {
   if (steps_ == 0) return true;
-  std::vector<std::pair<double, std::uint64_t>> sorted(counts_.begin(), counts_.end());
-  std::sort(sorted.begin(), sorted.end());
+  const std::vector<std::pair<double, std::uint64_t>> sorted = counts_.Sorted();
   // The values at sorted positions n/2 and n/2 - 1 (0-based) of the n steps.
-  const auto at = [&](std::uint64_t pos) {
-    std::uint64_t below = 0;
-    for (const auto& [value, count] : sorted) {
-      if (pos < below + count) return value;
-      below += count;
-    }
-    return sorted.back().first;
-  };
+  const auto at = [&](std::uint64_t pos) { return models::DistinctCounts::At(sorted, pos); };
   double median = at(steps_ / 2);
   if (steps_ % 2 == 0) median = 0.5 * (median + at(steps_ / 2 - 1));
   const double limit = factor_ * median;

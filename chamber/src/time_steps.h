@@ -16,11 +16,11 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
-#include <unordered_map>
 #include <vector>
 
 #include "chamber/log.h"
 #include "row_parser.h"
+#include "thermal_models/robust_stats.h"
 
 namespace thermocal::chamber::detail {
 
@@ -48,9 +48,7 @@ class TimeSteps {
   double min_dt_ = 0.0;
   double max_rejected_ = 0.0;  // the largest step not kept as a candidate
   std::uint64_t steps_ = 0;
-  std::unordered_map<double, std::uint64_t> counts_;
-  double cached_dt_ = -1.0;  // the last step's value and its count (most steps repeat one)
-  std::uint64_t* cached_count_ = nullptr;
+  models::DistinctCounts counts_;
   std::vector<TimeGap> candidates_;
 };
 

@@ -14,8 +14,11 @@
 /// Gaussian noise and insensitive to up to half the values being outliers.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <span>
 #include <unordered_map>
@@ -104,44 +107,74 @@ class StridedSample {
   std::vector<double> values_;
 };
 
-/// The median (MedianInPlace's element n/2 in order) of a stream of values that mostly repeat,
-/// such as the time steps of a clocked log, exactly, from the counts of its distinct values
-/// (about 32 bytes per distinct value: a clocked log has tens to thousands; chamber's reader
-/// lists its median step the same way).
-class CountedMedian {
+/// The counts of the distinct values of a stream of doubles that mostly repeat, such as the time
+/// steps of a clocked log (about 32 bytes per distinct value: a clocked log has tens to
+/// thousands). A value is counted under the hash map's equality (0.0 and -0.0 together); a small
+/// direct-mapped cache of the recent values' bit patterns takes nearly every value without hashing
+/// (the steps of a log printed in decimal alternate between a few neighbouring doubles).
+class DistinctCounts {
  public:
-  CountedMedian() = default;
-  CountedMedian(const CountedMedian&) = delete;  // holds a pointer into counts_
-  CountedMedian& operator=(const CountedMedian&) = delete;
+  DistinctCounts() = default;
+  DistinctCounts(const DistinctCounts&) = delete;  // the cache points into counts_
+  DistinctCounts& operator=(const DistinctCounts&) = delete;
   void Add(double x) {
     ++n_;
-    if (last_ && x == last_value_) {
-      ++*last_;
-      return;
+    std::uint64_t bits;
+    std::memcpy(&bits, &x, sizeof bits);
+    // Fibonacci hashing: every bit of the value moves the slot.
+    Slot& s = cache_[(bits * 0x9E3779B97F4A7C15ull) >> (64 - kSlotBits)];
+    if (s.count == nullptr || s.bits != bits) {
+      s.count = &counts_[x];  // references to elements survive rehashing
+      s.bits = bits;
     }
-    last_ = &counts_[x];  // references to elements survive rehashing
-    ++*last_;
-    last_value_ = x;
+    ++*s.count;
   }
-  std::size_t count() const { return n_; }
-  /// NaN when empty.
-  double Median() const {
-    if (n_ == 0) return std::numeric_limits<double>::quiet_NaN();
-    std::vector<std::pair<double, std::size_t>> sorted(counts_.begin(), counts_.end());
+  /// Values added, repeats included.
+  std::uint64_t count() const { return n_; }
+  /// The distinct values and their counts, ascending.
+  std::vector<std::pair<double, std::uint64_t>> Sorted() const {
+    std::vector<std::pair<double, std::uint64_t>> sorted(counts_.begin(), counts_.end());
     std::sort(sorted.begin(), sorted.end());
-    std::size_t below = 0;
+    return sorted;
+  }
+  /// The value at 0-based position `pos` of every value added in ascending order (the last
+  /// when pos is past the end), from Sorted().
+  static double At(const std::vector<std::pair<double, std::uint64_t>>& sorted, std::uint64_t pos) {
+    std::uint64_t below = 0;
     for (const auto& [value, count] : sorted) {
-      if (n_ / 2 < below + count) return value;
+      if (pos < below + count) return value;
       below += count;
     }
     return sorted.back().first;
   }
 
  private:
-  std::unordered_map<double, std::size_t> counts_;
-  std::size_t n_ = 0;
-  std::size_t* last_ = nullptr;
-  double last_value_ = 0.0;
+  static constexpr int kSlotBits = 4;
+  static constexpr std::size_t kSlots = std::size_t{1} << kSlotBits;
+  struct Slot {
+    std::uint64_t bits = 0;
+    std::uint64_t* count = nullptr;
+  };
+  std::unordered_map<double, std::uint64_t> counts_;
+  std::array<Slot, kSlots> cache_{};
+  std::uint64_t n_ = 0;
+};
+
+/// The median (MedianInPlace's element n/2 in order) of a stream of values that mostly repeat,
+/// such as the time steps of a clocked log, exactly, from the counts of its distinct values
+/// (DistinctCounts; chamber's reader lists its median step the same way).
+class CountedMedian {
+ public:
+  void Add(double x) { counts_.Add(x); }
+  std::size_t count() const { return counts_.count(); }
+  /// NaN when empty.
+  double Median() const {
+    if (counts_.count() == 0) return std::numeric_limits<double>::quiet_NaN();
+    return DistinctCounts::At(counts_.Sorted(), counts_.count() / 2);
+  }
+
+ private:
+  DistinctCounts counts_;
 };
 
 }  // namespace thermocal::models
