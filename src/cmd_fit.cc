@@ -231,46 +231,62 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Whether the log can be streamed (fit_stream.h): one log, and nothing asked for needs the whole
-// log (the triad, the rate-table gyro scale, the lag-predicted temperature). It is then streamed
-// when it is a regular text file (a stream staged into one: LogInput) and --read is streamed, or
-// auto and the file holds at least kStreamFromBytes; FitLogs may still find that it needs the
-// whole log (a turned unit): WholeLogNeeded.
-bool CanStreamFit(const FitArgs& a, const FitPipelineOptions& o) {
-  return a.logs.size() == 1 && !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
+// Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the triad,
+// the rate-table gyro scale, the lag-predicted temperature). Each log is then streamed when it is
+// a regular text file (a stream copied into one: LogInput) and --read is streamed, or auto and
+// the file holds at least kStreamFromBytes, the others read whole (FitFiles); FitLogs may still
+// find that it needs every row (a turned unit): WholeLogNeeded.
+bool CanStreamFit(const FitPipelineOptions& o) {
+  return !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
          o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
 }
 
-// Reads the logs with `read` and fits them: one log streamed when it can be (else, or when it
-// turns out it cannot, read whole: from the file, or from the copy of a stream).
+// Reads the logs with `read` and fits them: each streamed when it can be (else, or when it turns
+// out they cannot, read whole: from the file, or from the copy of a stream).
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
   const auto say = [&](const std::string& s) { progress.Step("{}", s); };
-  if (a.read_mode == LogRead::kStreamed && !CanStreamFit(a, o))
+  if (a.read_mode == LogRead::kStreamed && !CanStreamFit(o))
     progress.Step(
-        "not streamed: only one log is (without --temperature lag, --orientation triad or "
-        "--rate-table-dps); reading whole");
-  if (CanStreamFit(a, o)) {
-    const LogInput in(a.logs.front(), a.read_mode, read, say);
-    if (StreamsFile(a.read_mode, in.path())) {
+        "not streamed: --temperature lag, --orientation triad and --rate-table-dps need every "
+        "row; reading whole");
+  if (CanStreamFit(o)) {
+    std::vector<LogInput> inputs;
+    std::vector<FitFileInput> files;
+    for (const std::string& path : a.logs) {
+      inputs.emplace_back(path, a.read_mode, read, say);
+      files.push_back({inputs.back().path(), inputs.back().read(),
+                       StreamsFile(a.read_mode, inputs.back().path())});
+    }
+    if (std::any_of(files.begin(), files.end(), [](const auto& f) { return f.streamed; })) {
       try {
-        progress.Step("fitting {} as it is read (streamed passes)", in.name());
-        chamber::ChamberLog read_log;
-        FitPipelineResult r =
-            FitFileStreamed(in.path(), in.read(), o, CommandLine(a), say, &read_log);
-        PrintReadNotes(read_log, global);
+        for (std::size_t i = 0; i < files.size(); ++i) {
+          if (files[i].streamed)
+            progress.Step("fitting {} as it is read (streamed passes)", inputs[i].name());
+          else
+            progress.Step("reading {}", inputs[i].name());
+        }
+        std::vector<chamber::ChamberLog> read_logs;
+        FitPipelineResult r = FitFiles(files, o, CommandLine(a), say, &read_logs);
+        for (const chamber::ChamberLog& l : read_logs) PrintReadNotes(l, global);
         return r;
       } catch (const chamber::UnlistedGapsError& e) {
-        progress.Step("{}; reading the log whole", e.what());
+        progress.Step("{}; reading the logs whole", e.what());
       } catch (const WholeLogNeeded& e) {
-        progress.Step("not streamed: {}; reading the log whole", e.what());
+        progress.Step("not streamed: {}; reading the logs whole", e.what());
       }
     }
-    progress.Step("reading {}", in.name());
-    const chamber::ChamberLog log = LoadLog(in.path(), in.read(), global);
-    CheckLogsAgainstPrior({&log}, o);
-    return FitLogs({&log}, o, CommandLine(a), say);
+    std::vector<chamber::ChamberLog> logs;
+    logs.reserve(inputs.size());
+    for (const LogInput& in : inputs) {
+      progress.Step("reading {}", in.name());
+      logs.push_back(LoadLog(in.path(), in.read(), global));
+    }
+    std::vector<const chamber::ChamberLog*> ptrs;
+    for (const auto& l : logs) ptrs.push_back(&l);
+    CheckLogsAgainstPrior(ptrs, o);
+    return FitLogs(ptrs, o, CommandLine(a), say);
   }
   const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
   std::vector<chamber::ChamberLog> logs;
@@ -604,12 +620,12 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   auto args = std::make_shared<FitArgs>();
   CLI::App* sub =
       app.add_subcommand("fit",
-                         "Fit the thermal offset model of each channel (writes model.json). One "
+                         "Fit the thermal offset model of each channel (writes model.json). Each "
                          "regular file of 256 MiB or more (or any with --read streamed) is read in "
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
                          "log\"; a pipe is first copied to a temporary file and then read as a "
-                         "file of its size); smaller files, several logs, flight-controller logs, "
+                         "file of its size); smaller files, flight-controller logs, "
                          "--temperature lag, --orientation triad, --rate-table-dps and a turned "
                          "unit are read whole");
   sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
@@ -624,7 +640,7 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                   "Lag model (lag.json from thermocal lag) for --temperature lag; embedded in "
                   "model.json so that compensate and validate use it too");
   AddEnumOption(sub, "--read", &args->read_mode,
-                "How the log is read: streamed (passes over the file, memory independent of its "
+                "How each log is read: streamed (passes over the file, memory independent of its "
                 "rows; positions and segments from 1 s block means, docs/model-format.md "
                 "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
                 "CSV; positions and segments from every row), auto (streamed from 256 MiB; the "

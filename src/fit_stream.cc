@@ -308,16 +308,50 @@ models::MotionSummary FitFileRows::Reduce(
   return stream.motion();
 }
 
+FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
+                           const FitPipelineOptions& options, const std::string& command_line,
+                           const std::function<void(const std::string&)>& progress,
+                           std::vector<chamber::ChamberLog>* read_logs) {
+  std::vector<std::unique_ptr<FitFileRows>> rows(files.size());
+  std::vector<chamber::ChamberLog> whole(files.size());
+  std::vector<const chamber::ChamberLog*> logs;
+  std::vector<StreamedRows*> streamed;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const FitFileInput& f = files[i];
+    if (f.streamed) {
+      rows[i] = std::make_unique<FitFileRows>(f.path, f.read);
+      logs.push_back(&rows[i]->decimated());
+    } else {
+      whole[i] = chamber::ReadLog(f.path, f.read);
+      logs.push_back(&whole[i]);
+    }
+    streamed.push_back(rows[i].get());
+  }
+  if (read_logs) {
+    read_logs->clear();
+    for (std::size_t i = 0; i < files.size(); ++i) {
+      chamber::ChamberLog notes;  // the metadata and report, no rows
+      const chamber::ChamberLog& from = rows[i] ? rows[i]->log() : whole[i];
+      notes.metadata = from.metadata;
+      notes.metadata_at = from.metadata_at;
+      notes.report = from.report;
+      read_logs->push_back(std::move(notes));
+    }
+  }
+  CheckLogsAgainstPrior(logs, options);
+  return FitLogs(logs, options, command_line, progress, streamed);
+}
+
 FitPipelineResult FitFileStreamed(const std::string& path, const chamber::ReadOptions& read,
                                   const FitPipelineOptions& options,
                                   const std::string& command_line,
                                   const std::function<void(const std::string&)>& progress,
                                   chamber::ChamberLog* read_log) {
-  FitFileRows rows(path, read);
-  if (read_log) *read_log = rows.log();
-  const std::vector<const chamber::ChamberLog*> logs = {&rows.decimated()};
-  CheckLogsAgainstPrior(logs, options);
-  return FitLogs(logs, options, command_line, progress, {&rows});
+  std::vector<chamber::ChamberLog> read_logs;
+  FitPipelineResult r = FitFiles({{path, read, true}}, options, command_line, progress,
+                                 read_log ? &read_logs : nullptr);
+  if (read_log) *read_log = std::move(read_logs.front());
+  return r;
 }
 
 }  // namespace thermocal::cli

@@ -33,8 +33,8 @@
 ///
 /// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
 /// (positions in several orientations: the triad, --orientation dominant), --orientation triad,
-/// --rate-table-dps, the lag-predicted temperature; nor several logs (cmd_fit.cc decides; a pipe
-/// is copied into a regular file first: log_passes.h LogInput).
+/// --rate-table-dps, the lag-predicted temperature (cmd_fit.cc decides; several logs each on its
+/// own: FitFiles; a pipe is copied into a regular file first: log_passes.h LogInput).
 
 #include <array>
 #include <cstddef>
@@ -106,7 +106,24 @@ class FitFileRows : public StreamedRows {
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns> window_stats_;
 };
 
-/// FitLogs of the regular file `path` streamed (see the file comment); `read_log`, when given,
+/// One log of FitFiles: the file, how it is read, and whether it is streamed (FitFileRows) or read
+/// whole (chamber::ReadLog).
+struct FitFileInput {
+  std::string path;
+  chamber::ReadOptions read;
+  bool streamed = true;
+};
+
+/// FitLogs of several files fitted together, each streamed or read whole as given (FitLogs takes
+/// the mix: a whole log's positions and segments from every row, a streamed one's from its block
+/// means). `read_logs`, when given, receives per file its log without rows (metadata, report)
+/// for the read notes. Throws as FitLogs (WholeLogNeeded included) and FitFileRows.
+FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
+                           const FitPipelineOptions& options, const std::string& command_line,
+                           const std::function<void(const std::string&)>& progress = {},
+                           std::vector<chamber::ChamberLog>* read_logs = nullptr);
+
+/// FitFiles of the one regular file `path` streamed (see the file comment); `read_log`, when given,
 /// receives the log without rows (metadata, report) for the read notes. Throws as FitLogs
 /// (WholeLogNeeded included) and FitFileRows.
 FitPipelineResult FitFileStreamed(const std::string& path, const chamber::ReadOptions& read,

@@ -118,15 +118,18 @@ void ExpectCloseModels(const FitPipelineResult& streamed, const FitPipelineResul
     EXPECT_LT(curve, 0.5) << name << " (steady-state curve, in its sigmas)";
     EXPECT_LT(param, 0.5) << name << " (parameters, in their standard errors)";
   }
-  ASSERT_EQ(streamed.logs.size(), 1u);
-  EXPECT_EQ(streamed.logs[0].rows, whole.logs[0].rows);
-  EXPECT_EQ(streamed.logs[0].segments, whole.logs[0].segments);
-  if (!motion) return;
-  // Spikes are found on both paths; a few rows near a moved boundary may differ.
-  EXPECT_GT(whole.logs[0].rows_rejected_motion, 0u);
-  EXPECT_NEAR(static_cast<double>(streamed.logs[0].rows_rejected_motion),
-              static_cast<double>(whole.logs[0].rows_rejected_motion),
-              0.05 * static_cast<double>(whole.logs[0].rows_rejected_motion) + 5);
+  ASSERT_EQ(streamed.logs.size(), whole.logs.size());
+  for (std::size_t l = 0; l < whole.logs.size(); ++l) {
+    EXPECT_EQ(streamed.logs[l].rows, whole.logs[l].rows) << l;
+    EXPECT_EQ(streamed.logs[l].segments, whole.logs[l].segments) << l;
+    if (!motion) continue;
+    // Spikes are found on both paths; a few rows near a moved boundary may differ.
+    EXPECT_GT(whole.logs[l].rows_rejected_motion, 0u) << l;
+    EXPECT_NEAR(static_cast<double>(streamed.logs[l].rows_rejected_motion),
+                static_cast<double>(whole.logs[l].rows_rejected_motion),
+                0.05 * static_cast<double>(whole.logs[l].rows_rejected_motion) + 5)
+        << l;
+  }
 }
 
 TEST(FitStream, SimulatedTenAndHundredHzWithGapsAndMotionAgreeWithinTheirErrors) {
@@ -142,6 +145,28 @@ TEST(FitStream, SimulatedTenAndHundredHzWithGapsAndMotionAgreeWithinTheirErrors)
   }
 }
 
+// Two runs fitted together, both streamed or one streamed and one read whole (FitFiles): the
+// model of the two read whole, within the same errors.
+TEST(FitStream, TwoLogsStreamedOrMixedAgreeWithTheWholeReads) {
+  const TempDir dir_a("fit-stream-two-a"), dir_b("fit-stream-two-b");
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  const std::string a = WriteSimulatedRun(dir_a, 10.0, 11), b = WriteSimulatedRun(dir_b, 10.0, 12);
+  const chamber::ChamberLog la = chamber::ReadLog(a, {}), lb = chamber::ReadLog(b, {});
+  const FitPipelineResult whole = FitLogs({&la, &lb}, o, "fit");
+  ASSERT_EQ(whole.logs.size(), 2u);
+  std::vector<chamber::ChamberLog> notes;
+  const FitPipelineResult both = FitFiles({{a, {}, true}, {b, {}, true}}, o, "fit", {}, &notes);
+  ASSERT_EQ(notes.size(), 2u);
+  EXPECT_EQ(notes[1].report.sha256, lb.report.sha256);
+  EXPECT_EQ(notes[1].report.rows_read, lb.rows());
+  EXPECT_TRUE(notes[1].columns[0].empty());  // no rows
+  ExpectCloseModels(both, whole, true);
+  const FitPipelineResult mixed = FitFiles({{a, {}, true}, {b, {}, false}}, o, "fit");
+  ExpectCloseModels(mixed, whole, true);
+  EXPECT_EQ(mixed.logs[1].rows_rejected_motion, whole.logs[1].rows_rejected_motion);  // every row
+}
+
 TEST(FitStream, FixedWindowWithoutLagOrMotionRejectionAgreesToo) {
   const TempDir dir("fit-stream-prior");
   FitPipelineOptions o;  // a fixed 120 s window, no structure lag, no motion rejection
@@ -152,9 +177,8 @@ TEST(FitStream, FixedWindowWithoutLagOrMotionRejectionAgreesToo) {
   ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), FitWhole(path, o), false);
 }
 
-TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
-  const TempDir dir("fit-stream-turned");
-  // The sample turned by 90 degrees half way: gravity moves from z to x.
+// The sample turned by 90 degrees half way (gravity moves from z to x), written to dir/turned.csv.
+std::string WriteTurnedSample(const TempDir& dir) {
   chamber::ChamberLog log = chamber::ReadLog(kSample, {});
   using chamber::Column;
   std::vector<double>& ax = log.columns[static_cast<int>(Column::kAccelX)];
@@ -162,6 +186,12 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
   for (std::size_t i = log.rows() / 2; i < log.rows(); ++i) std::swap(ax[i], az[i]);
   const std::string p = dir / "turned.csv";
   chamber::WriteCanonicalCsvFile(p, log, {});
+  return p;
+}
+
+TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
+  const TempDir dir("fit-stream-turned");
+  const std::string p = WriteTurnedSample(dir);
   EXPECT_THROW(FitFileStreamed(p, {}, FitPipelineOptions{}, "fit"), WholeLogNeeded);
   // The CLI then reads it whole: the turned unit's triad or its refusal, as for a pipe.
   const testing::RunResult r =
@@ -214,18 +244,36 @@ TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   EXPECT_EQ(model("auto.json")["channels"], expected["channels"]);  // a 1 Hz log: blocks are rows
 }
 
+// Several logs: each streamed on its own (--read streamed), the model of the two read whole; a
+// turned one among them makes them all be read whole.
+TEST(FitStreamCli, SeveralLogsAreEachStreamed) {
+  const TempDir dir("fit-stream-cli-two");
+  const std::string copy = dir / "again.csv";
+  std::filesystem::copy_file(kSample, copy);
+  const testing::RunResult s = testing::RunThermocal(
+      "fit --read streamed " + kSample + " " + copy + " --out " + (dir / "s.json"), dir);
+  ASSERT_EQ(s.exit_code, 0) << s.err;
+  EXPECT_NE(s.err.find("fitting " + copy + " as it is read"), std::string::npos) << s.err;
+  const testing::RunResult w = testing::RunThermocal(
+      "fit --read whole " + kSample + " " + copy + " --out " + (dir / "w.json"), dir);
+  ASSERT_EQ(w.exit_code, 0) << w.err;
+  auto channels = [&](const std::string& name) {
+    return nlohmann::json::parse(Slurp(dir / name)).at("channels");
+  };
+  EXPECT_EQ(channels("s.json"), channels("w.json"));  // 1 Hz: every block is one row
+  const std::string turned = WriteTurnedSample(dir);
+  const testing::RunResult t = testing::RunThermocal(
+      "fit --read streamed " + kSample + " " + turned + " --out " + (dir / "t.json"), dir);
+  EXPECT_NE(t.err.find("not streamed: the unit changes orientation"), std::string::npos) << t.err;
+  EXPECT_NE(t.err.find("reading the logs whole"), std::string::npos) << t.err;
+}
+
 // A streamed pipe that needs the whole log (a turned unit) is read whole from its copy (the pipe
 // cannot be read again): the file's outcome. A bad line far into a pipe is exit 2 naming the
 // stream, its line and column, and no model.
 TEST(FitStreamCli, APipeFallsBackToItsCopyAndItsErrorsNameIt) {
   const TempDir dir("fit-stream-pipe-fallback");
-  chamber::ChamberLog log = chamber::ReadLog(kSample, {});
-  using chamber::Column;
-  std::vector<double>& ax = log.columns[static_cast<int>(Column::kAccelX)];
-  std::vector<double>& az = log.columns[static_cast<int>(Column::kAccelZ)];
-  for (std::size_t i = log.rows() / 2; i < log.rows(); ++i) std::swap(ax[i], az[i]);
-  const std::string turned = dir / "turned.csv";
-  chamber::WriteCanonicalCsvFile(turned, log, {});
+  const std::string turned = WriteTurnedSample(dir);
   const testing::RunResult file =
       testing::RunThermocal("fit --read streamed " + turned + " --out " + (dir / "file.json"), dir);
   testing::RunResult pipe;
