@@ -206,6 +206,23 @@ TEST(FlightLogCli, SimulateWritesFlightLogsThatCheckReads) {
               format == "ulog" ? "ULog" : "\xA3\x95\x80");
     const auto c = RunThermocal("check " + out, dir);
     EXPECT_EQ(c.exit_code, 0) << c.err;
+    // Through a pipe: recognised in its copy (docs/log-format.md "Pipes"), the same document but
+    // for the name; under --read whole a pipe is not sniffed: a binary file.
+    const auto file_json = RunThermocal("check --json " + out, dir);
+    const std::string piped = dir / "piped.json";
+    ASSERT_EQ(testing::ShellExitCode("cat " + out + " | " + THERMOCAL_BINARY +
+                                     " check --json /dev/stdin > " + piped + " 2> /dev/null"),
+              0);
+    nlohmann::json a = nlohmann::json::parse(file_json.out),
+                   b = nlohmann::json::parse(Slurp(piped));
+    for (nlohmann::json* j : {&a, &b}) {
+      (*j)["logs"][0].erase("path");
+      (*j)["logs"][0]["read_report"].erase("path");
+    }
+    EXPECT_TRUE(a == b) << format;
+    EXPECT_EQ(testing::ShellExitCode("cat " + out + " | " + THERMOCAL_BINARY +
+                                     " check --read whole /dev/stdin > /dev/null 2>&1"),
+              2);
     // --imu and --device-id: the instance and ids the log then carries.
     const std::string named = dir / ("named-" + format);
     const auto n =
