@@ -336,7 +336,11 @@ TEST(ValidateStream, MemoryDoesNotGrowWithTheRows) {
   const std::size_t growth = PeakRss() - std::min(PeakRss(), before);
   EXPECT_EQ(r.logs.at(0).rows, kLong);
   const std::size_t extra_columns = (kLong - kShort) * 7 * sizeof(double);
-  EXPECT_LT(growth, extra_columns / 8) << growth << " bytes of peak RSS growth";
+  // A sixth of what a whole read adds (as fit's and check's bounds): the compensation's and the
+  // channels' worker threads each allocate in a malloc arena of their own, which keeps its freed
+  // pieces, so the peak varies by several MB between runs whatever the rows (1-7 MB measured,
+  // more under load); the 24 h and 72 h logs' validate peaks (259 and 199 MiB) bound it.
+  EXPECT_LT(growth, extra_columns / 6) << growth << " bytes of peak RSS growth";
   std::printf("peak RSS growth %.1f MB for %.1f MB of extra columns; soak rows %zu\n", growth / 1e6,
               extra_columns / 1e6, r.logs.at(0).soak_rows);
 }
