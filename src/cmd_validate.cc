@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "chamber/flight_log.h"
 #include "chamber/input_error.h"
 #include "chamber/json_fields.h"
 #include "chamber/log.h"
@@ -101,7 +102,7 @@ std::optional<Spec> ReadSpec(const ValidateArgs& a, const ModelFile& model, Repo
 bool AddStreamed(const LogInput& in, LogRead mode, const GlobalOptions& global,
                  const Progress& progress, Validator* validator) {
   if (!StreamsFile(mode, in.path())) {
-    if (mode == LogRead::kStreamed)
+    if (mode == LogRead::kStreamed && chamber::DetectFlightLogFile(in.path()))
       progress.Step("not streamed: {} is a flight-controller log; reading it whole", in.name());
     return false;
   }

@@ -61,9 +61,11 @@ struct ByteSource::Drop {
   std::mutex mutex;
   std::size_t parsed = 0, hashed = 0, dropped = 0;  // guarded by mutex
 
-  // Drops [dropped, min(parsed, hashed)) once it is a step long (or `all`).
-  void Release(int fd, bool all) {
+  // Moves `reader` (parsed or hashed) up to `at`, then drops [dropped, min(parsed, hashed)) once
+  // it is a step long (or `all`).
+  void Advance(std::size_t Drop::*reader, std::size_t at, int fd, bool all) {
     const std::lock_guard<std::mutex> lock(mutex);
+    this->*reader = std::max(this->*reader, at);
     const std::size_t upto = std::min(parsed, hashed);
     if (upto <= dropped || (!all && upto - dropped < kDropStepBytes)) return;
 #ifdef POSIX_FADV_DONTNEED
@@ -153,30 +155,17 @@ void ByteSource::DropBehind(bool hashed_elsewhere) {
 }
 
 void ByteSource::Parsed(std::size_t upto) const {
-  if (!drop_) return;
-  {
-    const std::lock_guard<std::mutex> lock(drop_->mutex);
-    drop_->parsed = std::max(drop_->parsed, upto);
-  }
-  drop_->Release(fd_, false);
+  if (drop_) drop_->Advance(&Drop::parsed, upto, fd_, false);
 }
 
 void ByteSource::Hashed(std::size_t upto) const {
-  if (!drop_) return;
-  {
-    const std::lock_guard<std::mutex> lock(drop_->mutex);
-    drop_->hashed = std::max(drop_->hashed, upto);
-  }
-  drop_->Release(fd_, false);
+  if (drop_) drop_->Advance(&Drop::hashed, upto, fd_, false);
 }
 
 void ByteSource::DropAll() const {
   if (!drop_) return;
-  {
-    const std::lock_guard<std::mutex> lock(drop_->mutex);
-    drop_->parsed = drop_->hashed = size_;
-  }
-  drop_->Release(fd_, true);
+  drop_->Advance(&Drop::hashed, size_, fd_, false);
+  drop_->Advance(&Drop::parsed, size_, fd_, true);
 }
 
 // ---------------------------------------------------------------------------------------------
