@@ -8,6 +8,7 @@
 #include <fmt/core.h>
 #include <stdlib.h>
 #include <sys/mman.h>
+#include <sys/vfs.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -197,6 +198,14 @@ TEST_F(Spill, AStagedStreamIsReadAsTheFileUnderTheStreamsName) {
   EXPECT_TRUE(std::filesystem::is_empty(dir));
 }
 
+// Whether `path` is on a file system held in memory (tmpfs, ramfs), whose pages stay.
+bool InMemoryFileSystem(const std::string& path) {
+  struct statfs fs {};
+  if (::statfs(path.c_str(), &fs) != 0) return false;
+  constexpr long kTmpfs = 0x01021994, kRamfs = 0x858458f6;
+  return fs.f_type == kTmpfs || fs.f_type == kRamfs;
+}
+
 // The fraction of `path`'s pages in the page cache (mincore of a read-only mapping).
 double Resident(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY);
@@ -251,7 +260,9 @@ TEST_F(Spill, ALogOverTheThresholdLeavesItsPageCacheBehind) {
     spill.Replay(again);
     ExpectSameLog(With(again.log, spill.log()), whole, "dropped behind");
     const double dropped = Resident(p);
-    if (cached < 0.5) continue;  // a file system that does not cache it: nothing to see
+    // A file system that does not cache the file, or keeps it in memory only (tmpfs: its pages
+    // cannot be dropped): nothing to see.
+    if (cached < 0.5 || InMemoryFileSystem(p)) continue;
     EXPECT_GT(kept, 0.9) << "the threshold not reached: the pages stay";
     EXPECT_LT(dropped, 0.1) << o.threads << " threads";
   }
