@@ -251,51 +251,40 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
     progress.Step(
         "not streamed: --temperature lag, --orientation triad and --rate-table-dps need every "
         "row; reading whole");
-  if (CanStreamFit(o)) {
-    std::vector<LogInput> inputs;
-    std::vector<FitFileInput> files;
-    for (const std::string& path : a.logs) {
-      inputs.emplace_back(path, a.read_mode, read, say);
-      files.push_back({inputs.back().path(), inputs.back().read(),
-                       StreamsFile(a.read_mode, inputs.back().path())});
-    }
-    if (std::any_of(files.begin(), files.end(), [](const auto& f) { return f.streamed; })) {
-      try {
-        for (std::size_t i = 0; i < files.size(); ++i) {
-          if (files[i].streamed)
-            progress.Step("fitting {} as it is read (streamed passes)", inputs[i].name());
-          else
-            progress.Step("reading {}", inputs[i].name());
-        }
-        std::vector<chamber::ChamberLog> read_logs;
-        FitPipelineResult r = FitFiles(files, o, CommandLine(a), say, &read_logs);
-        for (const chamber::ChamberLog& l : read_logs) PrintReadNotes(l, global);
-        return r;
-      } catch (const chamber::UnlistedGapsError& e) {
-        progress.Step("{}; reading the logs whole", e.what());
-      } catch (const WholeLogNeeded& e) {
-        progress.Step("not streamed: {}; reading the logs whole", e.what());
-      }
-    }
-    std::vector<chamber::ChamberLog> logs;
-    logs.reserve(inputs.size());
-    for (const LogInput& in : inputs) {
-      progress.Step("reading {}", in.name());
-      logs.push_back(LoadLog(in.path(), in.read(), global));
-    }
-    std::vector<const chamber::ChamberLog*> ptrs;
-    for (const auto& l : logs) ptrs.push_back(&l);
-    CheckLogsAgainstPrior(ptrs, o);
-    return FitLogs(ptrs, o, CommandLine(a), say);
-  }
-  const bool on_lag = o.temperature && *o.temperature == TemperatureSource::kLag;
-  std::vector<chamber::ChamberLog> logs;
-  logs.reserve(a.logs.size());
+  // Streams are copied to a file only for what may stream (LogInput: whole reads them once).
+  const LogRead mode = CanStreamFit(o) ? a.read_mode : LogRead::kWhole;
+  std::vector<LogInput> inputs;
+  std::vector<FitFileInput> files;
   for (const std::string& path : a.logs) {
-    progress.Step("reading {}", path);
-    logs.push_back(LoadLog(path, read, global));
+    inputs.emplace_back(path, mode, read, say);
+    files.push_back(
+        {inputs.back().path(), inputs.back().read(), StreamsFile(mode, inputs.back().path())});
   }
-  if (on_lag) {
+  if (std::any_of(files.begin(), files.end(), [](const auto& f) { return f.streamed; })) {
+    try {
+      for (std::size_t i = 0; i < files.size(); ++i) {
+        if (files[i].streamed)
+          progress.Step("fitting {} as it is read (streamed passes)", inputs[i].name());
+        else
+          progress.Step("reading {}", inputs[i].name());
+      }
+      std::vector<chamber::ChamberLog> read_logs;
+      FitPipelineResult r = FitFiles(files, o, CommandLine(a), say, &read_logs);
+      for (const chamber::ChamberLog& l : read_logs) PrintReadNotes(l, global);
+      return r;
+    } catch (const chamber::UnlistedGapsError& e) {
+      progress.Step("{}; reading the logs whole", e.what());
+    } catch (const WholeLogNeeded& e) {
+      progress.Step("not streamed: {}; reading the logs whole", e.what());
+    }
+  }
+  std::vector<chamber::ChamberLog> logs;
+  logs.reserve(inputs.size());
+  for (const LogInput& in : inputs) {
+    progress.Step("reading {}", in.name());
+    logs.push_back(LoadLog(in.path(), in.read(), global));
+  }
+  if (o.temperature && *o.temperature == TemperatureSource::kLag) {
     progress.Step("reading lag model {}", a.lag);
     std::string lag_sha256;
     const LagDocument lag = ReadLagFile(a.lag, &lag_sha256);
@@ -309,9 +298,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
   std::vector<const chamber::ChamberLog*> ptrs;
   for (const auto& l : logs) ptrs.push_back(&l);
   CheckLogsAgainstPrior(ptrs, o);
-  const FitPipelineResult r =
-      FitLogs(ptrs, o, CommandLine(a), [&](const std::string& s) { progress.Step("{}", s); });
-  return r;
+  return FitLogs(ptrs, o, CommandLine(a), say);
 }
 
 // Writes the model to `out` and prints the summary and warnings.
