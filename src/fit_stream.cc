@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <utility>
 
+#include "chamber/gap_candidates.h"
 #include "chamber/input_error.h"
 #include "chamber/log_spill.h"
 #include "fit_prior.h"
@@ -30,11 +31,10 @@ void CheckColumns(const chamber::ChamberLog& chunk, const LogSurvey& survey) {
 
 // The parse's second consumer (after the survey): the block means of every column, the window
 // statistics of the temperature columns, every column's totals. A block is the rows less than
-// block_s after its first row; one also starts after every step that may be a gap, dt >
-// gap_factor x the smallest step so far: the read's gap candidates (chamber/src/time_steps.h),
-// among which are all the gaps of a streamed read that succeeds, so no block spans a gap (checked
-// at the end: FitFileRows). A candidate that is not a gap (a slower start) only cuts a block
-// short.
+// block_s after its first row; one also starts after every step that may be a gap: the read's
+// gap candidates (chamber/gap_candidates.h, asked step for step as the read asks it), among which
+// are all the gaps of a streamed read that succeeds, so no block spans a gap (checked at the end:
+// FitFileRows). A candidate that is not a gap only cuts a block short.
 class Decimate : public chamber::RowConsumer {
  public:
   struct Outputs {
@@ -48,7 +48,7 @@ class Decimate : public chamber::RowConsumer {
   Decimate(const std::string& path, double block_s, double gap_factor, const Outputs& out)
       : path_(path),
         block_s_(block_s),
-        gap_factor_(gap_factor),
+        candidates_(gap_factor),
         out_(out.log),
         first_row_(out.first_row),
         block_time_s_(out.block_time_s),
@@ -66,12 +66,7 @@ class Decimate : public chamber::RowConsumer {
     const std::vector<double>& t = chunk.time();
     for (std::size_t k = 0; k < t.size(); ++k) {
       const std::size_t q = first_row + k;
-      bool candidate = false;
-      if (q > 0) {  // chamber/src/time_steps.cc TimeSteps::Add's candidates, step for step
-        const double dt = t[k] - t_last_;
-        if (q == 1 || dt < min_dt_) min_dt_ = dt;
-        candidate = dt > gap_factor_ * min_dt_;
-      }
+      const bool candidate = q > 0 && candidates_.Add(t[k] - t_last_);
       if (n_ == 0 || candidate || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
       for (std::size_t i = 0; i < present_.size(); ++i) {
         const double x = chunk.columns[present_[i]][k];
@@ -115,7 +110,8 @@ class Decimate : public chamber::RowConsumer {
   }
 
   const std::string& path_;
-  double block_s_, gap_factor_;
+  double block_s_;
+  chamber::GapCandidates candidates_;
   chamber::ChamberLog* out_;
   std::vector<std::size_t>* first_row_;
   std::vector<double>* block_time_s_;
@@ -124,7 +120,7 @@ class Decimate : public chamber::RowConsumer {
   std::vector<int> present_;
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
   std::size_t n_ = 0, rows_ = 0;
-  double t_first_ = 0.0, t_last_ = 0.0, min_dt_ = 0.0;
+  double t_first_ = 0.0, t_last_ = 0.0;
   models::CountedMedian steps_;  // the positive time steps
 };
 

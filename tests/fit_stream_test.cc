@@ -145,6 +145,27 @@ TEST(FitStream, SimulatedTenAndHundredHzWithGapsAndMotionAgreeWithinTheirErrors)
   }
 }
 
+// A sample resent 100 us after itself early in the log (a glitch of the time stamps: the smallest
+// step, 100 times below the period) does not make every later step a gap candidate: the blocks
+// of the decimation stay 1 s long (about 100 rows each, not one), and the model is the whole
+// read's within the same errors. Before chamber/gap_candidates.h, every block after the glitch
+// held one row (the decimated log was the log).
+TEST(FitStream, AResentSampleDoesNotShortenTheBlocks) {
+  const TempDir dir("fit-stream-resent");
+  const std::string path = WriteSimulatedRun(dir, 100.0, 11, 50);
+  const chamber::ChamberLog whole_log = chamber::ReadLog(path, {});
+  ASSERT_EQ(whole_log.report.gaps.size(), 1u);
+  const FitFileRows rows(path, {});
+  ASSERT_EQ(rows.rows(), whole_log.rows());
+  const double seconds = whole_log.time().back() - whole_log.time().front();
+  // One block per second and per gap, plus the few cut at the glitch and at the gap.
+  EXPECT_LE(rows.decimated().rows(), static_cast<std::size_t>(seconds) + 4);
+  EXPECT_EQ(rows.decimated().report.gaps.size(), 1u);
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  ExpectCloseModels(FitFileStreamed(path, {}, o, "fit"), FitLogs({&whole_log}, o, "fit"), true);
+}
+
 // Two runs fitted together, both streamed or one streamed and one read whole (FitFiles): the
 // model of the two read whole, within the same errors.
 TEST(FitStream, TwoLogsStreamedOrMixedAgreeWithTheWholeReads) {

@@ -162,7 +162,8 @@ TEST_F(Stream, SameErrorsAsReadLog) {
 TEST_F(Stream, GapsAndMedianOfIrregularSteps) {
   // Steps of every size around the median (the histogram holds hundreds of distinct values), an
   // even number of steps (the median is the mean of two), gaps near the 5x limit on both sides,
-  // and a faster stretch late in the log (the smallest step drops: earlier candidates stay).
+  // a faster stretch late in the log (the smallest step drops: earlier candidates stay), and a
+  // sample resent 100 us after the last (a glitch: not the base of the gap candidates).
   std::string s = "time_s,sensor_temp_c,gyro_x_rad_s\n";
   double t = 1e6;
   for (int i = 0; i < 40'001; ++i) {
@@ -170,6 +171,7 @@ TEST_F(Stream, GapsAndMedianOfIrregularSteps) {
     if (i % 5000 == 17) dt = 0.0623;  // a gap (median 0.011: the 1/3 quantile; limit 0.055)
     if (i % 5000 == 18) dt = 0.0510;  // not quite
     if (i > 30'000) dt = 0.009 + 1e-6 * (i % 13);
+    if (i == 40) dt = 1e-4;
     t += dt;
     s += fmt::format("{:.6f},20,0\n", t);
   }
@@ -189,7 +191,8 @@ TEST_F(Stream, GapsAndMedianOfIrregularSteps) {
 
 TEST_F(Stream, ASlowStartIsRefusedNotMislisted) {
   // 1 Hz for 100 rows, then 100 Hz: ReadLog lists the 1 Hz steps as gaps (dt > 5 x 0.01 s); a
-  // streamed read cannot (it kept none of them: each was the smallest step so far), and says so.
+  // streamed read cannot (it kept none of them: each was the smallest step so far), and says so,
+  // naming the line of the first of them (the largest step not kept).
   std::string s = "time_s,sensor_temp_c,gyro_x_rad_s\n";
   for (int i = 0; i < 100; ++i) s += fmt::format("{},20,0\n", i);
   for (int i = 0; i < 10'000; ++i) s += fmt::format("{:.2f},20,0\n", 100 + 0.01 * i);
@@ -197,8 +200,9 @@ TEST_F(Stream, ASlowStartIsRefusedNotMislisted) {
   EXPECT_EQ(ReadLog(p, {}).report.gaps.size(), 100u);  // 99 at 1 Hz, one into the 100 Hz
   std::size_t rows = 0;
   const InputError e = StreamError(p, {}, &rows);
-  ExpectHas(e, "sampled more than 5 (--gap-factor) times slower than the median period");
-  EXPECT_EQ(e.line(), 1u);
+  ExpectHas(e, "the step to this row, 1 s, is a gap (more than 5 (--gap-factor) times the median "
+               "period, 0.01 s) that a streamed read did not keep");
+  EXPECT_EQ(e.line(), 3u);  // row 1 (the header is line 1)
 }
 
 /// Block means of two columns over 10 s: what the lag fit keeps (tiny).

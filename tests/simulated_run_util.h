@@ -16,7 +16,10 @@
 namespace thermocal::testing {
 
 /// The run at `rate_hz` with seed `seed`, written to dir / "sim-<rate>hz.csv"; returns the path.
-inline std::string WriteSimulatedRun(const TempDir& dir, double rate_hz, std::uint64_t seed) {
+/// With `resent_row` > 0, that row is followed by a copy of itself 100 us later (a sample resent:
+/// "sim-<rate>hz-resent.csv").
+inline std::string WriteSimulatedRun(const TempDir& dir, double rate_hz, std::uint64_t seed,
+                                     std::size_t resent_row = 0) {
   chamber::SensorDescription s;
   s.name = "stream-imu";
   s.thermal.case_tau_s = 120;
@@ -49,7 +52,16 @@ inline std::string WriteSimulatedRun(const TempDir& dir, double rate_hz, std::ui
     if (!col.empty())
       col.erase(col.begin() + static_cast<std::ptrdiff_t>(cut),
                 col.begin() + static_cast<std::ptrdiff_t>(cut + drop));
-  const std::string path = dir / fmt::format("sim-{}hz.csv", rate_hz);
+  // A sample resent 100 us after it (a glitch in the time stamps: the smallest step of the log).
+  if (resent_row > 0)
+    for (int c = 0; c < chamber::kNumColumns; ++c) {
+      auto& col = log.columns[c];
+      if (col.empty()) continue;
+      const double v = col[resent_row] + (c == static_cast<int>(chamber::Column::kTime) ? 1e-4 : 0);
+      col.insert(col.begin() + static_cast<std::ptrdiff_t>(resent_row + 1), v);
+    }
+  const std::string path =
+      dir / fmt::format("sim-{}hz{}.csv", rate_hz, resent_row > 0 ? "-resent" : "");
   chamber::WriteCanonicalCsvFile(path, log, {});
   return path;
 }

@@ -368,13 +368,14 @@ void LogParser::Finish() {
   // Median period and gaps: from the time column, or from the steps seen by Flush.
   if (!consumer_) {
     detail::GapsFromTimes(log_[Column::kTime], row_lines_, opt_.gap_factor, &rep_);
-  } else if (!steps_.Finish(&rep_)) {
+  } else if (TimeGap missed; !steps_.Finish(&rep_, &missed)) {
     throw UnlistedGapsError(
-        path_, first_line_no_, 1,
-        fmt::format("the first rows are sampled more than {} (--gap-factor) times slower than "
-                    "the median period: a streamed read cannot list the gaps; read the log "
-                    "whole",
-                    opt_.gap_factor));
+        path_, missed.line, 1,
+        fmt::format("the step to this row, {:g} s, is a gap (more than {} (--gap-factor) times "
+                    "the median period, {:g} s) that a streamed read did not keep, as the rows "
+                    "before it are sampled much slower than the median (the log's start, or a "
+                    "long stretch); read the log whole",
+                    missed.end_s - missed.start_s, opt_.gap_factor, rep_.median_dt_s));
   }
   if (sha_)
     rep_.sha256 = sha_->Get();  // waits for the hasher

@@ -39,17 +39,17 @@ void TimeSteps::Add(std::span<const double> t, std::size_t first_row, const RowL
     }
     const double dt = now - last_t_;
     counts_.Add(dt);
-    if (steps_ == 0 || dt < min_dt_) min_dt_ = dt;
     ++steps_;
-    if (dt > factor_ * min_dt_)
-      candidates_.push_back({last_t_, now, first_row + k, LineOfRow(row_lines, first_row + k)});
-    else
-      max_rejected_ = std::max(max_rejected_, dt);
+    if (candidates_.Add(dt)) {
+      kept_.push_back({last_t_, now, first_row + k, LineOfRow(row_lines, first_row + k)});
+    } else if (candidates_.max_rejected_step() == steps_) {
+      max_rejected_ = {last_t_, now, first_row + k, LineOfRow(row_lines, first_row + k)};
+    }
     last_t_ = now;
   }
 }
 
-bool TimeSteps::Finish(ReadReport* report) const {
+bool TimeSteps::Finish(ReadReport* report, TimeGap* missed) const {
   if (steps_ == 0) return true;
   const std::vector<std::pair<double, std::uint64_t>> sorted = counts_.Sorted();
   // The values at sorted positions n/2 and n/2 - 1 (0-based) of the n steps.
@@ -57,9 +57,12 @@ bool TimeSteps::Finish(ReadReport* report) const {
   double median = at(steps_ / 2);
   if (steps_ % 2 == 0) median = 0.5 * (median + at(steps_ / 2 - 1));
   const double limit = factor_ * median;
-  if (max_rejected_ > limit) return false;
   report->median_dt_s = median;
-  for (const TimeGap& g : candidates_)
+  if (candidates_.max_rejected() > limit) {
+    if (missed) *missed = max_rejected_;
+    return false;
+  }
+  for (const TimeGap& g : kept_)
     if (g.end_s - g.start_s > limit) report->gaps.push_back(g);
   return true;
 }

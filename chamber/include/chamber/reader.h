@@ -176,8 +176,9 @@ inline constexpr std::size_t kStreamChunkRows = std::size_t{1} << 16;
 /// parse ahead of them (a few ranges per thread) and the report, not the columns. Returns the log
 /// without rows: the metadata and the final report. The report's median dt and gaps are computed
 /// from the steps as they pass (chamber/src/time_steps.h: exact, the same as ReadLog's); a log
-/// whose first rows are sampled more than gap_factor times slower than its median period cannot
-/// have its gaps listed so, and is an UnlistedGapsError naming this (read it with ReadLog).
+/// with a gap among rows sampled much slower than its median period (its first rows, or a long
+/// stretch: chamber/gap_candidates.h) cannot have its gaps listed so, and is an UnlistedGapsError
+/// at that step's line (read it with ReadLog).
 /// Flight logs (ULog, DataFlash) are read whole and handed on as one chunk.
 ///
 /// Errors are ReadLog's, thrown when met (the first in file order) — but the bad-line rule
