@@ -68,6 +68,7 @@ ValidateOptions OptionsFrom(const ValidateArgs& a) {
   opt.hysteresis.significance_level = a.significance_level;
   opt.segmentation = a.segmentation;
   opt.compensate.apply_drift = a.apply_drift;
+  opt.plots = !a.no_html;  // the plots' series are report.html's only
   std::string why;
   if (!opt.IsValid(&why)) throw std::invalid_argument("validate: " + why);
   return opt;

@@ -23,10 +23,11 @@ namespace {
   throw std::logic_error(fmt::format("fit of {}: the replayed rows are not the survey's", path));
 }
 
-// The columns of a chunk are the survey's.
-void CheckColumns(const chamber::ChamberLog& chunk, const LogSurvey& survey) {
-  for (int c = 0; c < chamber::kNumColumns; ++c)
-    if (chunk.columns[c].empty() != !survey.has[c]) Changed(survey.log.report.path);
+// The columns of a chunk are those a pass asked for (ReplayLog's `only`), with every row.
+void CheckColumns(const chamber::ChamberLog& chunk, const std::vector<chamber::Column>& columns,
+                  const LogSurvey& survey) {
+  for (chamber::Column c : columns)
+    if (chunk[c].size() != chunk.rows() || chunk.rows() == 0) Changed(survey.log.report.path);
 }
 
 // The parse's second consumer (after the survey): the block means of every column, the window
@@ -154,9 +155,14 @@ class MotionPass : public chamber::RowConsumer {
  public:
   MotionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
              const LogSurvey& survey)
-      : stream_(stream), motion_(motion), survey_(survey) {}
+      : stream_(stream), motion_(motion), survey_(survey) {
+    columns_.push_back(chamber::Column::kTime);
+    columns_.insert(columns_.end(), motion.begin(), motion.end());
+  }
+  /// The columns it reads (ReplayLog's `only`).
+  const std::vector<chamber::Column>& columns() const { return columns_; }
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    CheckColumns(chunk, survey_);
+    CheckColumns(chunk, columns_, survey_);
     models::FitRowsChunk c;
     c.time_s = chunk.time();
     for (chamber::Column m : motion_) c.motion.emplace_back(chunk[m]);
@@ -168,6 +174,7 @@ class MotionPass : public chamber::RowConsumer {
   models::MotionReductionStream& stream_;
   const std::vector<chamber::Column>& motion_;
   const LogSurvey& survey_;
+  std::vector<chamber::Column> columns_;
 };
 
 // The reduction pass: the temperature smoothed (SmoothDerivativeStream), the rows held until
@@ -183,10 +190,16 @@ class ReductionPass : public chamber::RowConsumer {
         temperature_(temperature),
         survey_(survey),
         smoother_(survey.rows(), d),
-        pending_(motion.size()) {}
+        pending_(motion.size()) {
+    columns_.push_back(chamber::Column::kTime);
+    columns_.insert(columns_.end(), motion.begin(), motion.end());
+    columns_.push_back(temperature);
+  }
+  /// The columns it reads (ReplayLog's `only`).
+  const std::vector<chamber::Column>& columns() const { return columns_; }
 
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    CheckColumns(chunk, survey_);
+    CheckColumns(chunk, columns_, survey_);
     if (first_row != added_) Changed(survey_.log.report.path);
     added_ += chunk.rows();
     smoother_.Add(chunk.time(), chunk[temperature_]);
@@ -199,18 +212,18 @@ class ReductionPass : public chamber::RowConsumer {
   /// After the read: the last rows.
   void Finish() {
     Process();
-    if (!time_.empty() || added_ != survey_.rows()) Changed(survey_.log.report.path);
+    if (time_.size() != head_ || added_ != survey_.rows()) Changed(survey_.log.report.path);
   }
 
  private:
   void Process() {
-    const std::size_t ready = std::min(time_.size(), smoother_.available());
+    const std::size_t ready = std::min(time_.size() - head_, smoother_.available());
     if (ready == 0) return;
     smoother_.Take(ready, &smoothed_);
     models::FitRowsChunk c;
     c.first_row = done_;
-    c.time_s = std::span<const double>(time_).first(ready);
-    for (const auto& p : pending_) c.motion.emplace_back(std::span<const double>(p).first(ready));
+    c.time_s = std::span<const double>(time_).subspan(head_, ready);
+    for (const auto& p : pending_) c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
     c.temp_c = smoothed_.value;
     c.dtdt_c_per_s = smoothed_.derivative;
     for (chamber::Column ch : channels_) {
@@ -219,9 +232,14 @@ class ReductionPass : public chamber::RowConsumer {
     }
     stream_.Add(c);
     done_ += ready;
-    const auto n = static_cast<std::ptrdiff_t>(ready);
-    time_.erase(time_.begin(), time_.begin() + n);
-    for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
+    head_ += ready;
+    // The rows handed on are dropped once they are the larger part (each row moved once or so).
+    if (head_ >= time_.size() - head_) {
+      const auto n = static_cast<std::ptrdiff_t>(head_);
+      time_.erase(time_.begin(), time_.begin() + n);
+      for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
+      head_ = 0;
+    }
   }
 
   models::MotionReductionStream& stream_;
@@ -230,10 +248,12 @@ class ReductionPass : public chamber::RowConsumer {
   chamber::Column temperature_;
   const LogSurvey& survey_;
   chamber::SmoothDerivativeStream smoother_;
-  std::vector<double> time_;                  // rows read, not yet handed on
+  std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
+  std::size_t head_ = 0;
   chamber::SmoothedSignal smoothed_;
   std::size_t added_ = 0, done_ = 0;
+  std::vector<chamber::Column> columns_;
 };
 
 }  // namespace
@@ -292,11 +312,11 @@ models::MotionSummary FitFileRows::Reduce(
   while (stream.pass() < stream.passes()) {
     if (stream.ReductionPass()) {
       ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
-      ReplayLog(survey_, pass);
+      ReplayLog(survey_, pass, &pass.columns());
       pass.Finish();
     } else {
       MotionPass pass(stream, motion_cols, survey_);
-      ReplayLog(survey_, pass);
+      ReplayLog(survey_, pass, &pass.columns());
     }
     stream.EndPass();
   }

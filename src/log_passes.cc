@@ -89,9 +89,10 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
   return s;
 }
 
-void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer) {
+void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
+               const std::vector<chamber::Column>* only) {
   if (!survey.spill) throw std::logic_error("ReplayLog: a survey without its spill");
-  survey.spill->Replay(consumer);
+  survey.spill->Replay(consumer, only);
 }
 
 }  // namespace thermocal::cli

@@ -88,7 +88,9 @@ struct LogSurvey {
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options,
                     chamber::RowConsumer* first_pass = nullptr);
 
-/// A later pass: every row, in order, from the survey's spill.
-void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer);
+/// A later pass: every row, in order, from the survey's spill; with `only`, only those columns
+/// (chamber::SpilledLog::Replay).
+void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
+               const std::vector<chamber::Column>* only = nullptr);
 
 }  // namespace thermocal::cli

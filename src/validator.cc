@@ -104,9 +104,11 @@ ChannelLogResult AnalyseChannel(const std::vector<double>& corrected,
   PlotRanges ranges;
   std::tie(ranges.time_lo_s, ranges.time_hi_s) = FiniteRange(time);
   std::tie(ranges.temp_lo_c, ranges.temp_hi_c) = FiniteRange(temp_c);
-  PlotSeriesBuilder plot(ranges, raw.size(), o);
-  plot.Add(time, temp_c, raw, corrected, *rows.branch);
-  r.plot = plot.Finish();
+  if (o.plots) {
+    PlotSeriesBuilder plot(ranges, raw.size(), o);
+    plot.Add(time, temp_c, raw, corrected, *rows.branch);
+    r.plot = plot.Finish();
+  }
   return r;
 }
 

@@ -56,6 +56,9 @@ struct ValidateOptions {
   /// offset-against-temperature plot (about 345 px) 3/4 of it.
   std::size_t plot_columns = 480;
   std::size_t plot_blocks = 600;  ///< block means kept per channel and log (time plot)
+  /// Whether to build the plots' series (ChannelLogResult::plot: report.html's only; false for
+  /// `--no-html`, where the series stay empty and the rows are not decimated for them).
+  bool plots = true;
   /// A streamed log (validate_stream.h): the most first differences held per channel and kind
   /// (soak, all) for the noise sigma (models::StridedSample): 2^20, 8 MB each, exact up to about
   /// 1 M rows (2.9 h at 100 Hz), an evenly thinned sample beyond.

@@ -100,6 +100,32 @@ TEST_F(Spill, FirstPassAndEveryReplayAreReadLogsRows) {
   }
 }
 
+// A replay of some columns (a pass that needs a few: the fit's motion pass reads the time and
+// the motion channels) hands those columns, bit for bit, and no other; a column the log does
+// not have is a bug of the caller.
+TEST_F(Spill, AReplayOfSomeColumnsHandsOnThoseOnly) {
+  const std::string p = Write("log.csv", Log(60'000));
+  ReadOptions o;
+  o.range_bytes = 64 << 10;
+  const ChamberLog whole = ReadLog(p, o);
+  const SpilledLog spill = SpilledLog::Read(p, o);
+  // The first and last columns of each chunk's block, and one between.
+  const std::vector<Column> only = {Column::kTime, Column::kSensorTemp, Column::kAccelZ};
+  Collect some;
+  spill.Replay(some, &only);
+  for (int c = 0; c < kNumColumns; ++c) {
+    const bool asked = std::find(only.begin(), only.end(), Column(c)) != only.end();
+    if (asked) {
+      EXPECT_EQ(some.log.columns[c], whole.columns[c]) << c;  // operator== on doubles: bit for bit
+    } else {
+      EXPECT_TRUE(some.log.columns[c].empty()) << c;
+    }
+  }
+  const std::vector<Column> missing = {Column::kGyroY};
+  Collect none;
+  EXPECT_THROW(spill.Replay(none, &missing), std::invalid_argument);
+}
+
 TEST_F(Spill, HoldsWhatWasParsedWhenTheFileChangesAfterwards) {
   const std::string p = Write("log.csv", Log(20'000));
   const ChamberLog whole = ReadLog(p, {});

@@ -87,6 +87,28 @@ TEST(ValidateStream, SampleGivesTheWholeLogReportBitForBit) {
     EXPECT_EQ(Report(Streamed(kSample, model, o, read), model, o), whole);
 }
 
+// Without the plots (`--no-html`: ValidateOptions::plots false) the report is the same, bit for
+// bit, on both paths, and no channel holds a plot series (they are report.html's only).
+TEST(ValidateStream, WithoutThePlotsTheReportIsTheSame) {
+  const ModelFile model = FitWhole(kSample);
+  const ValidateOptions o;
+  ValidateOptions no_plots = o;
+  no_plots.plots = false;
+  const ValidationResult with = Whole(kSample, model, o);
+  const nlohmann::json report = Report(with, model, o);
+  ASSERT_FALSE(with.channels.empty());
+  EXPECT_FALSE(with.channels.front().logs.at(0).plot.block_time_s.empty());
+  for (const ValidationResult& r : {Whole(kSample, model, no_plots),
+                                    Streamed(kSample, model, no_plots)}) {
+    EXPECT_EQ(Report(r, model, o), report);
+    for (const ChannelResult& c : r.channels)
+      for (const ChannelLogResult& l : c.logs) {
+        EXPECT_TRUE(l.plot.block_time_s.empty());
+        for (const DrawnSeries& d : l.plot.compensated_vs_time) EXPECT_TRUE(d.x.empty());
+      }
+  }
+}
+
 TEST(ValidateStreamCli, SampleStreamedWritesTheWholeReadsReport) {
   const TempDir dir("validate-stream-cli");
   const std::string model = dir / "model.json", copy = dir / "again.csv";

@@ -182,15 +182,17 @@ SpilledLog SpilledLog::Read(const std::string& path, const ReadOptions& options,
   return s;
 }
 
-void SpilledLog::ReadPiece(std::size_t piece, ChamberLog* rows) const {
+void SpilledLog::ReadPiece(std::size_t piece, const std::array<bool, kNumColumns>& read,
+                           ChamberLog* rows) const {
   const std::size_t begin = piece == 0 ? 0 : pieces_[piece - 1], end = pieces_[piece];
   const std::size_t n =
       chunks_[end - 1].first_row + chunks_[end - 1].rows - chunks_[begin].first_row;
   int column = 0;  // the column's index among those present: its place in each chunk
   for (int c = 0; c < kNumColumns; ++c) {
     std::vector<double>& col = rows->columns[c];
-    if (!has_[c]) {
+    if (!has_[c] || !read[c]) {
       col.clear();
+      column += has_[c];
       continue;
     }
     col.resize(n);
@@ -205,17 +207,26 @@ void SpilledLog::ReadPiece(std::size_t piece, ChamberLog* rows) const {
   }
 }
 
-void SpilledLog::Replay(RowConsumer& consumer) const {
+void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only) const {
+  std::array<bool, kNumColumns> read = has_;
+  if (only) {
+    read.fill(false);
+    for (Column c : *only) {
+      if (!Has(c))
+        throw std::invalid_argument("SpilledLog::Replay: a column the log does not have");
+      read[static_cast<int>(c)] = true;
+    }
+  }
   // Piece i + 1 is read on a second thread while the consumer has piece i.
   std::array<ChamberLog, 2> buffers;
   std::future<void> next;
-  if (!pieces_.empty()) ReadPiece(0, &buffers[0]);
+  if (!pieces_.empty()) ReadPiece(0, read, &buffers[0]);
   for (std::size_t i = 0; i < pieces_.size(); ++i) {
     ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
     if (i + 1 < pieces_.size())
       next = std::async(std::launch::async,
-                        [this, &buffers, i] { ReadPiece(i + 1, &buffers[(i + 1) % 2]); });
+                        [this, &buffers, &read, i] { ReadPiece(i + 1, read, &buffers[(i + 1) % 2]); });
     try {
       consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
     } catch (...) {

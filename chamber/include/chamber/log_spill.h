@@ -109,8 +109,10 @@ class SpilledLog {
 
   /// Hands every row, in order, to `consumer` in pieces of kReplayPieceRows rows or more (the
   /// last may be shorter): each holds the columns only (no metadata, no report: those are
-  /// log()'s). Throws std::runtime_error when the spill cannot be read back.
-  void Replay(RowConsumer& consumer) const;
+  /// log()'s); with `only` given, only the columns it names (the others empty: a pass that
+  /// needs a few columns reads only their bytes back). Throws std::runtime_error when the spill
+  /// cannot be read back, std::invalid_argument when `only` names a column the log does not have.
+  void Replay(RowConsumer& consumer, const std::vector<Column>* only = nullptr) const;
 
  private:
   struct Chunk {
@@ -120,8 +122,10 @@ class SpilledLog {
   class Writer;
 
   explicit SpilledLog(const std::string& path);
-  // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows.
-  void ReadPiece(std::size_t piece, ChamberLog* rows) const;
+  // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows: the
+  // columns `read` marks.
+  void ReadPiece(std::size_t piece, const std::array<bool, kNumColumns>& read,
+                 ChamberLog* rows) const;
 
   SpillFile file_;
   ChamberLog log_;
