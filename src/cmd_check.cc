@@ -218,7 +218,8 @@ void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       "check",
       "Read and validate chamber logs; print rows, columns, time span, rate, "
       "temperature ranges, skipped lines, gaps (exit 2 on the first problem per log)");
-  sub->add_option("LOG", args->logs, "Chamber log file(s)")->required();
+  LogArgument(sub->add_option("LOG", args->logs, "Chamber log file(s) (- for standard input)"))
+      ->required();
   sub->add_flag("--json", args->json, "Print a JSON report (format thermocal.check) to stdout");
   AddEnumOption(
       sub, "--read", &args->read_mode,

@@ -125,7 +125,8 @@ void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable
       "temperature or an output that is not a regular file (-, a FIFO, a device) take the log "
       "whole");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
-  sub->add_option("LOG", args->log, "Chamber log to compensate")->required();
+  LogArgument(sub->add_option("LOG", args->log, "Chamber log to compensate (- for standard input)"))
+      ->required();
   sub->add_option("--out,-o", args->out,
                   "Output CSV (canonical columns + temp_clamped); - for standard output")
       ->required();

@@ -615,7 +615,9 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                          "file of its size); smaller files, flight-controller logs, "
                          "--temperature lag, --orientation triad, --rate-table-dps and a turned "
                          "unit are read whole");
-  sub->add_option("LOG", args->logs, "Chamber log file(s), fitted together")->required();
+  LogArgument(sub->add_option("LOG", args->logs,
+                              "Chamber log file(s), fitted together (- for standard input)"))
+      ->required();
   sub->add_option("--out,-o", args->out, "Output model file (model.json); - for standard output")
       ->required();
   AddEnumOption(sub, "--temperature", &args->temperature,

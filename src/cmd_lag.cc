@@ -189,7 +189,9 @@ void RegisterLag(CLI::App& app, const GlobalOptions& global, CommandTable& table
       "lag",
       "Fit the thermal lag from the case (or chamber) temperature to the sensor temperature: "
       "1 or 2 first-order nodes with self-heating, CVODES + Ceres; writes lag.json");
-  sub->add_option("logs", args->logs, "Chamber logs (one unit; fitted together)")->required();
+  LogArgument(sub->add_option("logs", args->logs,
+                              "Chamber logs (one unit; fitted together; - for standard input)"))
+      ->required();
   sub->add_option("--out", args->out,
                   "Output lag model (thermocal.lag JSON); - for standard output")
       ->required();

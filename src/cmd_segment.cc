@@ -136,7 +136,8 @@ void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& t
       "segment",
       "Split a chamber run into soaks, heating ramps and cooling ramps (table of segments and "
       "a summary: temperature span, heating/cooling coverage, gaps, skipped lines)");
-  sub->add_option("LOG", args->log, "Chamber log file")->required();
+  LogArgument(sub->add_option("LOG", args->log, "Chamber log file (- for standard input)"))
+      ->required();
   sub->add_flag("--json", args->json,
                 "Print the JSON document (format thermocal.segments) instead of the table");
   sub->add_option("--out", args->out,

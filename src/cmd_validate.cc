@@ -196,7 +196,9 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
       "Hysteresis and residual validation of a model on chamber logs, verdicts against a spec, "
       "and the calibration report (exit 0 pass/no spec, 1 limit exceeded, 2 error)");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
-  sub->add_option("LOG", args->logs, "Chamber log(s) of the unit (several: repeatability)")
+  LogArgument(sub->add_option("LOG", args->logs,
+                              "Chamber log(s) of the unit (several: repeatability; - for "
+                              "standard input)"))
       ->required();
   sub->add_option("--report", args->report,
                   "Report directory (report.json, report.html); replaced as a whole")

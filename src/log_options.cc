@@ -13,6 +13,12 @@
 
 namespace thermocal::cli {
 
+CLI::Option* LogArgument(CLI::Option* opt) {
+  return opt->transform(
+      [](std::string s) { return s == "-" ? std::string("/dev/stdin") : s; }, "",
+      "standard input");
+}
+
 void AddReadOptions(CLI::App* sub, LogReadArgs* args) {
   const std::string group = "Log reading";
   sub->add_option("--column-map", args->column_map_path,

@@ -56,6 +56,11 @@ struct LogReadArgs {
   CLI::Option* device_id_opt = nullptr;
 };
 
+/// The standard input as a log argument: `-` is read as /dev/stdin (the name in the messages and
+/// the reports), e.g. `zcat run.csv.gz | thermocal fit - --out model.json`. Applied to the log
+/// arguments of every command; returns `opt`.
+CLI::Option* LogArgument(CLI::Option* opt);
+
 /// Adds the log-reading options to `sub`; `args` must outlive the parse (keep it in a shared_ptr
 /// captured by the runner).
 void AddReadOptions(CLI::App* sub, LogReadArgs* args);

@@ -54,7 +54,7 @@ TEST(CheckStreamCli, SampleStreamedPrintsTheWholeReadsDocument) {
 }
 
 // Standard input from a pipe: copied to a temporary file (LogInput), then streamed or read whole
-// as the file; the same document with the stream's name.
+// as the file; the same document with the stream's name (`-` too: read as /dev/stdin).
 TEST(CheckStreamCli, APipeIsCheckedAsTheFile) {
   const TempDir dir("check-stream-pipe");
   const testing::RunResult file =
@@ -62,9 +62,10 @@ TEST(CheckStreamCli, APipeIsCheckedAsTheFile) {
   ASSERT_EQ(file.exit_code, 0) << file.err;
   for (const std::string mode : {"streamed", "whole", "auto"}) {
     const std::string out = dir / (mode + ".json"), err = dir / (mode + ".err");
+    const std::string arg = mode == "auto" ? "-" : "/dev/stdin";
     const int rc = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
-                                          " check --json --read " + mode + " /dev/stdin > " + out +
-                                          " 2> " + err);
+                                          " check --json --read " + mode + " " + arg + " > " +
+                                          out + " 2> " + err);
     ASSERT_EQ(rc, 0) << testing::Slurp(err);
     nlohmann::json j = nlohmann::json::parse(testing::Slurp(out));
     nlohmann::json f = nlohmann::json::parse(file.out);

@@ -222,7 +222,7 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
 
 // A pipe is copied to a temporary file (LogInput) unless --read whole: streamed, read whole under
 // auto (the sample is under 256 MiB) or whole from the pipe; the same model as the file's every
-// way.
+// way; `-` is /dev/stdin.
 TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   const TempDir dir("fit-stream-cli");
   const testing::RunResult file = testing::RunThermocal(
@@ -230,10 +230,11 @@ TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   ASSERT_EQ(file.exit_code, 0) << file.err;
   EXPECT_NE(file.err.find("as it is read"), std::string::npos) << file.err;
   EXPECT_EQ(file.err.find("copying"), std::string::npos) << file.err;
-  auto piped = [&](const std::string& read, const std::string& name) {
+  auto piped = [&](const std::string& read, const std::string& name,
+                   const std::string& log = "/dev/stdin") {
     testing::RunResult r;
     r.exit_code = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY + " fit " +
-                                         read + " /dev/stdin --out " + (dir / name) + " > " +
+                                         read + " " + log + " --out " + (dir / name) + " > " +
                                          (dir / "pipe.out") + " 2> " + (dir / "pipe.err"));
     r.err = Slurp(dir / "pipe.err");
     return r;
@@ -254,6 +255,11 @@ TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   EXPECT_NE(streamed.err.find("fitting /dev/stdin as it is read"), std::string::npos)
       << streamed.err;
   EXPECT_EQ(model("streamed.json"), expected);
+  // `-` is the standard input, read as /dev/stdin (log_options.h LogArgument).
+  const testing::RunResult dash = piped("--read streamed", "dash.json", "-");
+  ASSERT_EQ(dash.exit_code, 0) << dash.err;
+  EXPECT_NE(dash.err.find("fitting /dev/stdin as it is read"), std::string::npos) << dash.err;
+  EXPECT_EQ(model("dash.json"), expected);
   const testing::RunResult autor = piped("", "auto.json");
   ASSERT_EQ(autor.exit_code, 0) << autor.err;
   EXPECT_NE(autor.err.find("copying"), std::string::npos) << autor.err;
