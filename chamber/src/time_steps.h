@@ -13,7 +13,7 @@
 // its median), says the gaps cannot be listed without the times, naming that step.
 // Memory: 24 bytes per distinct dt (a clocked log has a few per binade of time: tens to
 // thousands), 32 bytes per kept step (the gaps, and the few steps above gap_factor * the base
-// that are not), GapCandidates's 32 KiB.
+// that are not), GapCandidates's 4 KiB.
 
 #include <cstddef>
 #include <cstdint>

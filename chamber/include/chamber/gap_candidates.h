@@ -12,7 +12,8 @@
 /// A step is a candidate when dt > gap_factor x a base: for the first kFirstWindowSteps steps the
 /// smallest step so far; after that, half the median of the previous window of steps, the windows
 /// of 16, 32, 64, ... steps up to kWindowSteps, then of kWindowSteps (the base changes at the end
-/// of each). Why not the smallest step of the log so far: one glitch (a sample resent 100 us
+/// of each; the median of a window of more than kWindowSamples steps is that of every k-th step,
+/// kWindowSamples of them). Why not the smallest step of the log so far: one glitch (a sample resent 100 us
 /// after the last) would make every later step a candidate, and the candidates, 32 bytes each in
 /// the read and a block each in the decimation, would grow with the rows. The local median
 /// ignores a few odd steps, and half of it leaves room for a log whose rate drifts.
@@ -24,8 +25,8 @@
 /// its own steps, or a gap among them, were below its base's limit), and the streamed read throws
 /// UnlistedGapsError naming that step.
 ///
-/// Cost: a compare and a store per step, an nth_element of a window at its end; memory
-/// kWindowSteps doubles.
+/// Cost: a compare per step, a store per sampled step, an nth_element of kWindowSamples doubles
+/// per window (about 1 ns a step); memory kWindowSamples doubles.
 
 #include <array>
 #include <cstddef>
@@ -39,6 +40,8 @@ class GapCandidates {
   /// of 2 times the first; 41 s at 100 Hz).
   static constexpr std::size_t kFirstWindowSteps = 16;
   static constexpr std::size_t kWindowSteps = 4096;
+  /// The most steps of a window whose median is taken (a power of 2, <= kWindowSteps).
+  static constexpr std::size_t kWindowSamples = 512;
 
   explicit GapCandidates(double gap_factor) : factor_(gap_factor) {}
 
@@ -46,14 +49,14 @@ class GapCandidates {
   /// (dt > gap_factor x the base).
   bool Add(double dt) {
     if (steps_ < kFirstWindowSteps && (steps_ == 0 || dt < base_)) base_ = dt;
-    window_[fill_++] = dt;
+    if (in_window_++ % stride_ == 0) window_[fill_++] = dt;
     ++steps_;
     const bool candidate = dt > factor_ * base_;
     if (!candidate && !(dt <= max_rejected_)) {
       max_rejected_ = dt;
       max_rejected_step_ = steps_;
     }
-    if (fill_ == window_steps_) Rebase();
+    if (in_window_ == window_steps_) Rebase();
     return candidate;
   }
 
@@ -69,8 +72,9 @@ class GapCandidates {
   double max_rejected_ = 0.0;
   std::uint64_t max_rejected_step_ = 0;
   std::uint64_t steps_ = 0;
-  std::size_t fill_ = 0, window_steps_ = kFirstWindowSteps;
-  std::array<double, kWindowSteps> window_{};
+  std::size_t in_window_ = 0, fill_ = 0;  // steps of the window so far, those sampled
+  std::size_t window_steps_ = kFirstWindowSteps, stride_ = 1;
+  std::array<double, kWindowSamples> window_{};
 };
 
 }  // namespace thermocal::chamber
