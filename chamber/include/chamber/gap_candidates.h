@@ -49,7 +49,7 @@ class GapCandidates {
   /// (dt > gap_factor x the base).
   bool Add(double dt) {
     if (steps_ < kFirstWindowSteps && (steps_ == 0 || dt < base_)) base_ = dt;
-    if (in_window_++ % stride_ == 0) window_[fill_++] = dt;
+    if ((in_window_++ & (stride_ - 1)) == 0) window_[fill_++] = dt;  // stride_: a power of 2
     ++steps_;
     const bool candidate = dt > factor_ * base_;
     if (!candidate && !(dt <= max_rejected_)) {
