@@ -65,45 +65,81 @@ class Decimate : public chamber::RowConsumer {
         if (chunk.Has(c)) (*stats_)[static_cast<int>(c)] = std::make_unique<chamber::WindowStats>();
     }
     const std::vector<double>& t = chunk.time();
+    // The time column first: where blocks start, and the last time of the block before each.
+    starts_.clear();
+    ends_s_.clear();
     for (std::size_t k = 0; k < t.size(); ++k) {
       const std::size_t q = first_row + k;
       const bool candidate = q > 0 && candidates_.Add(t[k] - t_last_);
-      if (n_ == 0 || candidate || !(t[k] - t_first_ < block_s_)) Start(chunk, k, q);
-      for (std::size_t i = 0; i < present_.size(); ++i) {
-        const double x = chunk.columns[present_[i]][k];
-        sum_[i] += x - ref_[i];
-        ColumnTotals& tot = (*totals_)[present_[i]];
-        // std::minmax_element's picks (the first least, the last greatest: -0.0 or 0.0 alike).
-        if (q == 0 || x < tot.min) tot.min = x;
-        if (q == 0 || !(x < tot.max)) tot.max = x;
-        tot.sum += x;
+      if (q == 0 || candidate || !(t[k] - t_first_ < block_s_)) {
+        starts_.push_back(k);
+        ends_s_.push_back(t_last_);
+        t_first_ = t[k];
       }
       if (q > 0 && t[k] > t_last_) steps_.Add(t[k] - t_last_);  // t_last_: the previous row's
       t_last_ = t[k];
-      ++n_;
+    }
+    // Then every column over the rows between those starts (each column's sums in row order, as
+    // row by row: the same doubles).
+    std::size_t a = 0;
+    for (std::size_t j = 0; j <= starts_.size(); ++j) {
+      const std::size_t b = j < starts_.size() ? starts_[j] : t.size();
+      for (std::size_t i = 0; i < present_.size() && a < b; ++i) {  // no block before the first
+        const double* x = chunk.columns[present_[i]].data();
+        double s = sum_[i];
+        const double ref = ref_[i];
+        for (std::size_t k = a; k < b; ++k) s += x[k] - ref;
+        sum_[i] = s;
+      }
+      n_ += b - a;
+      if (j < starts_.size()) {
+        Flush(ends_s_[j]);
+        Start(chunk, b, first_row + b);
+      }
+      a = b;
+    }
+    for (std::size_t i = 0; i < present_.size(); ++i) {
+      const std::vector<double>& x = chunk.columns[present_[i]];
+      ColumnTotals& tot = (*totals_)[present_[i]];
+      std::size_t k = 0;
+      if (first_row == 0 && !x.empty()) {
+        tot.min = tot.max = x[0];
+        tot.sum += x[0];
+        k = 1;
+      }
+      double lo = tot.min, hi = tot.max, sum = tot.sum;
+      for (; k < x.size(); ++k) {
+        // std::minmax_element's picks (the first least, the last greatest: -0.0 or 0.0 alike).
+        if (x[k] < lo) lo = x[k];
+        if (!(x[k] < hi)) hi = x[k];
+        sum += x[k];
+      }
+      tot.min = lo;
+      tot.max = hi;
+      tot.sum = sum;
     }
     for (chamber::Column c : chamber::kTemperatureColumns)
       if (auto& s = (*stats_)[static_cast<int>(c)]) s->Add(t, chunk[c]);
     rows_ += t.size();
   }
 
-  void Finish() { Flush(); }
+  void Finish() { Flush(t_last_); }
   double MedianPositiveStep() const { return steps_.Median(); }
 
  private:
+  // A block starts at row k of the chunk (row q of the log).
   void Start(const chamber::ChamberLog& chunk, std::size_t k, std::size_t q) {
-    Flush();
     first_row_->push_back(q);
-    t_first_ = chunk.time()[k];
-    block_time_s_->push_back(t_first_);
+    block_time_s_->push_back(chunk.time()[k]);
     ref_.resize(present_.size());
     sum_.assign(present_.size(), 0.0);
     for (std::size_t i = 0; i < present_.size(); ++i) ref_[i] = chunk.columns[present_[i]][k];
   }
 
-  void Flush() {
+  // The block so far ends, its last row at last_s.
+  void Flush(double last_s) {
     if (n_ == 0) return;
-    block_time_s_->push_back(t_last_);
+    block_time_s_->push_back(last_s);
     const double n = static_cast<double>(n_);
     for (std::size_t i = 0; i < present_.size(); ++i)
       out_->columns[present_[i]].push_back(n_ == 1 ? ref_[i] : ref_[i] + sum_[i] / n);
@@ -120,6 +156,8 @@ class Decimate : public chamber::RowConsumer {
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats_;
   std::vector<int> present_;
   std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
+  std::vector<std::size_t> starts_;  // the chunk's rows that start a block
+  std::vector<double> ends_s_;       // per start, the time of the row before it
   std::size_t n_ = 0, rows_ = 0;
   double t_first_ = 0.0, t_last_ = 0.0;
   models::CountedMedian steps_;  // the positive time steps
