@@ -386,6 +386,30 @@ TEST_F(OutputFileTest, GuardRefusesTwoOutputsThatAreOneFile) {
   EXPECT_EQ(Refusal({}, {{"--out", P("a.csv").string()}, {"--truth", P("b.json").string()}}), "");
 }
 
+// One stream named as two inputs (`fit - -`, a FIFO twice) is refused: the second read would
+// find it empty. Two regular files, the same one twice or a FIFO once are not refused.
+TEST_F(OutputFileTest, GuardRefusesOneStreamNamedAsTwoInputs) {
+  const fs::path fifo = P("stream");
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string twice = Refusal({{"log", fifo.string()}, {"log", fifo.string()}}, {});
+  EXPECT_NE(twice.find(fifo.string() + ": named twice (log and log): a stream (a pipe or FIFO) "
+                                       "can be read only once; name it once"),
+            std::string::npos)
+      << twice;
+  EXPECT_EQ(Refusal({{"log", fifo.string()}}, {}), "");
+  const fs::path log = P("run.csv");
+  Put(log, "data");
+  EXPECT_EQ(Refusal({{"log", log.string()}, {"log", log.string()}}, {}), "");
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);  // standard input from a pipe, as `-` and /dev/stdin
+  const std::string in = "/proc/self/fd/" + std::to_string(fds[0]);
+  const std::string other = "/dev/fd/" + std::to_string(fds[0]);  // the same pipe, another name
+  const std::string both = Refusal({{"log", in}, {"log", other}}, {});
+  EXPECT_NE(both.find(other + ": the same stream as the log " + in), std::string::npos) << both;
+  ::close(fds[0]);
+  ::close(fds[1]);
+}
+
 TEST_F(OutputFileTest, GuardRefusesStandardOutputRedirectedToAnInput) {
   const fs::path log = P("run.csv");
   Put(log, "data");

@@ -106,7 +106,19 @@ void RefuseOutputsOverInputs(const std::vector<RolePath>& inputs,
   for (const RolePath& in : inputs) {
     if (in.path.empty()) continue;
     const auto st = StatOf(in.path);
-    if (st && !S_ISCHR(st->st_mode)) known.push_back({&in, *st});
+    if (!st || S_ISCHR(st->st_mode)) continue;
+    for (const Known& k : known)
+      if (Same(k.st, *st) && (S_ISFIFO(st->st_mode) || S_ISSOCK(st->st_mode)))
+        throw InputError(
+            in.path,
+            in.path == k.what->path
+                ? fmt::format("named twice ({} and {}): a stream (a pipe or FIFO) can be read "
+                              "only once; name it once",
+                              k.what->role, in.role)
+                : fmt::format("the same stream as the {} {} (a pipe or FIFO, read only once): "
+                              "name it once",
+                              k.what->role, k.what->path));
+    known.push_back({&in, *st});
   }
   // Standard output takes the summary of every command: refused when it is an input too (unless
   // an output is written there, which is then checked itself).

@@ -14,7 +14,9 @@
 ///  - two outputs that are the same file (or the same new path);
 ///  - an output directory (validate --report, replaced as a whole) that is an input, or that holds
 ///    an input: by path (the input lies below the directory) or by identity (a file in the
-///    directory tree is a hard link to an input).
+///    directory tree is a hard link to an input);
+///  - one stream (a pipe or FIFO: standard input as `-` or /dev/stdin) named as two inputs: it
+///    can be read once, so the second would read nothing (InputError naming the second).
 /// Character devices are never data to protect (/dev/null as input and output is fine). Paths
 /// that do not exist are not inputs (reading them fails later with its own message).
 
