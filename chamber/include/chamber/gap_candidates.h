@@ -13,10 +13,10 @@
 /// smallest step so far; after that, half the median of the previous window of steps, the windows
 /// of 16, 32, 64, ... steps up to kWindowSteps, then of kWindowSteps (the base changes at the end
 /// of each; the median of a window of more than kWindowSamples steps is that of every k-th step,
-/// kWindowSamples of them). Why not the smallest step of the log so far: one glitch (a sample resent 100 us
-/// after the last) would make every later step a candidate, and the candidates, 32 bytes each in
-/// the read and a block each in the decimation, would grow with the rows. The local median
-/// ignores a few odd steps, and half of it leaves room for a log whose rate drifts.
+/// kWindowSamples of them). Why not the smallest step of the log so far: one glitch (a sample
+/// resent 100 us after the last) would make every later step a candidate, and the candidates, 32
+/// bytes each in the read and a block each in the decimation, would grow with the rows. The local
+/// median ignores a few odd steps, and half of it leaves room for a log whose rate drifts.
 ///
 /// Whatever the base, the gaps listed from the candidates are exact or the read says it cannot
 /// list them: a step not kept had dt <= gap_factor x its base, and max_rejected() is the largest
