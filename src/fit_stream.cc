@@ -155,7 +155,7 @@ class Decimate : public chamber::RowConsumer {
   std::array<ColumnTotals, chamber::kNumColumns>* totals_;
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns>* stats_;
   std::vector<int> present_;
-  std::vector<double> ref_, sum_;  // per present column: the block's first value, sum about it
+  std::vector<double> ref_, sum_;    // per present column: the block's first value, sum about it
   std::vector<std::size_t> starts_;  // the chunk's rows that start a block
   std::vector<double> ends_s_;       // per start, the time of the row before it
   std::size_t n_ = 0, rows_ = 0;
@@ -261,7 +261,8 @@ class ReductionPass : public chamber::RowConsumer {
     models::FitRowsChunk c;
     c.first_row = done_;
     c.time_s = std::span<const double>(time_).subspan(head_, ready);
-    for (const auto& p : pending_) c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
+    for (const auto& p : pending_)
+      c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
     c.temp_c = smoothed_.value;
     c.dtdt_c_per_s = smoothed_.derivative;
     for (chamber::Column ch : channels_) {

@@ -225,8 +225,9 @@ void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only) 
     ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
     if (i + 1 < pieces_.size())
-      next = std::async(std::launch::async,
-                        [this, &buffers, &read, i] { ReadPiece(i + 1, read, &buffers[(i + 1) % 2]); });
+      next = std::async(std::launch::async, [this, &buffers, &read, i] {
+        ReadPiece(i + 1, read, &buffers[(i + 1) % 2]);
+      });
     try {
       consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
     } catch (...) {
