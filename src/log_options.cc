@@ -14,9 +14,8 @@
 namespace thermocal::cli {
 
 CLI::Option* LogArgument(CLI::Option* opt) {
-  return opt->transform(
-      [](std::string s) { return s == "-" ? std::string("/dev/stdin") : s; }, "",
-      "standard input");
+  return opt->transform([](std::string s) { return s == "-" ? std::string("/dev/stdin") : s; }, "",
+                        "standard input");
 }
 
 void AddReadOptions(CLI::App* sub, LogReadArgs* args) {

@@ -64,8 +64,8 @@ TEST(CheckStreamCli, APipeIsCheckedAsTheFile) {
     const std::string out = dir / (mode + ".json"), err = dir / (mode + ".err");
     const std::string arg = mode == "auto" ? "-" : "/dev/stdin";
     const int rc = testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
-                                          " check --json --read " + mode + " " + arg + " > " +
-                                          out + " 2> " + err);
+                                          " check --json --read " + mode + " " + arg + " > " + out +
+                                          " 2> " + err);
     ASSERT_EQ(rc, 0) << testing::Slurp(err);
     nlohmann::json j = nlohmann::json::parse(testing::Slurp(out));
     nlohmann::json f = nlohmann::json::parse(file.out);

@@ -200,8 +200,9 @@ TEST_F(Stream, ASlowStartIsRefusedNotMislisted) {
   EXPECT_EQ(ReadLog(p, {}).report.gaps.size(), 100u);  // 99 at 1 Hz, one into the 100 Hz
   std::size_t rows = 0;
   const InputError e = StreamError(p, {}, &rows);
-  ExpectHas(e, "the step to this row, 1 s, is a gap (more than 5 (--gap-factor) times the median "
-               "period, 0.01 s) that a streamed read did not keep");
+  ExpectHas(e,
+            "the step to this row, 1 s, is a gap (more than 5 (--gap-factor) times the median "
+            "period, 0.01 s) that a streamed read did not keep");
   EXPECT_EQ(e.line(), 3u);  // row 1 (the header is line 1)
 }
 

@@ -98,8 +98,8 @@ TEST(ValidateStream, WithoutThePlotsTheReportIsTheSame) {
   const nlohmann::json report = Report(with, model, o);
   ASSERT_FALSE(with.channels.empty());
   EXPECT_FALSE(with.channels.front().logs.at(0).plot.block_time_s.empty());
-  for (const ValidationResult& r : {Whole(kSample, model, no_plots),
-                                    Streamed(kSample, model, no_plots)}) {
+  for (const ValidationResult& r :
+       {Whole(kSample, model, no_plots), Streamed(kSample, model, no_plots)}) {
     EXPECT_EQ(Report(r, model, o), report);
     for (const ChannelResult& c : r.channels)
       for (const ChannelLogResult& l : c.logs) {

@@ -52,7 +52,7 @@ class TimeSteps {
   std::uint64_t steps_ = 0;
   models::DistinctCounts counts_;
   GapCandidates candidates_;
-  TimeGap max_rejected_;        // the largest step not kept (candidates_.max_rejected())
+  TimeGap max_rejected_;       // the largest step not kept (candidates_.max_rejected())
   std::vector<TimeGap> kept_;  // the candidates
 };
 
