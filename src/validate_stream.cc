@@ -82,13 +82,12 @@ struct StreamedChannel {
       : centre(raw_centre),
         compensated(o.hysteresis, {o.stream_sample_cap, true, false}),
         raw(o.hysteresis, {o.stream_sample_cap, false, false}),
-        plots(o.plots),
-        plot(ranges, rows, o),
-        allan(o.allan, tau0_s) {}
+        allan(o.allan, tau0_s) {
+    if (o.plots) plot.emplace(ranges, rows, o);
+  }
   double centre;
   models::HysteresisAccumulator compensated, raw;
-  bool plots;  // ValidateOptions::plots
-  PlotSeriesBuilder plot;
+  std::optional<PlotSeriesBuilder> plot;  // with ValidateOptions::plots
   SoakAllanStream allan;
   std::size_t open_soak = StreamedSource::kNoSoak;  // the soak segment of the last row
   std::vector<double> raw_block;                    // the current block's centred raw signal
@@ -160,7 +159,7 @@ class ValidatePass {
       for (std::size_t i = 0; i < t.size(); ++i) c.raw_block[i] = (*w.raw)[i] - c.centre;
       c.compensated.Add(*w.corrected, *w.temp, w.src->branch, t);
       c.raw.Add(c.raw_block, *w.temp, w.src->branch, t);
-      if (c.plots) c.plot.Add(t, *w.temp, c.raw_block, *w.corrected, w.src->branch);
+      if (c.plot) c.plot->Add(t, *w.temp, c.raw_block, *w.corrected, w.src->branch);
       Soaks(*w.src, t, *w.corrected, &c);
     });
   }
@@ -195,7 +194,7 @@ class ValidatePass {
       r.raw = c.raw.Finish(r.compensated.floor.noise_sigma, period);
       r.values = LogMetricValues(r.compensated, r.raw);
       r.allan = c.allan.Finish();
-      if (c.plots) r.plot = c.plot.Finish();
+      if (c.plot) r.plot = c.plot->Finish();
       (*per_channel)[ch].push_back(std::move(r));
     }
   }

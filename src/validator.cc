@@ -101,10 +101,10 @@ ChannelLogResult AnalyseChannel(const std::vector<double>& corrected,
                                     r.compensated.floor.noise_sigma);
   r.values = LogMetricValues(r.compensated, r.raw);
   r.allan = AnalyseSoakAllan(corrected, time, *rows.soaks, o.allan);
-  PlotRanges ranges;
-  std::tie(ranges.time_lo_s, ranges.time_hi_s) = FiniteRange(time);
-  std::tie(ranges.temp_lo_c, ranges.temp_hi_c) = FiniteRange(temp_c);
   if (o.plots) {
+    PlotRanges ranges;
+    std::tie(ranges.time_lo_s, ranges.time_hi_s) = FiniteRange(time);
+    std::tie(ranges.temp_lo_c, ranges.temp_hi_c) = FiniteRange(temp_c);
     PlotSeriesBuilder plot(ranges, raw.size(), o);
     plot.Add(time, temp_c, raw, corrected, *rows.branch);
     r.plot = plot.Finish();
