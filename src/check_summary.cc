@@ -85,7 +85,7 @@ CheckSummary SummariseLog(const chamber::ChamberLog& log, const chamber::Positio
 CheckSummary SummariseFileStreamed(const std::string& path, const chamber::ReadOptions& read,
                                    const chamber::PositionOptions& po,
                                    chamber::ChamberLog* read_log) {
-  const FitFileRows rows(path, read);
+  const FitFileRows rows(path, read, kFitDecimationS, SurveyKeeps::kNone);
   const LogSurvey& survey = rows.survey();
   if (read_log) *read_log = survey.log;
   CheckSummary s;
@@ -103,9 +103,15 @@ CheckSummary SummariseFileStreamed(const std::string& path, const chamber::ReadO
   s.time_start_s = survey.first_s;
   s.time_end_s = survey.last_s;
   s.sensor = SensorIdentityFromLog(survey.log);
-  s.positions = chamber::FindPositions(rows.decimated(), po);
-  MapPositions(rows, s.report.median_dt_s, po, &s.positions);
+  s.positions = FindPositionsStreamed(rows, s.report.median_dt_s, po);
   return s;
+}
+
+chamber::PositionAnalysis FindPositionsStreamed(const FitFileRows& rows, double period_s,
+                                                const chamber::PositionOptions& po) {
+  chamber::PositionAnalysis a = chamber::FindPositions(rows.decimated(), po);
+  MapPositions(rows, period_s, po, &a);
+  return a;
 }
 
 }  // namespace thermocal::cli

@@ -3,7 +3,8 @@
 /// \brief What `thermocal check` reports of one log (cmd_check.cc prints it as text or JSON),
 /// from the log read whole or streamed (issue 14: a multi-day 1 kHz log does not fit in memory).
 ///
-/// Streamed (SummariseFileStreamed): FitFileRows's two passes (fit_stream.h). The read report,
+/// Streamed (SummariseFileStreamed): FitFileRows's one parse (fit_stream.h), without a spill of
+/// the rows (SurveyKeeps::kNone: nothing is replayed). The read report,
 /// metadata, sensor identity, rows, time start and end and every column's min, max and mean are
 /// those of the whole read, to the bit (the sums accumulated in row order). The static positions
 /// are found on the decimated rows (1 s block means; a log at 1 Hz or slower is its own
@@ -21,6 +22,8 @@
 #include "sensor_identity.h"
 
 namespace thermocal::cli {
+
+class FitFileRows;
 
 struct ColumnStats {
   double min = 0.0, max = 0.0, mean = 0.0;
@@ -51,5 +54,11 @@ CheckSummary SummariseLog(const chamber::ChamberLog& log, const chamber::Positio
 CheckSummary SummariseFileStreamed(const std::string& path, const chamber::ReadOptions& read,
                                    const chamber::PositionOptions& po,
                                    chamber::ChamberLog* read_log = nullptr);
+
+/// The static positions of a streamed log: chamber::FindPositions on its 1 s block means, mapped
+/// to its rows as the file comment says (`period_s` the log's median sample period). segment
+/// finds its positions so too.
+chamber::PositionAnalysis FindPositionsStreamed(const FitFileRows& rows, double period_s,
+                                                const chamber::PositionOptions& po);
 
 }  // namespace thermocal::cli

@@ -1,8 +1,9 @@
-// thermocal segment LOG [--json] [--out FILE]: split a chamber run into soaks, heating ramps and
-// cooling ramps on one temperature column (docs/segmentation.md) and print a table of segments
-// and a summary (temperature span, heating/cooling coverage, gaps, skipped lines, static positions
-// and orientation changes). --json prints
-// the "thermocal.segments" document instead of the table; --out writes it to a file atomically.
+// thermocal segment LOG [--json] [--out FILE] [--read auto|streamed|whole]: split a chamber run
+// into soaks, heating ramps and cooling ramps on one temperature column (docs/segmentation.md)
+// and print a table of segments and a summary (temperature span, heating/cooling coverage, gaps,
+// skipped lines, static positions and orientation changes). --json prints the
+// "thermocal.segments" document instead of the table; --out writes it to a file atomically. A
+// long log is streamed (segment_stream.h): its 1 s block means are segmented, not its rows.
 #include <fmt/core.h>
 
 #include <cmath>
@@ -20,9 +21,12 @@
 #include "chamber/positions.h"
 #include "chamber/segmentation.h"
 #include "commands.h"
+#include "enum_option.h"
 #include "log_options.h"
+#include "log_passes.h"
 #include "positions_output.h"
 #include "progress.h"
+#include "segment_stream.h"
 #include "thermal_models/hysteresis.h"
 #include "thermocal_version.h"
 
@@ -37,6 +41,7 @@ struct SegmentArgs {
   chamber::SegmentationOptions options;
   bool no_refine = false;
   LogReadArgs read;
+  LogRead read_mode = LogRead::kAuto;
   chamber::PositionOptions positions;
 };
 
@@ -52,11 +57,11 @@ double Percent(double part, double whole) { return whole > 0 ? 100.0 * part / wh
 /// For printing with `digits` decimals: values that round to zero print as 0, not -0.
 double Tidy(double v, int digits) { return std::abs(v) < 0.5 * std::pow(10.0, -digits) ? 0.0 : v; }
 
-void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log,
-                const chamber::SegmentationOptions& o, const chamber::PositionAnalysis& positions,
-                FILE* out) {
+void PrintTable(const SegmentedLog& r, const chamber::SegmentationOptions& o, FILE* out) {
+  const chamber::Segmentation& seg = r.segmentation;
+  const chamber::ReadReport& report = r.log.report;
   fmt::print(out, "{}: {} segments on {} (dT/dt window {:g} s, soak below {:g} degC/min)\n",
-             log.report.path, seg.segments.size(), chamber::ColumnName(seg.temperature),
+             report.path, seg.segments.size(), chamber::ColumnName(seg.temperature),
              o.derivative_window_s, o.soak_rate_c_per_min);
   fmt::print(out, "{:>4}  {:<8} {:>12} {:>12} {:>12} {:>9} {:>9} {:>14} {:>9}\n", "#", "kind",
              "start_s", "end_s", "duration_min", "start_c", "end_c", "rate_c_per_min", "samples");
@@ -70,7 +75,7 @@ void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log
   const double span = seg.temp_max_c - seg.temp_min_c;
   fmt::print(out, "summary:\n");
   fmt::print(out, "  time:           {:.1f} .. {:.1f} s ({:.2f} h), {} rows\n", seg.time_start_s,
-             seg.time_end_s, (seg.time_end_s - seg.time_start_s) / 3600.0, log.rows());
+             seg.time_end_s, (seg.time_end_s - seg.time_start_s) / 3600.0, r.rows);
   fmt::print(out, "  temperature:    {:.2f} .. {:.2f} degC (span {:.2f} degC)\n", seg.temp_min_c,
              seg.temp_max_c, span);
   using models::Branch;
@@ -85,11 +90,38 @@ void PrintTable(const chamber::Segmentation& seg, const chamber::ChamberLog& log
   fmt::print(out, "  soaks:          {}, {:.1f} min\n", seg.Count(Branch::kSoak),
              seg.TotalDuration(Branch::kSoak) / 60.0);
   fmt::print(out, "  gaps:           {}\n", seg.gaps);
-  for (const chamber::TimeGap& g : log.report.gaps)
+  for (const chamber::TimeGap& g : report.gaps)
     fmt::print(out, "    line {}: {:.1f} s -> {:.1f} s ({:.1f} s)\n", g.line, g.start_s, g.end_s,
                g.end_s - g.start_s);
   fmt::print(out, "  skipped lines:  {}\n", seg.lines_skipped);
-  PrintPositions(positions, 2, out);
+  PrintPositions(r.positions, 2, out);
+  if (r.from_block_means)
+    fmt::print(out,
+               "  (segments and positions from 1 s block means, the log streamed: their rows and "
+               "times those of their blocks' first and last rows)\n");
+}
+
+// The log segmented: streamed when --read and the file (or the copy of a stream: LogInput) allow
+// it (StreamsFile), else (or when its gaps cannot be listed from a streamed read) read whole.
+SegmentedLog Segment(const SegmentArgs& args, const chamber::ReadOptions& read,
+                     const GlobalOptions& global, const Progress& progress) {
+  const LogInput in(args.log, args.read_mode, read, [&](const std::string& s) {
+    if (!global.quiet) fmt::print(stderr, "[thermocal] {}\n", s);
+  });
+  if (StreamsFile(args.read_mode, in.path())) {
+    try {
+      progress.Step("reading {} (streamed: segmented on its 1 s block means)", args.log);
+      SegmentedLog r = SegmentFileStreamed(in.path(), in.read(), args.options, args.positions);
+      PrintReadNotes(r.log, global);
+      return r;
+    } catch (const chamber::UnlistedGapsError& e) {
+      if (!global.quiet) fmt::print(stderr, "[thermocal] {}; reading the log whole\n", e.what());
+    }
+  }
+  progress.Step("reading {}", args.log);
+  chamber::ChamberLog log = LoadLog(in.path(), in.read(), global);
+  progress.Step("segmenting {} rows", log.rows());
+  return SegmentLogWhole(std::move(log), args.options, args.positions);
 }
 
 int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
@@ -106,16 +138,16 @@ int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
   const chamber::ReadOptions read = MakeReadOptions(args.read);  // option errors before reading
 
   const Progress progress(global);
-  progress.Step("reading {}", args.log);
-  const chamber::ChamberLog log = LoadLog(args.log, read, global);
-  progress.Step("segmenting {} rows", log.rows());
-  const chamber::Segmentation seg = chamber::SegmentLog(log, o);
+  const SegmentedLog r = Segment(args, read, global, progress);
 
   chamber::PositionOptions po = args.positions;
-  po.temperature = seg.temperature;
-  const chamber::PositionAnalysis positions = chamber::FindPositions(log, po);
-  nlohmann::json doc = chamber::SegmentationToJson(seg, log, o);
-  doc["positions"] = chamber::PositionsToJson(positions, po);
+  po.temperature = r.segmentation.temperature;
+  nlohmann::json doc = chamber::SegmentationToJson(r.segmentation, r.log, o);
+  doc["input"]["rows"] = r.rows;  // a streamed read's log holds no rows
+  if (r.from_block_means) doc["segments_from"] = "block_means_1s";
+  doc["positions"] = chamber::PositionsToJson(r.positions, po);
+  if (r.from_block_means && !r.positions.positions.empty())
+    doc["positions"]["positions_from"] = "block_means_1s";
   doc["thermocal_version"] = THERMOCAL_VERSION;
   if (!args.out.empty()) {
     chamber::WriteOutputFile(args.out, chamber::DumpJson(doc, 2) + "\n");
@@ -124,7 +156,7 @@ int RunSegment(SegmentArgs& args, const GlobalOptions& global) {
   if (args.json)
     fmt::print(summary, "{}\n", chamber::DumpJson(doc, 2));
   else
-    PrintTable(seg, log, o, positions, summary);
+    PrintTable(r, o, summary);
   return kExitOk;
 }
 
@@ -188,6 +220,14 @@ void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& t
   sub->add_flag("--no-refine", args->no_refine,
                 "Keep the threshold crossings of dT/dt as boundaries (no broken-line fit)")
       ->group(group);
+  AddEnumOption(
+      sub, "--read", &args->read_mode,
+      "How the log is read: streamed (one parse of a regular file, nothing kept but its 1 s block "
+      "means, which are segmented: memory independent of its rows; identical at 1 Hz or slower, "
+      "faster a boundary may move by up to 1 s), whole (every column in memory: ~1.1 bytes per "
+      "byte of CSV; the rows segmented), auto (streamed from 256 MiB; the default). A pipe is "
+      "copied to a temporary file first (unless whole); flight-controller logs are read whole",
+      EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   AddPositionOptions(sub, &args->positions);
   table.emplace_back(sub, [args, &global] { return RunSegment(*args, global); });

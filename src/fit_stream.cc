@@ -297,11 +297,11 @@ class ReductionPass : public chamber::RowConsumer {
 
 }  // namespace
 
-FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read,
-                         double block_s) {
+FitFileRows::FitFileRows(const std::string& path, const chamber::ReadOptions& read, double block_s,
+                         SurveyKeeps keeps) {
   Decimate decimate(path, block_s, read.gap_factor,
                     {&decimated_, &first_row_, &block_time_s_, &totals_, &window_stats_});
-  survey_ = SurveyLog(path, read, &decimate);
+  survey_ = SurveyLog(path, read, &decimate, keeps);
   decimate.Finish();
   decimated_.metadata = survey_.log.metadata;
   decimated_.report = survey_.log.report;

@@ -63,9 +63,11 @@ struct ColumnTotals {
 class FitFileRows : public StreamedRows {
  public:
   /// The parse (throws chamber::InputError as chamber::StreamLog, and
-  /// chamber::UnlistedGapsError when the gaps cannot be listed from a streamed read).
+  /// chamber::UnlistedGapsError when the gaps cannot be listed from a streamed read). With
+  /// SurveyKeeps::kNone no spill is written: what the parse gathers (the block means, totals and
+  /// window statistics) is all there is, and Reduce throws std::logic_error (check, segment).
   FitFileRows(const std::string& path, const chamber::ReadOptions& read,
-              double block_s = kFitDecimationS);
+              double block_s = kFitDecimationS, SurveyKeeps keeps = SurveyKeeps::kRows);
   ~FitFileRows() override;
 
   /// The decimated form: the block means, the file's metadata and read report (its gaps' rows

@@ -78,9 +78,14 @@ LogInput::LogInput(const std::string& path, LogRead mode, const chamber::ReadOpt
 }
 
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options,
-                    chamber::RowConsumer* first_pass) {
+                    chamber::RowConsumer* first_pass, SurveyKeeps keeps) {
   LogSurvey s;
   Survey survey(&s, first_pass);
+  if (keeps == SurveyKeeps::kNone) {
+    s.log = chamber::StreamLog(path, options, survey);
+    s.breaks = chamber::BreakRows(s.log.report, s.rows());
+    return s;
+  }
   auto spill =
       std::make_shared<chamber::SpilledLog>(chamber::SpilledLog::Read(path, options, &survey));
   s.log = spill->log();

@@ -81,15 +81,21 @@ struct LogSurvey {
   bool Has(chamber::Column c) const { return has[static_cast<int>(c)]; }
 };
 
+/// Whether the survey keeps the rows for later passes (kRows: a spill, LogSurvey::spill) or is
+/// the only pass (kNone: no spill is written; a command that needs nothing but what its first
+/// pass gathers, as check and segment: no temporary file of the rows' size, no writes).
+enum class SurveyKeeps { kRows, kNone };
+
 /// The first pass: the parse (throws chamber::InputError as chamber::StreamLog, and
 /// std::runtime_error when the spill cannot be written: chamber::SpilledLog::Read).
 /// `first_pass`, when given, also receives every chunk as parsed (a StreamLog consumer's view:
 /// what it made of the rows is provisional until SurveyLog returns).
 LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options,
-                    chamber::RowConsumer* first_pass = nullptr);
+                    chamber::RowConsumer* first_pass = nullptr,
+                    SurveyKeeps keeps = SurveyKeeps::kRows);
 
 /// A later pass: every row, in order, from the survey's spill; with `only`, only those columns
-/// (chamber::SpilledLog::Replay).
+/// (chamber::SpilledLog::Replay). std::logic_error for a survey that kept no rows.
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
                const std::vector<chamber::Column>* only = nullptr);
 
