@@ -7,6 +7,9 @@
 #include <cstdio>
 #include <cstring>
 #include <exception>
+#if defined(__GLIBC__)  // set by the C library's headers above
+#include <malloc.h>
+#endif
 
 #include <fmt/core.h>
 
@@ -27,8 +30,29 @@ bool FlushStandardOutput() {
 
 }  // namespace
 
+namespace {
+
+// glibc's malloc hands a freed block back to the kernel when it was mmapped (above a threshold
+// that starts at 128 KiB) or when the top of a heap has more than 128 KiB free; the next block
+// then comes as fresh pages, one page fault each (and zeroed by the kernel). The streamed commands
+// free and allocate chunk-sized blocks all along (the parse's chunks, the replay's pieces, the
+// analyses' samples), on several threads: on the 24 h 100 Hz log that was 60-110 thousand faults
+// and a quarter of the CPU time in the kernel. With blocks under 32 MiB kept in the heaps and the
+// heaps trimmed only above 256 MiB free, validate of it took 0.4 s less and fit 0.3 s; the peak
+// RSS of the whole reads stayed within 1 %, a streamed one's rose by at most 40 MB
+// (docs/performance.md "Allocator").
+void TuneAllocator() {
+#if defined(__GLIBC__)
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+#endif
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   using namespace thermocal::cli;
+  TuneAllocator();
   std::signal(SIGPIPE, SIG_IGN);
   CLI::App app{"thermocal " THERMOCAL_VERSION
                " — thermal calibration of gyroscopes and accelerometers from chamber logs"};
