@@ -157,8 +157,8 @@ class ValidatePass {
       StreamedChannel& c = *w.c;
       c.raw_block.resize(t.size());
       for (std::size_t i = 0; i < t.size(); ++i) c.raw_block[i] = (*w.raw)[i] - c.centre;
-      c.compensated.Add(*w.corrected, *w.temp, w.src->branch, t);
-      c.raw.Add(c.raw_block, *w.temp, w.src->branch, t);
+      models::HysteresisAccumulator::AddPair(c.compensated, *w.corrected, c.raw, c.raw_block,
+                                             *w.temp, w.src->branch, t);
       if (c.plot) c.plot->Add(t, *w.temp, c.raw_block, *w.corrected, w.src->branch);
       Soaks(*w.src, t, *w.corrected, &c);
     });

@@ -12,6 +12,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numbers>
 #include <random>
@@ -483,6 +484,92 @@ TEST(HysteresisAccumulator, PiecesGiveTheWholeAnalysisBitForBit) {
     EXPECT_NE(std::string(e.what()).find("time decreases at sample 5"), std::string::npos)
         << e.what();
   }
+}
+
+// AddPair (validate's compensated residual and raw signal of the same rows) is a.Add then b.Add:
+// the same analyses bit for bit, with its pieces of any size, whatever the accumulators'
+// sampling; bad rows give Add's error (the first accumulator's first), and accumulators that do
+// not share their bins or rows go through Add.
+TEST(HysteresisAccumulator, AddPairIsTwoAddsBitForBit) {
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  const std::size_t n = 20000;
+  std::vector<double> x(n), y(n), temp(n), time(n);
+  std::vector<Branch> branch(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    time[i] = 0.5 * static_cast<double>(i);  // 33 rows (16 s) per bin and ramp, 4 cycles
+    const double phase = static_cast<double>(i % 5000) / 5000.0;
+    branch[i] = phase < 0.4 ? Branch::kHeating : phase < 0.8 ? Branch::kCooling : Branch::kSoak;
+    temp[i] = branch[i] == Branch::kHeating   ? -20 + 150 * phase
+              : branch[i] == Branch::kCooling ? 40 - 150 * (phase - 0.4)
+                                              : -20.0;
+    x[i] = 1e-3 * n01(rng);
+    y[i] = 3e-3 * temp[i] + x[i] + (branch[i] == Branch::kHeating ? 1e-3 : 0.0);
+  }
+  const models::HysteresisSampling noise{std::size_t{1} << 20, true, false},
+      given{std::size_t{1} << 20, false, false};
+  auto cut = [](const std::vector<double>& v, std::size_t b, std::size_t e) {
+    return std::span(v).subspan(b, e - b);
+  };
+  models::HysteresisAccumulator a1({}, noise), b1({}, given), a2({}, noise), b2({}, given);
+  for (std::size_t b = 0, len = 1; b < n; b += len, len = len * 7 % 3001 + 1) {
+    const std::size_t e = std::min(n, b + len);
+    a1.Add(cut(x, b, e), cut(temp, b, e), std::span(branch).subspan(b, e - b), cut(time, b, e));
+    b1.Add(cut(y, b, e), cut(temp, b, e), std::span(branch).subspan(b, e - b), cut(time, b, e));
+    models::HysteresisAccumulator::AddPair(a2, cut(x, b, e), b2, cut(y, b, e), cut(temp, b, e),
+                                           std::span(branch).subspan(b, e - b), cut(time, b, e));
+  }
+  EXPECT_EQ(a2.samples(), n);
+  EXPECT_EQ(b2.samples(), n);
+  const auto ra1 = a1.Finish(std::nullopt, 0.5), ra2 = a2.Finish(std::nullopt, 0.5);
+  const auto rb1 = b1.Finish(ra1.floor.noise_sigma, 0.5),
+             rb2 = b2.Finish(ra2.floor.noise_sigma, 0.5);
+  for (const auto* p : {&ra1, &rb1}) {
+    const auto& one = *p;
+    const auto& two = p == &ra1 ? ra2 : rb2;
+    ASSERT_GT(one.hysteresis_bins, 10u);
+    EXPECT_EQ(two.floor.noise_sigma, one.floor.noise_sigma);
+    EXPECT_EQ(two.heating_samples, one.heating_samples);
+    EXPECT_EQ(two.soak_samples, one.soak_samples);
+    EXPECT_EQ(two.metrics.hysteresis_max, one.metrics.hysteresis_max);
+    EXPECT_EQ(two.metrics.hysteresis_rms, one.metrics.hysteresis_rms);
+    EXPECT_EQ(two.metrics.residual_rms, one.metrics.residual_rms);
+    EXPECT_EQ(two.metrics.sigma, one.metrics.sigma);
+    ASSERT_EQ(two.bins.size(), one.bins.size());
+    for (std::size_t k = 0; k < one.bins.size(); ++k) {
+      EXPECT_EQ(two.bins[k].all.mean, one.bins[k].all.mean) << k;
+      EXPECT_EQ(two.bins[k].cooling.sigma, one.bins[k].cooling.sigma) << k;
+      EXPECT_EQ(two.bins[k].mean_temp_c, one.bins[k].mean_temp_c) << k;
+    }
+  }
+  EXPECT_NE(ra1.metrics.residual_rms, rb1.metrics.residual_rms);  // two different signals
+  // Add's errors: a non-finite raw value (the second accumulator's), time going back.
+  auto message = [&](std::vector<double> xa, std::vector<double> yb, std::vector<double> t) {
+    models::HysteresisAccumulator a({}), b({});
+    try {
+      models::HysteresisAccumulator::AddPair(a, xa, b, yb, temp, branch, t);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no throw");
+  };
+  std::vector<double> bad_y = y, bad_x = x, back = time;
+  bad_y[700] = std::numeric_limits<double>::quiet_NaN();
+  bad_x[900] = std::numeric_limits<double>::infinity();
+  back[300] = back[299] - 1;
+  EXPECT_NE(message(x, bad_y, time).find("non-finite value at sample 700"), std::string::npos);
+  EXPECT_NE(message(bad_x, bad_y, time).find("non-finite value at sample 900"), std::string::npos);
+  EXPECT_NE(message(x, y, back).find("time decreases at sample 300"), std::string::npos);
+  // Other bins: each accumulator bins its rows its own way.
+  models::HysteresisOptions wide;
+  wide.bin_width_c = 5.0;
+  models::HysteresisAccumulator a3({}), b3(wide), b4(wide);
+  models::HysteresisAccumulator::AddPair(a3, x, b3, y, temp, branch, time);
+  b4.Add(y, temp, branch, time);
+  const auto r3 = b3.Finish(), r4 = b4.Finish();
+  EXPECT_EQ(r3.bins.size(), r4.bins.size());
+  EXPECT_EQ(r3.metrics.hysteresis_max, r4.metrics.hysteresis_max);
+  EXPECT_EQ(a3.samples(), n);
 }
 
 // StridedSample keeps every value up to its cap, then every 2nd, 4th, ... evenly; CountedMedian

@@ -374,6 +374,51 @@ HysteresisAccumulator::HysteresisAccumulator(const HysteresisOptions& options,
   if (!options.IsValid(&why)) throw std::invalid_argument("HysteresisOptions: " + why);
 }
 
+// One checked row of bin k (Add's loop body; AddPair runs it for two accumulators side by side).
+inline void HysteresisAccumulator::Row(long k, double r, double temp_c, Branch branch, double t,
+                                       std::size_t i) {
+  if (!last_bin_ || k != last_k_) {  // consecutive rows mostly share a bin
+    last_bin_ = &bins_[k];
+    last_k_ = k;
+  }
+  BinSums& b = *last_bin_;
+  b.all.Add(r);
+  b.temp_sum += temp_c;
+  total_.Add(r);
+  switch (branch) {
+    case Branch::kHeating:
+      b.h.Add(r);
+      ++heating_;
+      break;
+    case Branch::kCooling:
+      b.c.Add(r);
+      ++cooling_;
+      break;
+    case Branch::kSoak:
+      b.s.Add(r);
+      ++soak_;
+      break;
+  }
+  if (i > 0) {
+    if (sampling_.estimate_noise) {  // EstimateWhiteNoise's differences
+      const double d = r - last_residual_;
+      all_diffs_.Add(d);
+      if (branch == Branch::kSoak && last_branch_ == Branch::kSoak) soak_diffs_.Add(d);
+    }
+    if (sampling_.measure_period && t > last_time_) steps_.Add(t - last_time_);
+  }
+  last_residual_ = r;
+  last_time_ = t;
+  last_branch_ = branch;
+}
+
+// The bin of a temperature; nullopt beyond what a long holds exactly (and NaN).
+std::optional<long> HysteresisAccumulator::Bin(double temp_c) const {
+  const double kd = std::floor((temp_c - options_.bin_origin_c) / options_.bin_width_c);
+  if (!(std::abs(kd) <= 1e15)) return std::nullopt;
+  return static_cast<long>(kd);
+}
+
 void HysteresisAccumulator::Add(std::span<const double> residual, std::span<const double> temp_c,
                                 std::span<const Branch> branch, std::span<const double> time_s) {
   CheckSizes(residual, temp_c, branch, time_s);
@@ -386,46 +431,51 @@ void HysteresisAccumulator::Add(std::span<const double> residual, std::span<cons
     if (i > 0 && t < last_time_)
       throw std::invalid_argument("AnalyseHysteresis: time decreases at sample " +
                                   std::to_string(i));
-    const double kd = std::floor((temp_c[j] - options_.bin_origin_c) / options_.bin_width_c);
-    if (!(std::abs(kd) <= 1e15))  // beyond what a long holds exactly (and NaN): no bin
+    const std::optional<long> k = Bin(temp_c[j]);
+    if (!k)
       throw std::invalid_argument(fmt::format(
           "AnalyseHysteresis: temperature {} degC is out of the bins' range", temp_c[j]));
-    const auto k = static_cast<long>(kd);
-    if (!last_bin_ || k != last_k_) {  // consecutive rows mostly share a bin
-      last_bin_ = &bins_[k];
-      last_k_ = k;
-    }
-    BinSums& b = *last_bin_;
-    b.all.Add(r);
-    b.temp_sum += temp_c[j];
-    total_.Add(r);
-    switch (branch[j]) {
-      case Branch::kHeating:
-        b.h.Add(r);
-        ++heating_;
-        break;
-      case Branch::kCooling:
-        b.c.Add(r);
-        ++cooling_;
-        break;
-      case Branch::kSoak:
-        b.s.Add(r);
-        ++soak_;
-        break;
-    }
-    if (i > 0) {
-      if (sampling_.estimate_noise) {  // EstimateWhiteNoise's differences
-        const double d = r - last_residual_;
-        all_diffs_.Add(d);
-        if (branch[j] == Branch::kSoak && last_branch_ == Branch::kSoak) soak_diffs_.Add(d);
-      }
-      if (sampling_.measure_period && t > last_time_) steps_.Add(t - last_time_);
-    }
-    last_residual_ = r;
-    last_time_ = t;
-    last_branch_ = branch[j];
+    Row(*k, r, temp_c[j], branch[j], t, i);
   }
   samples_ += residual.size();
+}
+
+void HysteresisAccumulator::AddPair(HysteresisAccumulator& a, std::span<const double> residual_a,
+                                    HysteresisAccumulator& b, std::span<const double> residual_b,
+                                    std::span<const double> temp_c, std::span<const Branch> branch,
+                                    std::span<const double> time_s) {
+  // The rows checked and their bins found once, for both; anything Add would refuse (or two
+  // accumulators that do not share their rows and bins) goes through Add, for its message.
+  const std::size_t n = residual_a.size();
+  bool paired = &a != &b && residual_b.size() == n && temp_c.size() == n && branch.size() == n &&
+                time_s.size() == n && a.samples_ == b.samples_ &&
+                a.options_.bin_origin_c == b.options_.bin_origin_c &&
+                a.options_.bin_width_c == b.options_.bin_width_c &&
+                (a.samples_ == 0 || a.last_time_ == b.last_time_);
+  std::vector<long>& keys = a.keys_;
+  keys.resize(paired ? n : 0);
+  double last_t = a.last_time_;
+  for (std::size_t j = 0; j < n && paired; ++j) {
+    const double t = time_s[j];
+    const std::optional<long> k = a.Bin(temp_c[j]);
+    paired = std::isfinite(residual_a[j]) && std::isfinite(residual_b[j]) &&
+             std::isfinite(temp_c[j]) && std::isfinite(t) && !(a.samples_ + j > 0 && t < last_t) &&
+             k.has_value();
+    if (paired) keys[j] = *k;
+    last_t = t;
+  }
+  if (!paired) {
+    a.Add(residual_a, temp_c, branch, time_s);
+    b.Add(residual_b, temp_c, branch, time_s);
+    return;
+  }
+  for (std::size_t j = 0; j < n; ++j) {
+    const std::size_t i = a.samples_ + j;
+    a.Row(keys[j], residual_a[j], temp_c[j], branch[j], time_s[j], i);
+    b.Row(keys[j], residual_b[j], temp_c[j], branch[j], time_s[j], i);
+  }
+  a.samples_ += n;
+  b.samples_ += n;
 }
 
 HysteresisAnalysis HysteresisAccumulator::Finish(std::optional<double> noise_sigma,

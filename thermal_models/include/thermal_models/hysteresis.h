@@ -246,6 +246,14 @@ class HysteresisAccumulator {
   /// std::invalid_argument as AnalyseHysteresis otherwise.
   void Add(std::span<const double> residual, std::span<const double> temp_c,
            std::span<const Branch> branch, std::span<const double> time_s);
+  /// a.Add(residual_a, ...) then b.Add(residual_b, ...) of the same rows (validate's compensated
+  /// residual and raw signal of a channel), the same doubles, the same errors; when the two
+  /// accumulators have the same bins and rows so far, the rows are checked and binned once and
+  /// the two accumulators' sums updated side by side (their dependency chains overlap).
+  static void AddPair(HysteresisAccumulator& a, std::span<const double> residual_a,
+                      HysteresisAccumulator& b, std::span<const double> residual_b,
+                      std::span<const double> temp_c, std::span<const Branch> branch,
+                      std::span<const double> time_s);
   std::size_t samples() const { return samples_; }
   /// The analysis of every row added (at least 2, else std::invalid_argument); `noise_sigma` and
   /// `sample_period_s` replace the estimates (required when the sampling did not hold them:
@@ -258,9 +266,13 @@ class HysteresisAccumulator {
     WelfordSum h, c, s, all;
     double temp_sum = 0.0;
   };
+  void Row(long k, double r, double temp_c, Branch branch, double t, std::size_t i);
+  std::optional<long> Bin(double temp_c) const;
+
   HysteresisOptions options_;
   HysteresisSampling sampling_;
   std::map<long, BinSums> bins_;
+  std::vector<long> keys_;       // AddPair's bins of the rows at hand
   BinSums* last_bin_ = nullptr;  // the bin of the previous row (map nodes do not move)
   long last_k_ = 0;
   WelfordSum total_;
