@@ -123,7 +123,7 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
 "$tc" validate "$tri/model.json" "$tri/heldout.csv" \
   --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
-step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted (from the file and from a pipe), checked and validated, parsed once and replayed from a spill"
+step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted (from the file and from a pipe), checked, segmented and validated, parsed once (fit and validate replay a spill)"
 # --read streamed (the default from 256 MiB): the rows spilled to an unnamed temporary file
 # ($THERMOCAL_SPILL_DIR or $TMPDIR) and replayed; memory independent of the rows. The models of
 # the two reads agree (the segments on 1 s block means: docs/model-format.md "Fitting a long log").
@@ -138,6 +138,10 @@ for mode in streamed whole; do
   grep -E "^[a-z0-9_]+ \[|  model:" "$long/fit-$mode.txt" | paste - - | sed 's/^/  /'
 done
 "$tc" check --read streamed "$long/run-2h-100hz.csv" | grep -E "rows|sha256" | sed 's/^/  /'
+# segment streamed: nothing kept but the 1 s block means (no spill), segmented and mapped back
+# to the rows (docs/segmentation.md "Streamed").
+"$tc" -q segment --read streamed "$long/run-2h-100hz.csv" --out "$long/segments.json" |
+  grep -E "segments on|heating:|cooling:|block means" | sed 's/^/  /'
 # A compressed log through a pipe: copied to a temporary file, then streamed as the file (the
 # same model but for the log's name: docs/log-format.md "Pipes").
 gzip -1 -c "$long/run-2h-100hz.csv" > "$long/run-2h-100hz.csv.gz"

@@ -36,21 +36,7 @@ const std::string kSample = std::string(THERMOCAL_SOURCE_DIR) + "/data/sample/st
 
 TEST(CheckStreamCli, SampleStreamedPrintsTheWholeReadsDocument) {
   const TempDir dir("check-stream-sample");
-  for (const std::string& json : {std::string(" --json"), std::string()}) {
-    const testing::RunResult s =
-        testing::RunThermocal("check --read streamed" + json + " " + kSample, dir);
-    const testing::RunResult w =
-        testing::RunThermocal("check --read whole" + json + " " + kSample, dir);
-    const testing::RunResult a = testing::RunThermocal("check" + json + " " + kSample, dir);
-    ASSERT_EQ(s.exit_code, 0) << s.err;
-    ASSERT_EQ(w.exit_code, 0) << w.err;
-    ASSERT_EQ(a.exit_code, 0) << a.err;
-    EXPECT_EQ(s.out, w.out);
-    EXPECT_EQ(a.out, w.out);
-    EXPECT_EQ(s.err, w.err);
-  }
-  const testing::RunResult bad = testing::RunThermocal("check --read sometimes " + kSample, dir);
-  EXPECT_EQ(bad.exit_code, 2);
+  testing::ExpectReadModesPrintTheSame("check", kSample, dir, /*same_stderr=*/true);
 }
 
 // Standard input from a pipe: copied to a temporary file (LogInput), then streamed or read whole

@@ -96,6 +96,27 @@ inline RunResult RunThermocal(const std::string& args, const TempDir& dir,
   return r;
 }
 
+/// `thermocal COMMAND --read streamed`, `--read whole` and `COMMAND` (auto) of `log`, each with
+/// and without --json: every run exits 0 with the same stdout (and, with `same_stderr`, the same
+/// stderr) as the whole read: a log that is its own 1 s block means (1 Hz or slower) streamed.
+/// An unknown --read value exits 2.
+inline void ExpectReadModesPrintTheSame(const std::string& command, const std::string& log,
+                                        const TempDir& dir, bool same_stderr) {
+  for (const std::string& json : {std::string(" --json"), std::string()}) {
+    const RunResult w = RunThermocal(command + " --read whole" + json + " " + log, dir);
+    ASSERT_EQ(w.exit_code, 0) << w.err;
+    for (const std::string& read : {std::string(" --read streamed"), std::string()}) {
+      const RunResult s = RunThermocal(command + read + json + " " + log, dir);
+      ASSERT_EQ(s.exit_code, 0) << read << ": " << s.err;
+      EXPECT_EQ(s.out, w.out) << command << read << json;
+      if (same_stderr) {
+        EXPECT_EQ(s.err, w.err) << command << read << json;
+      }
+    }
+  }
+  EXPECT_EQ(RunThermocal(command + " --read sometimes " + log, dir).exit_code, 2);
+}
+
 /// A fixture for tests that run the binary on files of their own: a fresh directory per test,
 /// P(name) for a path in it, Run for the exit code with stdout and stderr.
 class CliFixture : public ::testing::Test {

@@ -37,22 +37,11 @@ const std::string kSample = std::string(THERMOCAL_SOURCE_DIR) + "/data/sample/st
 
 TEST(SegmentStreamCli, SampleStreamedPrintsTheWholeReadsOutput) {
   const TempDir dir("segment-stream-sample");
-  for (const std::string& json : {std::string(" --json"), std::string()}) {
-    const testing::RunResult s =
-        testing::RunThermocal("segment --read streamed" + json + " " + kSample, dir);
-    const testing::RunResult w =
-        testing::RunThermocal("segment --read whole" + json + " " + kSample, dir);
-    const testing::RunResult a = testing::RunThermocal("segment" + json + " " + kSample, dir);
-    ASSERT_EQ(s.exit_code, 0) << s.err;
-    ASSERT_EQ(w.exit_code, 0) << w.err;
-    ASSERT_EQ(a.exit_code, 0) << a.err;
-    EXPECT_EQ(s.out, w.out);
-    EXPECT_EQ(a.out, w.out);
-    EXPECT_NE(s.out.find("soak"), std::string::npos) << s.out;
-    EXPECT_EQ(s.out.find("block means"), std::string::npos) << s.out;
-  }
-  const testing::RunResult bad = testing::RunThermocal("segment --read sometimes " + kSample, dir);
-  EXPECT_EQ(bad.exit_code, 2);
+  // The progress lines on stderr say how the log was read.
+  testing::ExpectReadModesPrintTheSame("segment", kSample, dir, /*same_stderr=*/false);
+  const testing::RunResult s = testing::RunThermocal("segment --read streamed " + kSample, dir);
+  EXPECT_NE(s.out.find("soak"), std::string::npos) << s.out;
+  EXPECT_EQ(s.out.find("block means"), std::string::npos) << s.out;
 }
 
 TEST(SegmentStream, FiftyHzRunSameSegmentsWithinBlocks) {

@@ -69,37 +69,37 @@ void BM_HysteresisAccumulator(benchmark::State& state) {
 }
 BENCHMARK(BM_HysteresisAccumulator)->Unit(benchmark::kMillisecond);
 
-void BM_HysteresisAccumulatorPair(benchmark::State& state) {
-  const Rows& r = TheRows();
+// The compensated residual (with the noise sample) and the raw signal (the noise given) of the
+// same rows, fed by `feed(a, b, at)` piece after piece.
+template <typename Feed>
+void TwoAccumulators(benchmark::State& state, Feed feed) {
   for (auto _ : state) {
     HysteresisAccumulator a(HysteresisOptions{},
                             HysteresisSampling{std::size_t{1} << 20, true, false});
     HysteresisAccumulator b(HysteresisOptions{},
                             HysteresisSampling{std::size_t{1} << 20, false, false});
-    for (std::size_t at = 0; at < kRows; at += kPiece) {
-      a.Add(Piece(r.residual, at), Piece(r.temp, at), Piece(r.branch, at), Piece(r.time, at));
-      b.Add(Piece(r.raw, at), Piece(r.temp, at), Piece(r.branch, at), Piece(r.time, at));
-    }
+    for (std::size_t at = 0; at < kRows; at += kPiece) feed(a, b, at);
     benchmark::DoNotOptimize(a.samples() + b.samples());
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kRows));
+}
+
+void BM_HysteresisAccumulatorPair(benchmark::State& state) {
+  const Rows& r = TheRows();
+  TwoAccumulators(state, [&](HysteresisAccumulator& a, HysteresisAccumulator& b, std::size_t at) {
+    a.Add(Piece(r.residual, at), Piece(r.temp, at), Piece(r.branch, at), Piece(r.time, at));
+    b.Add(Piece(r.raw, at), Piece(r.temp, at), Piece(r.branch, at), Piece(r.time, at));
+  });
 }
 BENCHMARK(BM_HysteresisAccumulatorPair)->Unit(benchmark::kMillisecond);
 
 // The same two accumulators fed by AddPair (what validate_stream.cc runs).
 void BM_HysteresisAccumulatorAddPair(benchmark::State& state) {
   const Rows& r = TheRows();
-  for (auto _ : state) {
-    HysteresisAccumulator a(HysteresisOptions{},
-                            HysteresisSampling{std::size_t{1} << 20, true, false});
-    HysteresisAccumulator b(HysteresisOptions{},
-                            HysteresisSampling{std::size_t{1} << 20, false, false});
-    for (std::size_t at = 0; at < kRows; at += kPiece)
-      HysteresisAccumulator::AddPair(a, Piece(r.residual, at), b, Piece(r.raw, at),
-                                     Piece(r.temp, at), Piece(r.branch, at), Piece(r.time, at));
-    benchmark::DoNotOptimize(a.samples() + b.samples());
-  }
-  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * kRows));
+  TwoAccumulators(state, [&](HysteresisAccumulator& a, HysteresisAccumulator& b, std::size_t at) {
+    HysteresisAccumulator::AddPair(a, Piece(r.residual, at), b, Piece(r.raw, at), Piece(r.temp, at),
+                                   Piece(r.branch, at), Piece(r.time, at));
+  });
 }
 BENCHMARK(BM_HysteresisAccumulatorAddPair)->Unit(benchmark::kMillisecond);
 
