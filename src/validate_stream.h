@@ -32,7 +32,7 @@
 /// Memory: the block means (8 bytes per column and second of log), the accumulators (bins, plot
 /// columns), 2 x stream_sample_cap doubles per channel, one smoothing window of rows, and per
 /// channel the soak piece at hand (SoakAllanStream: 8 bytes per row of the longest contiguous soak
-/// piece, not of the log). Measured on the 24 h 100 Hz log: 249 MB peak (whole: 1.66 GB).
+/// piece, not of the log). Measured on the 24 h 100 Hz log: 275-286 MiB peak (whole: 1.9 GB).
 ///
 /// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
 /// a "lag" temperature source (its prediction integrates the lag model over every row), a model
