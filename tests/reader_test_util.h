@@ -4,11 +4,13 @@
 /// reader_bmi270_test, reader_robustness_test, reader_parallel_test): a temporary directory per
 /// test, files written into it, the checks of an InputError's file:line:column and message, the
 /// exact comparison of two reads (ExpectSameLog) and a read through a pipe (ReadThroughFifo).
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -116,19 +118,44 @@ inline void ExpectSameLog(const chamber::ChamberLog& a, const chamber::ChamberLo
   EXPECT_EQ(a.report.encoding, b.report.encoding) << what;
 }
 
+/// The forked writer of ThroughFifo: `path` copied into `fifo` with system calls only (what a
+/// child of a multi-threaded process may call before it exits: no stream objects, no allocation),
+/// every short write and EINTR retried. Returns the exit status: 0, or 10 + the step that failed.
+inline int CopyToFifo(const char* path, const char* fifo) {
+  const int in = ::open(path, O_RDONLY | O_CLOEXEC);
+  if (in < 0) return 11;
+  const int out = ::open(fifo, O_WRONLY | O_CLOEXEC);
+  if (out < 0) return 12;
+  char buf[1 << 16];
+  for (;;) {
+    const ssize_t n = ::read(in, buf, sizeof buf);
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) return 13;
+    if (n == 0) break;
+    for (ssize_t done = 0; done < n;) {
+      const ssize_t w = ::write(out, buf + done, static_cast<std::size_t>(n - done));
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) return 14;
+      done += w;
+    }
+  }
+  return ::close(out) == 0 ? 0 : 15;
+}
+
 /// `read(fifo)` while a child process writes `path` into the named pipe `fifo` (created here).
 template <typename Read>
 chamber::ChamberLog ThroughFifo(const std::string& path, const std::string& fifo, Read read) {
   if (::mkfifo(fifo.c_str(), 0600) != 0) throw std::runtime_error("mkfifo " + fifo);
   const pid_t child = ::fork();
-  if (child == 0) {
-    std::ifstream in(path, std::ios::binary);
-    std::ofstream out(fifo, std::ios::binary);
-    out << in.rdbuf();
-    ::_exit(0);
-  }
+  if (child == 0) _exit(CopyToFifo(path.c_str(), fifo.c_str()));
   chamber::ChamberLog log = read(fifo);
-  ::waitpid(child, nullptr, 0);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  // A writer that stopped early would hand the reader a shorter log: say why.
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "the writer of " << fifo << ": "
+      << (WIFEXITED(status) ? "exit " + std::to_string(WEXITSTATUS(status))
+                            : "signal " + std::to_string(WTERMSIG(status)));
   return log;
 }
 
