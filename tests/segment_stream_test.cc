@@ -8,6 +8,7 @@
 //   count and time span the whole read's, the temperatures within the thermometer's noise of
 //   the rows';
 // - streamed, no spill is written: it runs with THERMOCAL_SPILL_DIR naming a missing directory;
+// - standard input from a pipe: the file's document but for its name;
 // - a bad line far into the file: exit 2, file:line:column, the same output as the whole read;
 // - memory (Release): a 4x longer log adds less than a sixth of its extra columns to the peak.
 #include <gtest/gtest.h>
@@ -42,6 +43,28 @@ TEST(SegmentStreamCli, SampleStreamedPrintsTheWholeReadsOutput) {
   const testing::RunResult s = testing::RunThermocal("segment --read streamed " + kSample, dir);
   EXPECT_NE(s.out.find("soak"), std::string::npos) << s.out;
   EXPECT_EQ(s.out.find("block means"), std::string::npos) << s.out;
+}
+
+// Standard input from a pipe: copied to a temporary file (LogInput), then streamed or read whole
+// as the file; the same document but for the stream's name.
+TEST(SegmentStreamCli, APipeIsSegmentedAsTheFile) {
+  const TempDir dir("segment-stream-pipe");
+  const testing::RunResult file = testing::RunThermocal("segment --json " + kSample, dir);
+  ASSERT_EQ(file.exit_code, 0) << file.err;
+  nlohmann::json f = nlohmann::json::parse(file.out);
+  f["input"].erase("path");
+  for (const std::string mode : {"streamed", "whole"}) {
+    const std::string out = dir / (mode + ".json"), err = dir / (mode + ".err");
+    const int rc =
+        testing::ShellExitCode("cat " + kSample + " | " + THERMOCAL_BINARY +
+                               " segment --json --read " + mode + " - > " + out + " 2> " + err);
+    ASSERT_EQ(rc, 0) << testing::Slurp(err);
+    nlohmann::json j = nlohmann::json::parse(testing::Slurp(out));
+    EXPECT_EQ(j["input"].at("path"), "/dev/stdin") << mode;
+    j["input"].erase("path");
+    EXPECT_TRUE(j == f) << mode;
+    EXPECT_EQ(testing::Slurp(err).find("copying") == std::string::npos, mode == "whole") << mode;
+  }
 }
 
 TEST(SegmentStream, FiftyHzRunSameSegmentsWithinBlocks) {
