@@ -7,6 +7,7 @@
 //   doubles; the same positions in the same orientations, their rows and boundaries within one
 //   static-test block (5 s = 250 rows: the positions are found on 1 s means; measured: 150 rows),
 //   their mean accelerometer within 2e-3 m/s^2 (a few rows at a turn's edge in or out);
+// - no spill of the rows is written (a missing spill directory is no matter);
 // - a bad line far into the file: exit 2, file:line:column, the same stdout as the whole read;
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
 #include <gtest/gtest.h>
@@ -15,6 +16,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <string>
@@ -204,6 +206,23 @@ TEST(CheckStreamCli, PositionsFromBlockMeansAreSaidSo) {
       EXPECT_FALSE(said) << text.out;
     }
   }
+}
+
+// A streamed check keeps nothing of the rows but their block means: no spill is written, so a
+// missing spill directory is no matter (a streamed fit needs it: fit_stream_test).
+TEST(CheckStreamCli, NoSpillIsWritten) {
+  const TempDir dir("check-stream-nospill");
+  const std::string path = WriteTurnedRun(dir);
+  const std::string env = "THERMOCAL_SPILL_DIR=" + (dir / "missing");
+  const testing::RunResult s =
+      testing::RunThermocal("check --json --read streamed " + path, dir, env);
+  ASSERT_EQ(s.exit_code, 0) << s.err;
+  const testing::RunResult w = testing::RunThermocal("check --json --read whole " + path, dir);
+  ASSERT_EQ(w.exit_code, 0) << w.err;
+  const nlohmann::json js = nlohmann::json::parse(s.out), jw = nlohmann::json::parse(w.out);
+  EXPECT_EQ(js["logs"][0].at("rows"), jw["logs"][0].at("rows"));
+  EXPECT_EQ(js["logs"][0].at("read_report"), jw["logs"][0].at("read_report"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "missing"));
 }
 
 TEST(CheckStreamCli, ABadLineFarIntoTheFileExitsTwoWithTheWholeReadsOutput) {
