@@ -83,13 +83,11 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
   Survey survey(&s, first_pass);
   if (keeps == SurveyKeeps::kNone) {
     s.log = chamber::StreamLog(path, options, survey);
-    s.breaks = chamber::BreakRows(s.log.report, s.rows());
-    return s;
+  } else {
+    s.spill =
+        std::make_shared<chamber::SpilledLog>(chamber::SpilledLog::Read(path, options, &survey));
+    s.log = s.spill->log();
   }
-  auto spill =
-      std::make_shared<chamber::SpilledLog>(chamber::SpilledLog::Read(path, options, &survey));
-  s.log = spill->log();
-  s.spill = std::move(spill);
   s.breaks = chamber::BreakRows(s.log.report, s.rows());
   return s;
 }
