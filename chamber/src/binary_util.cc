@@ -55,11 +55,15 @@ MappedFile::~MappedFile() {
 }
 
 std::string FirstBytes(const std::string& path, std::size_t n) {
+  // Only regular files are sniffed: a FIFO or device would lose the bytes read here. A FIFO is
+  // not even opened: an open for reading lets its writer's open return, and the close that
+  // follows would leave it without a reader until the log is opened for real, so that its next
+  // write gets SIGPIPE and the log silently ends after one pipe buffer.
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0 || !S_ISREG(st.st_mode)) return {};
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) return {};
-  struct stat st {};
   std::string out;
-  // Only regular files are sniffed: a FIFO or device would lose the bytes read here.
   if (::fstat(fd, &st) == 0 && S_ISREG(st.st_mode)) {
     out.resize(n);
     const ssize_t got = ::pread(fd, out.data(), n, 0);
