@@ -6,10 +6,14 @@
 #include "thermal_models/parallel.h"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <limits>
 #include <mutex>
 #include <stdexcept>
@@ -49,6 +53,82 @@ TEST(ParallelFor, RunsEveryIndexOnceWithAValidWorker) {
   EXPECT_EQ(ParallelWorkers(0, 8), 1u);
   EXPECT_GE(ParallelWorkers(100, 0), 1u);  // 0 = DefaultThreads()
   ParallelFor(0, 4, [](std::size_t) { FAIL() << "no items, no call"; });
+}
+
+// Each thread's count of the items it ran: a thread kept from an earlier call goes on counting.
+thread_local std::size_t items_on_this_thread = 0;
+
+TEST(ParallelFor, LaterCallsReuseTheThreadsOfEarlierOnes) {
+  // A streamed pass calls ParallelFor once per window. With a new thread per call, no thread but
+  // the caller would run items of more than one call; the kept threads run those of many.
+  const std::thread::id caller = std::this_thread::get_id();
+  constexpr int kCalls = 200;
+  std::mutex mutex;
+  std::size_t most = 0;  // the most items one worker thread (not the caller) has run so far
+  for (int call = 0; call < kCalls; ++call) {
+    std::atomic<int> arrived{0};
+    ParallelFor(2, 2, [&](std::size_t) {
+      // Both items wait for each other, so that each runs on its own thread.
+      arrived.fetch_add(1);
+      while (arrived.load() < 2) std::this_thread::yield();
+      ++items_on_this_thread;
+      if (std::this_thread::get_id() != caller) {
+        const std::lock_guard<std::mutex> lock(mutex);
+        most = std::max(most, items_on_this_thread);
+      }
+    });
+  }
+  EXPECT_GE(most, std::size_t{kCalls / 2});
+}
+
+TEST(ParallelFor, NestedCallsRunEveryIndexOnce) {
+  // An item that calls ParallelFor itself must not wait for threads that are busy with the outer
+  // call: the inner call starts new ones when no kept thread is idle.
+  constexpr std::size_t kOuter = 6, kInner = 5;
+  std::vector<std::atomic<int>> runs(kOuter * kInner);
+  for (int repeat = 0; repeat < 20; ++repeat) {
+    ParallelFor(kOuter, 3, [&](std::size_t i) {
+      ParallelFor(kInner, 3, [&](std::size_t j) { runs[i * kInner + j].fetch_add(1); });
+    });
+  }
+  for (std::size_t k = 0; k < runs.size(); ++k) EXPECT_EQ(runs[k].load(), 20) << k;
+}
+
+TEST(ParallelFor, AForkedChildRunsItsOwnThreads) {
+  // The kept threads exist in the parent only: a child that uses ParallelFor after a fork (a
+  // death test, a batch runner) must start its own instead of waiting for them.
+  ParallelFor(4, 4, [](std::size_t) {});  // threads kept in the parent
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    ::alarm(20);  // a child waiting for the parent's threads ends by SIGALRM, not a hung test
+    std::atomic<std::size_t> sum{0};
+    ParallelFor(100, 4, [&](std::size_t i) { sum.fetch_add(i); });
+    ::_exit(sum.load() == 4950 ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status)) << "the child ended by signal " << WTERMSIG(status);
+  EXPECT_EQ(WEXITSTATUS(status), 0);
+}
+
+TEST(RunAsync, RunsOnAnotherThreadAndCarriesTheException) {
+  const std::thread::id caller = std::this_thread::get_id();
+  std::thread::id ran;
+  std::future<void> f = RunAsync([&] { ran = std::this_thread::get_id(); });
+  f.get();
+  EXPECT_NE(ran, caller);
+  std::future<void> g = RunAsync([] { throw CustomError{7}; });
+  try {
+    g.get();
+    FAIL() << "no exception";
+  } catch (const CustomError& e) {
+    EXPECT_EQ(e.index, 7u);
+  }
+  // Many in a row, each waited for: the later ones take the thread the earlier ones left.
+  std::atomic<int> sum{0};
+  for (int i = 0; i < 100; ++i) RunAsync([&sum, i] { sum.fetch_add(i); }).get();
+  EXPECT_EQ(sum.load(), 4950);
 }
 
 TEST(ParallelFor, ResultsDoNotDependOnTheThreadCount) {

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "chamber/input_error.h"
+#include "thermal_models/parallel.h"
 
 namespace thermocal::chamber {
 namespace {
@@ -225,7 +226,7 @@ void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only) 
     ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
     if (i + 1 < pieces_.size())
-      next = std::async(std::launch::async, [this, &buffers, &read, i] {
+      next = models::RunAsync([this, &buffers, &read, i] {
         ReadPiece(i + 1, read, &buffers[(i + 1) % 2]);
       });
     try {

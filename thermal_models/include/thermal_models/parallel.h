@@ -18,6 +18,13 @@
 /// index below a failing one was handed out before it, so it ran), whatever the thread count and
 /// the timing. Nothing ever reaches std::terminate.
 ///
+/// The threads are kept for the next calls (a streamed pass calls ParallelFor once per window):
+/// a call takes idle kept threads first and starts new ones only when none is idle, so a
+/// ParallelFor inside another one never waits for a busy thread.
+///
+/// RunAsync(fn) runs fn() on one of those kept threads and returns its future (get() rethrows
+/// fn's exception): std::async without a new thread per call.
+///
 /// ParallelForOrdered also calls done(i) on the CALLING thread for i = 0, 1, 2, ... in order, each
 /// as soon as fn(0) .. fn(i) have returned (the calling thread only coordinates; `threads` workers
 /// run fn). done(i) is called only when fn(0) .. fn(i) all succeeded; an exception from done(i)
@@ -30,6 +37,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <future>
 #include <type_traits>
 #include <utility>
 
@@ -64,5 +72,9 @@ void ParallelFor(std::size_t n, unsigned threads, Fn&& fn) {
 void ParallelForOrdered(std::size_t n, unsigned threads,
                         const std::function<void(std::size_t index)>& fn,
                         const std::function<void(std::size_t index)>& done);
+
+/// fn() on a kept thread (see the file comment); when no thread can be started, fn() runs on the
+/// calling thread before RunAsync returns. Its result, or its exception, is the future's.
+std::future<void> RunAsync(std::function<void()> fn);
 
 }  // namespace thermocal::models
