@@ -85,35 +85,63 @@ class MotionReductionStream::Reducer {
         sum_(nf),
         x_(nf) {}
 
-  // Row q of the log: its time, temperature, dT/dt, channel values x[c][i], whether kept.
-  void Row(std::size_t q, double t, double temp, double dtdt,
-           const std::vector<std::span<const double>>& x, std::size_t i, bool keep) {
-    if (q == 0) t0_ = t;
-    while (span_ < spans_.size() && q >= spans_[span_].end_row) NextSpan();
-    if (span_ == spans_.size() || q < spans_[span_].begin_row || !keep) return;
-    if (cnt_ > 0 &&
-        (t - t_start_ >= o_.window_s || std::abs(temp - temp_start_) >= o_.max_window_c))
-      Close();
-    if (cnt_ == 0) {
-      t_start_ = t;
-      temp_start_ = temp;
-      if (!(t - block_start_ < o_.cv_block_s)) {
-        block_ = next_block_++;
-        block_start_ = t;
+  // Rows [q0 + i0, q0 + i1) of the log: row q0 + i has time t[i], temperature temp[i], dT/dt
+  // dtdt[i], channel values x[c][i], and is left out when drop is given and drop[i] != 0.
+  // ReduceRows's per-row decisions, taken row by row; the sums of the rows between two of them
+  // (kept, in one span, in one window) in one loop per sum: the same additions in the same order.
+  void Rows(std::size_t q0, const double* t, const double* temp, const double* dtdt,
+            const std::vector<std::span<const double>>& x, std::size_t i0, std::size_t i1,
+            const std::uint8_t* drop) {
+    for (std::size_t i = i0; i < i1;) {
+      const std::size_t q = q0 + i;
+      if (q == 0) t0_ = t[i];
+      while (span_ < spans_.size() && q >= spans_[span_].end_row) NextSpan();
+      if (span_ == spans_.size()) return;
+      if (q < spans_[span_].begin_row) {  // up to the span
+        i += std::min(i1 - i, spans_[span_].begin_row - q);
+        continue;
       }
-      st_ = stemp_ = sd_ = 0;
-      std::fill(sum_.begin(), sum_.end(), 0.0);
+      if (drop != nullptr && drop[i] != 0) {
+        ++i;
+        continue;
+      }
+      if (cnt_ > 0 &&
+          (t[i] - t_start_ >= o_.window_s || std::abs(temp[i] - temp_start_) >= o_.max_window_c))
+        Close();
+      if (cnt_ == 0) {
+        t_start_ = t[i];
+        temp_start_ = temp[i];
+        if (!(t[i] - block_start_ < o_.cv_block_s)) {
+          block_ = next_block_++;
+          block_start_ = t[i];
+        }
+        st_ = stemp_ = sd_ = 0;
+        std::fill(sum_.begin(), sum_.end(), 0.0);
+      }
+      // Row i and the rows after it that the window takes as they come: kept, in the span,
+      // inside the window's time and temperature limits.
+      const std::size_t limit = i + std::min(i1 - i, spans_[span_].end_row - q);
+      std::size_t j = i + 1;
+      while (j < limit && (drop == nullptr || drop[j] == 0) && t[j] - t_start_ < o_.window_s &&
+             std::abs(temp[j] - temp_start_) < o_.max_window_c)
+        ++j;
+      for (std::size_t k = i; k < j; ++k) st_ += t[k];
+      for (std::size_t k = i; k < j; ++k) stemp_ += temp[k];
+      for (std::size_t k = i; k < j; ++k) sd_ += dtdt[k];
+      for (std::size_t c = 0; c < sum_.size(); ++c) {
+        const double* xc = x[c].data();
+        double sc = sum_[c];
+        for (std::size_t k = i; k < j; ++k) sc += xc[k];
+        sum_[c] = sc;
+        x_[c].insert(x_[c].end(), xc + i, xc + j);
+      }
+      for (std::size_t k = i; k < j; ++k) {
+        tmin_ = std::isfinite(tmin_) ? std::min(tmin_, temp[k]) : temp[k];
+        tmax_ = std::isfinite(tmax_) ? std::max(tmax_, temp[k]) : temp[k];
+      }
+      cnt_ += static_cast<double>(j - i);
+      i = j;
     }
-    st_ += t;
-    stemp_ += temp;
-    sd_ += dtdt;
-    for (std::size_t c = 0; c < sum_.size(); ++c) {
-      sum_[c] += x[c][i];
-      x_[c].push_back(x[c][i]);
-    }
-    cnt_ += 1;
-    tmin_ = std::isfinite(tmin_) ? std::min(tmin_, temp) : temp;
-    tmax_ = std::isfinite(tmax_) ? std::max(tmax_, temp) : temp;
   }
 
   void Finish(std::size_t rows, int* next_segment, int* next_block, std::vector<FitData>* out) {
@@ -236,15 +264,11 @@ void MotionReductionStream::Add(const FitRowsChunk& chunk) {
     for (const auto& c : chunk.channels) sizes = sizes && c.size() == n;
   }
   if (!sizes) throw std::invalid_argument("MotionReductionStream: arrays of different lengths");
-  for (std::size_t k = 0; k < n;) {
-    if (passes_ == 1) {
-      reducer_->Row(next_row_ + k, chunk.time_s[k], chunk.temp_c[k], chunk.dtdt_c_per_s[k],
-                    chunk.channels, k, true);
-      ++k;
-      continue;
-    }
-    k = AddMotionRun(chunk, k);
-  }
+  if (passes_ == 1)
+    reducer_->Rows(next_row_, chunk.time_s.data(), chunk.temp_c.data(),
+                   chunk.dtdt_c_per_s.data(), chunk.channels, 0, n, nullptr);
+  else
+    for (std::size_t k = 0; k < n;) k = AddMotionRun(chunk, k);
   next_row_ += n;
 }
 
@@ -257,9 +281,8 @@ std::size_t MotionReductionStream::AddMotionRun(const FitRowsChunk& chunk, std::
     const std::size_t stop =
         span_ == spans_.size() ? n : std::min(n, spans_[span_].begin_row - next_row_);
     if (reduce)
-      for (std::size_t i = k; i < stop; ++i)
-        reducer_->Row(next_row_ + i, chunk.time_s[i], chunk.temp_c[i], chunk.dtdt_c_per_s[i],
-                      chunk.channels, i, true);
+      reducer_->Rows(next_row_, chunk.time_s.data(), chunk.temp_c.data(),
+                     chunk.dtdt_c_per_s.data(), chunk.channels, k, stop, nullptr);
     return stop;
   }
   // RejectMotion's windows: from a row to the last one less than window_s after it, in a span.
@@ -339,10 +362,9 @@ void MotionReductionStream::CloseWindow() {
 // The window's rows to the reduction, the flagged ones left out.
 void MotionReductionStream::Forward(const std::vector<std::uint8_t>& flags) {
   std::vector<std::span<const double>> x(rx_.begin(), rx_.end());
-  for (std::size_t i = 0; i < wt_.size(); ++i) {
-    summary_.rows_rejected += flags[i];
-    reducer_->Row(window_first_ + i, wt_[i], rtemp_[i], rdtdt_[i], x, i, flags[i] == 0);
-  }
+  for (std::uint8_t f : flags) summary_.rows_rejected += f;
+  reducer_->Rows(window_first_, wt_.data(), rtemp_.data(), rdtdt_.data(), x, 0, wt_.size(),
+                 flags.data());
   rtemp_.clear();
   rdtdt_.clear();
   for (auto& c : rx_) c.clear();
