@@ -10,7 +10,7 @@
 # (read whole; the three CSVs compared). The fit runs: `thermocal fit --read streamed` of the
 # regular file (one parse, the spill replayed: fit_stream.h), `--read whole` of the same file (the
 # parallel parse, every column in memory), the same bytes through a pipe under the default
-# `--read auto` (copied, then streamed from 256 MiB) and under `--read whole` (read once, the
+# `--read auto` (copied, then streamed) and under `--read whole` (read once, the
 # serial parse, no copy). STEPS "check": `thermocal check --json`
 # streamed and whole. STEPS "parse": the parse floor measured the same way, reader_bench's streamed
 # parse with the SHA-256 (threads:2, no columns kept; THERMOCAL_BENCH_LOG=LOG). A benchmark, not a

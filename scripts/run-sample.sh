@@ -124,7 +124,7 @@ grep -A 5 "^gyro g-sensitivity" "$tri/fit.txt"
   --spec "$root/data/specs/consumer-mems-triad.json" --report "$tri/report"
 
 step "14/14 a long high-rate log streamed: 2 h at 100 Hz fitted (from the file and from a pipe), checked, segmented and validated, parsed once (fit and validate replay a spill)"
-# --read streamed (the default from 256 MiB): the rows spilled to an unnamed temporary file
+# --read streamed (what the default, auto, does with any regular text file): the rows spilled to an unnamed temporary file
 # ($THERMOCAL_SPILL_DIR or $TMPDIR) and replayed; memory independent of the rows. The models of
 # the two reads agree (the segments on 1 s block means: docs/model-format.md "Fitting a long log").
 long="$out/long"

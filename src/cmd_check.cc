@@ -227,8 +227,8 @@ void RegisterCheck(CLI::App& app, const GlobalOptions& global, CommandTable& tab
       "memory independent of its rows; the statistics exact, the static positions from 1 s block "
       "means: "
       "identical at 1 Hz or slower, their sigma and noise those of the means), whole "
-      "(every column in memory: ~1.1 bytes per byte of CSV), auto (streamed from 256 MiB; "
-      "the default). A pipe is copied to a temporary file first (unless whole) and read as a "
+      "(every column in memory: ~1.1 bytes per byte of CSV), auto (the default: streamed "
+      "whatever the size). A pipe is copied to a temporary file first (unless whole) and read as a "
       "file of its size; flight-controller logs are read whole",
       EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);

@@ -233,8 +233,8 @@ void PrintWarnings(const FitPipelineResult& r) {
 
 // Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the triad,
 // the rate-table gyro scale, the lag-predicted temperature). Each log is then streamed when it is
-// a regular text file (a stream copied into one: LogInput) and --read is streamed, or auto and
-// the file holds at least kStreamFromBytes, the others read whole (FitFiles); FitLogs may still
+// a regular text file (a stream copied into one: LogInput) and --read is streamed or auto, the
+// others read whole (FitFiles); FitLogs may still
 // find that it needs every row (a turned unit): WholeLogNeeded.
 bool CanStreamFit(const FitPipelineOptions& o) {
   return !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
@@ -608,11 +608,11 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
   CLI::App* sub =
       app.add_subcommand("fit",
                          "Fit the thermal offset model of each channel (writes model.json). Each "
-                         "regular file of 256 MiB or more (or any with --read streamed) is read in "
+                         "regular text file (unless --read whole) is read in "
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
                          "log\"; a pipe is first copied to a temporary file and then read as a "
-                         "file of its size); smaller files, flight-controller logs, "
+                         "file of its size); flight-controller logs, "
                          "--temperature lag, --orientation triad, --rate-table-dps and a turned "
                          "unit are read whole");
   LogArgument(sub->add_option("LOG", args->logs,
@@ -632,8 +632,8 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                 "How each log is read: streamed (passes over the file, memory independent of its "
                 "rows; positions and segments from 1 s block means, docs/model-format.md "
                 "\"Fitting a long log\"), whole (every column in memory: ~1.1 bytes per byte of "
-                "CSV; positions and segments from every row), auto (streamed from 256 MiB; the "
-                "default)",
+                "CSV; positions and segments from every row), auto (the default: streamed "
+                "whatever the size)",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   sub->add_option("--prior", args->prior,
                   "Population prior (prior.json from thermocal fleet): MAP fit on its range and "

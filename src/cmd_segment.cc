@@ -225,7 +225,7 @@ void RegisterSegment(CLI::App& app, const GlobalOptions& global, CommandTable& t
       "How the log is read: streamed (one parse of a regular file, nothing kept but its 1 s block "
       "means, which are segmented: memory independent of its rows; identical at 1 Hz or slower, "
       "faster a boundary may move by up to 1 s), whole (every column in memory: ~1.1 bytes per "
-      "byte of CSV; the rows segmented), auto (streamed from 256 MiB; the default). A pipe is "
+      "byte of CSV; the rows segmented), auto (the default: streamed whatever the size). A pipe is "
       "copied to a temporary file first (unless whole); flight-controller logs are read whole",
       EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);

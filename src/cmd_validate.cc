@@ -238,7 +238,7 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                 "spill, memory independent of its rows but for its longest soak piece; segments "
                 "from 1 s block means: identical at 1 Hz or slower, docs/report-format.md "
                 "\"Validating a long log\"), whole (every column in memory: ~1.1 bytes per byte "
-                "of CSV), auto (streamed from 256 MiB; the default). A pipe is copied to a "
+                "of CSV), auto (the default: streamed whatever the size). A pipe is copied to a "
                 "temporary file first (unless whole) and read as a file of its size. Read whole "
                 "anyway: flight-controller logs, a model with the accelerometer triad or a \"lag\" "
                 "temperature source",

@@ -53,9 +53,7 @@ bool StreamsFile(LogRead mode, const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec) || chamber::DetectFlightLogFile(path))
     return false;
-  if (mode == LogRead::kStreamed) return true;
-  const std::uintmax_t size = std::filesystem::file_size(path, ec);
-  return !ec && size >= kStreamFromBytes;
+  return true;
 }
 
 LogInput::LogInput(const std::string& path, LogRead mode, const chamber::ReadOptions& read,

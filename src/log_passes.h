@@ -22,23 +22,20 @@
 
 namespace thermocal::cli {
 
-/// How `fit`, `check` and `validate` read a log (--read): streamed passes with memory independent
-/// of its rows (one parse, the later passes replay its spill), or whole (every column in memory,
-/// about 1.1 bytes per byte of CSV; the reference, and what a log under kStreamFromBytes gets: the
-/// positions and segments from every row, not from block means), or auto.
+/// How `fit`, `check`, `segment` and `validate` read a log (--read): streamed passes with memory
+/// independent of its rows (one parse, the later passes replay its spill), or whole (every column
+/// in memory, about 1.1 bytes per byte of CSV; the positions and segments from every row, not
+/// from block means: the reference the streamed path is tested against, and the read of what
+/// cannot stream: flight-controller logs, and the fits and models that need every row), or auto
+/// (the default): streamed wherever streamed is, whatever the file's size (issue 14: one path);
+/// it differs from streamed only in that streamed says so when an input is read whole anyway.
 enum class LogRead { kAuto, kStreamed, kWhole };
 
 std::string_view ToString(LogRead r);
 
-/// --read auto streams a file of at least this size: ~280 MB of columns read whole, a few hours of
-/// a 100 Hz log (docs/performance.md "Streaming": at the 24 h log's 915 MB the streamed fit needs
-/// 1/12 of the whole read's memory).
-inline constexpr std::uintmax_t kStreamFromBytes = std::uintmax_t{256} << 20;
-
-/// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed, when it
-/// is a regular file and not a flight-controller log (a stream cannot be read again: LogInput
-/// copies it into a regular file first); for auto, when
-/// moreover it holds at least kStreamFromBytes.
+/// Whether `path` is read in streamed passes under `mode`: never for whole; for streamed and auto,
+/// when it is a regular file and not a flight-controller log (a stream cannot be read again:
+/// LogInput copies it into a regular file first).
 bool StreamsFile(LogRead mode, const std::string& path);
 
 /// A log named on the command line, as fit, check and validate open it. A regular file (or a

@@ -220,9 +220,9 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
   EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
 }
 
-// A pipe is copied to a temporary file (LogInput) unless --read whole: streamed, read whole under
-// auto (the sample is under 256 MiB) or whole from the pipe; the same model as the file's every
-// way; `-` is /dev/stdin.
+// A pipe is copied to a temporary file (LogInput) unless --read whole: streamed under streamed and
+// auto (whatever its size), or read whole from the pipe; the same model as the file's every way
+// (the sample is 1 Hz: each 1 s block is one row); `-` is /dev/stdin.
 TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   const TempDir dir("fit-stream-cli");
   const testing::RunResult file = testing::RunThermocal(
@@ -263,7 +263,8 @@ TEST(FitStreamCli, FileStreamedPipeStreamedAutoOrWholeSameModel) {
   const testing::RunResult autor = piped("", "auto.json");
   ASSERT_EQ(autor.exit_code, 0) << autor.err;
   EXPECT_NE(autor.err.find("copying"), std::string::npos) << autor.err;
-  EXPECT_EQ(autor.err.find("as it is read"), std::string::npos) << autor.err;
+  EXPECT_NE(autor.err.find("fitting /dev/stdin as it is read"), std::string::npos) << autor.err;
+  EXPECT_EQ(model("auto.json"), expected);
   const testing::RunResult whole = piped("--read whole", "whole.json");
   ASSERT_EQ(whole.exit_code, 0) << whole.err;
   EXPECT_EQ(whole.err.find("copying"), std::string::npos) << whole.err;
@@ -350,17 +351,19 @@ TEST(FitStreamCli, APipeFallsBackToItsCopyAndItsErrorsNameIt) {
   EXPECT_FALSE(std::filesystem::exists(dir / "m.json"));
 }
 
-// --read auto (the default) reads a file under 256 MiB whole, as --read whole does: the same model
-// as streamed (the sample is 1 Hz: each 1 s block is one row), without the streamed passes.
-TEST(FitStreamCli, AutoReadsASmallFileWhole) {
+// --read auto (the default) streams a file of any size, as --read streamed does (issue 14: one
+// path; whole is asked for): the same model; and, the sample being 1 Hz (each 1 s block is one
+// row), the same as the whole read's.
+TEST(FitStreamCli, AutoStreamsASmallFileToo) {
   const TempDir dir("fit-read-auto");
   const testing::RunResult autor =
       testing::RunThermocal("fit " + kSample + " --out " + (dir / "auto.json"), dir);
   ASSERT_EQ(autor.exit_code, 0) << autor.err;
-  EXPECT_EQ(autor.err.find("as it is read"), std::string::npos) << autor.err;
+  EXPECT_NE(autor.err.find("as it is read"), std::string::npos) << autor.err;
   const testing::RunResult whole =
       testing::RunThermocal("fit --read whole " + kSample + " --out " + (dir / "whole.json"), dir);
   ASSERT_EQ(whole.exit_code, 0) << whole.err;
+  EXPECT_EQ(whole.err.find("as it is read"), std::string::npos) << whole.err;
   const testing::RunResult streamed = testing::RunThermocal(
       "fit --read streamed " + kSample + " --out " + (dir / "streamed.json"), dir);
   ASSERT_EQ(streamed.exit_code, 0) << streamed.err;

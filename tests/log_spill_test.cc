@@ -167,6 +167,7 @@ TEST_F(Spill, ADirectoryItCannotBeMadeInIsOneErrorNamingIt) {
     const std::string what = e.what();
     EXPECT_NE(what.find(missing), std::string::npos) << what;
     EXPECT_NE(what.find("THERMOCAL_SPILL_DIR"), std::string::npos) << what;
+    EXPECT_NE(what.find("--read whole"), std::string::npos) << what;  // the way without a spill
   }
 }
 

@@ -33,7 +33,7 @@ int OpenUnnamed(const std::string& dir, const std::string& what) {
   if (fd < 0) {
     throw std::runtime_error(fmt::format(
         "cannot create the spill of {} in {} ({}; O_TMPFILE: {}): set THERMOCAL_SPILL_DIR to a "
-        "writable directory",
+        "writable directory (or read the log with --read whole, in memory)",
         what, dir, std::strerror(errno), std::strerror(tmpfile_errno)));
   }
   ::unlink(name.c_str());
@@ -78,7 +78,7 @@ void SpillFile::Append(const void* data, std::size_t bytes) {
     if (n <= 0) {
       throw std::runtime_error(fmt::format(
           "cannot write the spill of {} in {} after {} MB ({}): set THERMOCAL_SPILL_DIR to a "
-          "directory with room",
+          "directory with room (or read the log with --read whole, in memory)",
           what_, dir_, size_ >> 20, n < 0 ? std::strerror(errno) : "no progress"));
     }
     p += n;
