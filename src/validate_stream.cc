@@ -174,20 +174,25 @@ class ValidatePass {
     summary->not_in_log = not_in_log_;
     summary->temp_min_c = temp_min_;
     summary->temp_max_c = temp_max_;
-    bool first = true;
+    std::vector<Column> fitted;
     for (Column ch : compensated_) {
       const ChannelModel* cm = model_.Find(ch);
       if (!cm) continue;
-      StreamedChannel& c = channels_.at(ch);
-      const StreamedSource& src = sources_.at(cm->temperature_source);
-      if (first) {
+      if (fitted.empty()) {
+        const StreamedSource& src = sources_.at(cm->temperature_source);
         summary->heating_rows = src.heating;
         summary->cooling_rows = src.cooling;
         summary->soak_rows = src.soak;
         summary->segments = src.segments.size();
       }
-      first = false;
-      ChannelLogResult r;
+      fitted.push_back(ch);
+    }
+    // The channels' estimates (the noise samples' medians, the Allan sums: ~40 ms a channel on
+    // the 24 h log) on both cores: each channel's own accumulators, taken in order after.
+    std::vector<ChannelLogResult> results(fitted.size());
+    models::ParallelFor(fitted.size(), 0, [&](std::size_t k) {
+      StreamedChannel& c = channels_.at(fitted[k]);
+      ChannelLogResult& r = results[k];
       r.log = log_index;
       r.raw_centre = c.centre;
       r.compensated = c.compensated.Finish(std::nullopt, period);
@@ -195,8 +200,9 @@ class ValidatePass {
       r.values = LogMetricValues(r.compensated, r.raw);
       r.allan = c.allan.Finish();
       if (c.plot) r.plot = c.plot->Finish();
-      (*per_channel)[ch].push_back(std::move(r));
-    }
+    });
+    for (std::size_t k = 0; k < fitted.size(); ++k)
+      (*per_channel)[fitted[k]].push_back(std::move(results[k]));
   }
 
  private:
