@@ -260,6 +260,9 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
     files.push_back(
         {inputs.back().path(), inputs.back().read(), StreamsFile(mode, inputs.back().path())});
   }
+  // The logs read whole: from the spills of their streamed parse when the fit found that it
+  // needs every row (FitFiles), else read now.
+  std::vector<chamber::ChamberLog> logs;
   if (std::any_of(files.begin(), files.end(), [](const auto& f) { return f.streamed; })) {
     try {
       for (std::size_t i = 0; i < files.size(); ++i) {
@@ -269,7 +272,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
           progress.Step("reading {}", inputs[i].name());
       }
       std::vector<chamber::ChamberLog> read_logs;
-      FitPipelineResult r = FitFiles(files, o, CommandLine(a), say, &read_logs);
+      FitPipelineResult r = FitFiles(files, o, CommandLine(a), say, &read_logs, &logs);
       for (const chamber::ChamberLog& l : read_logs) PrintReadNotes(l, global);
       return r;
     } catch (const chamber::UnlistedGapsError& e) {
@@ -278,11 +281,20 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
       progress.Step("not streamed: {}; reading the logs whole", e.what());
     }
   }
-  std::vector<chamber::ChamberLog> logs;
-  logs.reserve(inputs.size());
-  for (const LogInput& in : inputs) {
-    progress.Step("reading {}", in.name());
-    logs.push_back(LoadLog(in.path(), in.read(), global));
+  if (logs.size() == inputs.size()) {
+    for (std::size_t i = 0; i < logs.size(); ++i) {
+      if (files[i].streamed)
+        progress.Step("reading {} whole from the spill of its parse (not parsed again)",
+                      inputs[i].name());
+      PrintReadNotes(logs[i], global);
+    }
+  } else {
+    logs.clear();
+    logs.reserve(inputs.size());
+    for (const LogInput& in : inputs) {
+      progress.Step("reading {}", in.name());
+      logs.push_back(LoadLog(in.path(), in.read(), global));
+    }
   }
   if (o.temperature && *o.temperature == TemperatureSource::kLag) {
     progress.Step("reading lag model {}", a.lag);

@@ -366,7 +366,8 @@ models::MotionSummary FitFileRows::Reduce(
 FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
                            const FitPipelineOptions& options, const std::string& command_line,
                            const std::function<void(const std::string&)>& progress,
-                           std::vector<chamber::ChamberLog>* read_logs) {
+                           std::vector<chamber::ChamberLog>* read_logs,
+                           std::vector<chamber::ChamberLog>* whole_logs) {
   std::vector<std::unique_ptr<FitFileRows>> rows(files.size());
   std::vector<chamber::ChamberLog> whole(files.size());
   std::vector<const chamber::ChamberLog*> logs;
@@ -394,7 +395,17 @@ FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
     }
   }
   CheckLogsAgainstPrior(logs, options);
-  return FitLogs(logs, options, command_line, progress, streamed);
+  try {
+    return FitLogs(logs, options, command_line, progress, streamed);
+  } catch (const WholeLogNeeded&) {
+    if (whole_logs) {
+      whole_logs->clear();
+      for (std::size_t i = 0; i < files.size(); ++i)
+        whole_logs->push_back(rows[i] ? WholeLogFromSpill(rows[i]->survey())
+                                      : std::move(whole[i]));
+    }
+    throw;
+  }
 }
 
 FitPipelineResult FitFileStreamed(const std::string& path, const chamber::ReadOptions& read,

@@ -119,11 +119,14 @@ struct FitFileInput {
 /// FitLogs of several files fitted together, each streamed or read whole as given (FitLogs takes
 /// the mix: a whole log's positions and segments from every row, a streamed one's from its block
 /// means). `read_logs`, when given, receives per file its log without rows (metadata, report)
-/// for the read notes. Throws as FitLogs (WholeLogNeeded included) and FitFileRows.
+/// for the read notes. Throws as FitLogs (WholeLogNeeded included) and FitFileRows. When FitLogs
+/// throws WholeLogNeeded and `whole_logs` is given, it first receives every file's whole log (a
+/// streamed one's from its spill: WholeLogFromSpill, no second parse), to be fitted whole.
 FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
                            const FitPipelineOptions& options, const std::string& command_line,
                            const std::function<void(const std::string&)>& progress = {},
-                           std::vector<chamber::ChamberLog>* read_logs = nullptr);
+                           std::vector<chamber::ChamberLog>* read_logs = nullptr,
+                           std::vector<chamber::ChamberLog>* whole_logs = nullptr);
 
 /// FitFiles of the one regular file `path` streamed (see the file comment); `read_log`, when given,
 /// receives the log without rows (metadata, report) for the read notes. Throws as FitLogs

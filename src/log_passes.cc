@@ -96,4 +96,39 @@ void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
   survey.spill->Replay(consumer, only);
 }
 
+namespace {
+
+// Appends every chunk's columns to a log.
+class Gather : public chamber::RowConsumer {
+ public:
+  explicit Gather(chamber::ChamberLog* out) : out_(out) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (first_row != out_->rows()) throw std::logic_error("WholeLogFromSpill: rows out of order");
+    for (int c = 0; c < chamber::kNumColumns; ++c) {
+      const std::vector<double>& from = chunk.columns[c];
+      out_->columns[c].insert(out_->columns[c].end(), from.begin(), from.end());
+    }
+  }
+
+ private:
+  chamber::ChamberLog* out_;
+};
+
+}  // namespace
+
+chamber::ChamberLog WholeLogFromSpill(const LogSurvey& survey) {
+  if (!survey.spill) throw std::logic_error("WholeLogFromSpill: a survey without its spill");
+  chamber::ChamberLog log;
+  log.metadata = survey.log.metadata;
+  log.metadata_at = survey.log.metadata_at;
+  log.report = survey.log.report;
+  for (int c = 0; c < chamber::kNumColumns; ++c)
+    if (survey.has[c]) log.columns[c].reserve(survey.rows());
+  Gather gather(&log);
+  survey.spill->Replay(gather);
+  if (log.rows() != survey.rows())
+    throw std::logic_error("WholeLogFromSpill: the spill holds another number of rows");
+  return log;
+}
+
 }  // namespace thermocal::cli

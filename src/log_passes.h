@@ -96,4 +96,11 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
                const std::vector<chamber::Column>* only = nullptr);
 
+/// The whole log from the survey's spill: its metadata and report and every row of every column,
+/// the doubles the one parse gave (chamber::ReadLog's log of the same bytes), without a second
+/// parse: what a streamed command that finds it needs every row (a turned unit) goes on with.
+/// std::logic_error for a survey that kept no rows; std::runtime_error when the spill cannot be
+/// read back.
+chamber::ChamberLog WholeLogFromSpill(const LogSurvey& survey);
+
 }  // namespace thermocal::cli

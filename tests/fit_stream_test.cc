@@ -214,10 +214,54 @@ TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
   const TempDir dir("fit-stream-turned");
   const std::string p = WriteTurnedSample(dir);
   EXPECT_THROW(FitFileStreamed(p, {}, FitPipelineOptions{}, "fit"), WholeLogNeeded);
-  // The CLI then reads it whole: the turned unit's triad or its refusal, as for a pipe.
+  // FitFiles then hands on the whole logs, from the spill of the one parse.
+  std::vector<chamber::ChamberLog> whole;
+  EXPECT_THROW(FitFiles({{p, {}, true}}, FitPipelineOptions{}, "fit", {}, nullptr, &whole),
+               WholeLogNeeded);
+  ASSERT_EQ(whole.size(), 1u);
+  const chamber::ChamberLog read = chamber::ReadLog(p, {});
+  EXPECT_EQ(whole[0].columns, read.columns);  // the same doubles, every column
+  EXPECT_EQ(whole[0].metadata, read.metadata);
+  EXPECT_EQ(whole[0].report.rows_read, read.report.rows_read);
+  EXPECT_EQ(whole[0].report.sha256, read.report.sha256);
+  EXPECT_EQ(whole[0].report.path, read.report.path);
+  // The CLI then fits it whole without a second parse: the outcome of --read whole.
   const testing::RunResult r =
       testing::RunThermocal("fit --read streamed " + p + " --out " + (dir / "model.json"), dir);
   EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("reading " + p + " whole from the spill of its parse"), std::string::npos)
+      << r.err;
+  const testing::RunResult w =
+      testing::RunThermocal("fit --read whole " + p + " --out " + (dir / "whole.json"), dir);
+  EXPECT_EQ(r.exit_code, w.exit_code) << r.err << "\n" << w.err;
+  // A multi-position run (its triad and gyro g-sensitivity fitted): under auto, streamed, found
+  // turned, fitted whole from the spill; the model of --read whole, every field.
+  const std::string mp = dir / "multi-position.csv";
+  ASSERT_EQ(testing::RunThermocal("-q simulate --profile " + kSource +
+                                      "/data/profiles/multi-position.json --sensor " + kSource +
+                                      "/data/sensors/consumer-mems-triad.json --rate-hz 5 --seed 2 "
+                                      "--out " + mp,
+                                  dir)
+                .exit_code,
+            0);
+  const testing::RunResult a =
+      testing::RunThermocal("fit " + mp + " --out " + (dir / "mp-auto.json"), dir);
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  EXPECT_NE(a.err.find("reading " + mp + " whole from the spill of its parse"), std::string::npos)
+      << a.err;
+  const testing::RunResult b =
+      testing::RunThermocal("fit --read whole " + mp + " --out " + (dir / "mp-whole.json"), dir);
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  auto model = [&](const std::string& name) {
+    nlohmann::json j = nlohmann::json::parse(Slurp(dir / name));
+    j.erase("provenance");
+    return j;
+  };
+  const nlohmann::json ma = model("mp-auto.json");
+  ASSERT_TRUE(ma.at("triad").is_object()) << ma.at("triad").dump();
+  EXPECT_TRUE(ma.at("triad").contains("accelerometer"));
+  EXPECT_TRUE(ma.at("triad").contains("gyro_g_sensitivity"));
+  EXPECT_EQ(ma, model("mp-whole.json"));
 }
 
 // A pipe is copied to a temporary file (LogInput) unless --read whole: streamed under streamed and
