@@ -289,7 +289,6 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
       PrintReadNotes(logs[i], global);
     }
   } else {
-    logs.clear();
     logs.reserve(inputs.size());
     for (const LogInput& in : inputs) {
       progress.Step("reading {}", in.name());

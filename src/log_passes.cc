@@ -118,10 +118,7 @@ class Gather : public chamber::RowConsumer {
 
 chamber::ChamberLog WholeLogFromSpill(const LogSurvey& survey) {
   if (!survey.spill) throw std::logic_error("WholeLogFromSpill: a survey without its spill");
-  chamber::ChamberLog log;
-  log.metadata = survey.log.metadata;
-  log.metadata_at = survey.log.metadata_at;
-  log.report = survey.log.report;
+  chamber::ChamberLog log = survey.log;  // the metadata and report; the rows follow
   for (int c = 0; c < chamber::kNumColumns; ++c)
     if (survey.has[c]) log.columns[c].reserve(survey.rows());
   Gather gather(&log);

@@ -92,6 +92,11 @@ class MotionReductionStream::Reducer {
   void Rows(std::size_t q0, const double* t, const double* temp, const double* dtdt,
             const std::vector<std::span<const double>>& x, std::size_t i0, std::size_t i1,
             const std::uint8_t* drop) {
+    // Whether row k leaves the window under way (ReduceRows's test: its time or temperature
+    // limit reached).
+    const auto leaves = [&](std::size_t k) {
+      return t[k] - t_start_ >= o_.window_s || std::abs(temp[k] - temp_start_) >= o_.max_window_c;
+    };
     for (std::size_t i = i0; i < i1;) {
       const std::size_t q = q0 + i;
       if (q == 0) t0_ = t[i];
@@ -105,9 +110,7 @@ class MotionReductionStream::Reducer {
         ++i;
         continue;
       }
-      if (cnt_ > 0 &&
-          (t[i] - t_start_ >= o_.window_s || std::abs(temp[i] - temp_start_) >= o_.max_window_c))
-        Close();
+      if (cnt_ > 0 && leaves(i)) Close();
       if (cnt_ == 0) {
         t_start_ = t[i];
         temp_start_ = temp[i];
@@ -122,9 +125,7 @@ class MotionReductionStream::Reducer {
       // inside the window's time and temperature limits.
       const std::size_t limit = i + std::min(i1 - i, spans_[span_].end_row - q);
       std::size_t j = i + 1;
-      while (j < limit && (drop == nullptr || drop[j] == 0) && t[j] - t_start_ < o_.window_s &&
-             std::abs(temp[j] - temp_start_) < o_.max_window_c)
-        ++j;
+      while (j < limit && (drop == nullptr || drop[j] == 0) && !leaves(j)) ++j;
       for (std::size_t k = i; k < j; ++k) st_ += t[k];
       for (std::size_t k = i; k < j; ++k) stemp_ += temp[k];
       for (std::size_t k = i; k < j; ++k) sd_ += dtdt[k];
