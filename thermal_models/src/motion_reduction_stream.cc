@@ -300,7 +300,9 @@ std::size_t MotionReductionStream::AddMotionRun(const FitRowsChunk& chunk, std::
               from.begin() + static_cast<std::ptrdiff_t>(e));
   };
   append(wt_, chunk.time_s);
-  for (std::size_t m = 0; m < nm_; ++m) append(wx_[m], chunk.motion[m]);
+  // A later pass with a store reads the deviations back: the motion rows are not needed again.
+  if (store_ == nullptr || pass_ == 0)
+    for (std::size_t m = 0; m < nm_; ++m) append(wx_[m], chunk.motion[m]);
   if (reduce) {
     append(rtemp_, chunk.temp_c);
     append(rdtdt_, chunk.dtdt_c_per_s);
