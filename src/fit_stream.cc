@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <mutex>
 #include <span>
 #include <stdexcept>
 #include <utility>
@@ -215,8 +216,48 @@ class MotionPass : public chamber::RowConsumer {
   std::vector<chamber::Column> columns_;
 };
 
-// The reduction pass: the temperature smoothed (SmoothDerivativeStream), the rows held until
-// their smoothed values are out, then handed on.
+// The reduction pass's temperature smoothing (SmoothDerivativeStream), a stage of its own: it
+// runs on the replay's read-ahead thread (ReplayLog's `ahead`), beside the reduction, and hands
+// the smoothed rows on as they come out.
+class SmoothingStage : public chamber::RowConsumer {
+ public:
+  SmoothingStage(chamber::Column temperature, const chamber::DerivativeOptions& d,
+                 const LogSurvey& survey)
+      : temperature_(temperature), survey_(survey), smoother_(survey.rows(), d) {}
+
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (first_row != added_ || chunk[temperature_].size() != chunk.rows())
+      Changed(survey_.log.report.path);
+    added_ += chunk.rows();
+    smoother_.Add(chunk.time(), chunk[temperature_]);
+    smoother_.Take(smoother_.available(), &taken_);
+    const std::lock_guard<std::mutex> lock(mutex_);
+    out_.value.insert(out_.value.end(), taken_.value.begin(), taken_.value.end());
+    out_.derivative.insert(out_.derivative.end(), taken_.derivative.begin(),
+                           taken_.derivative.end());
+  }
+
+  /// Appends the rows smoothed since the last call to *to.
+  void MoveOut(chamber::SmoothedSignal* to) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    to->value.insert(to->value.end(), out_.value.begin(), out_.value.end());
+    to->derivative.insert(to->derivative.end(), out_.derivative.begin(), out_.derivative.end());
+    out_.value.clear();
+    out_.derivative.clear();
+  }
+
+ private:
+  chamber::Column temperature_;
+  const LogSurvey& survey_;
+  chamber::SmoothDerivativeStream smoother_;
+  std::size_t added_ = 0;
+  chamber::SmoothedSignal taken_;  // the stage's own
+  std::mutex mutex_;
+  chamber::SmoothedSignal out_;  // smoothed, not yet moved out (mutex_)
+};
+
+// The reduction pass: the rows held until their smoothed temperature (SmoothingStage, its
+// `ahead()` stage for ReplayLog) is out, then handed on.
 class ReductionPass : public chamber::RowConsumer {
  public:
   ReductionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
@@ -225,9 +266,8 @@ class ReductionPass : public chamber::RowConsumer {
       : stream_(stream),
         motion_(motion),
         channels_(channels),
-        temperature_(temperature),
         survey_(survey),
-        smoother_(survey.rows(), d),
+        smoothing_(temperature, d, survey),
         pending_(motion.size()) {
     columns_.push_back(chamber::Column::kTime);
     columns_.insert(columns_.end(), motion.begin(), motion.end());
@@ -235,12 +275,13 @@ class ReductionPass : public chamber::RowConsumer {
   }
   /// The columns it reads (ReplayLog's `only`).
   const std::vector<chamber::Column>& columns() const { return columns_; }
+  /// The stage to hand each piece first (ReplayLog's `ahead`).
+  chamber::RowConsumer* ahead() { return &smoothing_; }
 
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
     CheckColumns(chunk, columns_, survey_);
     if (first_row != added_) Changed(survey_.log.report.path);
     added_ += chunk.rows();
-    smoother_.Add(chunk.time(), chunk[temperature_]);
     time_.insert(time_.end(), chunk.time().begin(), chunk.time().end());
     for (std::size_t m = 0; m < motion_.size(); ++m)
       pending_[m].insert(pending_[m].end(), chunk[motion_[m]].begin(), chunk[motion_[m]].end());
@@ -250,21 +291,24 @@ class ReductionPass : public chamber::RowConsumer {
   /// After the read: the last rows.
   void Finish() {
     Process();
-    if (time_.size() != head_ || added_ != survey_.rows()) Changed(survey_.log.report.path);
+    if (time_.size() != head_ || smoothed_.value.size() != smoothed_head_ ||
+        added_ != survey_.rows())
+      Changed(survey_.log.report.path);
   }
 
  private:
   void Process() {
-    const std::size_t ready = std::min(time_.size() - head_, smoother_.available());
+    smoothing_.MoveOut(&smoothed_);
+    const std::size_t ready =
+        std::min(time_.size() - head_, smoothed_.value.size() - smoothed_head_);
     if (ready == 0) return;
-    smoother_.Take(ready, &smoothed_);
     models::FitRowsChunk c;
     c.first_row = done_;
     c.time_s = std::span<const double>(time_).subspan(head_, ready);
     for (const auto& p : pending_)
       c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
-    c.temp_c = smoothed_.value;
-    c.dtdt_c_per_s = smoothed_.derivative;
+    c.temp_c = std::span<const double>(smoothed_.value).subspan(smoothed_head_, ready);
+    c.dtdt_c_per_s = std::span<const double>(smoothed_.derivative).subspan(smoothed_head_, ready);
     for (chamber::Column ch : channels_) {
       const auto at = std::find(motion_.begin(), motion_.end(), ch) - motion_.begin();
       c.channels.push_back(c.motion[static_cast<std::size_t>(at)]);
@@ -272,6 +316,7 @@ class ReductionPass : public chamber::RowConsumer {
     stream_.Add(c);
     done_ += ready;
     head_ += ready;
+    smoothed_head_ += ready;
     // The rows handed on are dropped once they are the larger part (each row moved once or so).
     if (head_ >= time_.size() - head_) {
       const auto n = static_cast<std::ptrdiff_t>(head_);
@@ -279,18 +324,24 @@ class ReductionPass : public chamber::RowConsumer {
       for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
       head_ = 0;
     }
+    if (smoothed_head_ >= smoothed_.value.size() - smoothed_head_) {
+      const auto n = static_cast<std::ptrdiff_t>(smoothed_head_);
+      smoothed_.value.erase(smoothed_.value.begin(), smoothed_.value.begin() + n);
+      smoothed_.derivative.erase(smoothed_.derivative.begin(), smoothed_.derivative.begin() + n);
+      smoothed_head_ = 0;
+    }
   }
 
   models::MotionReductionStream& stream_;
   const std::vector<chamber::Column>& motion_;
   const std::vector<chamber::Column>& channels_;
-  chamber::Column temperature_;
   const LogSurvey& survey_;
-  chamber::SmoothDerivativeStream smoother_;
+  SmoothingStage smoothing_;
   std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
   std::size_t head_ = 0;
-  chamber::SmoothedSignal smoothed_;
+  chamber::SmoothedSignal smoothed_;  // smoothed rows; those from smoothed_head_ not handed on
+  std::size_t smoothed_head_ = 0;
   std::size_t added_ = 0, done_ = 0;
   std::vector<chamber::Column> columns_;
 };
@@ -351,7 +402,7 @@ models::MotionSummary FitFileRows::Reduce(
   while (stream.pass() < stream.passes()) {
     if (stream.ReductionPass()) {
       ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
-      ReplayLog(survey_, pass, &pass.columns());
+      ReplayLog(survey_, pass, &pass.columns(), pass.ahead());
       pass.Finish();
     } else {
       MotionPass pass(stream, motion_cols, survey_);
@@ -401,8 +452,7 @@ FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
     if (whole_logs) {
       whole_logs->clear();
       for (std::size_t i = 0; i < files.size(); ++i)
-        whole_logs->push_back(rows[i] ? WholeLogFromSpill(rows[i]->survey())
-                                      : std::move(whole[i]));
+        whole_logs->push_back(rows[i] ? WholeLogFromSpill(rows[i]->survey()) : std::move(whole[i]));
     }
     throw;
   }

@@ -91,9 +91,9 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
 }
 
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
-               const std::vector<chamber::Column>* only) {
+               const std::vector<chamber::Column>* only, chamber::RowConsumer* ahead) {
   if (!survey.spill) throw std::logic_error("ReplayLog: a survey without its spill");
-  survey.spill->Replay(consumer, only);
+  survey.spill->Replay(consumer, only, ahead);
 }
 
 namespace {

@@ -91,10 +91,12 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
                     chamber::RowConsumer* first_pass = nullptr,
                     SurveyKeeps keeps = SurveyKeeps::kRows);
 
-/// A later pass: every row, in order, from the survey's spill; with `only`, only those columns
+/// A later pass: every row, in order, from the survey's spill; with `only`, only those columns;
+/// with `ahead`, a stage handed each piece first on the read-ahead thread
 /// (chamber::SpilledLog::Replay). std::logic_error for a survey that kept no rows.
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
-               const std::vector<chamber::Column>* only = nullptr);
+               const std::vector<chamber::Column>* only = nullptr,
+               chamber::RowConsumer* ahead = nullptr);
 
 /// The whole log from the survey's spill: its metadata and report and every row of every column,
 /// the doubles the one parse gave (chamber::ReadLog's log of the same bytes), without a second

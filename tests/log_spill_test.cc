@@ -14,8 +14,11 @@
 #include <algorithm>
 #include <filesystem>
 #include <limits>
+#include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "chamber/log_spill.h"
@@ -124,6 +127,62 @@ TEST_F(Spill, AReplayOfSomeColumnsHandsOnThoseOnly) {
   const std::vector<Column> missing = {Column::kGyroY};
   Collect none;
   EXPECT_THROW(spill.Replay(none, &missing), std::invalid_argument);
+}
+
+// A replay's `ahead` stage (the fit's temperature smoothing) gets every piece, in order, on
+// another thread, before the consumer gets the same piece, and no later than the consumer's
+// previous piece; what it throws ends the replay on the caller, after the read-ahead ended.
+TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
+  const std::string p = Write("log.csv", Log(120'000));
+  ReadOptions o;
+  o.range_bytes = 64 << 10;
+  const ChamberLog whole = ReadLog(p, o);
+  const SpilledLog spill = SpilledLog::Read(p, o);
+  const std::vector<Column> only = {Column::kTime, Column::kSensorTemp};
+
+  struct Ahead : RowConsumer {
+    void Rows(ChamberLog& chunk, std::size_t first_row) override {
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (std::this_thread::get_id() != caller) ++off_caller;
+      firsts.push_back(first_row);
+      rows += chunk.rows();
+      if (throw_at && first_row >= *throw_at) throw std::runtime_error("ahead failed");
+    }
+    std::thread::id caller = std::this_thread::get_id();
+    std::mutex mutex;
+    std::vector<std::size_t> firsts;
+    std::size_t rows = 0, off_caller = 0;
+    std::optional<std::size_t> throw_at;
+  };
+  struct Consumer : Collect {
+    explicit Consumer(Ahead* a) : ahead(a) {}
+    void Rows(ChamberLog& chunk, std::size_t first_row) override {
+      {
+        const std::lock_guard<std::mutex> lock(ahead->mutex);
+        // This piece went through the stage already, and at most the next one besides.
+        const auto seen = std::find(ahead->firsts.begin(), ahead->firsts.end(), first_row);
+        EXPECT_NE(seen, ahead->firsts.end()) << first_row;
+        EXPECT_LE(ahead->firsts.end() - seen, 2) << first_row;
+      }
+      Collect::Rows(chunk, first_row);
+    }
+    Ahead* ahead;
+  };
+  Ahead ahead;
+  Consumer consumer(&ahead);
+  spill.Replay(consumer, &only, &ahead);
+  EXPECT_EQ(ahead.rows, whole.rows());
+  EXPECT_EQ(consumer.log.columns[static_cast<int>(Column::kSensorTemp)],
+            whole.columns[static_cast<int>(Column::kSensorTemp)]);
+  ASSERT_GE(ahead.firsts.size(), 3u);
+  EXPECT_TRUE(std::is_sorted(ahead.firsts.begin(), ahead.firsts.end()));
+  EXPECT_GE(ahead.off_caller, ahead.firsts.size() - 1);  // all but the first piece: read ahead
+
+  Ahead failing;
+  failing.throw_at = whole.rows() / 2;
+  Collect rest;
+  EXPECT_THROW(spill.Replay(rest, &only, &failing), std::runtime_error);
+  EXPECT_LT(rest.log.rows(), whole.rows());
 }
 
 TEST_F(Spill, HoldsWhatWasParsedWhenTheFileChangesAfterwards) {

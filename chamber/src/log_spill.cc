@@ -208,7 +208,8 @@ void SpilledLog::ReadPiece(std::size_t piece, const std::array<bool, kNumColumns
   }
 }
 
-void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only) const {
+void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only,
+                        RowConsumer* ahead) const {
   std::array<bool, kNumColumns> read = has_;
   if (only) {
     read.fill(false);
@@ -218,19 +219,22 @@ void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only) 
       read[static_cast<int>(c)] = true;
     }
   }
-  // Piece i + 1 is read on a second thread while the consumer has piece i.
+  // Piece i + 1 is read (and handed to `ahead`) on a second thread while the consumer has
+  // piece i.
   std::array<ChamberLog, 2> buffers;
+  auto first_row = [this](std::size_t i) { return chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row; };
+  auto produce = [&](std::size_t i) {
+    ReadPiece(i, read, &buffers[i % 2]);
+    if (ahead) ahead->Rows(buffers[i % 2], first_row(i));
+  };
   std::future<void> next;
-  if (!pieces_.empty()) ReadPiece(0, read, &buffers[0]);
+  if (!pieces_.empty()) produce(0);
   for (std::size_t i = 0; i < pieces_.size(); ++i) {
     ChamberLog& piece = buffers[i % 2];
     if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
-    if (i + 1 < pieces_.size())
-      next = models::RunAsync([this, &buffers, &read, i] {
-        ReadPiece(i + 1, read, &buffers[(i + 1) % 2]);
-      });
+    if (i + 1 < pieces_.size()) next = models::RunAsync([&produce, i] { produce(i + 1); });
     try {
-      consumer.Rows(piece, chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row);
+      consumer.Rows(piece, first_row(i));
     } catch (...) {
       if (next.valid()) next.wait();  // the read ahead writes into buffers: let it end first
       throw;

@@ -112,7 +112,12 @@ class SpilledLog {
   /// log()'s); with `only` given, only the columns it names (the others empty: a pass that
   /// needs a few columns reads only their bytes back). Throws std::runtime_error when the spill
   /// cannot be read back, std::invalid_argument when `only` names a column the log does not have.
-  void Replay(RowConsumer& consumer, const std::vector<Column>* only = nullptr) const;
+  /// `ahead`, when given, is handed each piece first, in order, on the read-ahead thread right
+  /// after the piece was read (so while `consumer` has the piece before): a stage that needs only
+  /// the rows and its own state runs beside the consumer. It must not change the piece; what it
+  /// throws ends the replay as the consumer's errors do.
+  void Replay(RowConsumer& consumer, const std::vector<Column>* only = nullptr,
+              RowConsumer* ahead = nullptr) const;
 
  private:
   struct Chunk {
