@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <limits>
 #include <mutex>
@@ -183,6 +184,37 @@ TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
   Collect rest;
   EXPECT_THROW(spill.Replay(rest, &only, &failing), std::runtime_error);
   EXPECT_LT(rest.log.rows(), whole.rows());
+}
+
+// A large spill is closed on another thread when it goes (its page cache freed off the caller's
+// critical path), a small one at once; either way its descriptor is closed.
+TEST_F(Spill, ASpillsDescriptorIsClosedWhenItGoesLargeOnesInTheBackground) {
+  auto target = [](const std::string& fd_path) {
+    std::error_code ec;
+    const auto t = std::filesystem::read_symlink(fd_path, ec);
+    return ec ? std::string() : t.string();
+  };
+  for (const std::size_t mib : {std::size_t{1}, std::size_t{65}}) {
+    std::string fd_path, was;
+    {
+      SpillFile f("a test's rows");
+      const std::vector<char> block(std::size_t{1} << 20, 'x');
+      for (std::size_t i = 0; i < mib; ++i) f.Append(block.data(), block.size());
+      fd_path = f.ReopenPath();
+      was = target(fd_path);
+      ASSERT_FALSE(was.empty());
+    }
+    if (mib == 1) {
+      EXPECT_NE(target(fd_path), was) << "a small spill is closed before its destructor returns";
+      continue;
+    }
+    bool closed = false;  // polled, not timed: a loaded machine may take a while
+    for (int i = 0; i < 600 && !closed; ++i) {
+      closed = target(fd_path) != was;
+      if (!closed) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    EXPECT_TRUE(closed) << "the spill's descriptor was not closed within 30 s";
+  }
 }
 
 TEST_F(Spill, HoldsWhatWasParsedWhenTheFileChangesAfterwards) {

@@ -22,6 +22,7 @@ namespace thermocal::chamber {
 namespace {
 
 constexpr std::size_t kBytesPerValue = sizeof(double);
+constexpr std::uint64_t kBackgroundCloseBytes = std::uint64_t{64} << 20;
 
 // An unnamed file in `dir` for reading and writing: O_TMPFILE, else mkstemp and unlink.
 int OpenUnnamed(const std::string& dir, const std::string& what) {
@@ -66,7 +67,20 @@ SpillFile& SpillFile::operator=(SpillFile&& other) noexcept {
 }
 
 SpillFile::~SpillFile() {
-  if (fd_ >= 0) ::close(fd_);
+  if (fd_ < 0) return;
+  // Closing the last descriptor of an unnamed file frees its page cache and blocks: about 0.1 s
+  // for the 0.7 GB spill of a day at 100 Hz, on the caller's critical path. A large spill is
+  // closed on a kept thread instead (not waited for: the file has no name, nothing can see it
+  // go; at the process's exit the kernel closes what is left).
+  if (size_ >= kBackgroundCloseBytes) {
+    const int fd = fd_;
+    try {
+      (void)models::RunAsync([fd] { ::close(fd); });
+      return;
+    } catch (...) {  // no thread and no memory for the task: close it here
+    }
+  }
+  ::close(fd_);
 }
 
 void SpillFile::Append(const void* data, std::size_t bytes) {
