@@ -56,6 +56,22 @@ NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
   return n;
 }
 
+// The temperature column of each source (FindNeededInputs lists those the log has).
+std::vector<chamber::Column> SourceColumns(const NeededInputs& needs) {
+  std::vector<chamber::Column> columns;
+  for (TemperatureSource s : needs.sources) columns.push_back(*TemperatureColumn(s));
+  return columns;
+}
+
+// The model's smoothing of T and dT/dt, stopping at the survey's breaks.
+chamber::DerivativeOptions DerivativeOptionsOf(const ModelFile& model, const LogSurvey& survey) {
+  chamber::DerivativeOptions d;
+  d.window_s = model.derivative_window_s;
+  d.poly_order = model.derivative_poly_order;
+  d.break_rows = survey.breaks;
+  return d;
+}
+
 /// Pass 2 of compensate: the compensated rows written and summarised.
 class CompensatePass : public chamber::RowConsumer {
  public:
@@ -72,6 +88,7 @@ class CompensatePass : public chamber::RowConsumer {
     stream_.Rows(chunk, first_row);
   }
   void Finish() { stream_.Finish(); }
+  chamber::RowConsumer* ahead() { return stream_.ahead(); }
 
  private:
   CompensationStream stream_;
@@ -133,12 +150,9 @@ CompensationStream::CompensationStream(const ModelFile& model, const CompensateO
       options_(options),
       survey_(survey),
       sink_(std::move(sink)),
-      needs_(FindNeededInputs(model, survey)) {
-  chamber::DerivativeOptions d;
-  d.window_s = model.derivative_window_s;
-  d.poly_order = model.derivative_poly_order;
-  d.break_rows = survey.breaks;
-  for (std::size_t i = 0; i < needs_.sources.size(); ++i) smoothers_.emplace_back(survey.rows(), d);
+      needs_(FindNeededInputs(model, survey)),
+      smoothing_(SourceColumns(needs_), survey.rows(), DerivativeOptionsOf(model, survey)),
+      smoothed_(needs_.sources.size()) {
   lags_.resize(needs_.lags.size());
 }
 
@@ -151,14 +165,15 @@ void CompensationStream::Rows(chamber::ChamberLog& chunk, std::size_t first_row)
     std::vector<double>& p = pending_.columns[c];
     p.insert(p.end(), chunk.columns[c].begin(), chunk.columns[c].end());
   }
-  for (std::size_t i = 0; i < smoothers_.size(); ++i)
-    smoothers_[i].Add(chunk.time(), chunk[*TemperatureColumn(needs_.sources[i])]);
+  smoothing_.Take(first_row, &smoothed_);
   Process();
 }
 
 void CompensationStream::Finish() {
   Process();
   if (done_ != survey_.rows() || pending_.rows() != 0) Changed();
+  for (const chamber::SmoothedSignal& s : smoothed_)
+    if (s.value.size() != smoothed_head_) Changed();
 }
 
 void CompensationStream::Changed() {
@@ -181,15 +196,29 @@ chamber::ChamberLog CompensationStream::TakeRows(std::size_t rows) {
 
 void CompensationStream::Process() {
   std::size_t ready = pending_.rows();
-  for (const chamber::SmoothDerivativeStream& s : smoothers_)
-    ready = std::min(ready, s.available());
+  for (const chamber::SmoothedSignal& s : smoothed_)
+    ready = std::min(ready, s.value.size() - smoothed_head_);
   if (ready == 0) return;
   const chamber::ChamberLog block = TakeRows(ready);
   LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
-  for (std::size_t i = 0; i < smoothers_.size(); ++i) {
+  const auto from = static_cast<std::ptrdiff_t>(smoothed_head_);
+  const auto to = from + static_cast<std::ptrdiff_t>(ready);
+  for (std::size_t i = 0; i < smoothed_.size(); ++i) {
     chamber::SmoothedSignal s;
-    smoothers_[i].Take(ready, &s);
+    s.value.assign(smoothed_[i].value.begin() + from, smoothed_[i].value.begin() + to);
+    s.derivative.assign(smoothed_[i].derivative.begin() + from,
+                        smoothed_[i].derivative.begin() + to);
     inputs.Provide(needs_.sources[i], ModelInputsFromSmoothed(needs_.sources[i], std::move(s)));
+  }
+  smoothed_head_ += ready;
+  // The rows handed on are dropped once they are the larger part (each row moved once or so).
+  if (!smoothed_.empty() && smoothed_head_ >= smoothed_[0].value.size() - smoothed_head_) {
+    for (chamber::SmoothedSignal& s : smoothed_) {
+      s.value.erase(s.value.begin(), s.value.begin() + static_cast<std::ptrdiff_t>(smoothed_head_));
+      s.derivative.erase(s.derivative.begin(),
+                         s.derivative.begin() + static_cast<std::ptrdiff_t>(smoothed_head_));
+    }
+    smoothed_head_ = 0;
   }
   for (std::size_t i = 0; i < lags_.size(); ++i) {
     const auto [source, tau] = needs_.lags[i];
@@ -236,7 +265,7 @@ CompensateSummary CompensateFileStreamed(const ModelFile& model, const std::stri
   chamber::CanonicalCsvWriter writer(file.stream(), layout, CompensatedCsvOptions());
   CompensateSummary summary;
   CompensatePass pass(model, options, survey, writer, summary);
-  ReplayLog(survey, pass);
+  ReplayLog(survey, pass, nullptr, pass.ahead());
   pass.Finish();
   writer.Flush();
   file.Commit();

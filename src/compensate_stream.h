@@ -91,6 +91,9 @@ class CompensationStream : public chamber::RowConsumer {
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
   /// After the read: the last rows (every smoothing is complete).
   void Finish();
+  /// The smoothing of the temperature sources, to be handed each piece first (ReplayLog's
+  /// `ahead`: on the read-ahead thread, beside the compensation).
+  chamber::RowConsumer* ahead() { return &smoothing_; }
 
  private:
   [[noreturn]] static void Changed();
@@ -102,7 +105,9 @@ class CompensationStream : public chamber::RowConsumer {
   const LogSurvey& survey_;
   Sink sink_;
   NeededInputs needs_;
-  std::vector<chamber::SmoothDerivativeStream> smoothers_;         // one per needs_.sources
+  SmoothingAhead smoothing_;                       // of the columns of needs_.sources
+  std::vector<chamber::SmoothedSignal> smoothed_;  // per source, rows from smoothed_head_ on
+  std::size_t smoothed_head_ = 0;
   std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
   chamber::ChamberLog pending_;                                    // rows read, not yet compensated
   std::size_t done_ = 0;                                           // rows handed to the sink

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <mutex>
 #include <span>
 #include <stdexcept>
 #include <utility>
@@ -216,47 +215,7 @@ class MotionPass : public chamber::RowConsumer {
   std::vector<chamber::Column> columns_;
 };
 
-// The reduction pass's temperature smoothing (SmoothDerivativeStream), a stage of its own: it
-// runs on the replay's read-ahead thread (ReplayLog's `ahead`), beside the reduction, and hands
-// the smoothed rows on as they come out.
-class SmoothingStage : public chamber::RowConsumer {
- public:
-  SmoothingStage(chamber::Column temperature, const chamber::DerivativeOptions& d,
-                 const LogSurvey& survey)
-      : temperature_(temperature), survey_(survey), smoother_(survey.rows(), d) {}
-
-  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    if (first_row != added_ || chunk[temperature_].size() != chunk.rows())
-      Changed(survey_.log.report.path);
-    added_ += chunk.rows();
-    smoother_.Add(chunk.time(), chunk[temperature_]);
-    smoother_.Take(smoother_.available(), &taken_);
-    const std::lock_guard<std::mutex> lock(mutex_);
-    out_.value.insert(out_.value.end(), taken_.value.begin(), taken_.value.end());
-    out_.derivative.insert(out_.derivative.end(), taken_.derivative.begin(),
-                           taken_.derivative.end());
-  }
-
-  /// Appends the rows smoothed since the last call to *to.
-  void MoveOut(chamber::SmoothedSignal* to) {
-    const std::lock_guard<std::mutex> lock(mutex_);
-    to->value.insert(to->value.end(), out_.value.begin(), out_.value.end());
-    to->derivative.insert(to->derivative.end(), out_.derivative.begin(), out_.derivative.end());
-    out_.value.clear();
-    out_.derivative.clear();
-  }
-
- private:
-  chamber::Column temperature_;
-  const LogSurvey& survey_;
-  chamber::SmoothDerivativeStream smoother_;
-  std::size_t added_ = 0;
-  chamber::SmoothedSignal taken_;  // the stage's own
-  std::mutex mutex_;
-  chamber::SmoothedSignal out_;  // smoothed, not yet moved out (mutex_)
-};
-
-// The reduction pass: the rows held until their smoothed temperature (SmoothingStage, its
+// The reduction pass: the rows held until their smoothed temperature (SmoothingAhead, its
 // `ahead()` stage for ReplayLog) is out, then handed on.
 class ReductionPass : public chamber::RowConsumer {
  public:
@@ -267,7 +226,7 @@ class ReductionPass : public chamber::RowConsumer {
         motion_(motion),
         channels_(channels),
         survey_(survey),
-        smoothing_(temperature, d, survey),
+        smoothing_({temperature}, survey.rows(), d),
         pending_(motion.size()) {
     columns_.push_back(chamber::Column::kTime);
     columns_.insert(columns_.end(), motion.begin(), motion.end());
@@ -282,6 +241,7 @@ class ReductionPass : public chamber::RowConsumer {
     CheckColumns(chunk, columns_, survey_);
     if (first_row != added_) Changed(survey_.log.report.path);
     added_ += chunk.rows();
+    smoothing_.Take(first_row, &smoothed_);
     time_.insert(time_.end(), chunk.time().begin(), chunk.time().end());
     for (std::size_t m = 0; m < motion_.size(); ++m)
       pending_[m].insert(pending_[m].end(), chunk[motion_[m]].begin(), chunk[motion_[m]].end());
@@ -291,24 +251,24 @@ class ReductionPass : public chamber::RowConsumer {
   /// After the read: the last rows.
   void Finish() {
     Process();
-    if (time_.size() != head_ || smoothed_.value.size() != smoothed_head_ ||
+    if (time_.size() != head_ || smoothed_[0].value.size() != smoothed_head_ ||
         added_ != survey_.rows())
       Changed(survey_.log.report.path);
   }
 
  private:
   void Process() {
-    smoothing_.MoveOut(&smoothed_);
+    const chamber::SmoothedSignal& smoothed = smoothed_.front();
     const std::size_t ready =
-        std::min(time_.size() - head_, smoothed_.value.size() - smoothed_head_);
+        std::min(time_.size() - head_, smoothed.value.size() - smoothed_head_);
     if (ready == 0) return;
     models::FitRowsChunk c;
     c.first_row = done_;
     c.time_s = std::span<const double>(time_).subspan(head_, ready);
     for (const auto& p : pending_)
       c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
-    c.temp_c = std::span<const double>(smoothed_.value).subspan(smoothed_head_, ready);
-    c.dtdt_c_per_s = std::span<const double>(smoothed_.derivative).subspan(smoothed_head_, ready);
+    c.temp_c = std::span<const double>(smoothed.value).subspan(smoothed_head_, ready);
+    c.dtdt_c_per_s = std::span<const double>(smoothed.derivative).subspan(smoothed_head_, ready);
     for (chamber::Column ch : channels_) {
       const auto at = std::find(motion_.begin(), motion_.end(), ch) - motion_.begin();
       c.channels.push_back(c.motion[static_cast<std::size_t>(at)]);
@@ -324,10 +284,11 @@ class ReductionPass : public chamber::RowConsumer {
       for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
       head_ = 0;
     }
-    if (smoothed_head_ >= smoothed_.value.size() - smoothed_head_) {
+    if (smoothed_head_ >= smoothed_[0].value.size() - smoothed_head_) {
       const auto n = static_cast<std::ptrdiff_t>(smoothed_head_);
-      smoothed_.value.erase(smoothed_.value.begin(), smoothed_.value.begin() + n);
-      smoothed_.derivative.erase(smoothed_.derivative.begin(), smoothed_.derivative.begin() + n);
+      chamber::SmoothedSignal& s = smoothed_[0];
+      s.value.erase(s.value.begin(), s.value.begin() + n);
+      s.derivative.erase(s.derivative.begin(), s.derivative.begin() + n);
       smoothed_head_ = 0;
     }
   }
@@ -336,11 +297,12 @@ class ReductionPass : public chamber::RowConsumer {
   const std::vector<chamber::Column>& motion_;
   const std::vector<chamber::Column>& channels_;
   const LogSurvey& survey_;
-  SmoothingStage smoothing_;
+  SmoothingAhead smoothing_;
   std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
   std::size_t head_ = 0;
-  chamber::SmoothedSignal smoothed_;  // smoothed rows; those from smoothed_head_ not handed on
+  std::vector<chamber::SmoothedSignal> smoothed_ =
+      std::vector<chamber::SmoothedSignal>(1);  // from smoothed_head_: not handed on
   std::size_t smoothed_head_ = 0;
   std::size_t added_ = 0, done_ = 0;
   std::vector<chamber::Column> columns_;

@@ -96,6 +96,47 @@ void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
   survey.spill->Replay(consumer, only, ahead);
 }
 
+SmoothingAhead::SmoothingAhead(std::vector<chamber::Column> columns, std::size_t rows,
+                               const chamber::DerivativeOptions& options)
+    : columns_(std::move(columns)), rows_(rows) {
+  for (std::size_t k = 0; k < columns_.size(); ++k) smoothers_.emplace_back(rows, options);
+}
+
+void SmoothingAhead::Rows(chamber::ChamberLog& chunk, std::size_t first_row) {
+  if (first_row != added_ || chunk.rows() > rows_ - added_)
+    throw std::logic_error("SmoothingAhead: rows out of order or more than the survey's");
+  added_ += chunk.rows();
+  Piece piece;
+  piece.first_row = first_row;
+  piece.out.resize(columns_.size());
+  for (std::size_t k = 0; k < columns_.size(); ++k) {
+    if (chunk[columns_[k]].size() != chunk.rows())
+      throw std::logic_error("SmoothingAhead: a piece without its column");
+    smoothers_[k].Add(chunk.time(), chunk[columns_[k]]);
+    smoothers_[k].Take(smoothers_[k].available(), &piece.out[k]);
+  }
+  const std::lock_guard<std::mutex> lock(mutex_);
+  pieces_.push_back(std::move(piece));
+}
+
+void SmoothingAhead::Take(std::size_t first_row, std::vector<chamber::SmoothedSignal>* to) {
+  Piece piece;
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (pieces_.empty() || pieces_.front().first_row != first_row)
+      throw std::logic_error("SmoothingAhead: a piece taken before it was smoothed");
+    piece = std::move(pieces_.front());
+    pieces_.pop_front();
+  }
+  to->resize(columns_.size());
+  for (std::size_t k = 0; k < columns_.size(); ++k) {
+    chamber::SmoothedSignal& t = (*to)[k];
+    const chamber::SmoothedSignal& p = piece.out[k];
+    t.value.insert(t.value.end(), p.value.begin(), p.value.end());
+    t.derivative.insert(t.derivative.end(), p.derivative.begin(), p.derivative.end());
+  }
+}
+
 namespace {
 
 // Appends every chunk's columns to a log.

@@ -9,13 +9,16 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include <memory>
+#include <mutex>
 
+#include "chamber/derivative.h"
 #include "chamber/log.h"
 #include "chamber/log_spill.h"
 #include "chamber/reader.h"
@@ -97,6 +100,34 @@ LogSurvey SurveyLog(const std::string& path, const chamber::ReadOptions& options
 void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
                const std::vector<chamber::Column>* only = nullptr,
                chamber::RowConsumer* ahead = nullptr);
+
+/// The smoothing of some columns of a replayed pass (a chamber::SmoothDerivativeStream per column:
+/// the values of chamber::SmoothDerivative, bit for bit) as a stage ahead of the pass (ReplayLog's
+/// `ahead`): it smooths piece i + 1 on the read-ahead thread while the pass has piece i. The
+/// pass, when it has the piece that begins at row `first_row`, takes what the smoothings gave out
+/// after that piece (Take): the same cuts as smoothing on the pass's own thread, whatever the
+/// timing. std::logic_error for rows that are not the survey's, or pieces taken out of order.
+class SmoothingAhead : public chamber::RowConsumer {
+ public:
+  SmoothingAhead(std::vector<chamber::Column> columns, std::size_t rows,
+                 const chamber::DerivativeOptions& options);
+  /// On the read-ahead thread (or, without one, on the pass's before its own Rows).
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
+  /// Appends to (*to)[k] the rows of columns[k] smoothed after the piece at `first_row` went in
+  /// (to is resized to the columns).
+  void Take(std::size_t first_row, std::vector<chamber::SmoothedSignal>* to);
+
+ private:
+  struct Piece {
+    std::size_t first_row = 0;
+    std::vector<chamber::SmoothedSignal> out;  // per column
+  };
+  std::vector<chamber::Column> columns_;
+  std::vector<chamber::SmoothDerivativeStream> smoothers_;  // per column
+  std::size_t rows_ = 0, added_ = 0;
+  std::mutex mutex_;
+  std::deque<Piece> pieces_;  // smoothed, not yet taken (mutex_)
+};
 
 /// The whole log from the survey's spill: its metadata and report and every row of every column,
 /// the doubles the one parse gave (chamber::ReadLog's log of the same bytes), without a second

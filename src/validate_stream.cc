@@ -262,7 +262,7 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
       model_, copt, rows.survey(),
       [&](const chamber::ChamberLog& block, std::size_t first_row, LogModelInputs& inputs,
           const CompensationResult& r) { pass.Block(block, first_row, inputs, r); });
-  ReplayLog(rows.survey(), stream);
+  ReplayLog(rows.survey(), stream, nullptr, stream.ahead());
   stream.Finish();
   LogSummary summary;
   summary.read_report = chamber::ToJson(rows.log().report);

@@ -16,11 +16,13 @@
 #include <string>
 #include <vector>
 
+#include "chamber/derivative.h"
 #include "chamber/input_error.h"
 #include "chamber/reader.h"
 #include "chamber/writer.h"
 #include "cli_test_util.h"
 #include "compensate_stream.h"
+#include "log_passes.h"
 #include "memory_test_util.h"
 #include "model_io.h"
 
@@ -166,6 +168,72 @@ TEST(CompensateStream, GapsAndEveryStageGiveTheWholeLogBytes) {
     // Every stage ran: the triad's accelerometers and the gyros differ from the offsets alone.
     EXPECT_NE(csv.find("temp_clamped"), std::string::npos);
   }
+}
+
+// The smoothing stage ahead of a replayed pass (log_passes.h SmoothingAhead, on the read-ahead
+// thread) gives SmoothDerivative's values of the whole log, bit for bit, across gaps, in the
+// same cuts as a smoothing on the pass's own thread; a piece taken before it was smoothed, or
+// twice, is a bug and says so.
+TEST(CompensateStream, TheSmoothingAheadGivesSmoothDerivativesValues) {
+  const TempDir dir("smoothing-ahead");
+  const std::string log = SampleWithGaps(dir);
+  const chamber::ChamberLog whole = chamber::ReadLog(log, {});
+  chamber::ReadOptions read;
+  read.threads = 2;
+  read.range_bytes = 16 << 10;
+  const LogSurvey survey = SurveyLog(log, read);
+  ASSERT_GE(survey.breaks.size(), 3u);
+  chamber::DerivativeOptions d;
+  d.window_s = 120.0;
+  d.poly_order = 2;
+  d.break_rows = survey.breaks;
+  const std::vector<Column> columns = {Column::kSensorTemp, Column::kCaseTemp};
+
+  struct Pass : chamber::RowConsumer {
+    Pass(std::size_t rows, const chamber::DerivativeOptions& d, std::vector<Column> c)
+        : ahead(c, rows, d), own(c.size()), columns(std::move(c)) {
+      for (std::size_t k = 0; k < columns.size(); ++k) smoothers.emplace_back(rows, d);
+    }
+    void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+      const std::size_t before = taken.empty() ? 0 : taken[0].value.size();
+      ahead.Take(first_row, &taken);
+      for (std::size_t k = 0; k < columns.size(); ++k) {  // the same cut as on this thread
+        smoothers[k].Add(chunk.time(), chunk[columns[k]]);
+        chamber::SmoothedSignal s;
+        smoothers[k].Take(smoothers[k].available(), &s);
+        EXPECT_EQ(s.value.size(), taken[k].value.size() - before) << first_row;
+        own[k].value.insert(own[k].value.end(), s.value.begin(), s.value.end());
+      }
+    }
+    SmoothingAhead ahead;
+    std::vector<chamber::SmoothedSignal> taken, own;
+    std::vector<chamber::SmoothDerivativeStream> smoothers;
+    std::vector<Column> columns;
+  };
+  Pass pass(survey.rows(), d, columns);
+  ReplayLog(survey, pass, nullptr, &pass.ahead);
+  ASSERT_EQ(pass.taken.size(), columns.size());
+  for (std::size_t k = 0; k < columns.size(); ++k) {
+    const chamber::SmoothedSignal expected =
+        chamber::SmoothDerivative(whole.time(), whole[columns[k]], d);
+    ASSERT_EQ(pass.taken[k].value.size(), whole.rows()) << k;
+    EXPECT_EQ(pass.own[k].value, pass.taken[k].value) << k;
+    for (std::size_t i = 0; i < whole.rows(); ++i) {
+      ASSERT_TRUE(SameBits(pass.taken[k].value[i], expected.value[i])) << k << " row " << i;
+      ASSERT_TRUE(SameBits(pass.taken[k].derivative[i], expected.derivative[i])) << k << " " << i;
+    }
+  }
+
+  SmoothingAhead alone(columns, survey.rows(), d);
+  std::vector<chamber::SmoothedSignal> out;
+  EXPECT_THROW(alone.Take(0, &out), std::logic_error);  // nothing smoothed yet
+  chamber::ChamberLog first;
+  for (Column c : {Column::kTime, Column::kSensorTemp, Column::kCaseTemp})
+    first[c].assign(whole[c].begin(), whole[c].begin() + 10);
+  alone.Rows(first, 0);
+  EXPECT_NO_THROW(alone.Take(0, &out));
+  EXPECT_THROW(alone.Take(0, &out), std::logic_error);   // taken twice
+  EXPECT_THROW(alone.Rows(first, 0), std::logic_error);  // rows out of order
 }
 
 TEST(CompensateStream, AFailingReadLeavesNoOutput) {

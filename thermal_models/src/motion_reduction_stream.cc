@@ -2,6 +2,7 @@
 #include "thermal_models/motion_reduction_stream.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -326,10 +327,19 @@ void MotionReductionStream::CloseWindow() {
       detail::WindowDeviations(wt_, wx_[m], scratch_->window[m], dev.data());
     }
     if (pass_ == 0) {
+      // The pages' addresses in a local table: the loop then loads one pointer per deviation
+      // (a page is made, rarely, when a deviation first falls in it).
+      std::vector<std::vector<std::uint32_t>>& pages = pages_[m];
+      std::array<std::uint32_t*, kPages> at{};
+      for (std::size_t p = 0; p < kPages; ++p)
+        if (!pages[p].empty()) at[p] = pages[p].data();
       for (float d : dev) {
         const std::uint32_t key = Bits(d) >> kLowBits;
-        std::vector<std::uint32_t>& page = pages_[m][key >> kPageBits];
-        if (page.empty()) page.assign(std::size_t{1} << kPageBits, 0);
+        std::uint32_t*& page = at[key >> kPageBits];
+        if (page == nullptr) [[unlikely]] {
+          pages[key >> kPageBits].assign(std::size_t{1} << kPageBits, 0);
+          page = pages[key >> kPageBits].data();
+        }
         ++page[key & ((1u << kPageBits) - 1)];
       }
     } else if (pass_ == 1) {
