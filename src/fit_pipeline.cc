@@ -576,6 +576,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
       result.logs.push_back(
           ReduceStreamedLog(log, *streamed[li], li, channels, signals[li].column(), window.window_s,
                             seg, SpansOf(seg, std::nullopt), options, say, &pooled, &mf));
+      streamed[li]->Release();
       continue;
     }
     const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);

@@ -133,6 +133,10 @@ class StreamedRows {
                                        const models::MotionOptions& motion,
                                        const models::ReductionOptions& reduction, int* next_segment,
                                        int* next_block, std::vector<models::FitData>* out) = 0;
+  /// After the log's last Reduce (FitLogs calls it once the log is reduced): its rows are not
+  /// needed again, so what holds them may go (a spill's page cache freed while the channels are
+  /// fitted, not when the command ends). Reduce may not be called after it.
+  virtual void Release() {}
 };
 
 /// Thrown by FitLogs for a streamed log that needs the whole-log path (a turned unit, the triad,

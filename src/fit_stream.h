@@ -97,6 +97,9 @@ class FitFileRows : public StreamedRows {
                                const models::MotionOptions& motion,
                                const models::ReductionOptions& reduction, int* next_segment,
                                int* next_block, std::vector<models::FitData>* out) override;
+  /// The spill goes (chamber::SpillFile closes a large one on another thread): survey() then has
+  /// no rows to replay (WholeLogFromSpill, Reduce: std::logic_error).
+  void Release() override { survey_.spill.reset(); }
 
  private:
   LogSurvey survey_;
