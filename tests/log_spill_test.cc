@@ -131,8 +131,8 @@ TEST_F(Spill, AReplayOfSomeColumnsHandsOnThoseOnly) {
 }
 
 // A replay's `ahead` stage (the fit's temperature smoothing) gets every piece, in order, on
-// another thread, before the consumer gets the same piece, and no later than the consumer's
-// previous piece; what it throws ends the replay on the caller, after the read-ahead ended.
+// another thread, before the consumer gets the same piece, and at most two pieces before; what
+// it throws ends the replay on the caller, after the read-ahead ended.
 TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
   const std::string p = Write("log.csv", Log(120'000));
   ReadOptions o;
@@ -160,10 +160,11 @@ TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
     void Rows(ChamberLog& chunk, std::size_t first_row) override {
       {
         const std::lock_guard<std::mutex> lock(ahead->mutex);
-        // This piece went through the stage already, and at most the next one besides.
+        // This piece went through the stage already, and at most the next two besides (the
+        // replay reads up to two pieces ahead).
         const auto seen = std::find(ahead->firsts.begin(), ahead->firsts.end(), first_row);
         EXPECT_NE(seen, ahead->firsts.end()) << first_row;
-        EXPECT_LE(ahead->firsts.end() - seen, 2) << first_row;
+        EXPECT_LE(ahead->firsts.end() - seen, 3) << first_row;
       }
       Collect::Rows(chunk, first_row);
     }
@@ -184,6 +185,21 @@ TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
   Collect rest;
   EXPECT_THROW(spill.Replay(rest, &only, &failing), std::runtime_error);
   EXPECT_LT(rest.log.rows(), whole.rows());
+  EXPECT_GE(rest.log.rows(), whole.rows() / 2 - 3 * kReplayPieceRows);  // the pieces before it
+
+  // A consumer that throws ends the replay too (the read-ahead stopped, not left waiting).
+  struct Failing : Collect {
+    void Rows(ChamberLog& chunk, std::size_t first_row) override {
+      if (first_row > 0) throw std::runtime_error("consumer failed");
+      Collect::Rows(chunk, first_row);
+    }
+  };
+  for (RowConsumer* a : {static_cast<RowConsumer*>(nullptr), static_cast<RowConsumer*>(&ahead)}) {
+    Ahead fresh;
+    Failing f;
+    EXPECT_THROW(spill.Replay(f, &only, a ? &fresh : nullptr), std::runtime_error);
+    EXPECT_EQ(f.chunks, 1u);
+  }
 }
 
 // A large spill is closed on another thread when it goes (its page cache freed off the caller's

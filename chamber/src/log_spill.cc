@@ -7,11 +7,15 @@
 #include <fmt/core.h>
 
 #include <cerrno>
+#include <condition_variable>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
 #include <filesystem>
 #include <future>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -233,27 +237,86 @@ void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only,
       read[static_cast<int>(c)] = true;
     }
   }
-  // Piece i + 1 is read (and handed to `ahead`) on a second thread while the consumer has
-  // piece i.
-  std::array<ChamberLog, 2> buffers;
+  // The pieces are read (and handed to `ahead`) in order on a kept thread, up to kDepth - 1
+  // pieces ahead of the one the consumer has: a piece that takes the consumer longer than the
+  // next one takes to read, or the other way round, stalls neither side (one piece ahead, the
+  // two sides waited on each other for about a third of the fit's reduction pass).
+  constexpr std::size_t kDepth = 3;
+  const std::size_t n = pieces_.size();
+  if (n == 0) return;
+  std::array<ChamberLog, kDepth> buffers;
   auto first_row = [this](std::size_t i) { return chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row; };
   auto produce = [&](std::size_t i) {
-    ReadPiece(i, read, &buffers[i % 2]);
-    if (ahead) ahead->Rows(buffers[i % 2], first_row(i));
+    ReadPiece(i, read, &buffers[i % kDepth]);
+    if (ahead) ahead->Rows(buffers[i % kDepth], first_row(i));
   };
-  std::future<void> next;
-  if (!pieces_.empty()) produce(0);
-  for (std::size_t i = 0; i < pieces_.size(); ++i) {
-    ChamberLog& piece = buffers[i % 2];
-    if (next.valid()) next.get();  // piece i, read ahead (rethrows its error)
-    if (i + 1 < pieces_.size()) next = models::RunAsync([&produce, i] { produce(i + 1); });
-    try {
-      consumer.Rows(piece, first_row(i));
-    } catch (...) {
-      if (next.valid()) next.wait();  // the read ahead writes into buffers: let it end first
-      throw;
+  struct Ring {
+    std::mutex mutex;
+    std::condition_variable changed;
+    std::size_t produced = 0, consumed = 0;  // pieces [0, produced) ready; [0, consumed) done
+    bool stop = false;                       // the consumer failed: the producer ends
+    bool serial = false;                     // no thread: the consumer reads each piece itself
+    std::exception_ptr error;                // the producer's, at piece `produced`
+  } ring;
+  const std::thread::id caller = std::this_thread::get_id();
+  produce(0);  // here: an error of the first piece is thrown before any thread is involved
+  ring.produced = 1;
+  std::future<void> producer;
+  if (n > 1)
+    producer = models::RunAsync([&] {
+      if (std::this_thread::get_id() == caller) {  // RunAsync could start no thread
+        ring.serial = true;
+        return;
+      }
+      for (std::size_t i = 1; i < n; ++i) {
+        {
+          std::unique_lock<std::mutex> lock(ring.mutex);
+          ring.changed.wait(lock, [&] { return ring.stop || i - ring.consumed < kDepth; });
+          if (ring.stop) return;
+        }
+        std::exception_ptr error;
+        try {
+          produce(i);
+        } catch (...) {
+          error = std::current_exception();
+        }
+        {
+          const std::lock_guard<std::mutex> lock(ring.mutex);
+          if (error)
+            ring.error = error;
+          else
+            ring.produced = i + 1;
+        }
+        ring.changed.notify_all();
+        if (error) return;
+      }
+    });
+  try {
+    for (std::size_t i = 0; i < n; ++i) {
+      if (ring.serial && i > 0) {
+        produce(i);
+      } else {
+        std::unique_lock<std::mutex> lock(ring.mutex);
+        ring.changed.wait(lock, [&] { return ring.produced > i || ring.error; });
+        if (ring.produced <= i) std::rethrow_exception(ring.error);  // the piece's read failed
+      }
+      consumer.Rows(buffers[i % kDepth], first_row(i));
+      {
+        const std::lock_guard<std::mutex> lock(ring.mutex);
+        ring.consumed = i + 1;
+      }
+      ring.changed.notify_all();
     }
+  } catch (...) {
+    {
+      const std::lock_guard<std::mutex> lock(ring.mutex);
+      ring.stop = true;
+    }
+    ring.changed.notify_all();
+    if (producer.valid()) producer.wait();  // it writes into buffers: let it end first
+    throw;
   }
+  if (producer.valid()) producer.get();
 }
 
 }  // namespace thermocal::chamber

@@ -11,8 +11,8 @@
 /// whatever ends the process, and its blocks are freed when the SpilledLog goes. Each chunk of the
 /// parse is written as parsed, column after column; Replay hands the rows to a RowConsumer in
 /// pieces of consecutive chunks of kReplayPieceRows rows or more, read back with pread (the next
-/// piece on a second thread while the consumer has one): the same doubles, bit for bit, as the
-/// parse gave, and the memory of two pieces (about 2.6 MiB for 10 columns).
+/// two pieces on a second thread while the consumer has one): the same doubles, bit for bit, as
+/// the parse gave, and the memory of three pieces (about 4 MiB for 10 columns).
 ///
 /// Why not parse again: parsing is about 90 % of a streamed pass's time (from_chars on every
 /// field); reading the doubles back costs a copy from the page cache. And every pass sees the
@@ -36,7 +36,7 @@
 namespace thermocal::chamber {
 
 /// Rows per piece of SpilledLog::Replay (at least; the parse's chunks gathered): few enough that
-/// two pieces (the one handed on, the one read ahead) stay small beside the consumers' windows.
+/// three pieces (the one handed on, the two read ahead) stay small beside the consumers' windows.
 inline constexpr std::size_t kReplayPieceRows = std::size_t{1} << 14;
 
 /// Where spills go: $THERMOCAL_SPILL_DIR if set and not empty, else the system's temporary
@@ -113,7 +113,7 @@ class SpilledLog {
   /// needs a few columns reads only their bytes back). Throws std::runtime_error when the spill
   /// cannot be read back, std::invalid_argument when `only` names a column the log does not have.
   /// `ahead`, when given, is handed each piece first, in order, on the read-ahead thread right
-  /// after the piece was read (so while `consumer` has the piece before): a stage that needs only
+  /// after the piece was read (so while `consumer` has an earlier one): a stage that needs only
   /// the rows and its own state runs beside the consumer. It must not change the piece; what it
   /// throws ends the replay as the consumer's errors do.
   void Replay(RowConsumer& consumer, const std::vector<Column>* only = nullptr,
