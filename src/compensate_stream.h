@@ -8,7 +8,8 @@
 /// report (the gaps: the smoothing windows stop at them), the columns and the metadata, and spills
 /// the rows (chamber/log_spill.h); the replay
 /// hands each chunk of rows to the smoothing of every temperature source the model uses
-/// (chamber::SmoothDerivativeStream: the values of chamber::SmoothDerivative, bit for bit) and,
+/// (log_passes.h SmoothingAhead, on the replay's read-ahead thread: the values of
+/// chamber::SmoothDerivative, bit for bit) and,
 /// for the channels with a structure lag, to models::StructureLagFilter; the rows whose inputs
 /// are complete are compensated by Compensate (compensate.h, the same per-row code, the inputs
 /// handed in through LogModelInputs::Provide) and written (chamber::CanonicalCsvWriter) to the
