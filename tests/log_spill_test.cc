@@ -20,6 +20,7 @@
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "chamber/log_spill.h"
@@ -67,6 +68,14 @@ std::string Log(int n) {
   return s;
 }
 
+/// The log at `p` read whole and spilled, in 64 KiB ranges (many chunks on any thread count).
+std::pair<ChamberLog, SpilledLog> ReadBoth(const std::string& p) {
+  ReadOptions o;
+  o.range_bytes = 64 << 10;
+  ChamberLog whole = ReadLog(p, o);
+  return {std::move(whole), SpilledLog::Read(p, o)};
+}
+
 /// The log's rows with `rest`'s metadata and report.
 ChamberLog With(ChamberLog rows, const ChamberLog& rest) {
   rows.metadata = rest.metadata;
@@ -108,11 +117,7 @@ TEST_F(Spill, FirstPassAndEveryReplayAreReadLogsRows) {
 // the motion channels) hands those columns, bit for bit, and no other; a column the log does
 // not have is a bug of the caller.
 TEST_F(Spill, AReplayOfSomeColumnsHandsOnThoseOnly) {
-  const std::string p = Write("log.csv", Log(60'000));
-  ReadOptions o;
-  o.range_bytes = 64 << 10;
-  const ChamberLog whole = ReadLog(p, o);
-  const SpilledLog spill = SpilledLog::Read(p, o);
+  const auto [whole, spill] = ReadBoth(Write("log.csv", Log(60'000)));
   // The first and last columns of each chunk's block, and one between.
   const std::vector<Column> only = {Column::kTime, Column::kSensorTemp, Column::kAccelZ};
   Collect some;
@@ -134,11 +139,7 @@ TEST_F(Spill, AReplayOfSomeColumnsHandsOnThoseOnly) {
 // another thread, before the consumer gets the same piece, and at most two pieces before; what
 // it throws ends the replay on the caller, after the read-ahead ended.
 TEST_F(Spill, AnAheadStageGetsEachPieceBeforeTheConsumer) {
-  const std::string p = Write("log.csv", Log(120'000));
-  ReadOptions o;
-  o.range_bytes = 64 << 10;
-  const ChamberLog whole = ReadLog(p, o);
-  const SpilledLog spill = SpilledLog::Read(p, o);
+  const auto [whole, spill] = ReadBoth(Write("log.csv", Log(120'000)));
   const std::vector<Column> only = {Column::kTime, Column::kSensorTemp};
 
   struct Ahead : RowConsumer {
