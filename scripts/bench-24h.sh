@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Issue 14's end-to-end figures on one long log: `thermocal check` (read the log and report it:
-# the parse floor of the CLI, SHA-256 included), `thermocal fit` (of the regular file: read whole
-# under 2 GiB, --read auto; scripts/bench-stream.sh times the streamed read beside it) and
+# the parse floor of the CLI, SHA-256 included), `thermocal fit` (of the regular file under the
+# default --read auto: streamed; scripts/bench-stream.sh times --read whole beside it) and
 # `thermocal validate --no-html` of the same CSV, each run by GNU time: wall time, CPU (user + sys) and peak RSS per run, then
 # the median wall time of RUNS runs (default 3). Several binaries (BIN...) are run in turn within
 # each repetition, so that a before/after comparison sees the same machine load. A benchmark,
