@@ -12,6 +12,7 @@
 #include <cstring>
 #include <exception>
 #include <filesystem>
+#include <functional>
 #include <future>
 #include <mutex>
 #include <stdexcept>
@@ -226,8 +227,101 @@ void SpilledLog::ReadPiece(std::size_t piece, const std::array<bool, kNumColumns
   }
 }
 
-void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only,
-                        RowConsumer* ahead) const {
+namespace {
+
+// The pieces of a replay after the first, produced in order on a kept thread (models::RunAsync),
+// up to kDepth - 1 pieces ahead of the one the consumer has: a piece that takes the consumer
+// longer than the next one takes to read, or the other way round, stalls neither side (with one
+// piece ahead the two sides waited on each other for about a third of the fit's reduction pass).
+// Piece i goes to buffer i % kDepth. When no thread can be started, Await produces each piece on
+// the consumer's thread. The destructor stops the producer and waits for it (it writes into the
+// buffers): an exception leaving the consumer's loop needs nothing more.
+class PieceRing {
+ public:
+  static constexpr std::size_t kDepth = 3;
+
+  // Pieces [1, n) by produce(i); piece 0 is the caller's, produced before.
+  PieceRing(std::size_t n, std::function<void(std::size_t)> produce)
+      : n_(n), produce_(std::move(produce)) {
+    if (n_ < 2) return;
+    const std::thread::id caller = std::this_thread::get_id();
+    producer_ = models::RunAsync([this, caller] {
+      if (std::this_thread::get_id() == caller)  // RunAsync could start no thread
+        serial_ = true;
+      else
+        Produce();
+    });
+  }
+  PieceRing(const PieceRing&) = delete;
+  PieceRing& operator=(const PieceRing&) = delete;
+  ~PieceRing() {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    if (producer_.valid()) producer_.wait();
+  }
+
+  // Waits until piece i is ready (rethrows the error its production threw).
+  void Await(std::size_t i) {
+    if (serial_) {
+      if (i > 0) produce_(i);
+      return;
+    }
+    std::unique_lock<std::mutex> lock(mutex_);
+    changed_.wait(lock, [&] { return produced_ > i || error_; });
+    if (produced_ <= i) std::rethrow_exception(error_);
+  }
+  // Piece i was consumed: its buffer may be filled again.
+  void Done(std::size_t i) {
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      consumed_ = i + 1;
+    }
+    changed_.notify_all();
+  }
+
+ private:
+  void Produce() {
+    for (std::size_t i = 1; i < n_; ++i) {
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        changed_.wait(lock, [&] { return stop_ || i - consumed_ < kDepth; });
+        if (stop_) return;
+      }
+      std::exception_ptr error;
+      try {
+        produce_(i);
+      } catch (...) {
+        error = std::current_exception();
+      }
+      {
+        const std::lock_guard<std::mutex> lock(mutex_);
+        if (error)
+          error_ = error;
+        else
+          produced_ = i + 1;
+      }
+      changed_.notify_all();
+      if (error) return;
+    }
+  }
+
+  const std::size_t n_;
+  const std::function<void(std::size_t)> produce_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  std::size_t produced_ = 1, consumed_ = 0;  // pieces [0, produced_) ready, [0, consumed_) done
+  bool stop_ = false;                        // the consumer is done or failed
+  bool serial_ = false;                      // no thread: Await produces each piece
+  std::exception_ptr error_;                 // the producer's, at piece produced_
+  std::future<void> producer_;
+};
+
+}  // namespace
+
+std::array<bool, kNumColumns> SpilledLog::ColumnsRead(const std::vector<Column>* only) const {
   std::array<bool, kNumColumns> read = has_;
   if (only) {
     read.fill(false);
@@ -237,86 +331,28 @@ void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only,
       read[static_cast<int>(c)] = true;
     }
   }
-  // The pieces are read (and handed to `ahead`) in order on a kept thread, up to kDepth - 1
-  // pieces ahead of the one the consumer has: a piece that takes the consumer longer than the
-  // next one takes to read, or the other way round, stalls neither side (one piece ahead, the
-  // two sides waited on each other for about a third of the fit's reduction pass).
-  constexpr std::size_t kDepth = 3;
+  return read;
+}
+
+void SpilledLog::Replay(RowConsumer& consumer, const std::vector<Column>* only,
+                        RowConsumer* ahead) const {
+  const std::array<bool, kNumColumns> read = ColumnsRead(only);
   const std::size_t n = pieces_.size();
   if (n == 0) return;
-  std::array<ChamberLog, kDepth> buffers;
+  std::array<ChamberLog, PieceRing::kDepth> buffers;  // before the ring: it outlives its producer
   auto first_row = [this](std::size_t i) { return chunks_[i == 0 ? 0 : pieces_[i - 1]].first_row; };
   auto produce = [&](std::size_t i) {
-    ReadPiece(i, read, &buffers[i % kDepth]);
-    if (ahead) ahead->Rows(buffers[i % kDepth], first_row(i));
+    ChamberLog& piece = buffers[i % PieceRing::kDepth];
+    ReadPiece(i, read, &piece);
+    if (ahead) ahead->Rows(piece, first_row(i));
   };
-  struct Ring {
-    std::mutex mutex;
-    std::condition_variable changed;
-    std::size_t produced = 0, consumed = 0;  // pieces [0, produced) ready; [0, consumed) done
-    bool stop = false;                       // the consumer failed: the producer ends
-    bool serial = false;                     // no thread: the consumer reads each piece itself
-    std::exception_ptr error;                // the producer's, at piece `produced`
-  } ring;
-  const std::thread::id caller = std::this_thread::get_id();
   produce(0);  // here: an error of the first piece is thrown before any thread is involved
-  ring.produced = 1;
-  std::future<void> producer;
-  if (n > 1)
-    producer = models::RunAsync([&] {
-      if (std::this_thread::get_id() == caller) {  // RunAsync could start no thread
-        ring.serial = true;
-        return;
-      }
-      for (std::size_t i = 1; i < n; ++i) {
-        {
-          std::unique_lock<std::mutex> lock(ring.mutex);
-          ring.changed.wait(lock, [&] { return ring.stop || i - ring.consumed < kDepth; });
-          if (ring.stop) return;
-        }
-        std::exception_ptr error;
-        try {
-          produce(i);
-        } catch (...) {
-          error = std::current_exception();
-        }
-        {
-          const std::lock_guard<std::mutex> lock(ring.mutex);
-          if (error)
-            ring.error = error;
-          else
-            ring.produced = i + 1;
-        }
-        ring.changed.notify_all();
-        if (error) return;
-      }
-    });
-  try {
-    for (std::size_t i = 0; i < n; ++i) {
-      if (ring.serial && i > 0) {
-        produce(i);
-      } else {
-        std::unique_lock<std::mutex> lock(ring.mutex);
-        ring.changed.wait(lock, [&] { return ring.produced > i || ring.error; });
-        if (ring.produced <= i) std::rethrow_exception(ring.error);  // the piece's read failed
-      }
-      consumer.Rows(buffers[i % kDepth], first_row(i));
-      {
-        const std::lock_guard<std::mutex> lock(ring.mutex);
-        ring.consumed = i + 1;
-      }
-      ring.changed.notify_all();
-    }
-  } catch (...) {
-    {
-      const std::lock_guard<std::mutex> lock(ring.mutex);
-      ring.stop = true;
-    }
-    ring.changed.notify_all();
-    if (producer.valid()) producer.wait();  // it writes into buffers: let it end first
-    throw;
+  PieceRing ring(n, produce);
+  for (std::size_t i = 0; i < n; ++i) {
+    ring.Await(i);
+    consumer.Rows(buffers[i % PieceRing::kDepth], first_row(i));
+    ring.Done(i);
   }
-  if (producer.valid()) producer.get();
 }
 
 }  // namespace thermocal::chamber

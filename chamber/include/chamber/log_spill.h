@@ -127,6 +127,8 @@ class SpilledLog {
   class Writer;
 
   explicit SpilledLog(const std::string& path);
+  // Replay's columns: those present, or those of `only` (std::invalid_argument for one absent).
+  std::array<bool, kNumColumns> ColumnsRead(const std::vector<Column>* only) const;
   // The rows of piece `piece` (chunks [pieces_[piece - 1], pieces_[piece]) ) into *rows: the
   // columns `read` marks.
   void ReadPiece(std::size_t piece, const std::array<bool, kNumColumns>& read,
