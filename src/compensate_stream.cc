@@ -165,15 +165,14 @@ void CompensationStream::Rows(chamber::ChamberLog& chunk, std::size_t first_row)
     std::vector<double>& p = pending_.columns[c];
     p.insert(p.end(), chunk.columns[c].begin(), chunk.columns[c].end());
   }
-  smoothing_.Take(first_row, &smoothed_);
+  smoothing_.Take(first_row, &smoothed_.signals);
   Process();
 }
 
 void CompensationStream::Finish() {
   Process();
   if (done_ != survey_.rows() || pending_.rows() != 0) Changed();
-  for (const chamber::SmoothedSignal& s : smoothed_)
-    if (s.value.size() != smoothed_head_) Changed();
+  if (smoothed_.Ready() != 0) Changed();
 }
 
 void CompensationStream::Changed() {
@@ -196,30 +195,18 @@ chamber::ChamberLog CompensationStream::TakeRows(std::size_t rows) {
 
 void CompensationStream::Process() {
   std::size_t ready = pending_.rows();
-  for (const chamber::SmoothedSignal& s : smoothed_)
-    ready = std::min(ready, s.value.size() - smoothed_head_);
+  if (!needs_.sources.empty()) ready = std::min(ready, smoothed_.Ready());
   if (ready == 0) return;
   const chamber::ChamberLog block = TakeRows(ready);
   LogModelInputs inputs(block, model_.derivative_window_s, model_.derivative_poly_order);
-  const auto from = static_cast<std::ptrdiff_t>(smoothed_head_);
-  const auto to = from + static_cast<std::ptrdiff_t>(ready);
-  for (std::size_t i = 0; i < smoothed_.size(); ++i) {
+  for (std::size_t i = 0; i < needs_.sources.size(); ++i) {
     chamber::SmoothedSignal s;
-    s.value.assign(smoothed_[i].value.begin() + from, smoothed_[i].value.begin() + to);
-    s.derivative.assign(smoothed_[i].derivative.begin() + from,
-                        smoothed_[i].derivative.begin() + to);
+    const std::span<const double> v = smoothed_.Value(i, ready), d = smoothed_.Derivative(i, ready);
+    s.value.assign(v.begin(), v.end());
+    s.derivative.assign(d.begin(), d.end());
     inputs.Provide(needs_.sources[i], ModelInputsFromSmoothed(needs_.sources[i], std::move(s)));
   }
-  smoothed_head_ += ready;
-  // The rows handed on are dropped once they are the larger part (each row moved once or so).
-  if (!smoothed_.empty() && smoothed_head_ >= smoothed_[0].value.size() - smoothed_head_) {
-    for (chamber::SmoothedSignal& s : smoothed_) {
-      s.value.erase(s.value.begin(), s.value.begin() + static_cast<std::ptrdiff_t>(smoothed_head_));
-      s.derivative.erase(s.derivative.begin(),
-                         s.derivative.begin() + static_cast<std::ptrdiff_t>(smoothed_head_));
-    }
-    smoothed_head_ = 0;
-  }
+  smoothed_.Drop(ready);
   for (std::size_t i = 0; i < lags_.size(); ++i) {
     const auto [source, tau] = needs_.lags[i];
     const ModelInputs& in = inputs.Smoothed(source);

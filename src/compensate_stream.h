@@ -106,9 +106,8 @@ class CompensationStream : public chamber::RowConsumer {
   const LogSurvey& survey_;
   Sink sink_;
   NeededInputs needs_;
-  SmoothingAhead smoothing_;                       // of the columns of needs_.sources
-  std::vector<chamber::SmoothedSignal> smoothed_;  // per source, rows from smoothed_head_ on
-  std::size_t smoothed_head_ = 0;
+  SmoothingAhead smoothing_;  // of the columns of needs_.sources
+  SmoothedBacklog smoothed_;  // per source, the smoothed rows not yet compensated
   std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
   chamber::ChamberLog pending_;                                    // rows read, not yet compensated
   std::size_t done_ = 0;                                           // rows handed to the sink

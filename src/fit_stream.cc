@@ -241,7 +241,7 @@ class ReductionPass : public chamber::RowConsumer {
     CheckColumns(chunk, columns_, survey_);
     if (first_row != added_) Changed(survey_.log.report.path);
     added_ += chunk.rows();
-    smoothing_.Take(first_row, &smoothed_);
+    smoothing_.Take(first_row, &smoothed_.signals);
     time_.insert(time_.end(), chunk.time().begin(), chunk.time().end());
     for (std::size_t m = 0; m < motion_.size(); ++m)
       pending_[m].insert(pending_[m].end(), chunk[motion_[m]].begin(), chunk[motion_[m]].end());
@@ -251,24 +251,21 @@ class ReductionPass : public chamber::RowConsumer {
   /// After the read: the last rows.
   void Finish() {
     Process();
-    if (time_.size() != head_ || smoothed_[0].value.size() != smoothed_head_ ||
-        added_ != survey_.rows())
+    if (time_.size() != head_ || smoothed_.Ready() != 0 || added_ != survey_.rows())
       Changed(survey_.log.report.path);
   }
 
  private:
   void Process() {
-    const chamber::SmoothedSignal& smoothed = smoothed_.front();
-    const std::size_t ready =
-        std::min(time_.size() - head_, smoothed.value.size() - smoothed_head_);
+    const std::size_t ready = std::min(time_.size() - head_, smoothed_.Ready());
     if (ready == 0) return;
     models::FitRowsChunk c;
     c.first_row = done_;
     c.time_s = std::span<const double>(time_).subspan(head_, ready);
     for (const auto& p : pending_)
       c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
-    c.temp_c = std::span<const double>(smoothed.value).subspan(smoothed_head_, ready);
-    c.dtdt_c_per_s = std::span<const double>(smoothed.derivative).subspan(smoothed_head_, ready);
+    c.temp_c = smoothed_.Value(0, ready);
+    c.dtdt_c_per_s = smoothed_.Derivative(0, ready);
     for (chamber::Column ch : channels_) {
       const auto at = std::find(motion_.begin(), motion_.end(), ch) - motion_.begin();
       c.channels.push_back(c.motion[static_cast<std::size_t>(at)]);
@@ -276,7 +273,6 @@ class ReductionPass : public chamber::RowConsumer {
     stream_.Add(c);
     done_ += ready;
     head_ += ready;
-    smoothed_head_ += ready;
     // The rows handed on are dropped once they are the larger part (each row moved once or so).
     if (head_ >= time_.size() - head_) {
       const auto n = static_cast<std::ptrdiff_t>(head_);
@@ -284,13 +280,7 @@ class ReductionPass : public chamber::RowConsumer {
       for (auto& p : pending_) p.erase(p.begin(), p.begin() + n);
       head_ = 0;
     }
-    if (smoothed_head_ >= smoothed_[0].value.size() - smoothed_head_) {
-      const auto n = static_cast<std::ptrdiff_t>(smoothed_head_);
-      chamber::SmoothedSignal& s = smoothed_[0];
-      s.value.erase(s.value.begin(), s.value.begin() + n);
-      s.derivative.erase(s.derivative.begin(), s.derivative.begin() + n);
-      smoothed_head_ = 0;
-    }
+    smoothed_.Drop(ready);
   }
 
   models::MotionReductionStream& stream_;
@@ -301,9 +291,7 @@ class ReductionPass : public chamber::RowConsumer {
   std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
   std::size_t head_ = 0;
-  std::vector<chamber::SmoothedSignal> smoothed_ =
-      std::vector<chamber::SmoothedSignal>(1);  // from smoothed_head_: not handed on
-  std::size_t smoothed_head_ = 0;
+  SmoothedBacklog smoothed_{1};  // the temperature's smoothed rows not yet handed on
   std::size_t added_ = 0, done_ = 0;
   std::vector<chamber::Column> columns_;
 };

@@ -137,6 +137,17 @@ void SmoothingAhead::Take(std::size_t first_row, std::vector<chamber::SmoothedSi
   }
 }
 
+void SmoothedBacklog::Drop(std::size_t n) {
+  head += n;
+  if (head < Ready()) return;
+  const auto h = static_cast<std::ptrdiff_t>(head);
+  for (chamber::SmoothedSignal& s : signals) {
+    s.value.erase(s.value.begin(), s.value.begin() + h);
+    s.derivative.erase(s.derivative.begin(), s.derivative.begin() + h);
+  }
+  head = 0;
+}
+
 namespace {
 
 // Appends every chunk's columns to a log.

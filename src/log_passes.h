@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -127,6 +128,26 @@ class SmoothingAhead : public chamber::RowConsumer {
   std::size_t rows_ = 0, added_ = 0;
   std::mutex mutex_;
   std::deque<Piece> pieces_;  // smoothed, not yet taken (mutex_)
+};
+
+/// The smoothed rows a pass took from its SmoothingAhead and has not handed on yet: per column,
+/// the rows from `head` on. Drop(n) hands the next n on, and drops the rows handed on once they
+/// are the larger part (each row moved once or so).
+struct SmoothedBacklog {
+  explicit SmoothedBacklog(std::size_t columns) : signals(columns) {}
+  /// Rows not yet handed on (those of column 0: every column has as many).
+  std::size_t Ready() const { return signals.empty() ? 0 : signals[0].value.size() - head; }
+  /// The next n rows of column k.
+  std::span<const double> Value(std::size_t k, std::size_t n) const {
+    return std::span<const double>(signals[k].value).subspan(head, n);
+  }
+  std::span<const double> Derivative(std::size_t k, std::size_t n) const {
+    return std::span<const double>(signals[k].derivative).subspan(head, n);
+  }
+  void Drop(std::size_t n);
+
+  std::vector<chamber::SmoothedSignal> signals;  ///< SmoothingAhead::Take appends here
+  std::size_t head = 0;
 };
 
 /// The whole log from the survey's spill: its metadata and report and every row of every column,
