@@ -7,9 +7,12 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cmath>
+#include <random>
 #include <string>
 
+#include "chamber/derivative.h"
 #include "chamber/profile.h"
 #include "chamber/simulator.h"
 
@@ -43,6 +46,81 @@ SimulationResult Sim(const Profile& p, std::uint64_t seed, double rate_hz = 1.0)
   o.seed = seed;
   o.rate_hz = rate_hz;
   return Simulate(p, LoadSensor(kSourceDir + "/data/sensors/consumer-mems.json"), o);
+}
+
+// A slice of the log's rows [b, e), every column it has.
+ChamberLog Piece(const ChamberLog& log, std::size_t b, std::size_t e) {
+  ChamberLog piece;
+  for (int i = 0; i < kNumColumns; ++i)
+    if (!log.columns[i].empty())
+      piece.columns[i].assign(log.columns[i].begin() + static_cast<std::ptrdiff_t>(b),
+                              log.columns[i].begin() + static_cast<std::ptrdiff_t>(e));
+  return piece;
+}
+
+// Hands the log to `pass` in pieces of 1 to 7000 rows (sizes from `rng`).
+template <typename Pass>
+void InPieces(const ChamberLog& log, std::mt19937& rng, Pass pass) {
+  std::uniform_int_distribution<std::size_t> size(1, 7000);
+  for (std::size_t b = 0; b < log.rows();) {
+    const std::size_t e = std::min(log.rows(), b + (size(rng) % 4 == 0 ? 1 : size(rng)));
+    pass(Piece(log, b, e), b);
+    b = e;
+  }
+}
+
+// PositionStream in pieces (1 to 7000 rows, the second pass cut elsewhere than the first) gives
+// FindPositions's analysis of the whole log bit for bit: with gaps that leave a stretch a tail
+// shorter than min_block_rows (joined to the block before) or a single short block, a gap inside
+// a position, and a position of more than 100000 first differences (every 2nd taken for its
+// noise).
+TEST(Positions, StreamedInPiecesIsTheWholeLogsAnalysisBitForBit) {
+  const Profile p = ProfileFrom(R"({"soak": 20}, {"turn": {"up": [1, 0, 0]}, "turn_s": 20},
+    {"soak": 10}, {"ramp": 35, "rate_c_per_min": 2.0}, {"turn": {"up": [0, -1, 0]}, "turn_s": 20},
+    {"soak": 10})");
+  SimulationResult r = Sim(p, 5, 100.0);
+  ChamberLog& log = r.log;
+  for (const std::size_t row : {50'001u, 60'000u, 60'002u, 150'257u, 150'258u, 200'001u}) {
+    ASSERT_LT(row, log.rows());
+    log.report.gaps.push_back({log.time()[row - 1], log.time()[row], row, row + 2});
+  }
+  const PositionOptions o;
+  const PositionAnalysis whole = FindPositions(log, o);
+  ASSERT_EQ(whole.positions.size(), 3u) << whole.Summary();
+  ASSERT_GT(whole.positions[0].rows, 100'001u);
+  std::array<bool, kNumColumns> has{};
+  for (int i = 0; i < kNumColumns; ++i) has[i] = log.Has(static_cast<Column>(i));
+  for (const std::uint32_t seed : {1u, 2u, 3u}) {
+    std::mt19937 rng(seed);
+    PositionStream s(o, log.rows(), BreakRows(log), has);
+    InPieces(log, rng, [&](const ChamberLog& piece, std::size_t first) {
+      s.AddBlocks(piece, first);
+    });
+    ASSERT_TRUE(s.NeedsStatistics());
+    InPieces(log, rng, [&](const ChamberLog& piece, std::size_t first) {
+      s.AddStatistics(piece, first);
+    });
+    const PositionAnalysis streamed = s.Finish();
+    EXPECT_EQ(PositionsToJson(streamed, o).dump(), PositionsToJson(whole, o).dump()) << seed;
+    EXPECT_EQ(streamed.sample_period_s, whole.sample_period_s);
+  }
+}
+
+TEST(Positions, AStreamRefusesRowsOutOfOrderAndAnEarlyFinish) {
+  const SimulationResult r = Sim(ProfileFrom(R"({"soak": 10})"), 1);
+  std::array<bool, kNumColumns> has{};
+  for (int i = 0; i < kNumColumns; ++i) has[i] = r.log.Has(static_cast<Column>(i));
+  PositionStream s({}, r.log.rows(), {}, has);
+  EXPECT_THROW(s.AddBlocks(Piece(r.log, 5, 10), 5), std::logic_error);  // not from row 0
+  s.AddBlocks(Piece(r.log, 0, 100), 0);
+  EXPECT_THROW(s.NeedsStatistics(), std::logic_error);  // rows 100.. missing
+  ChamberLog no_gyro = Piece(r.log, 100, 200);
+  no_gyro[Column::kGyroX].clear();
+  EXPECT_THROW(s.AddBlocks(no_gyro, 100), std::logic_error);
+  s.AddBlocks(Piece(r.log, 100, r.log.rows()), 100);
+  ASSERT_TRUE(s.NeedsStatistics());
+  s.AddStatistics(Piece(r.log, 0, 50), 0);
+  EXPECT_THROW(s.Finish(), std::logic_error);  // the position is not summed yet
 }
 
 TEST(Positions, FindsEveryDwellWithItsGravityDirection) {

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <memory>
 #include <stdexcept>
 
 #include "chamber/derivative.h"
@@ -36,23 +37,6 @@ double Median(std::vector<double>& v) { return models::MedianInPlace(v); }
 /// Count, mean and sum of squared deviations; combined across blocks by Chan's formula.
 struct Moments {
   double n = 0, mean = 0, m2 = 0;
-  /// From the samples x[b..e): sums about the first sample (no cancellation for a block's few
-  /// hundred samples, no division per sample).
-  static Moments Of(const std::vector<double>& x, std::size_t b, std::size_t e) {
-    Moments m;
-    if (e <= b) return m;
-    const double ref = x[b];
-    double s = 0, s2 = 0;
-    for (std::size_t r = b; r < e; ++r) {
-      const double d = x[r] - ref;
-      s += d;
-      s2 += d * d;
-    }
-    m.n = static_cast<double>(e - b);
-    m.mean = ref + s / m.n;
-    m.m2 = std::max(0.0, s2 - s * s / m.n);
-    return m;
-  }
   void Merge(const Moments& o) {
     if (o.n == 0) return;
     const double n_all = n + o.n, d = o.mean - mean;
@@ -65,61 +49,77 @@ struct Moments {
 
 // The channels the static test looks at: accel x, y, z first, then the gyro axes present.
 struct Channels {
-  std::vector<const std::vector<double>*> x;
+  std::vector<Column> x;
   std::vector<double> floor;
   int gyro[3] = {-1, -1, -1};  // index into x of gyro x, y, z, or -1
 };
 
-Channels ChannelsOf(const ChamberLog& log, const PositionOptions& o) {
+Channels ChannelsOf(const std::array<bool, kNumColumns>& has, const PositionOptions& o) {
   Channels c;
   for (Column a : {Column::kAccelX, Column::kAccelY, Column::kAccelZ}) {
-    c.x.push_back(&log[a]);
+    c.x.push_back(a);
     c.floor.push_back(o.accel_floor_m_s2);
   }
   const Column gyros[3] = {Column::kGyroX, Column::kGyroY, Column::kGyroZ};
   for (int i = 0; i < 3; ++i)
-    if (log.Has(gyros[i])) {
+    if (has[static_cast<int>(gyros[i])]) {
       c.gyro[i] = static_cast<int>(c.x.size());
-      c.x.push_back(&log[gyros[i]]);
+      c.x.push_back(gyros[i]);
       c.floor.push_back(o.gyro_floor_rad_s);
     }
   return c;
 }
 
 struct Block {
-  std::size_t b = 0, e = 0;  // rows [b, e)
-  std::vector<Moments> m;    // per channel
+  std::size_t b = 0, e = 0;        // rows [b, e)
+  double t_first = 0, t_last = 0;  // times of rows b and e - 1
+  std::vector<Moments> m;          // per channel
   bool is_static = false;
 };
 
-// Step 1: blocks of block_s (and min_block_rows) within each gap-free stretch.
-std::vector<Block> MakeBlocks(const ChamberLog& log, const Channels& ch, const PositionOptions& o) {
-  const std::vector<double>& t = log.time();
-  std::vector<std::size_t> breaks = BreakRows(log);
-  breaks.push_back(log.rows());
-  std::vector<Block> blocks;
-  std::size_t stretch_begin = 0;
-  for (std::size_t stretch_end : breaks) {
-    if (stretch_end <= stretch_begin) continue;
-    const std::size_t first_block = blocks.size();
-    for (std::size_t r = stretch_begin; r < stretch_end;) {
-      Block k;
-      k.b = r;
-      while (r < stretch_end && (t[r] - t[k.b] < o.block_s || r - k.b < o.min_block_rows)) ++r;
-      k.e = r;
-      blocks.push_back(std::move(k));
-    }
-    if (blocks.size() - first_block >= 2 && blocks.back().e - blocks.back().b < o.min_block_rows) {
-      const std::size_t tail_end = blocks.back().e;
-      blocks.pop_back();
-      blocks.back().e = tail_end;
-    }
-    stretch_begin = stretch_end;
+// A block being summed, row by row in order: per channel the sums about its first sample (no
+// cancellation for a block's few hundred samples, no division per sample).
+struct BlockSums {
+  std::size_t b = 0, e = 0;
+  double t_first = 0, t_last = 0;
+  std::vector<double> ref, s, s2;
+
+  void Start(std::size_t row, double t, std::size_t channels) {
+    b = e = row;
+    t_first = t;
+    ref.assign(channels, 0.0);
+    s.assign(channels, 0.0);
+    s2.assign(channels, 0.0);
   }
-  for (Block& k : blocks)
-    for (const std::vector<double>* x : ch.x) k.m.push_back(Moments::Of(*x, k.b, k.e));
-  return blocks;
-}
+  // Row e (the next), its time and per channel value v[c][i].
+  void Add(double t, const std::vector<const double*>& v, std::size_t i) {
+    for (std::size_t c = 0; c < v.size(); ++c) {
+      if (e == b) ref[c] = v[c][i];
+      const double d = v[c][i] - ref[c];
+      s[c] += d;
+      s2[c] += d * d;
+    }
+    t_last = t;
+    ++e;
+  }
+  std::size_t Rows() const { return e - b; }
+  Block Close() const {
+    Block k;
+    k.b = b;
+    k.e = e;
+    k.t_first = t_first;
+    k.t_last = t_last;
+    const double n = static_cast<double>(e - b);
+    for (std::size_t c = 0; c < s.size(); ++c) {
+      Moments m;
+      m.n = n;
+      m.mean = ref[c] + s[c] / n;
+      m.m2 = std::max(0.0, s2[c] - s[c] * s[c] / n);
+      k.m.push_back(m);
+    }
+    return k;
+  }
+};
 
 // Step 2: static blocks.
 void MarkStatic(std::vector<Block>* blocks, const Channels& ch, const PositionOptions& o) {
@@ -195,94 +195,354 @@ std::vector<Group> GroupBlocks(const std::vector<Block>& blocks, double period_s
   return kept;
 }
 
-// Mean and sample sd of channel c over the group's blocks (combined block moments), and its white
-// noise from first differences of consecutive static rows, MAD sigma / sqrt 2 (at most
-// kMaxNoiseDifferences of them, evenly spread).
-void ColumnStats(const std::vector<double>& x, std::size_t c, const std::vector<Block>& blocks,
-                 const Group& g, double* mean, double* sd, double* noise) {
-  Moments m;
-  std::size_t pairs = 0;
-  for (std::size_t bi : g.blocks) {
-    m.Merge(blocks[bi].m[c]);
-    pairs += blocks[bi].e - blocks[bi].b - 1;
-  }
-  const std::size_t stride =
-      std::max<std::size_t>(1, (pairs + kMaxNoiseDifferences - 1) / kMaxNoiseDifferences);
-  std::vector<double> d;
-  d.reserve(std::min(pairs, kMaxNoiseDifferences) + 1);
-  std::size_t q = 0, seen = 0;  // q: the next difference to take, counted over the group
-  for (std::size_t bi : g.blocks) {
-    const std::size_t b = blocks[bi].b, n = blocks[bi].e - b - 1;  // differences in the block
-    for (; q < seen + n; q += stride) {
-      const std::size_t r = b + 1 + (q - seen);
-      d.push_back(x[r] - x[r - 1]);
-    }
-    seen += n;
-  }
-  *mean = m.mean;
-  *sd = m.Sd();
-  if (d.empty()) {
-    *noise = kNaN;
-    return;
-  }
-  *noise = models::MadSigmaInPlace(d) / std::numbers::sqrt2;
-}
-
-// Temperature mean, range and least-squares slope over the static rows of a group (one pass,
-// sums about the first static row's time and temperature).
-void TemperatureStats(const std::vector<double>& t, const std::vector<double>& temp,
-                      const std::vector<Block>& blocks, const Group& g, Position* p) {
-  const std::size_t first = blocks[g.blocks.front()].b;
-  const double t0 = t[first], y0 = temp[first];
-  double n = 0, st = 0, sy = 0, stt = 0, sty = 0;
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (std::size_t bi : g.blocks)
-    for (std::size_t r = blocks[bi].b; r < blocks[bi].e; ++r) {
-      const double u = t[r] - t0, v = temp[r] - y0;
-      n += 1;
-      st += u;
-      sy += v;
-      stt += u * u;
-      sty += u * v;
-      lo = std::min(lo, temp[r]);
-      hi = std::max(hi, temp[r]);
-    }
-  p->temp_min_c = lo;
-  p->temp_max_c = hi;
-  p->temp_mean_c = y0 + sy / n;
-  const double ctt = stt - st * st / n, cty = sty - st * sy / n;
-  p->dtdt_c_per_s = ctt > 0 ? cty / ctt : 0.0;
-}
-
-Position MakePosition(const ChamberLog& log, const Channels& ch, const std::vector<Block>& blocks,
-                      const Group& g, double period_s, const std::optional<Column>& temp) {
-  Position p;
-  p.begin_row = blocks[g.blocks.front()].b;
-  p.end_row = blocks[g.blocks.back()].e;
-  p.rows = g.rows;
-  p.start_s = log.time()[p.begin_row];
-  p.end_s = log.time()[p.end_row - 1];
-  p.static_s = static_cast<double>(g.rows) * period_s;
-  for (std::size_t i = 0; i < 3; ++i)
-    ColumnStats(*ch.x[i], i, blocks, g, &p.accel_mean[i], &p.accel_sigma[i], &p.accel_noise[i]);
-  for (std::size_t i = 0; i < 3; ++i) {
-    p.gyro_mean[i] = p.gyro_sigma[i] = p.gyro_noise[i] = kNaN;
-    if (ch.gyro[i] >= 0) {
-      const auto c = static_cast<std::size_t>(ch.gyro[i]);
-      ColumnStats(*ch.x[c], c, blocks, g, &p.gyro_mean[i], &p.gyro_sigma[i], &p.gyro_noise[i]);
-    }
-  }
-  p.accel_norm_m_s2 = Norm(p.accel_mean);
-  p.gravity_direction = Unit(p.accel_mean);
-  if (temp) TemperatureStats(log.time(), log[*temp], blocks, g, &p);
-  return p;
-}
-
 std::string FormatDirection(const Vector3& d) {
   return fmt::format("({:.3f}, {:.3f}, {:.3f})", d[0], d[1], d[2]);
 }
 
+
+// A position's white noise and temperature, summed over its static rows in pass 2 (positions.h:
+// white noise from first differences of consecutive static rows, MAD sigma / sqrt 2, at most
+// kMaxNoiseDifferences of them evenly spread; temperature mean, range and least-squares slope,
+// sums about the first static row's time and temperature).
+struct PositionSums {
+  std::size_t stride = 1, q = 0, seen = 0;  // q: the next difference to take, counted over it
+  std::vector<std::vector<double>> d;       // per channel
+  bool started = false;
+  double t0 = 0, y0 = 0, n = 0, st = 0, sy = 0, stt = 0, sty = 0;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+};
+
 }  // namespace
+
+struct PositionStream::State {
+  PositionOptions o;
+  std::size_t rows = 0;
+  std::vector<std::size_t> breaks;
+  std::size_t next_break = 0;
+  Channels ch;
+  std::optional<Column> temp;  // of the per-position temperature and dT/dt
+  PositionAnalysis a;
+  bool active = false;  // rows are looked at (an accelerometer triad and enough rows)
+
+  // Pass 1.
+  std::size_t added = 0;
+  std::size_t dt_stride = 1;
+  double prev_t = 0;
+  std::vector<double> dt;
+  BlockSums cur, ext;  // ext: the stretch's last closed block with cur's rows, while cur is short
+  bool cur_open = false, ext_valid = false;
+  std::vector<Block> blocks;
+  bool blocks_done = false;
+
+  // Pass 2.
+  std::vector<Group> groups;
+  std::size_t stat_added = 0, gi = 0, bj = 0;
+  PositionSums ps;
+  std::vector<double> prev;  // per channel: the last row of the previous piece
+
+  std::vector<const double*> Values(const ChamberLog& piece, std::size_t first_row,
+                                    std::size_t expected, const char* pass) const;
+  void EndStretch();
+  void EndBlocks();
+  void StartPosition();
+  void AddPositionRows(const std::vector<const double*>& x, const double* t, const double* y,
+                       std::size_t f, std::size_t lo, std::size_t hi, std::size_t b);
+  void EndPosition();
+};
+
+std::vector<const double*> PositionStream::State::Values(const ChamberLog& piece,
+                                                         std::size_t first_row,
+                                                         std::size_t expected,
+                                                         const char* pass) const {
+  if (first_row != expected || first_row + piece.rows() > rows)
+    throw std::logic_error(fmt::format("PositionStream::{}: rows from {} ({} rows), expected {} of {}",
+                                       pass, first_row, piece.rows(), expected, rows));
+  std::vector<const double*> x;
+  for (const Column c : ch.x) {
+    if (piece[c].size() != piece.rows())
+      throw std::logic_error(fmt::format("PositionStream::{}: the piece lacks {}", pass,
+                                         ColumnName(c)));
+    x.push_back(piece[c].data());
+  }
+  if (temp && piece[*temp].size() != piece.rows())
+    throw std::logic_error(
+        fmt::format("PositionStream::{}: the piece lacks {}", pass, ColumnName(*temp)));
+  return x;
+}
+
+// Step 1's end of a gap-free stretch: its last block closed; a short tail (fewer than
+// min_block_rows rows) joins the block before it, summed on from that block's first sample.
+void PositionStream::State::EndStretch() {
+  if (!cur_open) return;
+  if (ext_valid) {
+    blocks.back() = ext.Close();
+  } else {
+    blocks.push_back(cur.Close());
+  }
+  cur_open = ext_valid = false;
+}
+
+void PositionStream::State::EndBlocks() {
+  if (blocks_done) return;
+  if (added != rows)
+    throw std::logic_error(
+        fmt::format("PositionStream: {} rows of {} added before the positions", added, rows));
+  blocks_done = true;
+  if (!active) return;
+  EndStretch();
+  a.sample_period_s = Median(dt);
+  MarkStatic(&blocks, ch, o);
+  for (const Block& k : blocks)
+    if (!k.is_static) a.moving_rows += k.e - k.b;
+  groups = GroupBlocks(blocks, a.sample_period_s, o, &a.unsettled_rows);
+  prev.assign(ch.x.size(), 0.0);
+  if (!groups.empty()) StartPosition();
+}
+
+void PositionStream::State::StartPosition() {
+  ps = PositionSums{};
+  const Group& g = groups[gi];
+  std::size_t pairs = 0;
+  for (std::size_t bi : g.blocks) pairs += blocks[bi].e - blocks[bi].b - 1;
+  ps.stride = std::max<std::size_t>(1, (pairs + kMaxNoiseDifferences - 1) / kMaxNoiseDifferences);
+  ps.d.resize(ch.x.size());
+  for (auto& d : ps.d) d.reserve(std::min(pairs, kMaxNoiseDifferences) + 1);
+}
+
+// Rows [lo, hi) of the position's static block that begins at row b; the piece begins at row f.
+void PositionStream::State::AddPositionRows(const std::vector<const double*>& x, const double* t,
+                                            const double* y, std::size_t f, std::size_t lo,
+                                            std::size_t hi, std::size_t b) {
+  if (y && !ps.started) {
+    ps.t0 = t[lo - f];
+    ps.y0 = y[lo - f];
+  }
+  ps.started = true;
+  if (y)
+    for (std::size_t r = lo; r < hi; ++r) {
+      const double u = t[r - f] - ps.t0, v = y[r - f] - ps.y0;
+      ps.n += 1;
+      ps.st += u;
+      ps.sy += v;
+      ps.stt += u * u;
+      ps.sty += u * v;
+      ps.lo = std::min(ps.lo, y[r - f]);
+      ps.hi = std::max(ps.hi, y[r - f]);
+    }
+  // The differences x[r] - x[r - 1] for r in (b, e): the k-th of the position is r = b + 1 + k -
+  // seen; those taken are k = q, q + stride, ...
+  // q is never behind the difference at row max(lo, b + 1): the loop below leaves it at or past
+  // the difference at row hi.
+  if (std::max(lo, b + 1) >= hi) return;
+  std::size_t k = ps.q;
+  for (; k < ps.seen + (hi - b - 1); k += ps.stride) {
+    const std::size_t r = b + 1 + (k - ps.seen);
+    for (std::size_t c = 0; c < x.size(); ++c) {
+      const double before = r - 1 >= f ? x[c][r - 1 - f] : prev[c];
+      ps.d[c].push_back(x[c][r - f] - before);
+    }
+  }
+  ps.q = k;
+}
+
+void PositionStream::State::EndPosition() {
+  const Group& g = groups[gi];
+  Position p;
+  const Block& first = blocks[g.blocks.front()];
+  const Block& last = blocks[g.blocks.back()];
+  p.begin_row = first.b;
+  p.end_row = last.e;
+  p.rows = g.rows;
+  p.start_s = first.t_first;
+  p.end_s = last.t_last;
+  p.static_s = static_cast<double>(g.rows) * a.sample_period_s;
+  std::vector<double> mean(ch.x.size()), sd(ch.x.size()), noise(ch.x.size());
+  for (std::size_t c = 0; c < ch.x.size(); ++c) {
+    Moments m;
+    for (std::size_t bi : g.blocks) m.Merge(blocks[bi].m[c]);
+    mean[c] = m.mean;
+    sd[c] = m.Sd();
+    noise[c] = ps.d[c].empty() ? kNaN : models::MadSigmaInPlace(ps.d[c]) / std::numbers::sqrt2;
+  }
+  for (std::size_t i = 0; i < 3; ++i) {
+    p.accel_mean[i] = mean[i];
+    p.accel_sigma[i] = sd[i];
+    p.accel_noise[i] = noise[i];
+    p.gyro_mean[i] = p.gyro_sigma[i] = p.gyro_noise[i] = kNaN;
+    if (ch.gyro[i] >= 0) {
+      const auto c = static_cast<std::size_t>(ch.gyro[i]);
+      p.gyro_mean[i] = mean[c];
+      p.gyro_sigma[i] = sd[c];
+      p.gyro_noise[i] = noise[c];
+    }
+  }
+  p.accel_norm_m_s2 = Norm(p.accel_mean);
+  p.gravity_direction = Unit(p.accel_mean);
+  if (temp) {
+    p.temp_min_c = ps.lo;
+    p.temp_max_c = ps.hi;
+    p.temp_mean_c = ps.y0 + ps.sy / ps.n;
+    const double ctt = ps.stt - ps.st * ps.st / ps.n, cty = ps.sty - ps.st * ps.sy / ps.n;
+    p.dtdt_c_per_s = ctt > 0 ? cty / ctt : 0.0;
+  }
+  p.id = static_cast<int>(a.positions.size());
+  if (p.id > 0)
+    p.angle_from_previous_deg = AngleDeg(p.gravity_direction, a.positions.back().gravity_direction);
+  a.static_rows += p.rows;
+  a.positions.push_back(std::move(p));
+  ++gi;
+  bj = 0;
+  if (gi < groups.size()) StartPosition();
+}
+
+PositionStream::PositionStream(const PositionOptions& options, std::size_t rows,
+                               std::vector<std::size_t> breaks,
+                               const std::array<bool, kNumColumns>& has)
+    : state_(std::make_unique<State>()) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("PositionOptions: " + why);
+  State& s = *state_;
+  s.o = options;
+  s.rows = rows;
+  s.breaks = std::move(breaks);
+  std::sort(s.breaks.begin(), s.breaks.end());
+  s.a.rows = rows;
+  const auto present = [&](Column c) { return has[static_cast<int>(c)]; };
+  if (!present(Column::kAccelX) || !present(Column::kAccelY) || !present(Column::kAccelZ)) {
+    s.a.note =
+        "no full accelerometer triad (accel_x, accel_y, accel_z): orientation changes "
+        "cannot be detected";
+    return;
+  }
+  s.a.has_accelerometer = true;
+  if (rows < 2 * options.min_block_rows) {
+    s.a.note = fmt::format("{} rows are too few to find static positions", rows);
+    s.a.moving_rows = rows;
+    return;
+  }
+  s.active = true;
+  s.ch = ChannelsOf(has, options);
+  // The median time step from at most kMaxNoiseDifferences steps evenly spread: rows 1, 1 +
+  // stride, ...
+  s.dt_stride = std::max<std::size_t>(1, rows / kMaxNoiseDifferences);
+  if (options.temperature) {
+    if (present(*options.temperature)) s.temp = options.temperature;
+  } else {
+    for (Column c : kTemperatureColumns)
+      if (present(c)) {
+        s.temp = c;
+        break;
+      }
+  }
+}
+
+PositionStream::~PositionStream() = default;
+PositionStream::PositionStream(PositionStream&&) noexcept = default;
+PositionStream& PositionStream::operator=(PositionStream&&) noexcept = default;
+
+std::vector<Column> PositionStream::Columns() const {
+  const State& s = *state_;
+  if (!s.active) return {};
+  std::vector<Column> c = {Column::kTime};
+  c.insert(c.end(), s.ch.x.begin(), s.ch.x.end());
+  if (s.temp) c.push_back(*s.temp);
+  return c;
+}
+
+void PositionStream::AddBlocks(const ChamberLog& piece, std::size_t first_row) {
+  State& s = *state_;
+  if (s.blocks_done) throw std::logic_error("PositionStream::AddBlocks after pass 1 ended");
+  if (!s.active) {  // nothing to look at; the rows are counted
+    if (first_row != s.added || first_row + piece.rows() > s.rows)
+      throw std::logic_error("PositionStream::AddBlocks: rows out of order");
+    s.added += piece.rows();
+    return;
+  }
+  const std::vector<const double*> x = s.Values(piece, first_row, s.added, "AddBlocks");
+  if (piece.time().size() != piece.rows())
+    throw std::logic_error("PositionStream::AddBlocks: the piece lacks time");
+  const double* t = piece.time().data();
+  const std::size_t n = piece.rows(), min_rows = s.o.min_block_rows;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t r = first_row + i;
+    if (r >= 1 && (r - 1) % s.dt_stride == 0) s.dt.push_back(t[i] - (i > 0 ? t[i - 1] : s.prev_t));
+    for (; s.next_break < s.breaks.size() && s.breaks[s.next_break] <= r; ++s.next_break)
+      if (s.breaks[s.next_break] == r) s.EndStretch();
+    if (!s.cur_open) {
+      s.cur.Start(r, t[i], x.size());
+      s.cur_open = true;
+    } else if (!(t[i] - s.cur.t_first < s.o.block_s || r - s.cur.b < min_rows)) {
+      s.blocks.push_back(s.cur.Close());
+      s.ext = s.cur;
+      s.ext_valid = true;
+      s.cur.Start(r, t[i], x.size());
+    }
+    s.cur.Add(t[i], x, i);
+    if (s.ext_valid) {
+      if (s.cur.Rows() < min_rows)
+        s.ext.Add(t[i], x, i);
+      else
+        s.ext_valid = false;
+    }
+  }
+  if (n > 0) s.prev_t = t[n - 1];
+  s.added += n;
+}
+
+bool PositionStream::NeedsStatistics() {
+  state_->EndBlocks();
+  return !state_->groups.empty();
+}
+
+void PositionStream::AddStatistics(const ChamberLog& piece, std::size_t first_row) {
+  State& s = *state_;
+  if (!s.blocks_done) throw std::logic_error("PositionStream::AddStatistics before pass 1 ended");
+  if (s.groups.empty()) return;
+  const std::vector<const double*> x = s.Values(piece, first_row, s.stat_added, "AddStatistics");
+  const double* t = piece.time().data();
+  const double* y = s.temp ? piece[*s.temp].data() : nullptr;
+  const std::size_t f = first_row, n = piece.rows();
+  while (s.gi < s.groups.size()) {
+    const Block& k = s.blocks[s.groups[s.gi].blocks[s.bj]];
+    if (k.b >= f + n) break;
+    const std::size_t lo = std::max(k.b, f), hi = std::min(k.e, f + n);
+    if (lo < hi) s.AddPositionRows(x, t, y, f, lo, hi, k.b);
+    if (hi < k.e) break;  // the block goes on in the next piece
+    s.ps.seen += k.e - k.b - 1;
+    if (++s.bj == s.groups[s.gi].blocks.size()) s.EndPosition();
+  }
+  if (n > 0)
+    for (std::size_t c = 0; c < x.size(); ++c) s.prev[c] = x[c][n - 1];
+  s.stat_added += n;
+}
+
+PositionAnalysis PositionStream::Finish() {
+  State& s = *state_;
+  s.EndBlocks();
+  if (s.gi < s.groups.size())
+    throw std::logic_error(fmt::format("PositionStream::Finish: {} of {} positions summed", s.gi,
+                                       s.groups.size()));
+  PositionAnalysis a = std::move(s.a);
+  if (!s.active) return a;
+  if (a.positions.empty()) a.note = "no static interval of the unit was found";
+  a.orientations = GroupOrientations({&a}, s.o.angle_threshold_deg);
+  for (const Orientation& orient : a.orientations) {
+    for (const auto& [li, pid] : orient.positions)
+      a.positions[static_cast<std::size_t>(pid)].orientation = orient.id;
+    if (a.dominant < 0 || orient.rows > a.orientations[static_cast<std::size_t>(a.dominant)].rows)
+      a.dominant = orient.id;
+  }
+  return a;
+}
+
+PositionAnalysis FindPositions(const ChamberLog& log, const PositionOptions& o) {
+  std::array<bool, kNumColumns> has{};
+  for (int i = 0; i < kNumColumns; ++i) has[i] = log.Has(static_cast<Column>(i));
+  PositionStream s(o, log.rows(), BreakRows(log), has);
+  s.AddBlocks(log, 0);
+  if (s.NeedsStatistics()) s.AddStatistics(log, 0);
+  return s.Finish();
+}
 
 bool PositionOptions::IsValid(std::string* why) const {
   if (!(std::isfinite(block_s) && block_s > 0))
@@ -362,57 +622,6 @@ std::vector<Orientation> GroupOrientations(const std::vector<const PositionAnaly
   return out;
 }
 
-PositionAnalysis FindPositions(const ChamberLog& log, const PositionOptions& o) {
-  std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("PositionOptions: " + why);
-  PositionAnalysis a;
-  a.rows = log.rows();
-  if (!log.Has(Column::kAccelX) || !log.Has(Column::kAccelY) || !log.Has(Column::kAccelZ)) {
-    a.note =
-        "no full accelerometer triad (accel_x, accel_y, accel_z): orientation changes "
-        "cannot be detected";
-    return a;
-  }
-  a.has_accelerometer = true;
-  if (log.rows() < 2 * o.min_block_rows) {
-    a.note = fmt::format("{} rows are too few to find static positions", log.rows());
-    a.moving_rows = a.rows;
-    return a;
-  }
-  {  // the median time step, from at most kMaxNoiseDifferences steps evenly spread
-    const std::size_t stride = std::max<std::size_t>(1, log.rows() / kMaxNoiseDifferences);
-    std::vector<double> dt;
-    for (std::size_t r = 1; r < log.rows(); r += stride)
-      dt.push_back(log.time()[r] - log.time()[r - 1]);
-    a.sample_period_s = Median(dt);
-  }
-  const Channels ch = ChannelsOf(log, o);
-  std::vector<Block> blocks = MakeBlocks(log, ch, o);
-  MarkStatic(&blocks, ch, o);
-  for (const Block& k : blocks)
-    if (!k.is_static) a.moving_rows += k.e - k.b;
-  const std::vector<Group> groups = GroupBlocks(blocks, a.sample_period_s, o, &a.unsettled_rows);
-  const std::optional<Column> temp = o.temperature ? o.temperature : log.DefaultTemperature();
-  for (const Group& g : groups) {
-    a.positions.push_back(MakePosition(log, ch, blocks, g, a.sample_period_s,
-                                       temp && log.Has(*temp) ? temp : std::nullopt));
-    Position& p = a.positions.back();
-    p.id = static_cast<int>(a.positions.size()) - 1;
-    if (p.id > 0)
-      p.angle_from_previous_deg =
-          AngleDeg(p.gravity_direction, a.positions[a.positions.size() - 2].gravity_direction);
-    a.static_rows += p.rows;
-  }
-  if (a.positions.empty()) a.note = "no static interval of the unit was found";
-  a.orientations = GroupOrientations({&a}, o.angle_threshold_deg);
-  for (const Orientation& orient : a.orientations) {
-    for (const auto& [li, pid] : orient.positions)
-      a.positions[static_cast<std::size_t>(pid)].orientation = orient.id;
-    if (a.dominant < 0 || orient.rows > a.orientations[static_cast<std::size_t>(a.dominant)].rows)
-      a.dominant = orient.id;
-  }
-  return a;
-}
 
 std::string PositionAnalysis::Summary() const {
   if (!has_accelerometer || positions.empty()) return note;

@@ -51,6 +51,7 @@
 #include <array>
 #include <cstddef>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -130,8 +131,43 @@ struct PositionAnalysis {
 };
 
 /// Throws std::invalid_argument for invalid options. A log without accelerometer columns gives
-/// has_accelerometer = false and a note, no positions.
+/// has_accelerometer = false and a note, no positions. It is a PositionStream over the whole log
+/// in one piece.
 PositionAnalysis FindPositions(const ChamberLog& log, const PositionOptions& options);
+
+/// FindPositions over a log's rows handed in pieces, in two passes (issue 14: a log read in
+/// streamed passes whose unit is turned): first every row to AddBlocks (the blocks and their
+/// moments; memory: the blocks, a few hundred bytes per block_s of log), then, when
+/// NeedsStatistics (some position was found), every row again to AddStatistics (each position's
+/// white noise and temperature; memory: one position's noise differences at a time). Finish gives
+/// what FindPositions gives for the same rows, bit for bit: the same sums in the same order,
+/// whatever the pieces.
+class PositionStream {
+ public:
+  /// `rows`: the log's rows; `breaks`: its BreakRows (chamber/derivative.h); `has`: its columns
+  /// (a piece holds them all). Throws std::invalid_argument for invalid options.
+  PositionStream(const PositionOptions& options, std::size_t rows, std::vector<std::size_t> breaks,
+                 const std::array<bool, kNumColumns>& has);
+  ~PositionStream();
+  PositionStream(PositionStream&&) noexcept;
+  PositionStream& operator=(PositionStream&&) noexcept;
+
+  /// The columns a piece must hold (time, the accelerometer and gyro axes, the temperature).
+  std::vector<Column> Columns() const;
+  /// Pass 1: rows [first_row, first_row + piece.rows()), pieces in order from row 0. Throws
+  /// std::logic_error for a piece out of order, past the rows, or without a needed column.
+  void AddBlocks(const ChamberLog& piece, std::size_t first_row);
+  /// After pass 1 (every row added): whether pass 2 is needed.
+  bool NeedsStatistics();
+  /// Pass 2: every row again, in order (std::logic_error as AddBlocks, or before pass 1 ended).
+  void AddStatistics(const ChamberLog& piece, std::size_t first_row);
+  /// The analysis, once the passes needed are complete (std::logic_error otherwise).
+  PositionAnalysis Finish();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 /// Groups the positions of several logs of one unit by gravity direction (within
 /// angle_threshold_deg of a group's running mean, in time order per log, logs in order), for a
