@@ -231,14 +231,13 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the triad,
-// the rate-table gyro scale, the lag-predicted temperature). Each log is then streamed when it is
-// a regular text file (a stream copied into one: LogInput) and --read is streamed or auto, the
-// others read whole (FitFiles); FitLogs may still
-// find that it needs every row (a turned unit): WholeLogNeeded.
+// Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the
+// rate-table gyro scale, the lag-predicted temperature). Each log is then streamed when it is a
+// regular text file (a stream copied into one: LogInput) and --read is streamed or auto, the
+// others read whole (FitFiles).
 bool CanStreamFit(const FitPipelineOptions& o) {
   return !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
-         o.orientation != OrientationPolicy::kTriad && o.gyro_rate.table_rates_dps.empty();
+         o.gyro_rate.table_rates_dps.empty();
 }
 
 // Reads the logs with `read` and fits them: each streamed when it can be (else, or when it turns
@@ -249,8 +248,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
   const auto say = [&](const std::string& s) { progress.Step("{}", s); };
   if (a.read_mode == LogRead::kStreamed && !CanStreamFit(o))
     progress.Step(
-        "not streamed: --temperature lag, --orientation triad and --rate-table-dps need every "
-        "row; reading whole");
+        "not streamed: --temperature lag and --rate-table-dps need every row; reading whole");
   // Streams are copied to a file only for what may stream (LogInput: whole reads them once).
   const LogRead mode = CanStreamFit(o) ? a.read_mode : LogRead::kWhole;
   std::vector<LogInput> inputs;
@@ -623,9 +621,9 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
                          "log\"; a pipe is first copied to a temporary file and then read as a "
-                         "file of its size); flight-controller logs, "
-                         "--temperature lag, --orientation triad, --rate-table-dps and a turned "
-                         "unit are read whole");
+                         "file of its size; a turned unit's positions from every row, in two "
+                         "more passes); flight-controller logs, --temperature lag and "
+                         "--rate-table-dps are read whole");
   LogArgument(sub->add_option("LOG", args->logs,
                               "Chamber log file(s), fitted together (- for standard input)"))
       ->required();

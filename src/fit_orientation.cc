@@ -70,7 +70,7 @@ OrientationChoice ChooseOrientation(const std::vector<const chamber::ChamberLog*
     r.detected = r.detected && p.has_accelerometer;
     static_rows += p.static_rows;
   }
-  for (const auto* l : logs) all_rows += l->rows();
+  for (const auto& p : pos) all_rows += p.rows;  // the log's rows (a streamed log's, not its blocks)
   // Over the logs that have an accelerometer triad (the others have no positions; under
   // kDominant they are left out, their orientation being unknown).
   const std::vector<chamber::Orientation> groups =

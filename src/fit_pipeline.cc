@@ -115,17 +115,35 @@ std::vector<chamber::Column> ResolveChannels(const std::vector<const chamber::Ch
 
 // Static positions of every log, with the source's column as their temperature where the log has
 // it: a change of orientation is refused (or cut to the dominant one) before the heavy work.
+// The static positions of every log (a streamed one's from its decimated rows). When the unit is
+// turned over the logs (or the triad is asked for), a streamed log's are then found again from
+// every row: the triad's and G's observations, and the positions' rows, are the whole log's.
 std::vector<chamber::PositionAnalysis> FindAllPositions(
     const std::vector<const chamber::ChamberLog*>& logs, const FitPipelineOptions& options,
-    TemperatureSource source, const Say& say) {
+    TemperatureSource source, const std::vector<StreamedRows*>& streamed, const Say& say) {
   chamber::PositionOptions po = options.positions;
   if (const auto col = TemperatureColumn(source)) po.temperature = *col;
   std::vector<chamber::PositionAnalysis> positions;
+  std::vector<chamber::PositionOptions> per_log;
   for (const auto* l : logs) {
     say(fmt::format("log {}: finding static positions", l->report.path));
     chamber::PositionOptions lo = po;
     if (lo.temperature && !l->Has(*lo.temperature)) lo.temperature.reset();
     positions.push_back(chamber::FindPositions(*l, lo));
+    per_log.push_back(lo);
+  }
+  if (std::none_of(streamed.begin(), streamed.end(), [](auto* s) { return s; })) return positions;
+  std::vector<const chamber::PositionAnalysis*> ptrs;
+  for (const auto& p : positions) ptrs.push_back(&p);
+  if (options.orientation != OrientationPolicy::kTriad &&
+      chamber::GroupOrientations(ptrs, po.angle_threshold_deg).size() < 2)
+    return positions;
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    if (!streamed[li]) continue;
+    say(fmt::format("log {}: the unit is turned{}: its static positions from every row (two "
+                    "more passes over the spill)",
+                    logs[li]->report.path, logs.size() > 1 ? " over the logs" : ""));
+    positions[li] = streamed[li]->Positions(per_log[li]);
   }
   return positions;
 }
@@ -319,15 +337,16 @@ FitLogReport ReduceStreamedLog(const chamber::ChamberLog& decimated, StreamedRow
                                std::size_t li, const std::vector<chamber::Column>& channels,
                                chamber::Column temperature, double window_s,
                                const chamber::Segmentation& seg, const LogSpans& spans,
-                               const FitPipelineOptions& options, const Say& say,
-                               PooledObservations* pooled, ModelFile* mf) {
+                               const GyroGRows& gyro_g, const FitPipelineOptions& options,
+                               const Say& say, PooledObservations* pooled, ModelFile* mf) {
   AddSegments(li, seg, spans, pooled);
   say(fmt::format("log {}: {} rows: motion rejection and reduction as the rows stream past",
                   decimated.report.path, rows.rows()));
   std::vector<models::FitData> part;
   const models::MotionSummary motion = rows.Reduce(
       temperature, window_s, options.segmentation.derivative_poly_order, channels, spans.spans,
-      options.motion, options.reduction, &pooled->next_segment, &pooled->next_block, &part);
+      options.motion, options.reduction, gyro_g, &pooled->next_segment, &pooled->next_block,
+      &part);
   return AddObservations(decimated, rows.rows(), seg, spans, motion, part, say, pooled, mf);
 }
 
@@ -341,21 +360,12 @@ void MapToRows(const StreamedRows& rows, chamber::Segmentation* seg) {
   }
 }
 
-// What a streamed log cannot be fitted with (WholeLogNeeded); before and after the positions.
+// What a streamed log cannot be fitted with (WholeLogNeeded).
 void RequireStreamable(const FitPipelineOptions& o, TemperatureSource source) {
   if (source == TemperatureSource::kLag)
     throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
-  if (o.orientation == OrientationPolicy::kTriad)
-    throw WholeLogNeeded("the accelerometer triad (--orientation triad)");
   if (!o.gyro_rate.table_rates_dps.empty())
     throw WholeLogNeeded("the gyro scale from rate-table steps (--rate-table-dps)");
-}
-
-void RequireStreamable(const std::vector<StreamedRows*>& streamed,
-                       const std::vector<chamber::PositionAnalysis>& positions) {
-  for (std::size_t li = 0; li < streamed.size(); ++li)
-    if (streamed[li] && positions[li].ChangesOrientation())
-      throw WholeLogNeeded("the unit changes orientation: " + positions[li].Summary());
 }
 
 // The structure lag: one for the unit, searched over all channels together (before the channels'
@@ -540,8 +550,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
 
   FitPipelineResult result;
   ModelFile& mf = result.model;
-  result.positions = FindAllPositions(logs, options, source, say);
-  if (any_streamed) RequireStreamable(streamed, result.positions);
+  result.positions = FindAllPositions(logs, options, source, streamed, say);
   const OrientationChoice orientation =
       ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
@@ -573,9 +582,12 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
     pre.reset();
     if (streamed[li]) {
       MapToRows(*streamed[li], &seg);
-      result.logs.push_back(
-          ReduceStreamedLog(log, *streamed[li], li, channels, signals[li].column(), window.window_s,
-                            seg, SpansOf(seg, std::nullopt), options, say, &pooled, &mf));
+      const GyroGRows without_g{mf.gyro_g ? &*mf.accel_triad : nullptr,
+                                mf.gyro_g ? &*mf.gyro_g : nullptr};
+      result.logs.push_back(ReduceStreamedLog(log, *streamed[li], li, channels,
+                                              signals[li].column(), window.window_s, seg,
+                                              SpansOf(seg, orientation.ranges[li]), without_g,
+                                              options, say, &pooled, &mf));
       streamed[li]->Release();
       continue;
     }

@@ -110,11 +110,23 @@ struct FitPipelineResult {
   std::vector<std::string> window_notes;  ///< per log, with auto_model_window: the window chosen
 };
 
+/// The gyro g-sensitivity correction of a streamed log's gyro rows (FitLogs with G fitted: the
+/// gyro channels' offsets are fitted on ω − C(n(row)), gyro_g_pipeline.h SubtractGyroG at the
+/// model's smoothed temperature, before motion rejection and reduction, as LogWithoutGyroG
+/// does for a whole log). Both null: none.
+struct GyroGRows {
+  const TriadRecord* triad = nullptr;
+  const GyroGRecord* g = nullptr;
+  bool Active() const { return triad && g; }
+};
+
 /// A log read in streamed passes rather than whole (issue 14, fit_stream.h). FitLogs is given its
 /// decimated form (one row per block of consecutive rows: the block means), on which it finds the
 /// static positions and the segments (their rows mapped back through FirstRow), and asks this for
-/// what needs every row: the window statistics of the model's dT/dt and the motion rejection and
-/// reduction (their results those of the whole-log path for the same segments, bit for bit).
+/// what needs every row: the static positions of a turned unit (the triad's and the gyro
+/// g-sensitivity's observations), the window statistics of the model's dT/dt and the motion
+/// rejection and reduction (their results those of the whole-log path for the same segments, bit
+/// for bit).
 class StreamedRows {
  public:
   virtual ~StreamedRows() = default;
@@ -124,23 +136,28 @@ class StreamedRows {
   /// chamber::ChooseDerivativeWindow on the rows of `temperature`.
   virtual chamber::WindowChoice ChooseWindow(chamber::Column temperature,
                                              double ramp_rate_c_per_s) = 0;
+  /// chamber::FindPositions on every row (chamber::PositionStream: the whole log's analysis, bit
+  /// for bit), in rows of the log, not of its decimated form.
+  virtual chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) = 0;
   /// models::RejectMotion over every gyro/accelerometer column present and models::ReduceRows of
   /// `channels` over `spans`, the model's T and dT/dt smoothed from `temperature` with
-  /// (window_s, poly_order) and the log's breaks; out[c] per channel.
+  /// (window_s, poly_order) and the log's breaks, the gyro rows corrected by `gyro_g` first when
+  /// it is active; out[c] per channel.
   virtual models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
                                        const std::vector<chamber::Column>& channels,
                                        const std::vector<models::RowSpan>& spans,
                                        const models::MotionOptions& motion,
-                                       const models::ReductionOptions& reduction, int* next_segment,
-                                       int* next_block, std::vector<models::FitData>* out) = 0;
+                                       const models::ReductionOptions& reduction,
+                                       const GyroGRows& gyro_g, int* next_segment, int* next_block,
+                                       std::vector<models::FitData>* out) = 0;
   /// After the log's last Reduce (FitLogs calls it once the log is reduced): its rows are not
   /// needed again, so what holds them may go (a spill's page cache freed while the channels are
   /// fitted, not when the command ends). Reduce may not be called after it.
   virtual void Release() {}
 };
 
-/// Thrown by FitLogs for a streamed log that needs the whole-log path (a turned unit, the triad,
-/// the gyro scale from rate-table steps, the lag-predicted temperature): the caller reads it whole.
+/// Thrown by FitLogs for a streamed log that needs the whole-log path (the gyro scale from
+/// rate-table steps, the lag-predicted temperature): the caller reads it whole.
 class WholeLogNeeded : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

@@ -3,6 +3,7 @@
 #include <fmt/core.h>
 
 #include <algorithm>
+#include <array>
 #include <cstdint>
 #include <span>
 #include <stdexcept>
@@ -11,7 +12,9 @@
 #include "chamber/gap_candidates.h"
 #include "chamber/input_error.h"
 #include "chamber/log_spill.h"
+#include "chamber/positions.h"
 #include "fit_prior.h"
+#include "gyro_g_pipeline.h"
 #include "thermal_models/motion_reduction_stream.h"
 #include "thermal_models/robust_stats.h"
 
@@ -215,22 +218,44 @@ class MotionPass : public chamber::RowConsumer {
   std::vector<chamber::Column> columns_;
 };
 
-// The reduction pass: the rows held until their smoothed temperature (SmoothingAhead, its
-// `ahead()` stage for ReplayLog) is out, then handed on.
+// The index in `motion` of each of `columns` (each among them).
+std::vector<std::size_t> IndexIn(const std::vector<chamber::Column>& motion,
+                                 const std::vector<chamber::Column>& columns) {
+  std::vector<std::size_t> at;
+  for (chamber::Column c : columns)
+    at.push_back(static_cast<std::size_t>(std::find(motion.begin(), motion.end(), c) -
+                                          motion.begin()));
+  return at;
+}
+
+// The reduction pass, or with G any pass (`reduce` false: a motion pass): the rows held until
+// their smoothed temperature (SmoothingAhead, its `ahead()` stage for ReplayLog) is out, then,
+// with G, the gyro rows corrected at that temperature (SubtractGyroG), and handed on.
 class ReductionPass : public chamber::RowConsumer {
  public:
   ReductionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
                 const std::vector<chamber::Column>& channels, chamber::Column temperature,
-                const chamber::DerivativeOptions& d, const LogSurvey& survey)
+                const chamber::DerivativeOptions& d, const LogSurvey& survey,
+                const GyroGRows& gyro_g, bool reduce)
       : stream_(stream),
         motion_(motion),
         channels_(channels),
         survey_(survey),
+        gyro_g_(gyro_g),
+        reduce_(reduce),
         smoothing_({temperature}, survey.rows(), d),
         pending_(motion.size()) {
     columns_.push_back(chamber::Column::kTime);
     columns_.insert(columns_.end(), motion.begin(), motion.end());
     columns_.push_back(temperature);
+    if (gyro_g_.Active()) {
+      using chamber::Column;
+      accel_at_ = IndexIn(motion, {Column::kAccelX, Column::kAccelY, Column::kAccelZ});
+      gyro_at_ = IndexIn(motion, {Column::kGyroX, Column::kGyroY, Column::kGyroZ});
+      for (std::size_t i = 0; i < 3; ++i)
+        if (accel_at_[i] == motion.size())  // FitLogs fits G only with the accelerometer triad
+          throw std::logic_error("ReductionPass: G without an accelerometer axis");
+    }
   }
   /// The columns it reads (ReplayLog's `only`).
   const std::vector<chamber::Column>& columns() const { return columns_; }
@@ -259,16 +284,25 @@ class ReductionPass : public chamber::RowConsumer {
   void Process() {
     const std::size_t ready = std::min(time_.size() - head_, smoothed_.Ready());
     if (ready == 0) return;
+    if (gyro_g_.Active()) {
+      std::array<std::span<const double>, 3> accel;
+      std::array<std::span<double>, 3> gyro;
+      for (std::size_t i = 0; i < 3; ++i) {
+        accel[i] = std::span<const double>(pending_[accel_at_[i]]).subspan(head_, ready);
+        if (gyro_at_[i] < motion_.size())
+          gyro[i] = std::span<double>(pending_[gyro_at_[i]]).subspan(head_, ready);
+      }
+      SubtractGyroG(*gyro_g_.triad, *gyro_g_.g, accel, smoothed_.Value(0, ready), gyro);
+    }
     models::FitRowsChunk c;
     c.first_row = done_;
     c.time_s = std::span<const double>(time_).subspan(head_, ready);
     for (const auto& p : pending_)
       c.motion.emplace_back(std::span<const double>(p).subspan(head_, ready));
-    c.temp_c = smoothed_.Value(0, ready);
-    c.dtdt_c_per_s = smoothed_.Derivative(0, ready);
-    for (chamber::Column ch : channels_) {
-      const auto at = std::find(motion_.begin(), motion_.end(), ch) - motion_.begin();
-      c.channels.push_back(c.motion[static_cast<std::size_t>(at)]);
+    if (reduce_) {
+      c.temp_c = smoothed_.Value(0, ready);
+      c.dtdt_c_per_s = smoothed_.Derivative(0, ready);
+      for (const std::size_t at : IndexIn(motion_, channels_)) c.channels.push_back(c.motion[at]);
     }
     stream_.Add(c);
     done_ += ready;
@@ -287,6 +321,9 @@ class ReductionPass : public chamber::RowConsumer {
   const std::vector<chamber::Column>& motion_;
   const std::vector<chamber::Column>& channels_;
   const LogSurvey& survey_;
+  GyroGRows gyro_g_;
+  bool reduce_ = true;
+  std::vector<std::size_t> accel_at_, gyro_at_;  // with G: indices in motion_ (gyro: size if absent)
   SmoothingAhead smoothing_;
   std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
@@ -331,11 +368,41 @@ chamber::WindowChoice FitFileRows::ChooseWindow(chamber::Column temperature,
   return s->Choose(ramp_rate_c_per_s);
 }
 
+// PositionStream's passes over the spill.
+class PositionPass : public chamber::RowConsumer {
+ public:
+  PositionPass(chamber::PositionStream& s, bool statistics) : s_(s), statistics_(statistics) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (statistics_)
+      s_.AddStatistics(chunk, first_row);
+    else
+      s_.AddBlocks(chunk, first_row);
+  }
+
+ private:
+  chamber::PositionStream& s_;
+  bool statistics_;
+};
+
+chamber::PositionAnalysis FitFileRows::Positions(const chamber::PositionOptions& options) {
+  chamber::PositionStream s(options, rows(), survey_.breaks, survey_.has);
+  const std::vector<chamber::Column> columns = s.Columns();
+  if (columns.empty()) return s.Finish();  // nothing to look at (no accelerometer triad)
+  PositionPass blocks(s, false);
+  ReplayLog(survey_, blocks, &columns);
+  if (s.NeedsStatistics()) {
+    PositionPass statistics(s, true);
+    ReplayLog(survey_, statistics, &columns);
+  }
+  return s.Finish();
+}
+
 models::MotionSummary FitFileRows::Reduce(
     chamber::Column temperature, double window_s, int poly_order,
     const std::vector<chamber::Column>& channels, const std::vector<models::RowSpan>& spans,
     const models::MotionOptions& motion, const models::ReductionOptions& reduction,
-    int* next_segment, int* next_block, std::vector<models::FitData>* out) {
+    const GyroGRows& gyro_g, int* next_segment, int* next_block,
+    std::vector<models::FitData>* out) {
   const std::vector<chamber::Column> motion_cols = MotionColumns(survey_);
   for (chamber::Column c : channels)
     if (std::find(motion_cols.begin(), motion_cols.end(), c) == motion_cols.end())
@@ -350,8 +417,9 @@ models::MotionSummary FitFileRows::Reduce(
   d.poly_order = poly_order;
   d.break_rows = survey_.breaks;
   while (stream.pass() < stream.passes()) {
-    if (stream.ReductionPass()) {
-      ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_);
+    if (stream.ReductionPass() || gyro_g.Active()) {
+      ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_, gyro_g,
+                         stream.ReductionPass());
       ReplayLog(survey_, pass, &pass.columns(), pass.ahead());
       pass.Finish();
     } else {

@@ -31,10 +31,18 @@
 /// spill directory, chamber/log_spill.h, unnamed files freed at the end): 8 bytes per row and
 /// column, and 4 per checked row and motion channel.
 ///
-/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): a turned unit
-/// (positions in several orientations: the triad, --orientation dominant), --orientation triad,
-/// --rate-table-dps, the lag-predicted temperature (cmd_fit.cc decides; several logs each on its
-/// own: FitFiles; a pipe is copied into a regular file first: log_passes.h LogInput).
+/// A turned unit (positions in several orientations over the logs, or --orientation triad): the
+/// positions of the decimated rows only tell that it turned; its positions are then found again
+/// from every row (FitFileRows::Positions, two more replays: chamber::PositionStream, the whole
+/// log's positions bit for bit), the triad and the gyro g-sensitivity fitted on them, the
+/// channels reduced over the positions' rows (the triad, --orientation dominant), and with G the
+/// gyro rows corrected by C(n(row)) in every motion and reduction pass (gyro_g_pipeline.h
+/// SubtractGyroG at the smoothed model temperature, so the rows are held until it is out, as in
+/// the reduction pass): the observations of the whole-log path, bit for bit.
+///
+/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): --rate-table-dps
+/// and the lag-predicted temperature (cmd_fit.cc decides; several logs each on its own: FitFiles;
+/// a pipe is copied into a regular file first: log_passes.h LogInput).
 
 #include <array>
 #include <cstddef>
@@ -91,12 +99,15 @@ class FitFileRows : public StreamedRows {
   std::size_t FirstRow(std::size_t decimated_row) const override;
   chamber::WindowChoice ChooseWindow(chamber::Column temperature,
                                      double ramp_rate_c_per_s) override;
+  /// Two replays of the spill (chamber::PositionStream).
+  chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) override;
   models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
                                const std::vector<chamber::Column>& channels,
                                const std::vector<models::RowSpan>& spans,
                                const models::MotionOptions& motion,
-                               const models::ReductionOptions& reduction, int* next_segment,
-                               int* next_block, std::vector<models::FitData>* out) override;
+                               const models::ReductionOptions& reduction, const GyroGRows& gyro_g,
+                               int* next_segment, int* next_block,
+                               std::vector<models::FitData>* out) override;
   /// The spill goes (chamber::SpillFile closes a large one on another thread): survey() then has
   /// no rows to replay (WholeLogFromSpill, Reduce: std::logic_error).
   void Release() override { survey_.spill.reset(); }

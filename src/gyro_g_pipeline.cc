@@ -134,14 +134,33 @@ GyroGFitOutcome FitGyroG(const std::vector<const chamber::ChamberLog*>& logs,
   }
 }
 
-GyroGRowCorrection GyroGCorrectionPerRow(const TriadRecord& triad, const GyroGRecord& g,
-                                         const chamber::ChamberLog& log,
-                                         std::span<const double> temp_c) {
+namespace {
+
+// C(n) of one row: false (no up direction) when its calibrated accelerometer is not finite or
+// below 0.1 g.
+bool RowCorrection(const TriadRecord& triad, const GyroGRecord& g, double temp_c,
+                   const Eigen::Vector3d& a, Eigen::Vector3d* c) {
+  const Eigen::Vector3d f = triad.model.Correct(temp_c, a);
+  if (!f.allFinite() || !(f.norm() > 0.1 * triad.gravity_m_s2)) return false;
+  *c = g.Correction(f.normalized());
+  return true;
+}
+
+void RequireAccelerometer(const chamber::ChamberLog& log) {
   using chamber::Column;
   if (!log.Has(Column::kAccelX) || !log.Has(Column::kAccelY) || !log.Has(Column::kAccelZ))
     throw chamber::InputError(log.report.path,
                               "the gyro g-sensitivity needs accel_x, accel_y and accel_z (the up "
                               "direction of every row)");
+}
+
+}  // namespace
+
+GyroGRowCorrection GyroGCorrectionPerRow(const TriadRecord& triad, const GyroGRecord& g,
+                                         const chamber::ChamberLog& log,
+                                         std::span<const double> temp_c) {
+  using chamber::Column;
+  RequireAccelerometer(log);
   const std::size_t n = log.rows();
   if (temp_c.size() != n)
     throw std::invalid_argument("GyroGCorrectionPerRow: temperature of another length");
@@ -149,31 +168,49 @@ GyroGRowCorrection GyroGCorrectionPerRow(const TriadRecord& triad, const GyroGRe
   for (auto& v : out.rad_s) v.assign(n, 0.0);
   const std::span<const double> ax = log[Column::kAccelX], ay = log[Column::kAccelY],
                                 az = log[Column::kAccelZ];
-  const double min_norm = 0.1 * triad.gravity_m_s2;
   for (std::size_t r = 0; r < n; ++r) {
-    const Eigen::Vector3d f = triad.model.Correct(temp_c[r], Eigen::Vector3d(ax[r], ay[r], az[r]));
-    if (!f.allFinite() || !(f.norm() > min_norm)) {
+    Eigen::Vector3d c;
+    if (!RowCorrection(triad, g, temp_c[r], Eigen::Vector3d(ax[r], ay[r], az[r]), &c)) {
       ++out.rows_without_up;
       continue;
     }
-    const Eigen::Vector3d c = g.Correction(f.normalized());
     for (int i = 0; i < 3; ++i) out.rad_s[static_cast<std::size_t>(i)][r] = c[i];
   }
   return out;
 }
 
+std::size_t SubtractGyroG(const TriadRecord& triad, const GyroGRecord& g,
+                          const std::array<std::span<const double>, 3>& accel,
+                          std::span<const double> temp_c,
+                          const std::array<std::span<double>, 3>& gyro) {
+  const std::size_t n = temp_c.size();
+  for (std::size_t i = 0; i < 3; ++i)
+    if (accel[i].size() != n || (!gyro[i].empty() && gyro[i].size() != n))
+      throw std::invalid_argument("SubtractGyroG: rows of different lengths");
+  std::size_t without_up = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    Eigen::Vector3d c;
+    if (!RowCorrection(triad, g, temp_c[r], Eigen::Vector3d(accel[0][r], accel[1][r], accel[2][r]),
+                       &c)) {
+      ++without_up;
+      continue;
+    }
+    for (std::size_t i = 0; i < 3; ++i)
+      if (!gyro[i].empty()) gyro[i][r] -= c[static_cast<int>(i)];
+  }
+  return without_up;
+}
+
 chamber::ChamberLog LogWithoutGyroG(const TriadRecord& triad, const GyroGRecord& g,
                                     const chamber::ChamberLog& log,
                                     std::span<const double> temp_c) {
-  const GyroGRowCorrection c = GyroGCorrectionPerRow(triad, g, log, temp_c);
+  using chamber::Column;
+  RequireAccelerometer(log);
+  if (temp_c.size() != log.rows())
+    throw std::invalid_argument("LogWithoutGyroG: temperature of another length");
   chamber::ChamberLog out = log;
-  const std::array<chamber::Column, 3> gyros = {chamber::Column::kGyroX, chamber::Column::kGyroY,
-                                                chamber::Column::kGyroZ};
-  for (std::size_t i = 0; i < 3; ++i) {
-    if (!out.Has(gyros[i])) continue;
-    std::vector<double>& v = out[gyros[i]];
-    for (std::size_t r = 0; r < v.size(); ++r) v[r] -= c.rad_s[i][r];
-  }
+  SubtractGyroG(triad, g, {out[Column::kAccelX], out[Column::kAccelY], out[Column::kAccelZ]},
+                temp_c, {out[Column::kGyroX], out[Column::kGyroY], out[Column::kGyroZ]});
   return out;
 }
 

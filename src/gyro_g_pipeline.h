@@ -91,8 +91,17 @@ GyroGRowCorrection GyroGCorrectionPerRow(const TriadRecord& triad, const GyroGRe
                                          const chamber::ChamberLog& log,
                                          std::span<const double> temp_c);
 
+/// C(n(row)) subtracted in place from the gyro rows `gyro` (x, y, z), n from the accelerometer rows
+/// `accel` at the triad's model temperature `temp_c`, all of one length (std::invalid_argument
+/// otherwise; an empty gyro span: an axis the log lacks, left out): the doubles of LogWithoutGyroG for those rows, a piece of a streamed log at a time
+/// (fit_stream.h). Returns the rows without an up direction (left uncorrected).
+std::size_t SubtractGyroG(const TriadRecord& triad, const GyroGRecord& g,
+                          const std::array<std::span<const double>, 3>& accel,
+                          std::span<const double> temp_c,
+                          const std::array<std::span<double>, 3>& gyro);
+
 /// The log with C(n(row)) subtracted from its three gyro columns (what `fit` fits the gyro
-/// channels' offset models on). Throws as GyroGCorrectionPerRow.
+/// channels' offset models on; SubtractGyroG over every row). Throws as GyroGCorrectionPerRow.
 chamber::ChamberLog LogWithoutGyroG(const TriadRecord& triad, const GyroGRecord& g,
                                     const chamber::ChamberLog& log, std::span<const double> temp_c);
 

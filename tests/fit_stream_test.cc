@@ -8,7 +8,9 @@
 //   stays within 0.5 of its standard error of the whole-log one, the steady-state curve within 0.5
 //   of its sigma (measured: up to 0.33 here, 0.09 on the 24 h 100 Hz log; docs/performance.md);
 // - the CLI streams a regular file and reads a pipe whole, with the same model on the sample;
-// - a failing read leaves no model.json; a turned unit is fitted whole (WholeLogNeeded);
+// - a turned unit (triad, gyro g-sensitivity, --orientation dominant) is streamed with the whole
+//   log's positions; the rate-table gyro scale needs the whole log (WholeLogNeeded);
+// - a failing read leaves no model.json;
 // - the memory of a streamed fit does not grow with the rows (Release: a 4x longer log adds less
 //   than an eighth of its extra columns to the peak RSS).
 #include <gtest/gtest.h>
@@ -24,6 +26,8 @@
 #include <vector>
 
 #include "chamber/input_error.h"
+#include "chamber/log_spill.h"
+#include "chamber/positions.h"
 #include "chamber/reader.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
@@ -210,58 +214,117 @@ std::string WriteTurnedSample(const TempDir& dir) {
   return p;
 }
 
-TEST(FitStream, ATurnedUnitNeedsTheWholeLog) {
+// A turned unit is streamed too: the decimated rows' positions tell that it turned, its positions
+// are then found again from every row (FitFileRows::Positions: the whole log's, bit for bit), the
+// triad and the gyro g-sensitivity fitted on them, the gyro channels reduced over the positions'
+// rows with C(n(row)) subtracted in every pass. At 1 Hz (the decimated form is the log, so the
+// segments are the whole read's) the model is the whole read's, every field; at 10 Hz the
+// positions, the triad and G are (none depends on the segments) and the gyro channels agree
+// within their errors (the segment boundaries move by up to a block).
+TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   const TempDir dir("fit-stream-turned");
-  const std::string p = WriteTurnedSample(dir);
-  EXPECT_THROW(FitFileStreamed(p, {}, FitPipelineOptions{}, "fit"), WholeLogNeeded);
-  // FitFiles then hands on the whole logs, from the spill of the one parse.
+  const auto simulate = [&](double hz) {
+    const std::string path = dir / fmt::format("multi-position-{}hz.csv", hz);
+    const testing::RunResult r = testing::RunThermocal(
+        fmt::format("-q simulate --profile {3} --sensor "
+                    "{0}/data/sensors/consumer-mems-triad.json --rate-hz {1} --seed 2 --out {2}",
+                    kSource, hz, path,
+                    hz == 1 ? std::string(dir / "profile.json")
+                            : kSource + "/data/profiles/multi-position.json"),
+        dir);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    return path;
+  };
+  FitPipelineOptions o;
+  o.auto_model_window = true;
+  // The profile three times over (66 k rows at 1 Hz: five replay pieces, so the smoothed rows,
+  // the G correction and the pieces are cut in different places).
+  nlohmann::json profile =
+      nlohmann::json::parse(Slurp(kSource + "/data/profiles/multi-position.json"));
+  const nlohmann::json steps = profile.at("steps");
+  for (int k = 0; k < 2; ++k)
+    for (const nlohmann::json& step : steps) profile["steps"].push_back(step);
+  {
+    std::FILE* f = std::fopen((dir / "profile.json").c_str(), "w");
+    ASSERT_NE(f, nullptr);
+    std::fputs(profile.dump().c_str(), f);
+    std::fclose(f);
+  }
+  const std::string mp1 = simulate(1);
+  ASSERT_GT(chamber::ReadLog(mp1, {}).rows(), 4 * chamber::kReplayPieceRows);
+  const FitPipelineResult w1 = FitWhole(mp1, o);
+  ASSERT_TRUE(w1.model.accel_triad.has_value());
+  ASSERT_TRUE(w1.model.gyro_g.has_value());
+  const nlohmann::json whole1 = ModelJson(w1.model, dir, "whole1.json");
+  chamber::ReadOptions small;  // chunks of a few hundred rows on two threads
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+    EXPECT_EQ(ModelJson(FitFileStreamed(mp1, read, o, "fit").model, dir, "s1.json"), whole1);
+
+  // At 10 Hz with the structure lag fixed: its search is a marginal call on this short profile
+  // (seed 2: kept with a paired log ratio of -0.235 +- 0.094 on the whole read, left out with
+  // -0.091 +- 0.049 streamed, the segment boundaries moved by under a second), and a different
+  // lag moves every dT/dt coefficient.
+  FitPipelineOptions o10 = o;
+  o10.structure_tau_s = 20.0;
+  const std::string mp10 = simulate(10);
+  const FitPipelineResult w10 = FitWhole(mp10, o10), s10 = FitFileStreamed(mp10, {}, o10, "fit");
+  ASSERT_EQ(s10.positions.size(), 1u);
+  ASSERT_GT(w10.positions[0].positions.size(), 20u);
+  EXPECT_EQ(chamber::PositionsToJson(s10.positions[0], o.positions).dump(),
+            chamber::PositionsToJson(w10.positions[0], o.positions).dump());
+  const nlohmann::json mw = ModelJson(w10.model, dir, "w10.json"),
+                       ms = ModelJson(s10.model, dir, "s10.json");
+  ASSERT_TRUE(mw.at("triad").contains("gyro_g_sensitivity"));
+  EXPECT_EQ(ms.at("triad"), mw.at("triad"));
+  EXPECT_EQ(ms.at("orientation"), mw.at("orientation"));
+  ExpectCloseModels(s10, w10, false);
+  ASSERT_EQ(s10.logs.size(), 1u);
+  EXPECT_EQ(s10.logs[0].segments, w10.logs[0].segments);
+
+  // --orientation dominant (the 1 Hz sample turned half way): the channels over the dominant
+  // orientation's rows, bit for bit.
+  const std::string turned = WriteTurnedSample(dir);
+  FitPipelineOptions dom = o;
+  dom.orientation = OrientationPolicy::kDominant;
+  EXPECT_EQ(ModelJson(FitFileStreamed(turned, {}, dom, "fit").model, dir, "d.json"),
+            ModelJson(FitWhole(turned, dom).model, dir, "dw.json"));
+  // Under auto the turned sample's triad is refused (its two orientations do not span): the same
+  // error as the whole read's.
+  EXPECT_THROW(FitFileStreamed(turned, {}, o, "fit"), chamber::InputError);
+
+  // The CLI streams it (no whole read) and writes the whole read's model.
+  const testing::RunResult r =
+      testing::RunThermocal("fit --read streamed " + mp1 + " --out " + (dir / "cli.json"), dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("the unit is turned: its static positions from every row"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(r.err.find("whole"), std::string::npos) << r.err;
+  nlohmann::json cli = nlohmann::json::parse(Slurp(dir / "cli.json"));
+  cli.erase("provenance");
+  nlohmann::json w1j = whole1;
+  w1j.erase("provenance");
+  EXPECT_EQ(cli, w1j);
+}
+
+// What still needs every row: the gyro scale from rate-table steps. FitFiles then hands on the
+// whole logs, from the spill of the one parse (the same doubles as a whole read).
+TEST(FitStream, TheRateTableScaleNeedsTheWholeLog) {
+  const TempDir dir("fit-stream-rate");
+  FitPipelineOptions o;
+  o.gyro_rate.table_rates_dps = {50, 100};
+  EXPECT_THROW(FitFileStreamed(kSample, {}, o, "fit"), WholeLogNeeded);
   std::vector<chamber::ChamberLog> whole;
-  EXPECT_THROW(FitFiles({{p, {}, true}}, FitPipelineOptions{}, "fit", {}, nullptr, &whole),
-               WholeLogNeeded);
+  EXPECT_THROW(FitFiles({{kSample, {}, true}}, o, "fit", {}, nullptr, &whole), WholeLogNeeded);
   ASSERT_EQ(whole.size(), 1u);
-  const chamber::ChamberLog read = chamber::ReadLog(p, {});
+  const chamber::ChamberLog read = chamber::ReadLog(kSample, {});
   EXPECT_EQ(whole[0].columns, read.columns);  // the same doubles, every column
   EXPECT_EQ(whole[0].metadata, read.metadata);
   EXPECT_EQ(whole[0].report.rows_read, read.report.rows_read);
   EXPECT_EQ(whole[0].report.sha256, read.report.sha256);
   EXPECT_EQ(whole[0].report.path, read.report.path);
-  // The CLI then fits it whole without a second parse: the outcome of --read whole.
-  const testing::RunResult r =
-      testing::RunThermocal("fit --read streamed " + p + " --out " + (dir / "model.json"), dir);
-  EXPECT_NE(r.err.find("not streamed: the unit changes orientation"), std::string::npos) << r.err;
-  EXPECT_NE(r.err.find("reading " + p + " whole from the spill of its parse"), std::string::npos)
-      << r.err;
-  const testing::RunResult w =
-      testing::RunThermocal("fit --read whole " + p + " --out " + (dir / "whole.json"), dir);
-  EXPECT_EQ(r.exit_code, w.exit_code) << r.err << "\n" << w.err;
-  // A multi-position run (its triad and gyro g-sensitivity fitted): under auto, streamed, found
-  // turned, fitted whole from the spill; the model of --read whole, every field.
-  const std::string mp = dir / "multi-position.csv";
-  ASSERT_EQ(testing::RunThermocal("-q simulate --profile " + kSource +
-                                      "/data/profiles/multi-position.json --sensor " + kSource +
-                                      "/data/sensors/consumer-mems-triad.json --rate-hz 5 --seed 2 "
-                                      "--out " + mp,
-                                  dir)
-                .exit_code,
-            0);
-  const testing::RunResult a =
-      testing::RunThermocal("fit " + mp + " --out " + (dir / "mp-auto.json"), dir);
-  ASSERT_EQ(a.exit_code, 0) << a.err;
-  EXPECT_NE(a.err.find("reading " + mp + " whole from the spill of its parse"), std::string::npos)
-      << a.err;
-  const testing::RunResult b =
-      testing::RunThermocal("fit --read whole " + mp + " --out " + (dir / "mp-whole.json"), dir);
-  ASSERT_EQ(b.exit_code, 0) << b.err;
-  auto model = [&](const std::string& name) {
-    nlohmann::json j = nlohmann::json::parse(Slurp(dir / name));
-    j.erase("provenance");
-    return j;
-  };
-  const nlohmann::json ma = model("mp-auto.json");
-  ASSERT_TRUE(ma.at("triad").is_object()) << ma.at("triad").dump();
-  EXPECT_TRUE(ma.at("triad").contains("accelerometer"));
-  EXPECT_TRUE(ma.at("triad").contains("gyro_g_sensitivity"));
-  EXPECT_EQ(ma, model("mp-whole.json"));
 }
 
 // A pipe is copied to a temporary file (LogInput) unless --read whole: streamed under streamed and
@@ -333,35 +396,52 @@ TEST(FitStreamCli, SeveralLogsAreEachStreamed) {
     return nlohmann::json::parse(Slurp(dir / name)).at("channels");
   };
   EXPECT_EQ(channels("s.json"), channels("w.json"));  // 1 Hz: every block is one row
+  // With a turned unit among them: both streamed, their positions found again from every row, the
+  // model of the whole reads (1 Hz).
   const std::string turned = WriteTurnedSample(dir);
-  const testing::RunResult t = testing::RunThermocal(
-      "fit --read streamed " + kSample + " " + turned + " --out " + (dir / "t.json"), dir);
-  EXPECT_NE(t.err.find("not streamed: the unit changes orientation"), std::string::npos) << t.err;
-  EXPECT_NE(t.err.find("reading the logs whole"), std::string::npos) << t.err;
+  const testing::RunResult t =
+      testing::RunThermocal("fit --read streamed --orientation dominant " + kSample + " " +
+                                turned + " --out " + (dir / "t.json"),
+                            dir);
+  ASSERT_EQ(t.exit_code, 0) << t.err;
+  EXPECT_NE(t.err.find("log " + turned + ": the unit is turned over the logs"), std::string::npos)
+      << t.err;
+  EXPECT_EQ(t.err.find("whole"), std::string::npos) << t.err;
+  const testing::RunResult tw =
+      testing::RunThermocal("fit --read whole --orientation dominant " + kSample + " " + turned +
+                                " --out " + (dir / "tw.json"),
+                            dir);
+  ASSERT_EQ(tw.exit_code, 0) << tw.err;
+  EXPECT_EQ(channels("t.json"), channels("tw.json"));
 }
 
-// A streamed pipe that needs the whole log (a turned unit) is read whole from its copy (the pipe
-// cannot be read again): the file's outcome. A bad line far into a pipe is exit 2 naming the
-// stream, its line and column, and no model.
-TEST(FitStreamCli, APipeFallsBackToItsCopyAndItsErrorsNameIt) {
+// A streamed pipe of a turned unit is fitted from its copy in passes like a file (its positions
+// found again from every row of the copy): the file's outcome, under auto (the triad refused: the
+// same exit 2) and --orientation dominant (the same channels). A bad line far into a pipe is
+// exit 2 naming the stream, its line and column, and no model.
+TEST(FitStreamCli, APipeIsFittedFromItsCopyAndItsErrorsNameIt) {
   const TempDir dir("fit-stream-pipe-fallback");
   const std::string turned = WriteTurnedSample(dir);
-  const testing::RunResult file =
-      testing::RunThermocal("fit --read streamed " + turned + " --out " + (dir / "file.json"), dir);
-  testing::RunResult pipe;
-  pipe.exit_code = testing::ShellExitCode("cat " + turned + " | " + THERMOCAL_BINARY +
-                                          " fit --read streamed /dev/stdin --out " +
-                                          (dir / "pipe.json") + " 2> " + (dir / "pipe.err"));
-  pipe.err = Slurp(dir / "pipe.err");
-  EXPECT_NE(pipe.err.find("not streamed: the unit changes orientation"), std::string::npos)
-      << pipe.err;
-  EXPECT_NE(pipe.err.find("reading /dev/stdin"), std::string::npos) << pipe.err;
-  EXPECT_EQ(pipe.exit_code, file.exit_code) << pipe.err << "\n" << file.err;
-  if (file.exit_code == 0) {
-    auto channels = [&](const std::string& name) {
-      return nlohmann::json::parse(Slurp(dir / name)).at("channels");
-    };
-    EXPECT_EQ(channels("pipe.json"), channels("file.json"));
+  for (const std::string orientation : {"", " --orientation dominant"}) {
+    SCOPED_TRACE(orientation);
+    const testing::RunResult file = testing::RunThermocal(
+        "fit --read streamed" + orientation + " " + turned + " --out " + (dir / "file.json"), dir);
+    testing::RunResult pipe;
+    pipe.exit_code = testing::ShellExitCode("cat " + turned + " | " + THERMOCAL_BINARY +
+                                            " fit --read streamed" + orientation +
+                                            " /dev/stdin --out " + (dir / "pipe.json") + " 2> " +
+                                            (dir / "pipe.err"));
+    pipe.err = Slurp(dir / "pipe.err");
+    EXPECT_NE(pipe.err.find("log /dev/stdin: the unit is turned"), std::string::npos) << pipe.err;
+    EXPECT_EQ(pipe.err.find("whole"), std::string::npos) << pipe.err;
+    EXPECT_EQ(pipe.exit_code, file.exit_code) << pipe.err << "\n" << file.err;
+    EXPECT_EQ(file.exit_code, orientation.empty() ? 2 : 0) << file.err;
+    if (file.exit_code == 0) {
+      auto channels = [&](const std::string& name) {
+        return nlohmann::json::parse(Slurp(dir / name)).at("channels");
+      };
+      EXPECT_EQ(channels("pipe.json"), channels("file.json"));
+    }
   }
 
   const std::string bad = dir / "bad.csv";

@@ -284,7 +284,7 @@ void PositionStream::State::EndStretch() {
 
 void PositionStream::State::EndBlocks() {
   if (blocks_done) return;
-  if (added != rows)
+  if (active && added != rows)
     throw std::logic_error(
         fmt::format("PositionStream: {} rows of {} added before the positions", added, rows));
   blocks_done = true;

@@ -152,7 +152,9 @@ class PositionStream {
   PositionStream(PositionStream&&) noexcept;
   PositionStream& operator=(PositionStream&&) noexcept;
 
-  /// The columns a piece must hold (time, the accelerometer and gyro axes, the temperature).
+  /// The columns a piece must hold (time, the accelerometer and gyro axes, the temperature);
+  /// none when the rows are not looked at (no accelerometer triad, too few rows: Finish needs no
+  /// rows then).
   std::vector<Column> Columns() const;
   /// Pass 1: rows [first_row, first_row + piece.rows()), pieces in order from row 0. Throws
   /// std::logic_error for a piece out of order, past the rows, or without a needed column.
