@@ -7,15 +7,16 @@
 # the peak RSS (GNU time), then the median wall time of RUNS runs (default 3). A benchmark, not a
 # test: it asserts nothing about the times.
 #
-# Usage: scripts/bench-triad.sh [RUNS]
+# Usage: scripts/bench-triad.sh [RUNS [RATE_HZ]]   (RATE_HZ: the log's sample rate, default 10)
 # Environment: THERMOCAL (default build/src/thermocal), WORK (default a temporary directory,
 # removed at the end unless given). Exit 0 ok, 2 usage error or a failed run.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 runs=${1:-3}
+rate_hz=${2:-10}
 tc=${THERMOCAL:-$root/build/src/thermocal}
-if ! [[ "$runs" =~ ^[1-9][0-9]*$ ]] || [ ! -x "$tc" ] || [ ! -x /usr/bin/time ]; then
-  echo "usage: $0 [RUNS]   (THERMOCAL=$tc and /usr/bin/time must be executable)" >&2
+if ! [[ "$runs" =~ ^[1-9][0-9]*$ ]] || ! [[ "$rate_hz" =~ ^[1-9][0-9]*$ ]] || [ ! -x "$tc" ] || [ ! -x /usr/bin/time ]; then
+  echo "usage: $0 [RUNS [RATE_HZ]]   (10 Hz by default; THERMOCAL=$tc and /usr/bin/time must be executable)" >&2
   exit 2
 fi
 # shellcheck source=lib/work-dir.sh
@@ -37,7 +38,7 @@ source "$root/scripts/lib/work-dir.sh"
   printf ',\n  {"ramp": 25.0, "rate_c_per_min": 2.0}, {"soak": 5}]}\n'
 } >"$work/profile.json"
 "$tc" -q simulate --profile "$work/profile.json" \
-  --sensor "$root/data/sensors/consumer-mems-triad.json" --rate-hz 10 --seed 7 \
+  --sensor "$root/data/sensors/consumer-mems-triad.json" --rate-hz "$rate_hz" --seed 7 \
   --out "$work/run.csv"
 rows=$(($(grep -vc '^#' "$work/run.csv") - 1))
 echo "bench-triad: $rows rows, $(du -m "$work/run.csv" | cut -f1) MB of CSV; load $(cut -d' ' -f1-3 /proc/loadavg)"
