@@ -360,6 +360,34 @@ void MapToRows(const StreamedRows& rows, chamber::Segmentation* seg) {
   }
 }
 
+// One log's observations on the orientation's rows `ranges` (nullopt: every row), whole or
+// streamed; with G the gyro channels' offsets are fitted on ω − C(n) (gyro_g_pipeline.h).
+FitLogReport ReduceOneLog(const chamber::ChamberLog& log, StreamedRows* streamed, std::size_t li,
+                          const std::vector<chamber::Column>& channels,
+                          const TemperatureSignal& signal, TemperatureSource source,
+                          chamber::Segmentation seg, double window_s,
+                          const std::optional<RowRanges>& ranges,
+                          const FitPipelineOptions& options, const Say& say,
+                          PooledObservations* pooled, ModelFile* mf) {
+  if (streamed) {
+    MapToRows(*streamed, &seg);
+    const GyroGRows without_g{mf->gyro_g ? &*mf->accel_triad : nullptr,
+                              mf->gyro_g ? &*mf->gyro_g : nullptr};
+    FitLogReport report =
+        ReduceStreamedLog(log, *streamed, li, channels, signal.column(), window_s, seg,
+                          SpansOf(seg, ranges), without_g, options, say, pooled, mf);
+    streamed->Release();
+    return report;
+  }
+  const ModelInputs in = LogInputs(signal, source, &seg, window_s, options);
+  const LogSpans spans = SpansOf(seg, ranges);
+  const std::optional<chamber::ChamberLog> without_g =
+      mf->gyro_g ? std::optional(LogWithoutGyroG(*mf->accel_triad, *mf->gyro_g, log, in.temp_c))
+                 : std::nullopt;
+  return ReduceLog(without_g ? *without_g : log, li, channels, in, seg, spans, options, say,
+                   pooled, mf);
+}
+
 // What a streamed log cannot be fitted with (WholeLogNeeded).
 void RequireStreamable(const FitPipelineOptions& o, TemperatureSource source) {
   if (source == TemperatureSource::kLag)
@@ -575,30 +603,13 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   PooledObservations pooled;
   pooled.data.resize(channels.size());
   for (std::size_t li = 0; li < logs.size(); ++li) {
-    const chamber::ChamberLog& log = *logs[li];
     std::optional<chamber::Segmentation>& pre = window.segmentations[li];
     chamber::Segmentation seg =
-        pre ? std::move(*pre) : SegmentSignal(log, signals[li], options, say);
+        pre ? std::move(*pre) : SegmentSignal(*logs[li], signals[li], options, say);
     pre.reset();
-    if (streamed[li]) {
-      MapToRows(*streamed[li], &seg);
-      const GyroGRows without_g{mf.gyro_g ? &*mf.accel_triad : nullptr,
-                                mf.gyro_g ? &*mf.gyro_g : nullptr};
-      result.logs.push_back(ReduceStreamedLog(log, *streamed[li], li, channels,
-                                              signals[li].column(), window.window_s, seg,
-                                              SpansOf(seg, orientation.ranges[li]), without_g,
-                                              options, say, &pooled, &mf));
-      streamed[li]->Release();
-      continue;
-    }
-    const ModelInputs in = LogInputs(signals[li], source, &seg, window.window_s, options);
-    const LogSpans spans = SpansOf(seg, orientation.ranges[li]);
-    // With G: the gyro channels' offsets are fitted on ω − C(n) (gyro_g_pipeline.h).
-    const std::optional<chamber::ChamberLog> without_g =
-        mf.gyro_g ? std::optional(LogWithoutGyroG(*mf.accel_triad, *mf.gyro_g, log, in.temp_c))
-                  : std::nullopt;
-    result.logs.push_back(ReduceLog(without_g ? *without_g : log, li, channels, in, seg, spans,
-                                    options, say, &pooled, &mf));
+    result.logs.push_back(ReduceOneLog(*logs[li], streamed[li], li, channels, signals[li], source,
+                                       std::move(seg), window.window_s, orientation.ranges[li],
+                                       options, say, &pooled, &mf));
   }
   if (channels.empty()) return result;  // the triad only (a log without gyros)
   const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);
