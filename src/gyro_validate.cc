@@ -27,14 +27,11 @@ json Three(const std::array<double, 3>& v) {
 
 }  // namespace
 
-void CheckGyroLog(const ModelFile& model, const chamber::ChamberLog& log,
-                  const chamber::ChamberLog& compensated, const std::vector<double>& temp_c,
-                  std::size_t log_index, const chamber::PositionOptions& options,
+void CheckGyroLog(const ModelFile& model, const chamber::PositionAnalysis& a,
+                  const std::vector<PositionRowSums>& sums, std::size_t log_index,
                   GyroValidation* out) {
-  using chamber::Column;
-  const std::array<Column, 3> gyros = {Column::kGyroX, Column::kGyroY, Column::kGyroZ};
-  for (Column c : gyros)
-    if (!log.Has(c) || !compensated.Has(c)) return;
+  if (sums.size() != a.positions.size())
+    throw std::invalid_argument("CheckGyroLog: one row sum per position");
   if (!model.accel_triad) return;
   const TriadRecord& t = *model.accel_triad;
   out->has_g = model.gyro_g.has_value();
@@ -46,15 +43,10 @@ void CheckGyroLog(const ModelFile& model, const chamber::ChamberLog& log,
   } else {
     out->earth_rate_floor_rad_s = models::kEarthRateRadS / std::sqrt(3.0);
   }
-  const chamber::PositionAnalysis a = chamber::FindPositions(log, options);
-  for (const chamber::Position& p : a.positions) {
-    if (p.end_row > temp_c.size() || p.rows < 2) continue;
-    double s = 0, lo = temp_c[p.begin_row], hi = lo;
-    for (std::size_t r = p.begin_row; r < p.end_row; ++r) {
-      s += temp_c[r];
-      lo = std::min(lo, temp_c[r]);
-      hi = std::max(hi, temp_c[r]);
-    }
+  for (std::size_t k = 0; k < a.positions.size(); ++k) {
+    const chamber::Position& p = a.positions[k];
+    if (sums[k].rows != p.end_row - p.begin_row || p.rows < 2) continue;
+    const double s = sums[k].temp_sum, lo = sums[k].temp_lo, hi = sums[k].temp_hi;
     GyroPositionCheck c;
     c.log = log_index;
     c.position = p.id;
@@ -73,10 +65,7 @@ void CheckGyroLog(const ModelFile& model, const chamber::ChamberLog& log,
       // The mean compensated gyro over the position's static rows: the raw mean minus the mean
       // correction (raw − compensated, smooth over a dwell, so its mean over the row range is its
       // mean over the static rows; a spike in a non-static block is in neither).
-      const std::vector<double>& v = compensated[gyros[i]];
-      const std::vector<double>& raw = log[gyros[i]];
-      double corr = 0;
-      for (std::size_t r = p.begin_row; r < p.end_row; ++r) corr += raw[r] - v[r];
+      const double corr = sums[k].gyro_correction[i];
       const double m = p.gyro_mean[i] - corr / static_cast<double>(p.end_row - p.begin_row);
       c.up[i] = n[ii];
       c.residual_rad_s[i] = m - earth[ii];

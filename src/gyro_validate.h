@@ -32,6 +32,7 @@
 #include "chamber/log.h"
 #include "chamber/positions.h"
 #include "model_io.h"
+#include "position_sums.h"
 
 namespace thermocal::cli {
 
@@ -55,13 +56,13 @@ struct GyroValidation {
   double floor_rms_rad_s = 0, floor_ratio = 0;  ///< ratio = residual_rms / floor_rms
 };
 
-/// The positions of one log appended to `out` (Summarise after the last log). `compensated`: the
-/// log compensated by `model` (gyros and accelerometer); `temp_c`: the triad's temperature source
-/// as the model sees it, per row. Needs model.accel_triad; logs without the three gyros or
-/// accelerometer axes add nothing.
-void CheckGyroLog(const ModelFile& model, const chamber::ChamberLog& log,
-                  const chamber::ChamberLog& compensated, const std::vector<double>& temp_c,
-                  std::size_t log_index, const chamber::PositionOptions& options,
+/// The positions `a` of one log appended to `out` (Summarise after the last log). `sums`: per
+/// position (position_sums.h), the triad's temperature source as the model sees it and each
+/// gyro's raw − compensated (the log compensated by `model`); the caller gives only logs with the
+/// three gyros and accelerometer axes compensated. Needs model.accel_triad (else adds nothing);
+/// std::invalid_argument when `sums` is not one per position.
+void CheckGyroLog(const ModelFile& model, const chamber::PositionAnalysis& a,
+                  const std::vector<PositionRowSums>& sums, std::size_t log_index,
                   GyroValidation* out);
 
 /// Fills the summary figures from the positions.

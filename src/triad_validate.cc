@@ -30,20 +30,17 @@ double AngleMrad(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 }  // namespace
 
-void CheckTriadLog(const TriadRecord& t, const chamber::ChamberLog& log,
-                   const std::vector<double>& temp_c, std::size_t log_index,
-                   const chamber::PositionOptions& options, TriadValidation* out) {
+void CheckTriadLog(const TriadRecord& t, const chamber::PositionAnalysis& a,
+                   const std::vector<PositionRowSums>& sums, std::size_t log_index,
+                   TriadValidation* out) {
+  if (sums.size() != a.positions.size())
+    throw std::invalid_argument("CheckTriadLog: one row sum per position");
   out->gravity_m_s2 = t.gravity_m_s2;
-  const chamber::PositionAnalysis a = chamber::FindPositions(log, options);
   const std::size_t first = out->positions.size();
-  for (const chamber::Position& p : a.positions) {
-    if (p.end_row > temp_c.size() || p.rows == 0) continue;
-    double s = 0, lo = temp_c[p.begin_row], hi = lo;
-    for (std::size_t r = p.begin_row; r < p.end_row; ++r) {
-      s += temp_c[r];
-      lo = std::min(lo, temp_c[r]);
-      hi = std::max(hi, temp_c[r]);
-    }
+  for (std::size_t k = 0; k < a.positions.size(); ++k) {
+    const chamber::Position& p = a.positions[k];
+    if (sums[k].rows != p.end_row - p.begin_row || p.rows == 0) continue;
+    const double s = sums[k].temp_sum, lo = sums[k].temp_lo, hi = sums[k].temp_hi;
     const Eigen::Vector3d raw(p.accel_mean[0], p.accel_mean[1], p.accel_mean[2]);
     const Eigen::Vector3d noise(p.accel_noise[0], p.accel_noise[1], p.accel_noise[2]);
     if (hi - lo > kMaxTempSpanC || !noise.allFinite() || !raw.allFinite()) {

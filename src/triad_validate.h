@@ -32,6 +32,7 @@
 #include "chamber/positions.h"
 #include "gyro_validate.h"
 #include "metrics.h"
+#include "position_sums.h"
 #include "triad_io.h"
 
 namespace thermocal::cli {
@@ -66,11 +67,12 @@ struct TriadValidation {
   double gravity_m_s2 = 0;
 };
 
-/// The positions of one log (`temp_c`: the triad's temperature source as the model sees it, per
-/// row) appended to `out` (not summarised: Summarise after the last log).
-void CheckTriadLog(const TriadRecord& t, const chamber::ChamberLog& log,
-                   const std::vector<double>& temp_c, std::size_t log_index,
-                   const chamber::PositionOptions& options, TriadValidation* out);
+/// The positions `a` of one log (`sums`: per position, position_sums.h, of the triad's temperature
+/// source as the model sees it) appended to `out` (not summarised: Summarise after the last log).
+/// std::invalid_argument when `sums` is not one per position.
+void CheckTriadLog(const TriadRecord& t, const chamber::PositionAnalysis& a,
+                   const std::vector<PositionRowSums>& sums, std::size_t log_index,
+                   TriadValidation* out);
 
 /// Fills the summary figures from the positions and pairs.
 void Summarise(TriadValidation* v);

@@ -294,17 +294,18 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
     per_channel_[ch].push_back(
         AnalyseChannel(sr.Of(comp.corrected[ch]), sr.Of(log[ch]), sr.View(), log_index, options_));
   }
-  if (model_.accel_triad && log.Has(Column::kAccelX) && log.Has(Column::kAccelY) &&
-      log.Has(Column::kAccelZ)) {
+  if (positions) {
+    const std::vector<double>& temp_c =
+        model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c;
+    const bool gyros = HasGyros(log) && HasGyros(comp.corrected);
+    const std::vector<PositionRowSums> sums =
+        SumPositions(*positions, temp_c, gyros ? GyroSpans(log) : GyroColumns{},
+                     gyros ? GyroSpans(comp.corrected) : GyroColumns{});
     if (!triad_) triad_.emplace();
-    CheckTriadLog(*model_.accel_triad, log,
-                  model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c, log_index,
-                  chamber::PositionOptions{}, &*triad_);
-    if (log.Has(Column::kGyroX) && log.Has(Column::kGyroY) && log.Has(Column::kGyroZ)) {
+    CheckTriadLog(*model_.accel_triad, *positions, sums, log_index, &*triad_);
+    if (gyros) {
       if (!gyro_) gyro_.emplace();
-      CheckGyroLog(model_, log, comp.corrected,
-                   model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c, log_index,
-                   chamber::PositionOptions{}, &*gyro_);
+      CheckGyroLog(model_, *positions, sums, log_index, &*gyro_);
     }
   }
   logs_.push_back(std::move(summary));
