@@ -239,9 +239,9 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                 "from 1 s block means: identical at 1 Hz or slower, docs/report-format.md "
                 "\"Validating a long log\"), whole (every column in memory: ~1.1 bytes per byte "
                 "of CSV), auto (the default: streamed whatever the size). A pipe is copied to a "
-                "temporary file first (unless whole) and read as a file of its size. Read whole "
-                "anyway: flight-controller logs, a model with the accelerometer triad or a \"lag\" "
-                "temperature source",
+                "temporary file first (unless whole) and read as a file of its size; a triad "
+                "model's positions from every row. Read whole anyway: flight-controller logs, a "
+                "model with a \"lag\" temperature source",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunValidate(*args, global); });

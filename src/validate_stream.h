@@ -34,8 +34,12 @@
 /// channel the soak piece at hand (SoakAllanStream: 8 bytes per row of the longest contiguous soak
 /// piece, not of the log). Measured on the 24 h 100 Hz log: 275-286 MiB peak (whole: 1.9 GB).
 ///
+/// A triad model (a turned unit): its positions from every row (FitFileRows::Positions, two
+/// replays), the channels' raw centres over the static rows (one more), the channels judged on the
+/// static rows only (as validator.cc's StaticRows), the triad and gyro checks from per-position
+/// sums of the replayed rows (position_sums.h): those of the whole path, bit for bit.
+///
 /// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
-/// a "lag" temperature source (its prediction integrates the lag model over every row), a model
-/// with the accelerometer triad (its static positions, triad and gyro checks work on the whole
-/// log); flight-controller logs (cmd_validate.cc decides; a pipe is copied into a regular file
+/// a "lag" temperature source (its prediction integrates the lag model over every row);
+/// flight-controller logs (cmd_validate.cc decides; a pipe is copied into a regular file
 /// first: log_passes.h LogInput).

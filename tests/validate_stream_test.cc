@@ -8,7 +8,9 @@
 //   same bins, and the metrics within the tolerances stated at ExpectCloseMetrics; with the noise
 //   samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 7.5 %;
 // - a bad line far into the file: exit 2, file:line:column, no report directory;
-// - what cannot stream (a model with the accelerometer triad) says so (WholeLogNeeded);
+// - a triad model (a turned unit) streams with the whole log's positions: at 1 Hz the whole
+//   read's report, at 10 Hz its triad and gyro checks; a lag-predicted temperature says it
+//   needs the whole log (WholeLogNeeded);
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
 #include <gtest/gtest.h>
 
@@ -326,10 +328,66 @@ TEST(ValidateStream, PlotSeriesInPiecesEqualOnePiece) {
     }
 }
 
-TEST(ValidateStream, ATriadModelNeedsTheWholeLog) {
-  ModelFile model = FitWhole(kSample);
-  model.accel_triad.emplace();
-  Validator v(model, {});
+// A simulated multi-position run (the profile three times over: 66 k rows at 1 Hz, five replay
+// pieces) written to `path` at `hz`.
+std::string WriteMultiPosition(const TempDir& dir, double hz) {
+  const std::string source = THERMOCAL_SOURCE_DIR;
+  nlohmann::json profile =
+      nlohmann::json::parse(testing::Slurp(source + "/data/profiles/multi-position.json"));
+  const nlohmann::json steps = profile.at("steps");
+  for (int k = 0; k < 2; ++k)
+    for (const nlohmann::json& step : steps) profile["steps"].push_back(step);
+  const std::string profile_path = dir / "profile.json";
+  std::FILE* f = std::fopen(profile_path.c_str(), "w");
+  if (!f) return "";
+  std::fputs(profile.dump().c_str(), f);
+  std::fclose(f);
+  const std::string path = dir / fmt::format("multi-position-{}hz.csv", hz);
+  const testing::RunResult r = testing::RunThermocal(
+      fmt::format("-q simulate --profile {} --sensor {}/data/sensors/consumer-mems-triad.json "
+                  "--rate-hz {} --seed 3 --out {}",
+                  profile_path, source, hz, path),
+      dir);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  return path;
+}
+
+// A triad model (a turned unit: the accelerometer triad and the gyro g-sensitivity) streams: its
+// positions from every row (the whole log's, bit for bit), its channels judged on their static
+// rows, the triad and gyro checks from per-position sums of the replayed rows. At 1 Hz the
+// report is the whole read's, every number (chunks of any size); at 10 Hz the triad and gyro
+// checks are (they do not depend on the segments) and the static rows are the same.
+TEST(ValidateStream, ATriadModelStreamsWithTheWholeLogsPositions) {
+  const TempDir dir("validate-stream-triad");
+  const std::string mp1 = WriteMultiPosition(dir, 1.0);
+  const ModelFile model = FitWhole(mp1);
+  ASSERT_TRUE(model.accel_triad.has_value());
+  ASSERT_TRUE(model.gyro_g.has_value());
+  const ValidateOptions o;
+  const nlohmann::json whole = Report(Whole(mp1, model, o), model, o);
+  ASSERT_FALSE(whole.at("gyro_position_residuals").is_null());
+  ASSERT_GT(whole.at("gyro_position_residuals").at("positions").size(), 50u);
+  ASSERT_GT(whole.at("provenance").at("logs").at(0).at("rows_not_static").get<std::size_t>(), 0u);
+  chamber::ReadOptions small;  // chunks of a few hundred rows on two threads
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+    EXPECT_EQ(Report(Streamed(mp1, model, o, read), model, o), whole);
+
+  const std::string mp10 = WriteMultiPosition(dir, 10.0);
+  const nlohmann::json w10 = Report(Whole(mp10, model, o), model, o);
+  const nlohmann::json s10 = Report(Streamed(mp10, model, o), model, o);
+  for (const char* key : {"accelerometer_triad", "gyro_position_residuals", "triad_checks"})
+    EXPECT_EQ(s10.at(key), w10.at(key)) << key;
+  EXPECT_EQ(s10.at("provenance").at("logs").at(0).at("rows_not_static"),
+            w10.at("provenance").at("logs").at(0).at("rows_not_static"));
+}
+
+TEST(ValidateStream, ALagTemperatureNeedsTheWholeLog) {
+  const ModelFile model = FitWhole(kSample);
+  ValidateOptions o;
+  o.compensate.lag_temperature_c = std::vector<double>(24601, 25.0);
+  Validator v(model, o);
   EXPECT_THROW(v.AddFile(kSample, {}), WholeLogNeeded);
 }
 
