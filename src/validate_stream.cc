@@ -125,8 +125,7 @@ class StaticSums : public chamber::RowConsumer {
     for (Column c : channels_)
       if (chunk[c].size() != chunk.rows())
         throw std::logic_error("StaticSums: a piece without its column");
-    for (; next_ < s_.ranges.size() && s_.ranges[next_].second <= first_row; ++next_) {
-    }
+    while (next_ < s_.ranges.size() && s_.ranges[next_].second <= first_row) ++next_;
     for (std::size_t k = next_; k < s_.ranges.size() && s_.ranges[k].first < end; ++k) {
       const std::size_t lo = std::max(s_.ranges[k].first, first_row);
       const std::size_t hi = std::min(s_.ranges[k].second, end);
@@ -296,9 +295,9 @@ class ValidatePass {
                    const std::vector<Work>& work) {
     const std::size_t end = first_row + t.size();
     pick_.clear();
-    for (; next_range_ < static_->ranges.size() && static_->ranges[next_range_].second <= first_row;
-         ++next_range_) {
-    }
+    while (next_range_ < static_->ranges.size() &&
+           static_->ranges[next_range_].second <= first_row)
+      ++next_range_;
     for (std::size_t k = next_range_; k < static_->ranges.size(); ++k) {
       const auto [b, e] = static_->ranges[k];
       if (b >= end) break;
