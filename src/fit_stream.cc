@@ -239,12 +239,12 @@ class ReductionPass : public chamber::RowConsumer {
                 const GyroGRows& gyro_g, bool reduce)
       : stream_(stream),
         motion_(motion),
-        channels_(channels),
         survey_(survey),
         gyro_g_(gyro_g),
         reduce_(reduce),
         smoothing_({temperature}, survey.rows(), d),
-        pending_(motion.size()) {
+        pending_(motion.size()),
+        channels_at_(IndexIn(motion, channels)) {
     columns_.push_back(chamber::Column::kTime);
     columns_.insert(columns_.end(), motion.begin(), motion.end());
     columns_.push_back(temperature);
@@ -302,7 +302,7 @@ class ReductionPass : public chamber::RowConsumer {
     if (reduce_) {
       c.temp_c = smoothed_.Value(0, ready);
       c.dtdt_c_per_s = smoothed_.Derivative(0, ready);
-      for (const std::size_t at : IndexIn(motion_, channels_)) c.channels.push_back(c.motion[at]);
+      for (const std::size_t at : channels_at_) c.channels.push_back(c.motion[at]);
     }
     stream_.Add(c);
     done_ += ready;
@@ -319,7 +319,6 @@ class ReductionPass : public chamber::RowConsumer {
 
   models::MotionReductionStream& stream_;
   const std::vector<chamber::Column>& motion_;
-  const std::vector<chamber::Column>& channels_;
   const LogSurvey& survey_;
   GyroGRows gyro_g_;
   bool reduce_ = true;
@@ -327,6 +326,7 @@ class ReductionPass : public chamber::RowConsumer {
   SmoothingAhead smoothing_;
   std::vector<double> time_;                  // rows read; those from head_ not yet handed on
   std::vector<std::vector<double>> pending_;  // per motion column, the same rows
+  std::vector<std::size_t> channels_at_;      // per fitted channel, its index in motion_
   std::size_t head_ = 0;
   SmoothedBacklog smoothed_{1};  // the temperature's smoothed rows not yet handed on
   std::size_t added_ = 0, done_ = 0;
