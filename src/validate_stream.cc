@@ -415,14 +415,7 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
   LogSummary summary;
   summary.read_report = chamber::ToJson(rows.log().report);
   pass.Finish(logs_.size(), &summary, &per_channel_);
-  if (positions) {  // validator.cc AddLog's checks, on the same sums
-    if (!triad_) triad_.emplace();
-    CheckTriadLog(*model_.accel_triad, *positions, summer->sums(), logs_.size(), &*triad_);
-    if (pass.GyroSums()) {
-      if (!gyro_) gyro_.emplace();
-      CheckGyroLog(model_, *positions, summer->sums(), logs_.size(), &*gyro_);
-    }
-  }
+  if (positions) AddPositionChecks(*positions, summer->sums(), pass.GyroSums(), logs_.size());
   logs_.push_back(std::move(summary));
   if (read_log) *read_log = rows.log();
 }

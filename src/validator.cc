@@ -298,17 +298,23 @@ void Validator::AddLog(const chamber::ChamberLog& log) {
     const std::vector<double>& temp_c =
         model_inputs.Smoothed(model_.accel_triad->temperature_source).temp_c;
     const bool gyros = HasGyros(log) && HasGyros(comp.corrected);
-    const std::vector<PositionRowSums> sums =
-        SumPositions(*positions, temp_c, gyros ? GyroSpans(log) : GyroColumns{},
-                     gyros ? GyroSpans(comp.corrected) : GyroColumns{});
-    if (!triad_) triad_.emplace();
-    CheckTriadLog(*model_.accel_triad, *positions, sums, log_index, &*triad_);
-    if (gyros) {
-      if (!gyro_) gyro_.emplace();
-      CheckGyroLog(model_, *positions, sums, log_index, &*gyro_);
-    }
+    AddPositionChecks(*positions,
+                      SumPositions(*positions, temp_c, gyros ? GyroSpans(log) : GyroColumns{},
+                                   gyros ? GyroSpans(comp.corrected) : GyroColumns{}),
+                      gyros, log_index);
   }
   logs_.push_back(std::move(summary));
+}
+
+void Validator::AddPositionChecks(const chamber::PositionAnalysis& positions,
+                                  const std::vector<PositionRowSums>& sums, bool gyros,
+                                  std::size_t log_index) {
+  if (!triad_) triad_.emplace();
+  CheckTriadLog(*model_.accel_triad, positions, sums, log_index, &*triad_);
+  if (gyros) {
+    if (!gyro_) gyro_.emplace();
+    CheckGyroLog(model_, positions, sums, log_index, &*gyro_);
+  }
 }
 
 ValidationResult Validator::Finish(const Spec* spec) const {

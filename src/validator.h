@@ -163,6 +163,12 @@ class Validator {
   ValidationResult Finish(const Spec* spec) const;
 
  private:
+  /// A triad model's checks of log `log_index`: its positions and their row sums (position_sums.h;
+  /// `gyros`: the sums hold the three gyros raw and compensated) to triad_ and gyro_.
+  void AddPositionChecks(const chamber::PositionAnalysis& positions,
+                         const std::vector<PositionRowSums>& sums, bool gyros,
+                         std::size_t log_index);
+
   const ModelFile& model_;
   ValidateOptions options_;
   std::vector<LogSummary> logs_;
