@@ -58,7 +58,7 @@ void PrintSummary(FILE* summary, const CompensateArgs& a, const ModelFile& model
 }
 
 /// Whether the log can be compensated as it is read (compensate_stream.h): the model has no stage
-/// on the lag-predicted temperature and the output is a file renamed into place (a pipe or
+/// on the lag-predicted temperature of a lag model without decimation and the output is a file renamed into place (a pipe or
 /// standard output would receive rows before the read is known to succeed). It then is when the
 /// log is a regular file, or a stream copied into one (LogInput).
 bool CanStream(const CompensateArgs& a, const ModelFile& model) {
@@ -98,7 +98,10 @@ int RunCompensate(const CompensateArgs& a, const GlobalOptions& global) {
   std::error_code ec;
   if (stream && std::filesystem::is_regular_file(in.path(), ec)) {
     try {
-      progress.Step("compensating {} into {} as it is read (two passes)", a.log, a.out);
+      progress.Step("compensating {} into {} as it is read ({} passes{})", a.log, a.out,
+                    ModelUsesLag(model) ? "three" : "two",
+                    ModelUsesLag(model) ? ": the lag model run on the drive's block means first"
+                                        : "");
       CompensateOptions o;
       o.apply_drift = a.apply_drift;
       chamber::ChamberLog read;
@@ -121,9 +124,9 @@ void RegisterCompensate(CLI::App& app, const GlobalOptions& global, CommandTable
       "compensate",
       "Apply model.json to a log: each fitted channel becomes raw - offset. A regular file is "
       "read twice and written as it is read (memory bounded by the smoothing window, not the "
-      "log; a pipe is copied to a temporary file first); a model on the lag-predicted "
-      "temperature or an output that is not a regular file (-, a FIFO, a device) take the log "
-      "whole");
+      "log; a pipe is copied to a temporary file first; a model on the lag-predicted temperature "
+      "adds one pass, for the lag model's block means); a lag model without decimation or an "
+      "output that is not a regular file (-, a FIFO, a device) take the log whole");
   sub->add_option("MODEL", args->model, "Model file from thermocal fit")->required();
   LogArgument(sub->add_option("LOG", args->log, "Chamber log to compensate (- for standard input)"))
       ->required();

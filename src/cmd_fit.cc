@@ -232,13 +232,9 @@ void PrintWarnings(const FitPipelineResult& r) {
 }
 
 // Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the
-// rate-table gyro scale, the lag-predicted temperature). Each log is then streamed when it is a
-// regular text file (a stream copied into one: LogInput) and --read is streamed or auto, the
-// others read whole (FitFiles).
-bool CanStreamFit(const FitPipelineOptions& o) {
-  return !(o.temperature && *o.temperature == TemperatureSource::kLag) &&
-         o.gyro_rate.table_rates_dps.empty();
-}
+// rate-table gyro scale). Each log is then streamed when it is a regular text file (a stream
+// copied into one: LogInput) and --read is streamed or auto, the others read whole (FitFiles).
+bool CanStreamFit(const FitPipelineOptions& o) { return o.gyro_rate.table_rates_dps.empty(); }
 
 // Reads the logs with `read` and fits them: each streamed when it can be (else, or when it turns
 // out they cannot, read whole: from the file, or from the copy of a stream).
@@ -247,8 +243,13 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const GlobalOptions& global) {
   const auto say = [&](const std::string& s) { progress.Step("{}", s); };
   if (a.read_mode == LogRead::kStreamed && !CanStreamFit(o))
-    progress.Step(
-        "not streamed: --temperature lag and --rate-table-dps need every row; reading whole");
+    progress.Step("not streamed: --rate-table-dps needs every row; reading whole");
+  if (o.temperature && *o.temperature == TemperatureSource::kLag) {
+    progress.Step("reading lag model {}", a.lag);
+    std::string lag_sha256;
+    LagDocument lag = ReadLagFile(a.lag, &lag_sha256);
+    o.lag = LagReference{a.lag, lag_sha256, std::move(lag)};
+  }
   // Streams are copied to a file only for what may stream (LogInput: whole reads them once).
   const LogRead mode = CanStreamFit(o) ? a.read_mode : LogRead::kWhole;
   std::vector<LogInput> inputs;
@@ -294,10 +295,7 @@ FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
     }
   }
   if (o.temperature && *o.temperature == TemperatureSource::kLag) {
-    progress.Step("reading lag model {}", a.lag);
-    std::string lag_sha256;
-    const LagDocument lag = ReadLagFile(a.lag, &lag_sha256);
-    o.lag = LagReference{a.lag, lag_sha256, lag};
+    const LagDocument& lag = o.lag->model;
     for (std::size_t i = 0; i < logs.size(); ++i) {
       progress.Step("predicting the sensor temperature of {} from its {} temperature", a.logs[i],
                     LagDriveName(lag.drive));

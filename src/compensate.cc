@@ -25,7 +25,7 @@ void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
   using chamber::Column;
   if (!log.Has(Column::kAccelX) || !log.Has(Column::kAccelY) || !log.Has(Column::kAccelZ))
     return;  // listed in not_in_log
-  if (t.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
+  if (!inputs->Gives(t.temperature_source))
     throw chamber::InputError(log.report.path,
                               "the accelerometer triad uses the lag-predicted temperature: the "
                               "lag prediction must be supplied");
@@ -53,7 +53,7 @@ void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log,
                      const CompensateOptions& options, LogModelInputs* inputs,
                      CompensationResult* out) {
   const TriadRecord& t = *model.accel_triad;
-  if (t.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
+  if (!inputs->Gives(t.temperature_source))
     throw chamber::InputError(log.report.path,
                               "the gyro g-sensitivity uses the lag-predicted temperature: the "
                               "lag prediction must be supplied");
@@ -128,7 +128,7 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
   std::vector<std::pair<const ChannelModel*, const ModelInputs*>> work;
   for (const ChannelModel& c : model.channels) {
     if (!log.Has(c.channel)) continue;
-    if (c.temperature_source == TemperatureSource::kLag && !options.lag_temperature_c)
+    if (!inputs.Gives(c.temperature_source))
       throw chamber::InputError(log.report.path,
                                 fmt::format("channel {} uses the lag-predicted temperature: the "
                                             "lag prediction must be supplied",

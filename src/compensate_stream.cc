@@ -10,6 +10,7 @@
 #include "chamber/derivative.h"
 #include "chamber/input_error.h"
 #include "chamber/output_file.h"
+#include "lag_log_rows.h"
 #include "log_passes.h"
 #include "model_inputs.h"
 #include "thermal_models/structure_lag.h"
@@ -29,6 +30,8 @@ chamber::ExtraColumn ClampedColumn(const CompensationResult& r) {
 NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
   NeededInputs n;
   auto has_source = [&](TemperatureSource src) {
+    // The lag prediction needs the drive column (PredictLagOfSurvey says so when it is absent).
+    if (src == TemperatureSource::kLag) return model.lag.has_value();
     const std::optional<chamber::Column> c = TemperatureColumn(src);
     return c && s.Has(*c);
   };
@@ -53,14 +56,32 @@ NeededInputs FindNeededInputs(const ModelFile& model, const LogSurvey& s) {
       gyros = gyros && model.Find(g) && s.Has(g);
     if (gyros) add(model.gyro_scale->temperature_source);
   }
+  // The lag prediction last: SmoothingAhead's signal after the columns'.
+  std::stable_partition(n.sources.begin(), n.sources.end(),
+                        [](TemperatureSource src) { return src != TemperatureSource::kLag; });
   return n;
 }
 
-// The temperature column of each source (FindNeededInputs lists those the log has).
+// The temperature column of each source but the lag prediction (FindNeededInputs lists those the
+// log has, the lag prediction last).
 std::vector<chamber::Column> SourceColumns(const NeededInputs& needs) {
   std::vector<chamber::Column> columns;
-  for (TemperatureSource s : needs.sources) columns.push_back(*TemperatureColumn(s));
+  for (TemperatureSource s : needs.sources)
+    if (s != TemperatureSource::kLag) columns.push_back(*TemperatureColumn(s));
   return columns;
+}
+
+// The lag model's prediction when a needed source is the lag-predicted temperature (one replay of
+// the drive: PredictLagOfSurvey), else null.
+bool NeedsLag(const NeededInputs& needs) {
+  return std::find(needs.sources.begin(), needs.sources.end(), TemperatureSource::kLag) !=
+         needs.sources.end();
+}
+
+std::unique_ptr<models::LagPrediction> NeededLag(const ModelFile& model, const NeededInputs& needs,
+                                                 const LogSurvey& survey) {
+  if (!NeedsLag(needs)) return nullptr;
+  return PredictLagOfSurvey(survey, model.lag->model);
 }
 
 // The model's smoothing of T and dT/dt, stopping at the survey's breaks.
@@ -137,21 +158,28 @@ chamber::CsvWriteOptions CompensatedCsvOptions() {
 }
 
 bool CanStreamCompensation(const ModelFile& model) {
+  return !(model.lag && model.lag->model.model.decimate_s == 0.0 && ModelUsesLag(model));
+}
+
+bool ModelUsesLag(const ModelFile& model) {
   for (const ChannelModel& c : model.channels)
-    if (c.temperature_source == TemperatureSource::kLag) return false;
+    if (c.temperature_source == TemperatureSource::kLag) return true;
   if (model.accel_triad && model.accel_triad->temperature_source == TemperatureSource::kLag)
-    return false;
-  return !(model.gyro_scale && model.gyro_scale->temperature_source == TemperatureSource::kLag);
+    return true;
+  return model.gyro_scale && model.gyro_scale->temperature_source == TemperatureSource::kLag;
 }
 
 CompensationStream::CompensationStream(const ModelFile& model, const CompensateOptions& options,
-                                       const LogSurvey& survey, Sink sink)
+                                       const LogSurvey& survey, Sink sink,
+                                       const models::LagPrediction* lag)
     : model_(model),
       options_(options),
       survey_(survey),
       sink_(std::move(sink)),
       needs_(FindNeededInputs(model, survey)),
-      smoothing_(SourceColumns(needs_), survey.rows(), DerivativeOptionsOf(model, survey)),
+      own_lag_(lag ? nullptr : NeededLag(model, needs_, survey)),
+      lag_(NeedsLag(needs_) ? (lag ? lag : own_lag_.get()) : nullptr),
+      smoothing_(SourceColumns(needs_), survey.rows(), DerivativeOptionsOf(model, survey), lag_),
       smoothed_(needs_.sources.size()) {
   lags_.resize(needs_.lags.size());
 }

@@ -17,10 +17,14 @@
 /// succeeded. Memory: about one smoothing window of rows
 /// (model.json derivative_window_s) and a chunk, whatever the length of the log.
 ///
-/// Models with a stage on the lag-predicted temperature (temperature_source "lag": the prediction
-/// integrates the lag model over the whole log) are compensated whole (CanStreamCompensation),
-/// as are logs whose gaps a streamed read cannot list (chamber::UnlistedGapsError); a pipe is
-/// copied into a regular file first (log_passes.h LogInput).
+/// A stage on the lag-predicted temperature (temperature_source "lag"): one more replay first, of
+/// the time and the drive column, runs the lag model once on the drive's block means
+/// (lag_log_rows.h PredictLagOfSurvey), and the compensating pass smooths the prediction at its
+/// rows beside the columns (SmoothingAhead's lag signal): the whole log's doubles. Only a lag
+/// model without decimation (decimate_s 0: its chain runs at every row) is compensated whole
+/// (CanStreamCompensation), as are logs whose gaps a streamed read cannot list
+/// (chamber::UnlistedGapsError); a pipe is copied into a regular file first (log_passes.h
+/// LogInput).
 ///
 /// The summary's sigma (population standard deviation of each compensated channel before and
 /// after) is accumulated in one pass on both paths (SigmaSum: sums about the first value).
@@ -86,8 +90,12 @@ class CompensationStream : public chamber::RowConsumer {
   using Sink = std::function<void(const chamber::ChamberLog& block, std::size_t first_row,
                                   LogModelInputs& inputs, const CompensationResult& r)>;
   /// `model`, `options` and `survey` must outlive the stream; `options` without a lag temperature.
+  /// A source on the lag-predicted temperature is predicted with `lag` when given (it must
+  /// outlive the stream), else with a prediction of its own (one replay of the drive first:
+  /// PredictLagOfSurvey).
   CompensationStream(const ModelFile& model, const CompensateOptions& options,
-                     const LogSurvey& survey, Sink sink);
+                     const LogSurvey& survey, Sink sink,
+                     const models::LagPrediction* lag = nullptr);
   ~CompensationStream() override;
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
   /// After the read: the last rows (every smoothing is complete).
@@ -106,7 +114,9 @@ class CompensationStream : public chamber::RowConsumer {
   const LogSurvey& survey_;
   Sink sink_;
   NeededInputs needs_;
-  SmoothingAhead smoothing_;  // of the columns of needs_.sources
+  std::unique_ptr<models::LagPrediction> own_lag_;  // a source on the lag-predicted temperature,
+  const models::LagPrediction* lag_;                // ... its prediction (given, or own_lag_)
+  SmoothingAhead smoothing_;  // of needs_.sources (the lag prediction last)
   SmoothedBacklog smoothed_;  // per source, the smoothed rows not yet compensated
   std::vector<std::unique_ptr<models::StructureLagFilter>> lags_;  // one per needs_.lags
   chamber::ChamberLog pending_;                                    // rows read, not yet compensated
@@ -116,8 +126,12 @@ class CompensationStream : public chamber::RowConsumer {
 /// The output CSV's options: 10 significant digits and the temp_clamped column (no values).
 chamber::CsvWriteOptions CompensatedCsvOptions();
 
-/// False when a stage of `model` uses the lag-predicted temperature (see the file comment).
+/// False when a stage of `model` uses the lag-predicted temperature of a lag model without
+/// decimation (decimate_s 0: its chain runs at every row; see the file comment).
 bool CanStreamCompensation(const ModelFile& model);
+/// Whether a stage of `model` (a channel, the triad, the gyro scale) uses the lag-predicted
+/// temperature.
+bool ModelUsesLag(const ModelFile& model);
 
 /// Compensates a log read whole and writes the CSV to `out_path` (chamber::OutputFile).
 /// Throws chamber::InputError as Compensate, and when the log has none of the model's channels

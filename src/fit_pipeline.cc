@@ -138,6 +138,10 @@ std::vector<chamber::PositionAnalysis> FindAllPositions(
   if (options.orientation != OrientationPolicy::kTriad &&
       chamber::GroupOrientations(ptrs, po.angle_threshold_deg).size() < 2)
     return positions;
+  if (source == TemperatureSource::kLag)
+    throw WholeLogNeeded(
+        "a turned unit on the lag-predicted temperature (the positions' temperatures from every "
+        "row)");
   for (std::size_t li = 0; li < logs.size(); ++li) {
     if (!streamed[li]) continue;
     say(fmt::format("log {}: the unit is turned{}: its static positions from every row (two "
@@ -389,9 +393,7 @@ FitLogReport ReduceOneLog(const chamber::ChamberLog& log, StreamedRows* streamed
 }
 
 // What a streamed log cannot be fitted with (WholeLogNeeded).
-void RequireStreamable(const FitPipelineOptions& o, TemperatureSource source) {
-  if (source == TemperatureSource::kLag)
-    throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
+void RequireStreamable(const FitPipelineOptions& o) {
   if (!o.gyro_rate.table_rates_dps.empty())
     throw WholeLogNeeded("the gyro scale from rate-table steps (--rate-table-dps)");
 }
@@ -568,7 +570,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   streamed.resize(logs.size(), nullptr);
   const bool any_streamed =
       std::any_of(streamed.begin(), streamed.end(), [](auto* s) { return s; });
-  if (any_streamed) RequireStreamable(options, source);
+  if (any_streamed) RequireStreamable(options);
   const auto fitted = [&](chamber::Column c) {
     return std::find(channels.begin(), channels.end(), c) != channels.end();
   };

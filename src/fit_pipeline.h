@@ -54,7 +54,9 @@ struct FitPipelineOptions {
   /// else chamber.
   std::optional<TemperatureSource> temperature;
   /// For TemperatureSource::kLag: the lag-predicted sensor temperature of each log (same order as
-  /// the logs) and the lag model it came from (issue 4).
+  /// the logs; of a streamed log, its means over the decimated form's blocks:
+  /// FitFileRows::UseLagTemperature, which FitFiles calls when this is empty) and the lag model
+  /// it came from (issue 4).
   std::vector<std::vector<double>> lag_temperature_c;
   std::optional<LagReference> lag;
   /// Channels to fit. Empty: every sensor channel present in all logs.
@@ -157,7 +159,8 @@ class StreamedRows {
 };
 
 /// Thrown by FitLogs for a streamed log that needs the whole-log path (the gyro scale from
-/// rate-table steps, the lag-predicted temperature): the caller reads it whole.
+/// rate-table steps; on the lag-predicted temperature a turned unit, or a lag model without
+/// decimation: FitFiles): the caller reads it whole.
 class WholeLogNeeded : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

@@ -15,6 +15,8 @@
 #include "chamber/positions.h"
 #include "fit_prior.h"
 #include "gyro_g_pipeline.h"
+#include "lag_io.h"
+#include "lag_log_rows.h"
 #include "thermal_models/motion_reduction_stream.h"
 #include "thermal_models/robust_stats.h"
 
@@ -228,6 +230,66 @@ std::vector<std::size_t> IndexIn(const std::vector<chamber::Column>& motion,
   return at;
 }
 
+// Ahead of a pass (ReplayLog's `ahead`, on the read-ahead thread): each piece's sensor
+// temperature is the lag prediction at its rows (from their times: the chain ran on the drive's
+// block means).
+class LagAhead : public chamber::RowConsumer {
+ public:
+  explicit LagAhead(const models::LagPrediction& lag) : cursor_(lag.Begin()) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    std::vector<double>& pred = chunk[chamber::Column::kSensorTemp];
+    pred.resize(chunk.rows());
+    cursor_.Predict(chunk.time(), first_row, pred);
+  }
+
+ private:
+  models::LagPrediction::Cursor cursor_;
+};
+
+// The prediction at every row (LagAhead before it): its window statistics and its means over the
+// decimated form's blocks (the parse's Decimate means: the same sums in the same order).
+class LagMeansPass : public chamber::RowConsumer {
+ public:
+  LagMeansPass(const std::vector<std::size_t>& first_row, chamber::WindowStats& stats,
+               ColumnTotals& totals)
+      : first_row_(first_row), stats_(stats), totals_(totals) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    const std::vector<double>& x = chunk[chamber::Column::kSensorTemp];
+    stats_.Add(chunk.time(), x);
+    for (std::size_t k = 0; k < x.size(); ++k) {
+      const std::size_t q = first_row + k;
+      if (q == 0) totals_.min = totals_.max = x[k];
+      if (x[k] < totals_.min) totals_.min = x[k];  // Decimate's totals' picks
+      if (!(x[k] < totals_.max)) totals_.max = x[k];
+      totals_.sum += x[k];
+      if (q == first_row_[block_]) {  // a block starts: the one before ends
+        Flush();
+        ref_ = x[k];
+      }
+      sum_ += x[k] - ref_;
+      ++n_;
+      if (q + 1 == first_row_[block_ + 1]) ++block_;
+    }
+  }
+  std::vector<double> Finish() {
+    Flush();
+    return std::move(means_);
+  }
+
+ private:
+  void Flush() {
+    if (n_ > 0) means_.push_back(n_ == 1 ? ref_ : ref_ + sum_ / static_cast<double>(n_));
+    n_ = 0;
+    sum_ = 0.0;
+  }
+  const std::vector<std::size_t>& first_row_;  // per block, then the rows
+  chamber::WindowStats& stats_;
+  ColumnTotals& totals_;
+  std::vector<double> means_;
+  std::size_t block_ = 0, n_ = 0;
+  double ref_ = 0.0, sum_ = 0.0;
+};
+
 // The reduction pass, or with G any pass (`reduce` false: a motion pass): the rows held until
 // their smoothed temperature (SmoothingAhead, its `ahead()` stage for ReplayLog) is out, then,
 // with G, the gyro rows corrected at that temperature (SubtractGyroG), and handed on.
@@ -236,18 +298,19 @@ class ReductionPass : public chamber::RowConsumer {
   ReductionPass(models::MotionReductionStream& stream, const std::vector<chamber::Column>& motion,
                 const std::vector<chamber::Column>& channels, chamber::Column temperature,
                 const chamber::DerivativeOptions& d, const LogSurvey& survey,
-                const GyroGRows& gyro_g, bool reduce)
+                const GyroGRows& gyro_g, bool reduce, const models::LagPrediction* lag)
       : stream_(stream),
         motion_(motion),
         survey_(survey),
         gyro_g_(gyro_g),
         reduce_(reduce),
-        smoothing_({temperature}, survey.rows(), d),
+        smoothing_(lag ? std::vector<chamber::Column>{} : std::vector<chamber::Column>{temperature},
+                   survey.rows(), d, lag),
         pending_(motion.size()),
         channels_at_(IndexIn(motion, channels)) {
     columns_.push_back(chamber::Column::kTime);
     columns_.insert(columns_.end(), motion.begin(), motion.end());
-    columns_.push_back(temperature);
+    if (!lag) columns_.push_back(temperature);  // else the prediction is smoothed (no column)
     if (gyro_g_.Active()) {
       using chamber::Column;
       accel_at_ = IndexIn(motion, {Column::kAccelX, Column::kAccelY, Column::kAccelZ});
@@ -363,9 +426,27 @@ std::size_t FitFileRows::FirstRow(std::size_t decimated_row) const {
 
 chamber::WindowChoice FitFileRows::ChooseWindow(chamber::Column temperature,
                                                 double ramp_rate_c_per_s) {
-  const auto& s = window_stats_[static_cast<int>(temperature)];
+  const auto& s = lag_stats_ && temperature == chamber::Column::kSensorTemp
+                      ? lag_stats_
+                      : window_stats_[static_cast<int>(temperature)];
   if (!s) throw std::invalid_argument("FitFileRows: no such temperature column");
   return s->Choose(ramp_rate_c_per_s);
+}
+
+std::vector<double> FitFileRows::UseLagTemperature(const LagDocument& lag) {
+  lag_ = PredictLagOfSurvey(survey_, lag);
+  lag_stats_ = std::make_unique<chamber::WindowStats>();
+  lag_totals_ = ColumnTotals{};
+  LagMeansPass means(first_row_, *lag_stats_, lag_totals_);
+  LagAhead predict(*lag_);
+  const std::vector<chamber::Column> time_only{chamber::Column::kTime};
+  ReplayLog(survey_, means, &time_only, &predict);
+  std::vector<double> block_means = means.Finish();
+  lag_decimated_ = chamber::ChamberLog{};
+  lag_decimated_[chamber::Column::kTime] = decimated_.time();
+  lag_decimated_[chamber::Column::kSensorTemp] = block_means;
+  lag_decimated_.report = decimated_.report;
+  return block_means;
 }
 
 // PositionStream's passes over the spill.
@@ -407,7 +488,9 @@ models::MotionSummary FitFileRows::Reduce(
   for (chamber::Column c : channels)
     if (std::find(motion_cols.begin(), motion_cols.end(), c) == motion_cols.end())
       throw std::invalid_argument("FitFileRows: a fitted channel the log does not have");
-  if (!survey_.Has(temperature))
+  const models::LagPrediction* lag =
+      lag_ && temperature == chamber::Column::kSensorTemp ? lag_.get() : nullptr;
+  if (!lag && !survey_.Has(temperature))
     throw std::invalid_argument("FitFileRows: no such temperature column");
   FileDeviations deviations(survey_.log.report.path);
   models::MotionReductionStream stream(rows(), spans, motion_cols.size(), channels.size(), motion,
@@ -419,7 +502,7 @@ models::MotionSummary FitFileRows::Reduce(
   while (stream.pass() < stream.passes()) {
     if (stream.ReductionPass() || gyro_g.Active()) {
       ReductionPass pass(stream, motion_cols, channels, temperature, d, survey_, gyro_g,
-                         stream.ReductionPass());
+                         stream.ReductionPass(), lag);
       ReplayLog(survey_, pass, &pass.columns(), pass.ahead());
       pass.Finish();
     } else {
@@ -431,6 +514,34 @@ models::MotionSummary FitFileRows::Reduce(
   stream.Finish(next_segment, next_block, out);
   return stream.motion();
 }
+
+namespace {
+
+// The options with the lag-predicted temperature of every log: a streamed one's block means
+// (FitFileRows::UseLagTemperature), a whole one's rows (PredictSensorTemperature). Throws
+// WholeLogNeeded for a lag model without decimation when a log is streamed.
+FitPipelineOptions WithLagTemperatures(const std::vector<FitFileInput>& files,
+                                       const std::vector<std::unique_ptr<FitFileRows>>& rows,
+                                       const std::vector<chamber::ChamberLog>& whole,
+                                       const FitPipelineOptions& options,
+                                       const std::function<void(const std::string&)>& progress) {
+  const LagDocument& lag = options.lag->model;
+  FitPipelineOptions o = options;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    if (rows[i] && lag.model.decimate_s == 0.0)
+      throw WholeLogNeeded(
+          "the lag model has no decimation (decimate_s 0): its chain runs at every row");
+    if (progress)
+      progress(fmt::format("predicting the sensor temperature of {} from its {} temperature{}",
+                           files[i].path, LagDriveName(lag.drive),
+                           rows[i] ? " (two more passes over the spill)" : ""));
+    o.lag_temperature_c.push_back(rows[i] ? rows[i]->UseLagTemperature(lag)
+                                          : PredictSensorTemperature(lag, whole[i]));
+  }
+  return o;
+}
+
+}  // namespace
 
 FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
                            const FitPipelineOptions& options, const std::string& command_line,
@@ -465,6 +576,10 @@ FitPipelineResult FitFiles(const std::vector<FitFileInput>& files,
   }
   CheckLogsAgainstPrior(logs, options);
   try {
+    if (options.temperature && *options.temperature == TemperatureSource::kLag && options.lag &&
+        options.lag_temperature_c.empty())
+      return FitLogs(logs, WithLagTemperatures(files, rows, whole, options, progress),
+                     command_line, progress, streamed);
     return FitLogs(logs, options, command_line, progress, streamed);
   } catch (const WholeLogNeeded&) {
     if (whole_logs) {

@@ -40,9 +40,17 @@
 /// SubtractGyroG at the smoothed model temperature, so the rows are held until it is out, as in
 /// the reduction pass): the observations of the whole-log path, bit for bit.
 ///
-/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): --rate-table-dps
-/// and the lag-predicted temperature (cmd_fit.cc decides; several logs each on its own: FitFiles;
-/// a pipe is copied into a regular file first: log_passes.h LogInput).
+/// The lag-predicted temperature (--temperature lag): FitFiles has each streamed log predict it
+/// (UseLagTemperature: two more replays, the chain run once on the 10 s block means of the drive)
+/// and FitLogs segments its block means; the motion and reduction passes smooth the prediction at
+/// every row (models::LagPrediction::Cursor, ahead of each pass): the observations of a log whose
+/// sensor column held the prediction, bit for bit.
+///
+/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): --rate-table-dps,
+/// a lag model without decimation (decimate_s 0: the chain at every row), and a turned unit on
+/// the lag-predicted temperature (the triad's and G's position temperatures from every row)
+/// (cmd_fit.cc decides; several logs each on its own: FitFiles; a pipe is copied into a regular
+/// file first: log_passes.h LogInput).
 
 #include <array>
 #include <cstddef>
@@ -55,7 +63,9 @@
 #include "chamber/log.h"
 #include "chamber/reader.h"
 #include "fit_pipeline.h"
+#include "lag_document.h"
 #include "log_passes.h"
+#include "thermal_models/lag_rows.h"
 
 namespace thermocal::cli {
 
@@ -99,6 +109,21 @@ class FitFileRows : public StreamedRows {
   std::size_t FirstRow(std::size_t decimated_row) const override;
   chamber::WindowChoice ChooseWindow(chamber::Column temperature,
                                      double ramp_rate_c_per_s) override;
+  /// From here on the lag-predicted temperature stands for the sensor temperature in
+  /// ChooseWindow and Reduce of kSensorTemp (fit --temperature lag; the decimated form keeps the
+  /// measured columns): the lag model is run on the block means of its drive over every row (one
+  /// replay: models::LagPrediction), then a second replay gives the window statistics of the
+  /// prediction at every row and its means over the decimated form's blocks, returned (one per
+  /// decimated row: FitPipelineOptions::lag_temperature_c of a streamed log). Throws
+  /// chamber::InputError (no drive column, fewer than 2 rows: PredictSensorTemperature's
+  /// messages) and std::invalid_argument (a lag model without decimation needs the rows).
+  std::vector<double> UseLagTemperature(const LagDocument& lag);
+  /// After UseLagTemperature (else null): the lag model's prediction, the decimated form of the
+  /// prediction (the time and, as kSensorTemp, the block means; the decimated form's report), and
+  /// the prediction's totals over every row (validate's segments and plot ranges).
+  const models::LagPrediction* lag() const { return lag_.get(); }
+  const chamber::ChamberLog* lag_decimated() const { return lag_ ? &lag_decimated_ : nullptr; }
+  const ColumnTotals& lag_totals() const { return lag_totals_; }
   /// Two replays of the spill (chamber::PositionStream).
   chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) override;
   models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
@@ -120,6 +145,10 @@ class FitFileRows : public StreamedRows {
   std::array<ColumnTotals, chamber::kNumColumns> totals_{};
   double median_positive_step_s_ = 0.0;
   std::array<std::unique_ptr<chamber::WindowStats>, chamber::kNumColumns> window_stats_;
+  std::unique_ptr<models::LagPrediction> lag_;  // UseLagTemperature's
+  std::unique_ptr<chamber::WindowStats> lag_stats_;
+  chamber::ChamberLog lag_decimated_;
+  ColumnTotals lag_totals_;
 };
 
 /// One log of FitFiles: the file, how it is read, and whether it is streamed (FitFileRows) or read

@@ -6,11 +6,13 @@
 // `thermocal lag` copies a pipe into a regular file first (log_passes.h LogInput).
 #include <array>
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "chamber/log.h"
 #include "chamber/reader.h"
+#include "lag_document.h"
 #include "log_passes.h"
 #include "thermal_models/lag_rows.h"
 
@@ -39,5 +41,14 @@ class LogLagRows : public models::LagRows {
   LogSurvey survey_;
   chamber::Column drive_ = chamber::Column::kCaseTemp;
 };
+
+/// The lag model's prediction at the rows of a surveyed log (models::LagPrediction: one replay of
+/// its time and `lag.drive` columns for the block means; the passes that follow take a Cursor):
+/// what fit, compensate and validate stream the lag-predicted temperature with. Throws
+/// chamber::InputError (the log has no drive column, fewer than 2 rows: LagSeriesFromLog's
+/// messages), std::invalid_argument (a model without decimation: its chain runs at every row, the
+/// whole log's PredictSensorTemperature) and models::SundialsError.
+std::unique_ptr<models::LagPrediction> PredictLagOfSurvey(const LogSurvey& survey,
+                                                          const LagDocument& lag);
 
 }  // namespace thermocal::cli

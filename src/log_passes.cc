@@ -97,9 +97,14 @@ void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
 }
 
 SmoothingAhead::SmoothingAhead(std::vector<chamber::Column> columns, std::size_t rows,
-                               const chamber::DerivativeOptions& options)
+                               const chamber::DerivativeOptions& options,
+                               const models::LagPrediction* lag)
     : columns_(std::move(columns)), rows_(rows) {
   for (std::size_t k = 0; k < columns_.size(); ++k) smoothers_.emplace_back(rows, options);
+  if (lag) {
+    lag_.emplace(lag->Begin());
+    smoothers_.emplace_back(rows, options);
+  }
 }
 
 void SmoothingAhead::Rows(chamber::ChamberLog& chunk, std::size_t first_row) {
@@ -108,12 +113,19 @@ void SmoothingAhead::Rows(chamber::ChamberLog& chunk, std::size_t first_row) {
   added_ += chunk.rows();
   Piece piece;
   piece.first_row = first_row;
-  piece.out.resize(columns_.size());
+  piece.out.resize(smoothers_.size());
   for (std::size_t k = 0; k < columns_.size(); ++k) {
     if (chunk[columns_[k]].size() != chunk.rows())
       throw std::logic_error("SmoothingAhead: a piece without its column");
     smoothers_[k].Add(chunk.time(), chunk[columns_[k]]);
     smoothers_[k].Take(smoothers_[k].available(), &piece.out[k]);
+  }
+  if (lag_) {
+    lag_c_.resize(chunk.rows());
+    lag_->Predict(chunk.time(), first_row, lag_c_);
+    chamber::SmoothDerivativeStream& s = smoothers_.back();
+    s.Add(chunk.time(), lag_c_);
+    s.Take(s.available(), &piece.out.back());
   }
   const std::lock_guard<std::mutex> lock(mutex_);
   pieces_.push_back(std::move(piece));
@@ -128,8 +140,8 @@ void SmoothingAhead::Take(std::size_t first_row, std::vector<chamber::SmoothedSi
     piece = std::move(pieces_.front());
     pieces_.pop_front();
   }
-  to->resize(columns_.size());
-  for (std::size_t k = 0; k < columns_.size(); ++k) {
+  to->resize(smoothers_.size());
+  for (std::size_t k = 0; k < smoothers_.size(); ++k) {
     chamber::SmoothedSignal& t = (*to)[k];
     const chamber::SmoothedSignal& p = piece.out[k];
     t.value.insert(t.value.end(), p.value.begin(), p.value.end());

@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -23,6 +24,7 @@
 #include "chamber/log.h"
 #include "chamber/log_spill.h"
 #include "chamber/reader.h"
+#include "thermal_models/lag_rows.h"
 
 namespace thermocal::cli {
 
@@ -108,14 +110,20 @@ void ReplayLog(const LogSurvey& survey, chamber::RowConsumer& consumer,
 /// pass, when it has the piece that begins at row `first_row`, takes what the smoothings gave out
 /// after that piece (Take): the same cuts as smoothing on the pass's own thread, whatever the
 /// timing. std::logic_error for rows that are not the survey's, or pieces taken out of order.
+///
+/// With `lag`, one more signal follows the columns' (index columns.size()): the lag-predicted
+/// temperature at the piece's rows (a models::LagPrediction::Cursor, from the rows' times: no
+/// column), smoothed the same way, as the whole log's TemperatureSignal of the prediction is.
 class SmoothingAhead : public chamber::RowConsumer {
  public:
+  /// `lag`, when given, must outlive this object.
   SmoothingAhead(std::vector<chamber::Column> columns, std::size_t rows,
-                 const chamber::DerivativeOptions& options);
+                 const chamber::DerivativeOptions& options,
+                 const models::LagPrediction* lag = nullptr);
   /// On the read-ahead thread (or, without one, on the pass's before its own Rows).
   void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override;
-  /// Appends to (*to)[k] the rows of columns[k] smoothed after the piece at `first_row` went in
-  /// (to is resized to the columns).
+  /// Appends to (*to)[k] the rows of signal k (columns[k], then the lag prediction) smoothed
+  /// after the piece at `first_row` went in (to is resized to the signals).
   void Take(std::size_t first_row, std::vector<chamber::SmoothedSignal>* to);
 
  private:
@@ -124,7 +132,9 @@ class SmoothingAhead : public chamber::RowConsumer {
     std::vector<chamber::SmoothedSignal> out;  // per column
   };
   std::vector<chamber::Column> columns_;
-  std::vector<chamber::SmoothDerivativeStream> smoothers_;  // per column
+  std::vector<chamber::SmoothDerivativeStream> smoothers_;  // per signal
+  std::optional<models::LagPrediction::Cursor> lag_;
+  std::vector<double> lag_c_;  // the piece's prediction
   std::size_t rows_ = 0, added_ = 0;
   std::mutex mutex_;
   std::deque<Piece> pieces_;  // smoothed, not yet taken (mutex_)

@@ -119,6 +119,11 @@ class LogModelInputs {
   /// compensate pass (compensate_stream.h) for the rows of this log, which is a piece of a longer
   /// one. Sizes must be the log's rows (std::invalid_argument otherwise).
   void Provide(TemperatureSource source, ModelInputs smoothed);
+  /// Whether Smoothed(source) has what it needs: always for a column (a missing column throws
+  /// there), for kLag when the lag temperature was given or its smoothing handed in.
+  bool Gives(TemperatureSource source) const {
+    return source != TemperatureSource::kLag || lag_temperature_c_ || smoothed_.count(source);
+  }
   void ProvideLagged(TemperatureSource source, double tau_s, ModelInputs lagged);
 
  private:

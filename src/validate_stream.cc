@@ -7,6 +7,7 @@
 #include <map>
 #include <optional>
 #include <span>
+#include <stdexcept>
 #include <string_view>
 #include <tuple>
 #include <utility>
@@ -58,8 +59,12 @@ struct StreamedSource {
 
 StreamedSource SegmentStreamed(const FitFileRows& rows, TemperatureSource source,
                                const chamber::SegmentationOptions& segmentation) {
-  const chamber::ChamberLog& decimated = rows.decimated();
-  const Column column = *TemperatureColumn(source);
+  // The lag-predicted temperature: its block means (FitFileRows::UseLagTemperature).
+  const bool lag = source == TemperatureSource::kLag;
+  if (lag && !rows.lag_decimated())
+    throw std::logic_error("validate: the lag prediction was not made");
+  const chamber::ChamberLog& decimated = lag ? *rows.lag_decimated() : rows.decimated();
+  const Column column = lag ? Column::kSensorTemp : *TemperatureColumn(source);
   RequireModelInputColumn(decimated, column);
   chamber::SegmentationOptions so = segmentation;
   so.temperature = column;
@@ -180,7 +185,9 @@ class ValidatePass {
     ranges_.time_lo_s = rows.totals(Column::kTime).min;
     ranges_.time_hi_s = rows.totals(Column::kTime).max;
     for (const ChannelModel* c : ChannelsInLog(model, rows.survey())) {
-      const ColumnTotals& temp = rows.totals(*TemperatureColumn(c->temperature_source));
+      const ColumnTotals& temp = c->temperature_source == TemperatureSource::kLag
+                                     ? rows.lag_totals()
+                                     : rows.totals(*TemperatureColumn(c->temperature_source));
       PlotRanges r = ranges_;
       r.temp_lo_c = temp.min;
       r.temp_hi_c = temp.max;
@@ -379,7 +386,8 @@ class ValidatePass {
 void Validator::AddFile(const std::string& path, const chamber::ReadOptions& read,
                         chamber::ChamberLog* read_log) {
   if (!CanStreamCompensation(model_))
-    throw WholeLogNeeded("the lag-predicted temperature integrates the lag model over every row");
+    throw WholeLogNeeded(
+        "the lag model has no decimation (decimate_s 0): its chain runs at every row");
   if (options_.compensate.lag_temperature_c)
     throw WholeLogNeeded("a lag-predicted temperature was given");
   FitFileRows rows(path, read);
@@ -388,6 +396,9 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
   const std::vector<const ChannelModel*> in_log = ChannelsInLog(model_, rows.survey());
   if (in_log.empty())
     throw InputError(rows.log().report.path, "none of the model's fitted channels is in this log");
+  // A stage on the lag-predicted temperature: the lag model run once on the drive's block means,
+  // the prediction's block means and totals (two replays); the compensating pass predicts its rows.
+  if (ModelUsesLag(model_)) rows.UseLagTemperature(model_.lag->model);
   // A turned unit (a triad model): its positions from every row (two replays: the whole log's),
   // its channels judged on their rows (one more replay for the raw signals' centres there).
   const LogSurvey& sv = rows.survey();
@@ -409,7 +420,8 @@ void Validator::AddFile(const std::string& path, const chamber::ReadOptions& rea
   CompensationStream stream(
       model_, copt, rows.survey(),
       [&](const chamber::ChamberLog& block, std::size_t first_row, LogModelInputs& inputs,
-          const CompensationResult& r) { pass.Block(block, first_row, inputs, r); });
+          const CompensationResult& r) { pass.Block(block, first_row, inputs, r); },
+      rows.lag());
   ReplayLog(rows.survey(), stream, nullptr, stream.ahead());
   stream.Finish();
   LogSummary summary;

@@ -39,7 +39,12 @@
 /// static rows only (as validator.cc's StaticRows), the triad and gyro checks from per-position
 /// sums of the replayed rows (position_sums.h): those of the whole path, bit for bit.
 ///
-/// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a model with
-/// a "lag" temperature source (its prediction integrates the lag model over every row);
+/// A model with a "lag" temperature source: FitFileRows::UseLagTemperature (two replays: the lag
+/// model run once on the drive's block means, then the prediction's 1 s block means, where the
+/// source is segmented, and its totals, the plot ranges), and the compensating pass predicts its
+/// rows (compensate_stream.h): at 1 Hz the whole read's report.json, bit for bit.
+///
+/// Not streamed (WholeLogNeeded of fit_pipeline.h: the caller reads the log whole): a lag model
+/// without decimation (its chain runs at every row), a lag temperature handed in;
 /// flight-controller logs (cmd_validate.cc decides; a pipe is copied into a regular file
 /// first: log_passes.h LogInput).

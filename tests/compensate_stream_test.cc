@@ -3,8 +3,8 @@
 // for byte and its summary (every count, every sigma to the bit) — on the bundled sample with the
 // model run-sample.sh fits (tests/golden/sample/model.json), and on the sample cut by gaps with a
 // model using every stage the streamed path supports (structure lags on two sources, the
-// accelerometer triad, the gyro g-sensitivity, the gyro scale; both smoothing orders), for chunks
-// of any size; a failing read leaves no output (nor a temporary); the memory of a streamed
+// accelerometer triad, the gyro g-sensitivity, the gyro scale; both smoothing orders; stages on
+// the lag-predicted temperature), for chunks of any size; a failing read leaves no output (nor a temporary); the memory of a streamed
 // compensation does not grow with the rows.
 #include <gtest/gtest.h>
 
@@ -22,6 +22,7 @@
 #include "chamber/writer.h"
 #include "cli_test_util.h"
 #include "compensate_stream.h"
+#include "lag_io.h"
 #include "log_passes.h"
 #include "memory_test_util.h"
 #include "model_io.h"
@@ -69,8 +70,10 @@ std::string ExpectStreamedEqualsWhole(const ModelFile& model, const std::string&
                                       const TempDir& dir, bool apply_drift = false) {
   CompensateOptions o;
   o.apply_drift = apply_drift;
-  const CompensateSummary whole =
-      CompensateWholeLog(model, chamber::ReadLog(log, {}), o, dir / "whole.csv");
+  const chamber::ChamberLog read = chamber::ReadLog(log, {});
+  CompensateOptions whole_o = o;  // the whole path is handed the lag prediction of every row
+  whole_o.lag_temperature_c = ModelLagTemperature(model, "model.json", read);
+  const CompensateSummary whole = CompensateWholeLog(model, read, whole_o, dir / "whole.csv");
   const std::string expected = Slurp(dir / "whole.csv");
   EXPECT_GT(expected.size(), 1000u);
   for (const chamber::ReadOptions& read : ChunkingsToTry()) {
@@ -88,9 +91,16 @@ TEST(CompensateStream, SampleGivesTheWholeLogBytes) {
   ASSERT_TRUE(CanStreamCompensation(model));
   ExpectStreamedEqualsWhole(model, kSample, dir);
   ExpectStreamedEqualsWhole(model, kSample, dir, /*apply_drift=*/true);
-  // The lag-source model is compensated whole (its prediction integrates the whole log).
-  EXPECT_FALSE(
-      CanStreamCompensation(ReadModelFile(kSource + "/tests/golden/sample/model-lag.json")));
+  // The lag-source model (run-sample.sh's: every channel on the lag-predicted temperature)
+  // streams too: the lag model run once on the block means of the case temperature, the rows'
+  // prediction smoothed as the pass goes; the whole read's bytes. Without decimation it is
+  // compensated whole (its chain runs at every row).
+  ModelFile lag = ReadModelFile(kSource + "/tests/golden/sample/model-lag.json");
+  ASSERT_TRUE(ModelUsesLag(lag));
+  ASSERT_TRUE(CanStreamCompensation(lag));
+  ExpectStreamedEqualsWhole(lag, kSample, dir);
+  lag.lag->model.model.decimate_s = 0.0;
+  EXPECT_FALSE(CanStreamCompensation(lag));
 }
 
 /// The sample with rows cut out: gaps of 31 s, 20 min and 2 h (the smoothing stops at each),
@@ -168,6 +178,17 @@ TEST(CompensateStream, GapsAndEveryStageGiveTheWholeLogBytes) {
     // Every stage ran: the triad's accelerometers and the gyros differ from the offsets alone.
     EXPECT_NE(csv.find("temp_clamped"), std::string::npos);
   }
+  // The lag-predicted temperature beside the columns, across the gaps (the chain restarts at
+  // each, the prediction's smoothing stops there): gyro y and its structure lag, the triad and
+  // G on it, gyro x on the sensor column, gyro z on the case's.
+  ModelFile m = EveryStageModel(300.0, 1);
+  m.lag = ReadModelFile(kSource + "/tests/golden/sample/model-lag.json").lag;
+  for (ChannelModel& c : m.channels)
+    if (c.channel == Column::kGyroY) c.temperature_source = TemperatureSource::kLag;
+  m.accel_triad->temperature_source = TemperatureSource::kLag;
+  m.gyro_g->temperature_source = TemperatureSource::kLag;
+  ASSERT_TRUE(CanStreamCompensation(m));
+  ExpectStreamedEqualsWhole(m, log, dir);
 }
 
 // The smoothing stage ahead of a replayed pass (log_passes.h SmoothingAhead, on the read-ahead

@@ -34,6 +34,7 @@
 #include "cli_test_util.h"
 #include "fit_pipeline.h"
 #include "fit_stream.h"
+#include "lag_io.h"
 #include "memory_test_util.h"
 #include "model_io.h"
 #include "profile_test_util.h"
@@ -214,6 +215,22 @@ std::string WriteTurnedSample(const TempDir& dir) {
   return p;
 }
 
+// A lag model of the case -> die path (a lag.json's document, as `thermocal lag` writes it).
+LagDocument CaseLag(double decimate_s = 10.0) {
+  LagDocument doc;
+  doc.drive = chamber::Column::kCaseTemp;
+  doc.model.tau_s = {45.0};
+  doc.model.self_heating_c = 1.2;
+  doc.model.decimate_s = decimate_s;
+  return doc;
+}
+
+FitPipelineOptions OnLag(FitPipelineOptions o, const LagDocument& lag) {
+  o.temperature = TemperatureSource::kLag;
+  o.lag = LagReference{"lag.json", "", lag};
+  return o;
+}
+
 // A turned unit is streamed too: the decimated rows' positions tell that it turned, its positions
 // are then found again from every row (FitFileRows::Positions: the whole log's, bit for bit), the
 // triad and the gyro g-sensitivity fitted on them, the gyro channels reduced over the positions'
@@ -261,6 +278,8 @@ TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   small.range_bytes = 16 << 10;
   for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
     EXPECT_EQ(ModelJson(FitFileStreamed(mp1, read, o, "fit").model, dir, "s1.json"), whole1);
+  // On the lag-predicted temperature its positions' temperatures come from every row: whole.
+  EXPECT_THROW(FitFileStreamed(mp1, {}, OnLag(o, CaseLag()), "fit"), WholeLogNeeded);
 
   // At 10 Hz with the structure lag fixed: its search is a marginal call on this short profile
   // (seed 2: kept with a paired log ratio of -0.235 +- 0.094 on the whole read, left out with
@@ -325,6 +344,60 @@ TEST(FitStream, TheRateTableScaleNeedsTheWholeLog) {
   EXPECT_EQ(whole[0].report.rows_read, read.report.rows_read);
   EXPECT_EQ(whole[0].report.sha256, read.report.sha256);
   EXPECT_EQ(whole[0].report.path, read.report.path);
+}
+
+// `fit --temperature lag` streams (fit_stream.h: the chain run once on the drive's block means,
+// the rows' prediction in every pass): on the 1 Hz sample (each block one row) the model is the
+// whole read's bit for bit; at 10 Hz with gaps and motion it is bit for bit the streamed model of
+// the same log whose sensor column holds the prediction (the observations are the same doubles),
+// and within the errors of the whole read's. A lag model without decimation, and a turned unit on
+// the lag temperature, need the whole log (WholeLogNeeded).
+TEST(FitStream, TheLagPredictedTemperatureIsStreamed) {
+  const TempDir dir("fit-stream-lag");
+  FitPipelineOptions base;
+  base.auto_model_window = true;
+  const FitPipelineOptions o = OnLag(base, CaseLag());
+  {
+    const chamber::ChamberLog log = chamber::ReadLog(kSample, {});
+    FitPipelineOptions w = o;
+    w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
+    const nlohmann::json whole = ModelJson(FitLogs({&log}, w, "fit").model, dir, "whole.json");
+    ASSERT_EQ(whole.at("channels").at("gyro_x_rad_s").at("temperature_source"), "lag");
+    chamber::ReadOptions small;
+    small.threads = 2;
+    small.range_bytes = 16 << 10;
+    for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+      EXPECT_EQ(ModelJson(FitFileStreamed(kSample, read, o, "fit").model, dir, "s.json"), whole);
+  }
+  const std::string path = WriteSimulatedRun(dir, 10.0, 11);
+  chamber::ChamberLog log = chamber::ReadLog(path, {});
+  FitPipelineOptions w = o;
+  w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
+  const FitPipelineResult whole = FitLogs({&log}, w, "fit");
+  const FitPipelineResult streamed = FitFileStreamed(path, {}, o, "fit");
+  ExpectCloseModels(streamed, whole, true);
+  // The same log with the prediction as its sensor temperature, fitted on it, streamed.
+  log[chamber::Column::kSensorTemp] = w.lag_temperature_c[0];
+  const std::string predicted = dir / "predicted.csv";
+  chamber::CsvWriteOptions exact;
+  exact.value_digits = 17;
+  chamber::WriteCanonicalCsvFile(predicted, log, exact);
+  FitPipelineOptions on_sensor = base;
+  on_sensor.temperature = TemperatureSource::kSensor;
+  const nlohmann::json a = ModelJson(streamed.model, dir, "a.json"),
+                       b = ModelJson(FitFileStreamed(predicted, {}, on_sensor, "fit").model, dir,
+                                     "b.json");
+  ASSERT_EQ(a.at("channels").size(), 2u);  // gyro x, accel z
+  ASSERT_EQ(b.at("channels").size(), 2u);
+  for (const auto& [name, channel] : a.at("channels").items()) {
+    nlohmann::json ca = channel, cb = b.at("channels").at(name);
+    EXPECT_EQ(ca.at("temperature_source"), "lag");
+    ca.erase("temperature_source");
+    cb.erase("temperature_source");
+    EXPECT_EQ(ca, cb) << name;
+  }
+  // What needs the whole log.
+  EXPECT_THROW(FitFileStreamed(path, {}, OnLag(base, CaseLag(0.0)), "fit"), WholeLogNeeded);
 }
 
 // A pipe is copied to a temporary file (LogInput) unless --read whole: streamed under streamed and

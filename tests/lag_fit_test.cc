@@ -18,6 +18,7 @@
 #include "chamber/simulator.h"
 #include "jacobian_check.h"
 #include "thermal_models/internal/lag_cost.h"
+#include "thermal_models/lag_rows.h"
 
 namespace thermocal::models {
 namespace {
@@ -521,6 +522,64 @@ TEST(LagDecimate, BlockMeansNeverCrossBreaks) {
   EXPECT_DOUBLE_EQ(d.series.time_s[2], 119.5);
   EXPECT_DOUBLE_EQ(d.series.sensor_c[3], 2.0 * 27.0);
   EXPECT_EQ(d.first_row, (std::vector<std::size_t>{0, 10, 15, 25, 30}));
+}
+
+// LagPrediction (lag_rows.h): the chain run once on the block means, the rows interpolated pass
+// after pass in chunks, is PredictLag's prediction bit for bit, whatever the chunks (cut at, next
+// to and away from the breaks), for one and two nodes, two block lengths, both gap policies, and a
+// pass run twice; rows out of order are refused.
+TEST(LagPrediction, ChunkedPassesAreThePredictionBitForBit) {
+  const chamber::SimulationResult a = Simulate(kProfileB, 77);
+  LagSeries s;
+  for (std::size_t j = 0; j < a.log.rows(); j += (j % 7 == 0 ? 2 : 1)) {  // irregular steps
+    const double t = a.log.time()[j];
+    if (t > 3000.0 && t < 3900.0) continue;  // a 15 min gap
+    if (!s.time_s.empty() && t - s.time_s.back() > 600.0) s.break_rows.push_back(s.time_s.size());
+    s.time_s.push_back(t);
+    s.drive_c.push_back(a.log[Column::kCaseTemp][j]);
+  }
+  ASSERT_EQ(s.break_rows.size(), 1u);
+  const std::size_t n = s.time_s.size(), brk = s.break_rows[0];
+  struct Case {
+    LagModel model;
+    std::vector<double> initial_c;  // empty: the steady state (PredictLag's)
+  };
+  const std::vector<Case> cases = {
+      {{{kDieTauS}, kSelfHeatingC, 10.0, GapPolicy::kInterpolate}, {}},
+      {{{kCaseTauS, kDieTauS}, 0.4, 7.0, GapPolicy::kHold}, {}},
+      {{{kDieTauS}, kSelfHeatingC, 2.0, GapPolicy::kInterpolate}, {}},
+  };
+  for (const Case& c : cases) {
+    const std::vector<double> whole = PredictLag(c.model, s);
+    ASSERT_EQ(whole.size(), n);
+    // The blocks from a Decimator fed in chunks (cut next to the break).
+    Decimator d(c.model.decimate_s, s.break_rows, false);
+    for (std::size_t a0 = 0; a0 < n;) {
+      const std::size_t len = std::min(n - a0, a0 < brk && brk - a0 < 5 ? brk - a0 : 333);
+      d.Add(LagChunk{std::span(s.time_s).subspan(a0, len), std::span(s.drive_c).subspan(a0, len),
+                     {}, a0});
+      a0 += len;
+    }
+    const LagPrediction p(c.model, d.Finish(), s.break_rows, c.initial_c);
+    for (const std::size_t chunk : {std::size_t{1}, std::size_t{7}, brk, n}) {
+      for (int pass = 0; pass < 2; ++pass) {
+        LagPrediction::Cursor at = p.Begin();
+        std::vector<double> got(n);
+        for (std::size_t a0 = 0; a0 < n; a0 += chunk) {
+          const std::size_t len = std::min(chunk, n - a0);
+          at.Predict(std::span(s.time_s).subspan(a0, len), a0, std::span(got).subspan(a0, len));
+        }
+        for (std::size_t j = 0; j < n; ++j)
+          ASSERT_EQ(got[j], whole[j]) << "row " << j << ", chunks of " << chunk;
+      }
+    }
+    LagPrediction::Cursor at = p.Begin();
+    std::vector<double> out(3);
+    EXPECT_THROW(at.Predict(std::span(s.time_s).subspan(5, 3), 5, out), std::logic_error);
+  }
+  // Without decimation the chain runs at every row: not from blocks.
+  const LagModel every_row{{kDieTauS}, 0.0, 0.0, GapPolicy::kInterpolate};
+  EXPECT_THROW(LagPrediction(every_row, Decimate(s, 0.0), s.break_rows), std::invalid_argument);
 }
 
 }  // namespace

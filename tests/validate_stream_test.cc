@@ -9,8 +9,10 @@
 //   samples thinned (stream_sample_cap 4096 of 350 k rows) the noise sigma within 7.5 %;
 // - a bad line far into the file: exit 2, file:line:column, no report directory;
 // - a triad model (a turned unit) streams with the whole log's positions: at 1 Hz the whole
-//   read's report, at 10 Hz its triad and gyro checks; a lag-predicted temperature says it
-//   needs the whole log (WholeLogNeeded);
+//   read's report, at 10 Hz its triad and gyro checks;
+// - a model on the lag-predicted temperature streams (the 1 Hz sample: the whole read's report);
+//   a lag temperature handed in, or a lag model without decimation, needs the
+//   whole log (WholeLogNeeded);
 // - memory (Release): a 4x longer log adds less than an eighth of its extra columns to the peak.
 #include <gtest/gtest.h>
 
@@ -383,7 +385,25 @@ TEST(ValidateStream, ATriadModelStreamsWithTheWholeLogsPositions) {
             w10.at("provenance").at("logs").at(0).at("rows_not_static"));
 }
 
-TEST(ValidateStream, ALagTemperatureNeedsTheWholeLog) {
+// A model on the lag-predicted temperature (run-sample.sh's) streams: the lag model run once on
+// the case temperature's block means, the segments on the prediction's 1 s block means (at 1 Hz
+// the prediction itself), the channels compensated on it as the rows pass: the whole read's
+// report.json bit for bit. What still needs the whole log: a lag temperature handed in, and a
+// lag model without decimation.
+TEST(ValidateStream, ALagModelStreamsAndAGivenLagTemperatureNeedsTheWholeLog) {
+  ModelFile lag =
+      ReadModelFile(std::string(THERMOCAL_SOURCE_DIR) + "/tests/golden/sample/model-lag.json");
+  const ValidateOptions plain;
+  const nlohmann::json whole = Report(Whole(kSample, lag, plain), lag, plain);
+  chamber::ReadOptions small;
+  small.threads = 2;
+  small.range_bytes = 16 << 10;
+  for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+    EXPECT_EQ(Report(Streamed(kSample, lag, plain, read), lag, plain), whole);
+  lag.lag->model.model.decimate_s = 0.0;
+  Validator every_row(lag, plain);
+  EXPECT_THROW(every_row.AddFile(kSample, {}), WholeLogNeeded);
+
   const ModelFile model = FitWhole(kSample);
   ValidateOptions o;
   o.compensate.lag_temperature_c = std::vector<double>(24601, 25.0);

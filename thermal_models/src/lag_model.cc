@@ -180,42 +180,81 @@ BlockKnots KnotsFromBlocks(const DecimatedSeries& dec) {
   return knots;
 }
 
-/// The prediction at the knots (`temp_c` column `last`) interpolated linearly to the rows, fed
-/// in order, stretch by stretch (a stretch of one knot: that knot's value).
-class RowInterpolator {
- public:
-  RowInterpolator(const BlockKnots& knots, const std::vector<std::size_t>& break_rows,
-                  const Eigen::MatrixXd& temp_c, int last)
-      : knots_(knots), breaks_(break_rows), temp_c_(temp_c), last_(last) {}
-
-  /// The prediction at row j (rows in order from 0) at time t.
-  double At(std::size_t j, double t) {
-    if (j == 0 || (next_break_ < breaks_.size() && breaks_[next_break_] == j)) {
-      if (j > 0) {
-        ++next_break_;
-        ++stretch_;
-      }
-      k_ = knots_.stretch_begin[stretch_];
-      k1_ = knots_.stretch_begin[stretch_ + 1];
-    }
-    const std::vector<double>& knot_s = knots_.drive.time_s;
-    while (k_ + 2 < k1_ && knot_s[k_ + 1] < t) ++k_;
-    if (k_ + 1 >= k1_) return temp_c_(static_cast<Eigen::Index>(k_), last_);  // single knot
-    const double ta = knot_s[k_], tb = knot_s[k_ + 1];
-    const double w = std::clamp((t - ta) / (tb - ta), 0.0, 1.0);
-    return (1.0 - w) * temp_c_(static_cast<Eigen::Index>(k_), last_) +
-           w * temp_c_(static_cast<Eigen::Index>(k_ + 1), last_);
-  }
-
- private:
-  const BlockKnots& knots_;
-  const std::vector<std::size_t>& breaks_;
-  const Eigen::MatrixXd& temp_c_;
-  int last_;
-  std::size_t next_break_ = 0, stretch_ = 0, k_ = 0, k1_ = 0;
-};
-
 }  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// LagPrediction: the chain on the block means once, the rows interpolated pass after pass.
+
+LagPrediction::LagPrediction(const LagModel& model, const DecimatedSeries& blocks,
+                             std::vector<std::size_t> break_rows, std::vector<double> initial_c,
+                             const ThermalChainOptions& chain, ThermalChainSummary* summary)
+    : breaks_(std::move(break_rows)) {
+  std::string why;
+  if (!model.IsValid(&why)) throw std::invalid_argument(why);
+  if (model.decimate_s == 0.0)
+    throw std::invalid_argument("lag prediction without decimation needs the rows");
+  const ThermalChainParams params = model.ChainParams(std::move(initial_c));
+  if (!params.IsValid(&why)) throw std::invalid_argument(why);
+  const int last = model.num_nodes() - 1;
+  BlockKnots knots = KnotsFromBlocks(blocks);
+  stretch_begin_ = std::move(knots.stretch_begin);
+  if (knots.drive.time_s.size() < 2) {
+    // A single row: the steady state at its drive (its block's mean is its value), or the given
+    // initial state, is the prediction.
+    if (blocks.series.drive_c.empty()) throw std::invalid_argument("lag prediction: no rows");
+    single_c_ = params.initial_c.empty() ? params.SteadyState(blocks.series.drive_c[0])[last]
+                                         : params.initial_c[last];
+    knot_s_ = std::move(knots.drive.time_s);
+    return;
+  }
+  ThermalChainOptions options = chain;
+  options.sensitivities = false;
+  options.gap_policy = model.gap_policy;
+  // A break at a knot index that is out of range cannot happen: every stretch has >= 1 knot.
+  const ThermalChainResult r =
+      SimulateThermalChain(knots.drive, params, knots.drive.time_s, options);
+  if (summary) *summary = r.summary;
+  knot_s_ = std::move(knots.drive.time_s);
+  knot_c_.resize(knot_s_.size());
+  for (std::size_t k = 0; k < knot_c_.size(); ++k)
+    knot_c_[k] = r.temp_c(static_cast<Eigen::Index>(k), last);
+}
+
+// The prediction at row j (rows in order from 0) at time t: linear between the knots of its
+// stretch (a stretch of one knot: that knot's value).
+double LagPrediction::Cursor::At(std::size_t j, double t) {
+  const LagPrediction& p = *p_;
+  if (p.knot_c_.empty()) return p.single_c_;
+  if (j == 0 || (next_break_ < p.breaks_.size() && p.breaks_[next_break_] == j)) {
+    if (j > 0) {
+      ++next_break_;
+      ++stretch_;
+    }
+    k_ = p.stretch_begin_[stretch_];
+    k1_ = p.stretch_begin_[stretch_ + 1];
+  }
+  const std::vector<double>& knot_s = p.knot_s_;
+  while (k_ + 2 < k1_ && knot_s[k_ + 1] < t) ++k_;
+  if (k_ + 1 >= k1_) return p.knot_c_[k_];  // single knot
+  const double ta = knot_s[k_], tb = knot_s[k_ + 1];
+  const double w = std::clamp((t - ta) / (tb - ta), 0.0, 1.0);
+  return (1.0 - w) * p.knot_c_[k_] + w * p.knot_c_[k_ + 1];
+}
+
+void LagPrediction::Cursor::Predict(std::span<const double> time_s, std::size_t first_row,
+                                    std::span<double> out) {
+  if (first_row != row_ || out.size() != time_s.size())
+    throw std::logic_error(fmt::format("lag prediction: rows from {} asked, {} expected",
+                                       first_row, row_));
+  for (std::size_t k = 0; k < out.size(); ++k) {
+    out[k] = At(first_row + k, time_s[k]);
+    if (!std::isfinite(out[k]))
+      throw std::runtime_error(
+          fmt::format("lag prediction: non-finite temperature at row {} (t = {} s)",
+                      first_row + k, time_s[k]));
+  }
+  row_ += out.size();
+}
 
 namespace detail {
 
@@ -252,28 +291,12 @@ void PredictRows(const LagModel& model, const LagRows& rows, const DecimatedSeri
     f(all, pred);
     return;
   }
-  const BlockKnots knots = KnotsFromBlocks(*blocks);
-  if (knots.drive.time_s.size() < 2) {
-    // A single row: the steady state (or the given initial state) is the prediction.
-    std::optional<double> value;  // from the first row's drive
-    rows.Visit([&](const LagChunk& c) {
-      if (!value && !c.time_s.empty())
-        value = params.initial_c.empty() ? params.SteadyState(c.drive_c[0])[last]
-                                         : params.initial_c[last];
-      pred.assign(c.time_s.size(), value.value_or(0.0));
-      f(c, pred);
-    });
-    return;
-  }
-  // A break at a knot index that is out of range cannot happen: every stretch has >= 1 knot.
-  const ThermalChainResult r =
-      SimulateThermalChain(knots.drive, params, knots.drive.time_s, options);
-  if (summary) *summary = r.summary;
-  RowInterpolator at(knots, rows.break_rows(), r.temp_c, last);
+  const LagPrediction prediction(model, *blocks, rows.break_rows(), params.initial_c, chain,
+                                 summary);
+  LagPrediction::Cursor at = prediction.Begin();
   rows.Visit([&](const LagChunk& c) {
     pred.resize(c.time_s.size());
-    for (std::size_t k = 0; k < pred.size(); ++k) pred[k] = at.At(c.first_row + k, c.time_s[k]);
-    check(c, pred);
+    at.Predict(c.time_s, c.first_row, pred);
     f(c, pred);
   });
 }

@@ -76,6 +76,48 @@ class Decimator {
   double stretch_t0_ = 0.0, block_ = -1.0, sum_t_ = 0.0, sum_d_ = 0.0, sum_y_ = 0.0;
 };
 
+/// The lag model's prediction at the rows of a log visited in chunks, pass after pass, without
+/// keeping them (issue 14: fit, compensate and validate on the lag-predicted temperature): the
+/// chain is run once (CVODES) on the block means of the drive (`blocks`: Decimate of the rows, or
+/// a Decimator fed them, at the model's decimate_s), and each pass over the rows takes a Cursor
+/// that interpolates the prediction to its rows in order. PredictLag is this over the series in
+/// one chunk: the same doubles, whatever the chunks. Memory: the blocks (2 doubles per block),
+/// not the rows.
+class LagPrediction {
+ public:
+  /// `break_rows`: the rows' (those the blocks were made with); `initial_c` empty: the steady
+  /// state at the first drive value, else one temperature per node. Throws std::invalid_argument
+  /// (an invalid model or initial state; decimate_s == 0: the chain at every row needs the rows
+  /// in memory, PredictLag) and SundialsError (the integration failed).
+  LagPrediction(const LagModel& model, const DecimatedSeries& blocks,
+                std::vector<std::size_t> break_rows, std::vector<double> initial_c = {},
+                const ThermalChainOptions& chain = {}, ThermalChainSummary* summary = nullptr);
+
+  /// One pass over the rows, from row 0, in order.
+  class Cursor {
+   public:
+    /// The prediction at rows [first_row, first_row + time_s.size()) into `out` (same size).
+    /// Throws std::logic_error for rows out of order, std::runtime_error naming the first row
+    /// whose prediction is not finite.
+    void Predict(std::span<const double> time_s, std::size_t first_row, std::span<double> out);
+
+   private:
+    friend class LagPrediction;
+    explicit Cursor(const LagPrediction& p) : p_(&p) {}
+    double At(std::size_t j, double t);
+    const LagPrediction* p_;
+    std::size_t row_ = 0, next_break_ = 0, stretch_ = 0, k_ = 0, k1_ = 0;
+  };
+  Cursor Begin() const { return Cursor(*this); }
+
+ private:
+  std::vector<double> knot_s_;              // the chain's knots: times [s]
+  std::vector<double> knot_c_;              // ... and the last node's temperature there [degC]
+  std::vector<std::size_t> stretch_begin_;  // first knot of each stretch (+ one past the end)
+  std::vector<std::size_t> breaks_;         // the rows' break rows
+  double single_c_ = 0.0;                   // the prediction when there is a single knot
+};
+
 /// FitLag over logs given as LagRows (the same fit, the same numbers as from the series in
 /// memory): each log is visited twice, once for its block means and once for the prediction at
 /// every row. A fit with decimate_s == 0 needs the series in memory (LagRows::series).
