@@ -231,27 +231,21 @@ void PrintWarnings(const FitPipelineResult& r) {
   }
 }
 
-// Whether the logs can be streamed (fit_stream.h): nothing asked for needs every row (the
-// rate-table gyro scale). Each log is then streamed when it is a regular text file (a stream
-// copied into one: LogInput) and --read is streamed or auto, the others read whole (FitFiles).
-bool CanStreamFit(const FitPipelineOptions& o) { return o.gyro_rate.table_rates_dps.empty(); }
-
 // Reads the logs with `read` and fits them: each streamed when it can be (else, or when it turns
 // out they cannot, read whole: from the file, or from the copy of a stream).
 FitPipelineResult ReadAndFit(const FitArgs& a, FitPipelineOptions o,
                              const chamber::ReadOptions& read, const Progress& progress,
                              const GlobalOptions& global) {
   const auto say = [&](const std::string& s) { progress.Step("{}", s); };
-  if (a.read_mode == LogRead::kStreamed && !CanStreamFit(o))
-    progress.Step("not streamed: --rate-table-dps needs every row; reading whole");
   if (o.temperature && *o.temperature == TemperatureSource::kLag) {
     progress.Step("reading lag model {}", a.lag);
     std::string lag_sha256;
     LagDocument lag = ReadLagFile(a.lag, &lag_sha256);
     o.lag = LagReference{a.lag, lag_sha256, std::move(lag)};
   }
-  // Streams are copied to a file only for what may stream (LogInput: whole reads them once).
-  const LogRead mode = CanStreamFit(o) ? a.read_mode : LogRead::kWhole;
+  // Each log is streamed when it is a regular text file (a stream copied into one: LogInput) and
+  // --read is streamed or auto, the others read whole (FitFiles).
+  const LogRead mode = a.read_mode;
   std::vector<LogInput> inputs;
   std::vector<FitFileInput> files;
   for (const std::string& path : a.logs) {
@@ -619,9 +613,9 @@ void RegisterFit(CLI::App& app, const GlobalOptions& global, CommandTable& table
                          "streamed passes (memory independent of its rows; positions and "
                          "segments from 1 s block means: docs/model-format.md \"Fitting a long "
                          "log\"; a pipe is first copied to a temporary file and then read as a "
-                         "file of its size; a turned unit's positions from every row, in two "
-                         "more passes); flight-controller logs, --temperature lag and "
-                         "--rate-table-dps are read whole");
+                         "file of its size; a turned unit's positions, the rate-table steps of "
+                         "--rate-table-dps and the lag prediction of --temperature lag from every "
+                         "row, in two more passes each); flight-controller logs are read whole");
   LogArgument(sub->add_option("LOG", args->logs,
                               "Chamber log file(s), fitted together (- for standard input)"))
       ->required();

@@ -19,8 +19,7 @@ namespace {
 
 // The accelerometer vector through the triad: corrected = K(T)(raw − b(T)), T the triad's
 // temperature source smoothed as for the offsets (no structure lag), clamped to its range.
-void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
-                     const CompensateOptions& options, LogModelInputs* inputs,
+void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log, LogModelInputs* inputs,
                      CompensationResult* out) {
   using chamber::Column;
   if (!log.Has(Column::kAccelX) || !log.Has(Column::kAccelY) || !log.Has(Column::kAccelZ))
@@ -49,8 +48,7 @@ void CompensateTriad(const TriadRecord& t, const chamber::ChamberLog& log,
 
 // The gyro's g-sensitivity (gyro_g_pipeline.h): C(n(row)) subtracted from each compensated gyro
 // channel, n from the calibrated accelerometer of the row.
-void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log,
-                     const CompensateOptions& options, LogModelInputs* inputs,
+void CompensateGyroG(const ModelFile& model, const chamber::ChamberLog& log, LogModelInputs* inputs,
                      CompensationResult* out) {
   const TriadRecord& t = *model.accel_triad;
   if (!inputs->Gives(t.temperature_source))
@@ -147,8 +145,8 @@ CompensationResult Compensate(const ModelFile& model, const chamber::ChamberLog&
     for (std::size_t r = 0; r < n; ++r) out.clamped[r] |= done[k].clamped[r];
     out.compensated.push_back(ch);
   }
-  if (model.accel_triad) CompensateTriad(*model.accel_triad, log, options, &inputs, &out);
-  if (model.accel_triad && model.gyro_g) CompensateGyroG(model, log, options, &inputs, &out);
+  if (model.accel_triad) CompensateTriad(*model.accel_triad, log, &inputs, &out);
+  if (model.accel_triad && model.gyro_g) CompensateGyroG(model, log, &inputs, &out);
   if (model.gyro_scale) CompensateGyroScale(*model.gyro_scale, log, &inputs, &out);
   for (uint8_t v : out.clamped) out.rows_clamped += v;
   return out;

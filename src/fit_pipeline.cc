@@ -392,12 +392,6 @@ FitLogReport ReduceOneLog(const chamber::ChamberLog& log, StreamedRows* streamed
                    pooled, mf);
 }
 
-// What a streamed log cannot be fitted with (WholeLogNeeded).
-void RequireStreamable(const FitPipelineOptions& o) {
-  if (!o.gyro_rate.table_rates_dps.empty())
-    throw WholeLogNeeded("the gyro scale from rate-table steps (--rate-table-dps)");
-}
-
 // The structure lag: one for the unit, searched over all channels together (before the channels'
 // own fits), or fixed.
 std::vector<models::StructureLagFit> StructureLags(const PooledObservations& pooled,
@@ -532,8 +526,31 @@ TriadRecord FitTriadOrRefuse(const std::vector<const chamber::ChamberLog*>& logs
 // The gyro scale from rate-table steps (gyro_rate_pipeline.h) when the table's rates are given,
 // after the gyros' offset models (the scale applies to the gyro minus its offset); otherwise a
 // hint when the logs have rate steps.
-void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs, TemperatureSource source,
-                   const FitPipelineOptions& options, const Say& say, ModelFile* mf) {
+// The rate steps of each streamed log from every row (two passes over its spill, before its
+// reduction releases it), with FitGyroScale's step options, when the table's rates are given and
+// the source is a thermometer (else FitGyroScale refuses); nullopt for the others.
+std::vector<std::optional<chamber::RateStepAnalysis>> StreamedRateSteps(
+    const std::vector<const chamber::ChamberLog*>& logs,
+    const std::vector<StreamedRows*>& streamed, TemperatureSource source,
+    const FitPipelineOptions& options, const Say& say) {
+  std::vector<std::optional<chamber::RateStepAnalysis>> steps(logs.size());
+  const std::optional<chamber::Column> column = TemperatureColumn(source);
+  if (options.gyro_rate.table_rates_dps.empty() || !column) return steps;
+  chamber::RateStepOptions o = options.gyro_rate.steps;
+  o.temperature = *column;  // FitGyroScale's
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    if (!streamed[li]) continue;
+    say(fmt::format("log {}: rate-table steps from every row (two more passes over the spill)",
+                    logs[li]->report.path));
+    steps[li] = streamed[li]->RateSteps(o);
+  }
+  return steps;
+}
+
+void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs,
+                   std::vector<std::optional<chamber::RateStepAnalysis>> streamed_steps,
+                   TemperatureSource source, const FitPipelineOptions& options, const Say& say,
+                   ModelFile* mf) {
   if (options.gyro_rate.table_rates_dps.empty()) {
     if (const std::size_t n = CountRateSteps(logs, options.gyro_rate.steps); n > 0)
       say(
@@ -549,7 +566,12 @@ void GyroScaleStep(const std::vector<const chamber::ChamberLog*>& logs, Temperat
                                 fmt::format("--rate-table-dps: the gyro scale needs the three "
                                             "gyro channels fitted; {} is not",
                                             chamber::ColumnName(c)));
-  mf->gyro_scale = FitGyroScale(logs, source, options.gyro_rate, say);
+  // A streamed log's steps from every row (StreamedRateSteps), not its block means.
+  mf->gyro_scale = FitGyroScale(logs, source, options.gyro_rate, say,
+                                [&](std::size_t li, const chamber::RateStepOptions& o) {
+                                  if (streamed_steps[li]) return std::move(*streamed_steps[li]);
+                                  return chamber::FindRateSteps(*logs[li], o);
+                                });
 }
 
 }  // namespace
@@ -568,9 +590,6 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   std::vector<chamber::Column> channels = ResolveChannels(logs, options);
   std::vector<StreamedRows*> streamed = streamed_in;
   streamed.resize(logs.size(), nullptr);
-  const bool any_streamed =
-      std::any_of(streamed.begin(), streamed.end(), [](auto* s) { return s; });
-  if (any_streamed) RequireStreamable(options);
   const auto fitted = [&](chamber::Column c) {
     return std::find(channels.begin(), channels.end(), c) != channels.end();
   };
@@ -581,6 +600,8 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   FitPipelineResult result;
   ModelFile& mf = result.model;
   result.positions = FindAllPositions(logs, options, source, streamed, say);
+  std::vector<std::optional<chamber::RateStepAnalysis>> rate_steps =
+      StreamedRateSteps(logs, streamed, source, options, say);
   const OrientationChoice orientation =
       ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
@@ -616,7 +637,7 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
   if (channels.empty()) return result;  // the triad only (a log without gyros)
   const std::vector<models::StructureLagFit> lags = StructureLags(pooled, options, say);
   FitChannels(channels, source, pooled, lags, options, say, &result);
-  GyroScaleStep(logs, source, options, say, &mf);
+  GyroScaleStep(logs, std::move(rate_steps), source, options, say, &mf);
   return result;
 }
 

@@ -141,6 +141,9 @@ class StreamedRows {
   /// chamber::FindPositions on every row (chamber::PositionStream: the whole log's analysis, bit
   /// for bit), in rows of the log, not of its decimated form.
   virtual chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) = 0;
+  /// chamber::FindRateSteps on every row (chamber::RateStepStream: the whole log's analysis, bit
+  /// for bit), in rows of the log.
+  virtual chamber::RateStepAnalysis RateSteps(const chamber::RateStepOptions& options) = 0;
   /// models::RejectMotion over every gyro/accelerometer column present and models::ReduceRows of
   /// `channels` over `spans`, the model's T and dT/dt smoothed from `temperature` with
   /// (window_s, poly_order) and the log's breaks, the gyro rows corrected by `gyro_g` first when
@@ -158,9 +161,9 @@ class StreamedRows {
   virtual void Release() {}
 };
 
-/// Thrown by FitLogs for a streamed log that needs the whole-log path (the gyro scale from
-/// rate-table steps; on the lag-predicted temperature a turned unit, or a lag model without
-/// decimation: FitFiles): the caller reads it whole.
+/// Thrown by FitLogs for a streamed log that needs the whole-log path (on the lag-predicted
+/// temperature a turned unit, or a lag model without decimation: FitFiles): the caller reads it
+/// whole.
 class WholeLogNeeded : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

@@ -13,6 +13,7 @@
 #include "chamber/input_error.h"
 #include "chamber/log_spill.h"
 #include "chamber/positions.h"
+#include "chamber/rate_steps.h"
 #include "fit_prior.h"
 #include "gyro_g_pipeline.h"
 #include "lag_io.h"
@@ -473,6 +474,36 @@ chamber::PositionAnalysis FitFileRows::Positions(const chamber::PositionOptions&
   ReplayLog(survey_, blocks, &columns);
   if (s.NeedsStatistics()) {
     PositionPass statistics(s, true);
+    ReplayLog(survey_, statistics, &columns);
+  }
+  return s.Finish();
+}
+
+// RateStepStream's passes over the spill.
+class RateStepPass : public chamber::RowConsumer {
+ public:
+  RateStepPass(chamber::RateStepStream& s, bool statistics) : s_(s), statistics_(statistics) {}
+  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+    if (statistics_)
+      s_.AddStatistics(chunk, first_row);
+    else
+      s_.AddBlocks(chunk, first_row);
+  }
+
+ private:
+  chamber::RateStepStream& s_;
+  bool statistics_;
+};
+
+chamber::RateStepAnalysis FitFileRows::RateSteps(const chamber::RateStepOptions& options) {
+  chamber::RateStepStream s(options, rows(), survey_.breaks, survey_.has,
+                            survey_.log.report.median_dt_s);
+  const std::vector<chamber::Column> columns = s.Columns();
+  if (columns.empty()) return s.Finish();  // not the three gyros
+  RateStepPass blocks(s, false);
+  ReplayLog(survey_, blocks, &columns);
+  if (s.NeedsStatistics()) {
+    RateStepPass statistics(s, true);
     ReplayLog(survey_, statistics, &columns);
   }
   return s.Finish();

@@ -126,6 +126,8 @@ class FitFileRows : public StreamedRows {
   const ColumnTotals& lag_totals() const { return lag_totals_; }
   /// Two replays of the spill (chamber::PositionStream).
   chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) override;
+  /// One or two replays of the spill (chamber::RateStepStream; the second only with steps).
+  chamber::RateStepAnalysis RateSteps(const chamber::RateStepOptions& options) override;
   models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,
                                const std::vector<chamber::Column>& channels,
                                const std::vector<models::RowSpan>& spans,

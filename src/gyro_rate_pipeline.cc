@@ -32,7 +32,8 @@ std::size_t CountRateSteps(const std::vector<const chamber::ChamberLog*>& logs,
 
 GyroScaleRecord FitGyroScale(const std::vector<const chamber::ChamberLog*>& logs,
                              TemperatureSource source, const GyroRatePipelineOptions& options,
-                             const std::function<void(const std::string&)>& say) {
+                             const std::function<void(const std::string&)>& say,
+                             const RateStepFinder& find) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
   const std::optional<chamber::Column> column = TemperatureColumn(source);
@@ -45,8 +46,10 @@ GyroScaleRecord FitGyroScale(const std::vector<const chamber::ChamberLog*>& logs
   std::vector<models::GyroRateObservation> obs;
   std::size_t steps = 0, skipped = 0;
   int face_base = 0;
-  for (const chamber::ChamberLog* log : logs) {
-    chamber::RateStepAnalysis a = FindRateSteps(*log, step_options);
+  for (std::size_t li = 0; li < logs.size(); ++li) {
+    const chamber::ChamberLog* log = logs[li];
+    chamber::RateStepAnalysis a =
+        find ? find(li, step_options) : FindRateSteps(*log, step_options);
     say(fmt::format("{}: {}", log->report.path, a.Summary()));
     AssignCommandedRates(options.table_rates_dps, options.rate_tolerance, log->report.path, &a);
     std::size_t left_out = 0;

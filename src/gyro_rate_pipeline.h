@@ -33,12 +33,18 @@ struct GyroRatePipelineOptions {
   bool IsValid(std::string* why) const;
 };
 
+/// The rate steps of log `log` (its index in FitGyroScale's logs) with `options`: by default
+/// chamber::FindRateSteps of the log; a streamed log's from every row (StreamedRows::RateSteps).
+using RateStepFinder =
+    std::function<chamber::RateStepAnalysis(std::size_t log, const chamber::RateStepOptions&)>;
+
 /// Throws chamber::InputError (a step whose rate matches no listed rate, no rate step in the
 /// logs, a lag temperature source), models::FitError (the fit's refusals) and
 /// std::invalid_argument (options).
 GyroScaleRecord FitGyroScale(const std::vector<const chamber::ChamberLog*>& logs,
                              TemperatureSource source, const GyroRatePipelineOptions& options,
-                             const std::function<void(const std::string&)>& say);
+                             const std::function<void(const std::string&)>& say,
+                             const RateStepFinder& find = {});
 
 /// The number of rate steps in the logs (for the hint that --rate-table-dps would fit them).
 std::size_t CountRateSteps(const std::vector<const chamber::ChamberLog*>& logs,

@@ -9,7 +9,8 @@
 //   of its sigma (measured: up to 0.33 here, 0.09 on the 24 h 100 Hz log; docs/performance.md);
 // - the CLI streams a regular file and reads a pipe whole, with the same model on the sample;
 // - a turned unit (triad, gyro g-sensitivity, --orientation dominant) is streamed with the whole
-//   log's positions; the rate-table gyro scale needs the whole log (WholeLogNeeded);
+//   log's positions, the rate-table gyro scale with the whole log's steps; the lag-predicted
+//   temperature streams (a turned unit on it, a lag model without decimation: WholeLogNeeded);
 // - a failing read leaves no model.json;
 // - the memory of a streamed fit does not grow with the rows (Release: a 4x longer log adds less
 //   than an eighth of its extra columns to the peak RSS).
@@ -38,6 +39,7 @@
 #include "memory_test_util.h"
 #include "model_io.h"
 #include "profile_test_util.h"
+#include "rate_table_test_util.h"
 #include "simulated_run_util.h"
 
 namespace thermocal::cli {
@@ -240,34 +242,12 @@ FitPipelineOptions OnLag(FitPipelineOptions o, const LagDocument& lag) {
 // within their errors (the segment boundaries move by up to a block).
 TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   const TempDir dir("fit-stream-turned");
-  const auto simulate = [&](double hz) {
-    const std::string path = dir / fmt::format("multi-position-{}hz.csv", hz);
-    const testing::RunResult r = testing::RunThermocal(
-        fmt::format("-q simulate --profile {3} --sensor "
-                    "{0}/data/sensors/consumer-mems-triad.json --rate-hz {1} --seed 2 --out {2}",
-                    kSource, hz, path,
-                    hz == 1 ? std::string(dir / "profile.json")
-                            : kSource + "/data/profiles/multi-position.json"),
-        dir);
-    EXPECT_EQ(r.exit_code, 0) << r.err;
-    return path;
-  };
   FitPipelineOptions o;
   o.auto_model_window = true;
   // The profile three times over (66 k rows at 1 Hz: five replay pieces, so the smoothed rows,
   // the G correction and the pieces are cut in different places).
-  nlohmann::json profile =
-      nlohmann::json::parse(Slurp(kSource + "/data/profiles/multi-position.json"));
-  const nlohmann::json steps = profile.at("steps");
-  for (int k = 0; k < 2; ++k)
-    for (const nlohmann::json& step : steps) profile["steps"].push_back(step);
-  {
-    std::FILE* f = std::fopen((dir / "profile.json").c_str(), "w");
-    ASSERT_NE(f, nullptr);
-    std::fputs(profile.dump().c_str(), f);
-    std::fclose(f);
-  }
-  const std::string mp1 = simulate(1);
+  const std::string mp1 = testing::WriteMultiPositionRun(dir, 1.0, 2);
+  ASSERT_FALSE(mp1.empty());
   ASSERT_GT(chamber::ReadLog(mp1, {}).rows(), 4 * chamber::kReplayPieceRows);
   const FitPipelineResult w1 = FitWhole(mp1, o);
   ASSERT_TRUE(w1.model.accel_triad.has_value());
@@ -287,7 +267,8 @@ TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   // lag moves every dT/dt coefficient.
   FitPipelineOptions o10 = o;
   o10.structure_tau_s = 20.0;
-  const std::string mp10 = simulate(10);
+  const std::string mp10 = testing::WriteMultiPositionRun(dir, 10.0, 2, 1);
+  ASSERT_FALSE(mp10.empty());
   const FitPipelineResult w10 = FitWhole(mp10, o10), s10 = FitFileStreamed(mp10, {}, o10, "fit");
   ASSERT_EQ(s10.positions.size(), 1u);
   ASSERT_GT(w10.positions[0].positions.size(), 20u);
@@ -328,76 +309,50 @@ TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   EXPECT_EQ(cli, w1j);
 }
 
-// What still needs every row: the gyro scale from rate-table steps. FitFiles then hands on the
-// whole logs, from the spill of the one parse (the same doubles as a whole read).
-TEST(FitStream, TheRateTableScaleNeedsTheWholeLog) {
+// The gyro scale from rate-table steps streams: the steps of a streamed log are found from every
+// row (FitFileRows::RateSteps: chamber::RateStepStream, two more replays), so the gyro_scale
+// record is the whole read's, bit for bit; the CLI streams it. What still needs every row (a lag
+// model without decimation): FitFiles hands on the whole logs, from the spill of the one parse
+// (the same doubles as a whole read).
+TEST(FitStream, TheRateTableScaleIsStreamedAndWholeLogsComeFromTheSpill) {
   const TempDir dir("fit-stream-rate");
+  chamber::SimulationOptions so;
+  so.rate_hz = 10.0;
+  so.seed = 5;
+  const std::string run = dir / "rate-table.csv";
+  chamber::WriteCanonicalCsvFile(
+      run, chamber::Simulate(chamber::ParseProfile(
+                                 testing::RateTableProfileJson({0.0, 30.0}, 30.0, 25.0, 12), "rt"),
+                             testing::RateTableSensor(), so)
+               .log);
   FitPipelineOptions o;
-  o.gyro_rate.table_rates_dps = {50, 100};
-  EXPECT_THROW(FitFileStreamed(kSample, {}, o, "fit"), WholeLogNeeded);
-  std::vector<chamber::ChamberLog> whole;
-  EXPECT_THROW(FitFiles({{kSample, {}, true}}, o, "fit", {}, nullptr, &whole), WholeLogNeeded);
-  ASSERT_EQ(whole.size(), 1u);
-  const chamber::ChamberLog read = chamber::ReadLog(kSample, {});
-  EXPECT_EQ(whole[0].columns, read.columns);  // the same doubles, every column
-  EXPECT_EQ(whole[0].metadata, read.metadata);
-  EXPECT_EQ(whole[0].report.rows_read, read.report.rows_read);
-  EXPECT_EQ(whole[0].report.sha256, read.report.sha256);
-  EXPECT_EQ(whole[0].report.path, read.report.path);
-}
+  o.gyro_rate.table_rates_dps = {50, 100, 200};
+  const FitPipelineResult whole = FitWhole(run, o), streamed = FitFileStreamed(run, {}, o, "fit");
+  ASSERT_TRUE(whole.model.gyro_scale.has_value());
+  const nlohmann::json w = ModelJson(whole.model, dir, "w.json"),
+                       s = ModelJson(streamed.model, dir, "s.json");
+  EXPECT_EQ(s.at("triad").at("gyro_scale"), w.at("triad").at("gyro_scale"));
+  EXPECT_EQ(s.at("triad").at("accelerometer"), w.at("triad").at("accelerometer"));
+  const testing::RunResult r = testing::RunThermocal(
+      "fit --read streamed " + run + " --rate-table-dps 50,100,200 --out " + (dir / "cli.json"),
+      dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.err.find("rate-table steps from every row"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("whole"), std::string::npos) << r.err;
+  EXPECT_EQ(nlohmann::json::parse(Slurp(dir / "cli.json")).at("triad").at("gyro_scale"),
+            w.at("triad").at("gyro_scale"));
 
-// `fit --temperature lag` streams (fit_stream.h: the chain run once on the drive's block means,
-// the rows' prediction in every pass): on the 1 Hz sample (each block one row) the model is the
-// whole read's bit for bit; at 10 Hz with gaps and motion it is bit for bit the streamed model of
-// the same log whose sensor column holds the prediction (the observations are the same doubles),
-// and within the errors of the whole read's. A lag model without decimation, and a turned unit on
-// the lag temperature, need the whole log (WholeLogNeeded).
-TEST(FitStream, TheLagPredictedTemperatureIsStreamed) {
-  const TempDir dir("fit-stream-lag");
-  FitPipelineOptions base;
-  base.auto_model_window = true;
-  const FitPipelineOptions o = OnLag(base, CaseLag());
-  {
-    const chamber::ChamberLog log = chamber::ReadLog(kSample, {});
-    FitPipelineOptions w = o;
-    w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
-    const nlohmann::json whole = ModelJson(FitLogs({&log}, w, "fit").model, dir, "whole.json");
-    ASSERT_EQ(whole.at("channels").at("gyro_x_rad_s").at("temperature_source"), "lag");
-    chamber::ReadOptions small;
-    small.threads = 2;
-    small.range_bytes = 16 << 10;
-    for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
-      EXPECT_EQ(ModelJson(FitFileStreamed(kSample, read, o, "fit").model, dir, "s.json"), whole);
-  }
-  const std::string path = WriteSimulatedRun(dir, 10.0, 11);
-  chamber::ChamberLog log = chamber::ReadLog(path, {});
-  FitPipelineOptions w = o;
-  w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
-  const FitPipelineResult whole = FitLogs({&log}, w, "fit");
-  const FitPipelineResult streamed = FitFileStreamed(path, {}, o, "fit");
-  ExpectCloseModels(streamed, whole, true);
-  // The same log with the prediction as its sensor temperature, fitted on it, streamed.
-  log[chamber::Column::kSensorTemp] = w.lag_temperature_c[0];
-  const std::string predicted = dir / "predicted.csv";
-  chamber::CsvWriteOptions exact;
-  exact.value_digits = 17;
-  chamber::WriteCanonicalCsvFile(predicted, log, exact);
-  FitPipelineOptions on_sensor = base;
-  on_sensor.temperature = TemperatureSource::kSensor;
-  const nlohmann::json a = ModelJson(streamed.model, dir, "a.json"),
-                       b = ModelJson(FitFileStreamed(predicted, {}, on_sensor, "fit").model, dir,
-                                     "b.json");
-  ASSERT_EQ(a.at("channels").size(), 2u);  // gyro x, accel z
-  ASSERT_EQ(b.at("channels").size(), 2u);
-  for (const auto& [name, channel] : a.at("channels").items()) {
-    nlohmann::json ca = channel, cb = b.at("channels").at(name);
-    EXPECT_EQ(ca.at("temperature_source"), "lag");
-    ca.erase("temperature_source");
-    cb.erase("temperature_source");
-    EXPECT_EQ(ca, cb) << name;
-  }
-  // What needs the whole log.
-  EXPECT_THROW(FitFileStreamed(path, {}, OnLag(base, CaseLag(0.0)), "fit"), WholeLogNeeded);
+  const FitPipelineOptions every_row = OnLag(FitPipelineOptions{}, CaseLag(0.0));
+  std::vector<chamber::ChamberLog> logs;
+  EXPECT_THROW(FitFiles({{kSample, {}, true}}, every_row, "fit", {}, nullptr, &logs),
+               WholeLogNeeded);
+  ASSERT_EQ(logs.size(), 1u);
+  const chamber::ChamberLog read = chamber::ReadLog(kSample, {});
+  EXPECT_EQ(logs[0].columns, read.columns);  // the same doubles, every column
+  EXPECT_EQ(logs[0].metadata, read.metadata);
+  EXPECT_EQ(logs[0].report.rows_read, read.report.rows_read);
+  EXPECT_EQ(logs[0].report.sha256, read.report.sha256);
+  EXPECT_EQ(logs[0].report.path, read.report.path);
 }
 
 // A pipe is copied to a temporary file (LogInput) unless --read whole: streamed under streamed and

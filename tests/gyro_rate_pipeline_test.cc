@@ -12,7 +12,9 @@
 #include <string>
 #include <vector>
 
+#include "chamber/derivative.h"
 #include "chamber/input_error.h"
+#include "chamber/reader.h"
 #include "chamber/rate_steps.h"
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
@@ -159,6 +161,63 @@ TEST(GyroRatePipeline, RefusesRatesThatMatchNoListedRate) {
               std::string::npos)
         << e.what();
   }
+}
+
+// chamber::RateStepStream (rate_steps.h): the steps of a log handed in pieces, in two passes, are
+// FindRateSteps' of the whole log bit for bit (RateStepsToJson: every row count and statistic),
+// for pieces of 1 row to a few thousand, on the run cut by gaps that leave stretch tails shorter
+// than a block (joined to the block before) and a step split by a gap; a piece out of order is
+// refused.
+TEST(RateStepStream, PiecesGiveTheWholeLogsStepsBitForBit) {
+  chamber::ChamberLog log = SimulateRateRun({0.0, 30.0}, 7).log;
+  std::vector<bool> drop(log.rows(), false);
+  const std::size_t n0 = log.rows();
+  for (std::size_t cut : {n0 / 5, n0 / 3, n0 / 2 + 7, 3 * n0 / 4})
+    for (std::size_t r = cut; r < cut + 100; ++r) drop[r] = true;  // 10 s gaps
+  drop[n0 / 2 + 110] = true;  // a gap of one row after a 3-row stretch tail
+  for (auto& col : log.columns) {
+    if (col.empty()) continue;
+    std::vector<double> kept;
+    for (std::size_t r = 0; r < col.size(); ++r)
+      if (!drop[r]) kept.push_back(col[r]);
+    col = std::move(kept);
+  }
+  // The breaks as a read finds them (the gaps).
+  const testing::TempDir dir("rate-step-stream");
+  chamber::WriteCanonicalCsvFile(dir / "gaps.csv", log);
+  log = chamber::ReadLog(dir / "gaps.csv", {});
+  ASSERT_GE(log.report.gaps.size(), 4u);
+  const chamber::RateStepOptions o;
+  const chamber::RateStepAnalysis whole = chamber::FindRateSteps(log, o);
+  ASSERT_GT(whole.steps.size(), 20u);
+  ASSERT_GT(whole.trimmed_rows, 0u);
+  const std::string expected = chamber::RateStepsToJson(whole, o).dump();
+  std::array<bool, chamber::kNumColumns> has{};
+  for (int c = 0; c < chamber::kNumColumns; ++c) has[c] = log.Has(static_cast<chamber::Column>(c));
+  for (const std::size_t piece : {std::size_t{1}, std::size_t{7}, std::size_t{997}}) {
+    chamber::RateStepStream s(o, log.rows(), chamber::BreakRows(log), has, log.report.median_dt_s);
+    const std::vector<chamber::Column> cols = s.Columns();
+    ASSERT_FALSE(cols.empty());
+    auto pass = [&](bool statistics) {
+      for (std::size_t b = 0; b < log.rows(); b += piece) {
+        chamber::ChamberLog p;
+        const std::size_t e = std::min(log.rows(), b + piece);
+        for (chamber::Column c : cols)
+          p[c].assign(log[c].begin() + static_cast<std::ptrdiff_t>(b),
+                      log[c].begin() + static_cast<std::ptrdiff_t>(e));
+        if (statistics)
+          s.AddStatistics(p, b);
+        else
+          s.AddBlocks(p, b);
+      }
+    };
+    pass(false);
+    ASSERT_TRUE(s.NeedsStatistics());
+    pass(true);
+    EXPECT_EQ(chamber::RateStepsToJson(s.Finish(), o).dump(), expected) << piece;
+  }
+  chamber::RateStepStream s(o, log.rows(), chamber::BreakRows(log), has, log.report.median_dt_s);
+  EXPECT_THROW(s.AddBlocks(log, 5), std::logic_error);
 }
 
 // The CLI: fit --rate-table-dps writes triad.gyro_scale and prints its summary; rates that match

@@ -1,11 +1,15 @@
 #pragma once
-// A simulated chamber run written as CSV for the tests of the streamed commands
+// Simulated chamber runs written as CSV for the tests of the streamed commands
 // (fit_stream_test, validate_stream_test): a gyro with spikes (motion) and an accelerometer,
-// soaks and 2 degC/min ramps through -10 and 60 degC (2 h), a 90 s gap in the hot soak.
+// soaks and 2 degC/min ramps through -10 and 60 degC (2 h), a 90 s gap in the hot soak; and a
+// turned unit's multi-position run.
 #include <fmt/core.h>
+
+#include <nlohmann/json.hpp>
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdio>
 #include <string>
 
 #include "chamber/simulator.h"
@@ -63,6 +67,32 @@ inline std::string WriteSimulatedRun(const TempDir& dir, double rate_hz, std::ui
   const std::string path =
       dir / fmt::format("sim-{}hz{}.csv", rate_hz, resent_row > 0 ? "-resent" : "");
   chamber::WriteCanonicalCsvFile(path, log, {});
+  return path;
+}
+
+/// A multi-position run (data/profiles/multi-position.json `times` times over: at 1 Hz and three
+/// times, 66 k rows, five replay pieces) simulated by the CLI with the triad sensor
+/// (data/sensors/consumer-mems-triad.json) at `hz` and `seed`, written to dir /
+/// "multi-position-<hz>hz.csv"; returns the path ("" when the profile cannot be written).
+inline std::string WriteMultiPositionRun(const TempDir& dir, double hz, int seed, int times = 3) {
+  const std::string source = THERMOCAL_SOURCE_DIR;
+  nlohmann::json profile =
+      nlohmann::json::parse(Slurp(source + "/data/profiles/multi-position.json"));
+  const nlohmann::json steps = profile.at("steps");
+  for (int k = 1; k < times; ++k)
+    for (const nlohmann::json& step : steps) profile["steps"].push_back(step);
+  const std::string profile_path = dir / fmt::format("multi-position-x{}.json", times);
+  std::FILE* f = std::fopen(profile_path.c_str(), "w");
+  if (!f) return "";
+  std::fputs(profile.dump().c_str(), f);
+  std::fclose(f);
+  const std::string path = dir / fmt::format("multi-position-{}hz.csv", hz);
+  const RunResult r = RunThermocal(
+      fmt::format("-q simulate --profile {} --sensor {}/data/sensors/consumer-mems-triad.json "
+                  "--rate-hz {} --seed {} --out {}",
+                  profile_path, source, hz, seed, path),
+      dir);
+  if (r.exit_code != 0) return "";
   return path;
 }
 

@@ -330,30 +330,6 @@ TEST(ValidateStream, PlotSeriesInPiecesEqualOnePiece) {
     }
 }
 
-// A simulated multi-position run (the profile three times over: 66 k rows at 1 Hz, five replay
-// pieces) written to `path` at `hz`.
-std::string WriteMultiPosition(const TempDir& dir, double hz) {
-  const std::string source = THERMOCAL_SOURCE_DIR;
-  nlohmann::json profile =
-      nlohmann::json::parse(testing::Slurp(source + "/data/profiles/multi-position.json"));
-  const nlohmann::json steps = profile.at("steps");
-  for (int k = 0; k < 2; ++k)
-    for (const nlohmann::json& step : steps) profile["steps"].push_back(step);
-  const std::string profile_path = dir / "profile.json";
-  std::FILE* f = std::fopen(profile_path.c_str(), "w");
-  if (!f) return "";
-  std::fputs(profile.dump().c_str(), f);
-  std::fclose(f);
-  const std::string path = dir / fmt::format("multi-position-{}hz.csv", hz);
-  const testing::RunResult r = testing::RunThermocal(
-      fmt::format("-q simulate --profile {} --sensor {}/data/sensors/consumer-mems-triad.json "
-                  "--rate-hz {} --seed 3 --out {}",
-                  profile_path, source, hz, path),
-      dir);
-  EXPECT_EQ(r.exit_code, 0) << r.err;
-  return path;
-}
-
 // A triad model (a turned unit: the accelerometer triad and the gyro g-sensitivity) streams: its
 // positions from every row (the whole log's, bit for bit), its channels judged on their static
 // rows, the triad and gyro checks from per-position sums of the replayed rows. At 1 Hz the
@@ -361,7 +337,7 @@ std::string WriteMultiPosition(const TempDir& dir, double hz) {
 // checks are (they do not depend on the segments) and the static rows are the same.
 TEST(ValidateStream, ATriadModelStreamsWithTheWholeLogsPositions) {
   const TempDir dir("validate-stream-triad");
-  const std::string mp1 = WriteMultiPosition(dir, 1.0);
+  const std::string mp1 = testing::WriteMultiPositionRun(dir, 1.0, 3);
   const ModelFile model = FitWhole(mp1);
   ASSERT_TRUE(model.accel_triad.has_value());
   ASSERT_TRUE(model.gyro_g.has_value());
@@ -376,7 +352,7 @@ TEST(ValidateStream, ATriadModelStreamsWithTheWholeLogsPositions) {
   for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
     EXPECT_EQ(Report(Streamed(mp1, model, o, read), model, o), whole);
 
-  const std::string mp10 = WriteMultiPosition(dir, 10.0);
+  const std::string mp10 = testing::WriteMultiPositionRun(dir, 10.0, 3);
   const nlohmann::json w10 = Report(Whole(mp10, model, o), model, o);
   const nlohmann::json s10 = Report(Streamed(mp10, model, o), model, o);
   for (const char* key : {"accelerometer_triad", "gyro_position_residuals", "triad_checks"})

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <numbers>
 #include <stdexcept>
 
@@ -29,50 +30,22 @@ struct Block {
   std::size_t b = 0, e = 0;
   std::array<double, 3> mean{}, sd{};
   bool steady = false;
+  // While the blocks are made (pass 1): per gyro axis the first value and the sums of the
+  // deviations from it and of their squares, in row order; the times of the first and last rows.
+  std::array<double, 3> ref{}, s{}, s2{};
+  double t_first = 0, t_last = 0;
 };
 
 const std::array<Column, 3> kGyros = {Column::kGyroX, Column::kGyroY, Column::kGyroZ};
 const std::array<Column, 3> kAccels = {Column::kAccelX, Column::kAccelY, Column::kAccelZ};
 
-// Blocks of block_s (and min_block_rows) within each gap-free stretch, a short tail joined to
-// the block before it; per block the gyro means and sds.
-std::vector<Block> MakeBlocks(const ChamberLog& log, const RateStepOptions& o) {
-  const std::vector<double>& t = log.time();
-  std::vector<std::size_t> breaks = BreakRows(log);
-  breaks.push_back(log.rows());
-  std::vector<Block> blocks;
-  std::size_t begin = 0;
-  for (std::size_t end : breaks) {
-    if (end <= begin) continue;
-    const std::size_t first = blocks.size();
-    for (std::size_t r = begin; r < end;) {
-      Block k;
-      k.b = r;
-      while (r < end && (t[r] - t[k.b] < o.block_s || r - k.b < o.min_block_rows)) ++r;
-      k.e = r;
-      blocks.push_back(k);
-    }
-    if (blocks.size() - first >= 2 && blocks.back().e - blocks.back().b < o.min_block_rows) {
-      const std::size_t tail = blocks.back().e;
-      blocks.pop_back();
-      blocks.back().e = tail;
-    }
-    begin = end;
+// A block's mean and sd per gyro axis from its sums.
+void FinishBlock(Block* k) {
+  const double n = static_cast<double>(k->e - k->b);
+  for (int i = 0; i < 3; ++i) {
+    k->mean[i] = k->ref[i] + k->s[i] / n;
+    k->sd[i] = n > 1 ? std::sqrt(std::max(0.0, k->s2[i] - k->s[i] * k->s[i] / n) / (n - 1)) : 0.0;
   }
-  for (Block& k : blocks)
-    for (int i = 0; i < 3; ++i) {
-      const std::vector<double>& x = log[kGyros[i]];
-      const double ref = x[k.b];
-      double s = 0, s2 = 0;
-      for (std::size_t r = k.b; r < k.e; ++r) {
-        s += x[r] - ref;
-        s2 += (x[r] - ref) * (x[r] - ref);
-      }
-      const double n = static_cast<double>(k.e - k.b);
-      k.mean[i] = ref + s / n;
-      k.sd[i] = n > 1 ? std::sqrt(std::max(0.0, s2 - s * s / n) / (n - 1)) : 0.0;
-    }
-  return blocks;
 }
 
 double Distance(const Vector3& a, const Vector3& b) {
@@ -232,43 +205,229 @@ std::string RateStepAnalysis::Summary() const {
       steps.size(), list, step_rows, trimmed_rows, short_rows, off_axis_steps);
 }
 
-RateStepAnalysis FindRateSteps(const ChamberLog& log, const RateStepOptions& o) {
-  std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("RateStepOptions: " + why);
+// ---------------------------------------------------------------------------------------------
+// RateStepStream: step 1 as the rows pass (pass 1), steps 2-3 at its end, step 4 over the steps'
+// rows (pass 2, each step's rows held until it ends).
+
+struct RateStepStream::State {
+  RateStepOptions o;
+  std::size_t rows = 0;
+  std::vector<std::size_t> stretch_end;  // the end of each gap-free stretch, in order
+  std::array<bool, kNumColumns> has{};
+  double period = 0;
   RateStepAnalysis a;
-  a.rows = log.rows();
-  a.has_gyros = std::all_of(kGyros.begin(), kGyros.end(), [&](Column c) { return log.Has(c); });
-  if (!a.has_gyros) {
-    a.note = "the log does not have the three gyro channels";
-    a.other_rows = a.rows;
-    return a;
+  std::vector<Column> columns;  // what a piece must hold
+  // Pass 1 (step 1): blocks within each gap-free stretch, a short tail joined to the block before.
+  std::size_t added = 0, stretch = 0, stretch_first_block = 0;
+  std::vector<Block> blocks;  // blocks.back() is open during pass 1
+  bool joinable = false;      // the open block is short and follows one of its stretch ...
+  std::array<double, 3> cont_s{}, cont_s2{};  // ... whose sums run on over its rows
+  bool blocks_done = false;
+  // Pass 2 (step 4): the steps' rows [b, e), in order.
+  std::vector<std::pair<std::size_t, std::size_t>> steps;
+  std::size_t stats_added = 0, next_step = 0;
+  ChamberLog step_rows;  // the rows of the step at hand, as rows 0..
+  bool finished = false;
+
+  void EndStretch();
+  void AddBlockRow(const ChamberLog& piece, std::size_t k, std::size_t q);
+  void FindSteps();
+};
+
+// The stretch ends: its last block, when short, joins the one before (the sums run on over it).
+void RateStepStream::State::EndStretch() {
+  if (blocks.size() - stretch_first_block >= 2 &&
+      blocks.back().e - blocks.back().b < o.min_block_rows) {
+    const Block tail = blocks.back();
+    blocks.pop_back();
+    Block& k = blocks.back();
+    k.e = tail.e;
+    k.t_last = tail.t_last;
+    k.s = cont_s;
+    k.s2 = cont_s2;
   }
-  std::vector<Block> blocks = MakeBlocks(log, o);
+  joinable = false;
+  stretch_first_block = blocks.size();
+}
+
+void RateStepStream::State::AddBlockRow(const ChamberLog& piece, std::size_t k, std::size_t q) {
+  const double t = piece.time()[k];
+  if (stretch < stretch_end.size() && q == stretch_end[stretch]) {
+    EndStretch();
+    ++stretch;
+  }
+  const bool first_of_stretch = blocks.size() == stretch_first_block;
+  if (first_of_stretch ||
+      !(t - blocks.back().t_first < o.block_s || q - blocks.back().b < o.min_block_rows)) {
+    joinable = !first_of_stretch;
+    if (joinable) {
+      cont_s = blocks.back().s;
+      cont_s2 = blocks.back().s2;
+    }
+    Block n;
+    n.b = q;
+    n.t_first = t;
+    for (int i = 0; i < 3; ++i) n.ref[i] = piece[kGyros[i]][k];
+    blocks.push_back(n);
+  }
+  Block& cur = blocks.back();
+  const Block* prev = joinable ? &blocks[blocks.size() - 2] : nullptr;
+  for (int i = 0; i < 3; ++i) {
+    const double x = piece[kGyros[i]][k];
+    cur.s[i] += x - cur.ref[i];
+    cur.s2[i] += (x - cur.ref[i]) * (x - cur.ref[i]);
+    if (prev) {
+      cont_s[i] += x - prev->ref[i];
+      cont_s2[i] += (x - prev->ref[i]) * (x - prev->ref[i]);
+    }
+  }
+  cur.e = q + 1;
+  cur.t_last = t;
+  if (cur.e - cur.b >= o.min_block_rows) joinable = false;  // it stays a block of its own
+}
+
+// Steps 2 and 3 once every block is made: the steps' rows, the trimmed and short rows.
+void RateStepStream::State::FindSteps() {
+  if (!blocks.empty()) EndStretch();
+  for (Block& k : blocks) FinishBlock(&k);
   a.rest_rate = MarkSteady(&blocks, o);
-  const double period = log.report.median_dt_s > 0 ? log.report.median_dt_s : 0.0;
   for (const std::vector<std::size_t>& g : GroupBlocks(blocks, o)) {
     const std::size_t group_rows = blocks[g.back()].e - blocks[g.front()].b;
     if (g.size() <= 2 * o.trim_blocks) {
       a.trimmed_rows += group_rows;
       continue;
     }
-    const std::size_t b = blocks[g[o.trim_blocks]].b;
-    const std::size_t e = blocks[g[g.size() - 1 - o.trim_blocks]].e;
-    a.trimmed_rows += group_rows - (e - b);
-    const double span = log.time()[e - 1] - log.time()[b] + period;
+    const Block &first = blocks[g[o.trim_blocks]], &last = blocks[g[g.size() - 1 - o.trim_blocks]];
+    a.trimmed_rows += group_rows - (last.e - first.b);
+    const double span = last.t_last - first.t_first + period;
     if (span < o.min_step_s) {
-      a.short_rows += e - b;
+      a.short_rows += last.e - first.b;
       continue;
     }
-    RateStep s = Describe(log, b, e, a.rest_rate, o);
-    s.id = static_cast<int>(a.steps.size());
-    a.step_rows += s.rows;
-    if (s.off_axis) ++a.off_axis_steps;
-    a.steps.push_back(s);
+    steps.emplace_back(first.b, last.e);
   }
-  a.other_rows = a.rows - a.step_rows - a.trimmed_rows - a.short_rows;
-  if (a.steps.empty()) a.note = "no steady rotation was found";
+  blocks_done = true;
+}
+
+RateStepStream::RateStepStream(const RateStepOptions& options, std::size_t rows,
+                               std::vector<std::size_t> breaks,
+                               const std::array<bool, kNumColumns>& has, double median_dt_s)
+    : state_(std::make_unique<State>()) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("RateStepOptions: " + why);
+  State& st = *state_;
+  st.o = options;
+  st.rows = rows;
+  st.has = has;
+  st.period = median_dt_s > 0 ? median_dt_s : 0.0;
+  st.a.rows = rows;
+  st.a.has_gyros =
+      std::all_of(kGyros.begin(), kGyros.end(), [&](Column c) { return has[static_cast<int>(c)]; });
+  if (!st.a.has_gyros) {
+    st.a.note = "the log does not have the three gyro channels";
+    st.a.other_rows = rows;
+    st.blocks_done = true;
+    return;
+  }
+  std::sort(breaks.begin(), breaks.end());
+  std::size_t begin = 0;
+  for (std::size_t end : breaks)
+    if (end > begin && end < rows) {
+      st.stretch_end.push_back(end);
+      begin = end;
+    }
+  st.columns.push_back(Column::kTime);
+  st.columns.insert(st.columns.end(), kGyros.begin(), kGyros.end());
+  for (Column c : kAccels)
+    if (has[static_cast<int>(c)]) st.columns.push_back(c);
+  for (Column c : kTemperatureColumns)
+    if (has[static_cast<int>(c)]) st.columns.push_back(c);
+  if (rows == 0) st.FindSteps();
+}
+
+RateStepStream::~RateStepStream() = default;
+RateStepStream::RateStepStream(RateStepStream&&) noexcept = default;
+RateStepStream& RateStepStream::operator=(RateStepStream&&) noexcept = default;
+
+std::vector<Column> RateStepStream::Columns() const { return state_->columns; }
+
+namespace {
+void CheckPiece(const ChamberLog& piece, std::size_t first_row, std::size_t expected,
+                std::size_t rows, const std::vector<Column>& columns) {
+  if (first_row != expected || piece.rows() > rows - first_row)
+    throw std::logic_error("RateStepStream: rows out of order or past the log's");
+  for (Column c : columns)
+    if (piece[c].size() != piece.rows())
+      throw std::logic_error("RateStepStream: a piece without a needed column");
+}
+}  // namespace
+
+void RateStepStream::AddBlocks(const ChamberLog& piece, std::size_t first_row) {
+  State& st = *state_;
+  if (piece.rows() == 0 && first_row == st.added) return;
+  if (st.blocks_done) throw std::logic_error("RateStepStream: pass 1 is over");
+  CheckPiece(piece, first_row, st.added, st.rows, st.columns);
+  for (std::size_t k = 0; k < piece.rows(); ++k) st.AddBlockRow(piece, k, first_row + k);
+  st.added += piece.rows();
+  if (st.added == st.rows) st.FindSteps();
+}
+
+bool RateStepStream::NeedsStatistics() {
+  if (!state_->blocks_done) throw std::logic_error("RateStepStream: pass 1 is not over");
+  return !state_->steps.empty();
+}
+
+void RateStepStream::AddStatistics(const ChamberLog& piece, std::size_t first_row) {
+  State& st = *state_;
+  if (!st.blocks_done || st.finished)
+    throw std::logic_error("RateStepStream: pass 2 out of turn");
+  if (piece.rows() == 0 && first_row == st.stats_added) return;
+  CheckPiece(piece, first_row, st.stats_added, st.rows, st.columns);
+  const std::size_t end = first_row + piece.rows();
+  while (st.next_step < st.steps.size()) {
+    const auto [b, e] = st.steps[st.next_step];
+    if (b >= end) break;
+    const std::size_t from = std::max(b, first_row), to = std::min(e, end);
+    for (Column c : st.columns) {
+      const std::vector<double>& x = piece[c];
+      st.step_rows[c].insert(st.step_rows[c].end(), x.begin() + (from - first_row),
+                             x.begin() + (to - first_row));
+    }
+    if (to < e) break;  // the step goes on in the next piece
+    RateStep s = Describe(st.step_rows, 0, e - b, st.a.rest_rate, st.o);
+    s.begin_row = b;
+    s.end_row = e;
+    s.id = static_cast<int>(st.a.steps.size());
+    st.a.step_rows += s.rows;
+    if (s.off_axis) ++st.a.off_axis_steps;
+    st.a.steps.push_back(s);
+    st.step_rows = ChamberLog{};
+    ++st.next_step;
+  }
+  st.stats_added = end;
+}
+
+RateStepAnalysis RateStepStream::Finish() {
+  State& st = *state_;
+  if (!st.blocks_done || st.next_step != st.steps.size() || st.finished)
+    throw std::logic_error("RateStepStream: Finish before the passes are complete");
+  st.finished = true;
+  RateStepAnalysis a = std::move(st.a);
+  if (a.has_gyros) {
+    a.other_rows = a.rows - a.step_rows - a.trimmed_rows - a.short_rows;
+    if (a.steps.empty()) a.note = "no steady rotation was found";
+  }
   return a;
+}
+
+RateStepAnalysis FindRateSteps(const ChamberLog& log, const RateStepOptions& o) {
+  std::array<bool, kNumColumns> has{};
+  for (int c = 0; c < kNumColumns; ++c) has[c] = log.Has(static_cast<Column>(c));
+  RateStepStream stream(o, log.rows(), BreakRows(log), has, log.report.median_dt_s);
+  if (stream.Columns().empty()) return stream.Finish();
+  stream.AddBlocks(log, 0);
+  if (stream.NeedsStatistics()) stream.AddStatistics(log, 0);
+  return stream.Finish();
 }
 
 void AssignCommandedRates(const std::vector<double>& rates_dps, double tolerance,

@@ -39,8 +39,10 @@
 
 #include <nlohmann/json_fwd.hpp>
 
+#include <array>
 #include <cstddef>
 #include <limits>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -107,6 +109,42 @@ struct RateStepAnalysis {
 /// Throws std::invalid_argument for invalid options. A log without the three gyros gives
 /// has_gyros = false and a note, no steps.
 RateStepAnalysis FindRateSteps(const ChamberLog& log, const RateStepOptions& options);
+
+/// FindRateSteps over a log handed in pieces, in two passes (issue 14: `fit --rate-table-dps` of a
+/// log that is not held whole): pass 1 makes the blocks as the rows pass (their sums run in row
+/// order, a short stretch tail's on from the block before, as the whole log's), then the rest
+/// rate, the steady blocks and the steps; pass 2 (only when there are steps) takes each step's
+/// statistics from its rows, held until the step ends. FindRateSteps is this over one piece: the
+/// same analysis, bit for bit, however the rows are cut. Memory: the blocks (about 150 bytes per
+/// block_s of log) and the rows of one step (8 bytes per column).
+class RateStepStream {
+ public:
+  /// `rows`: the log's rows; `breaks`: its BreakRows; `has`: its columns; `median_dt_s`: its
+  /// read report's median step (the steps' span adds one). Throws std::invalid_argument for
+  /// invalid options.
+  RateStepStream(const RateStepOptions& options, std::size_t rows, std::vector<std::size_t> breaks,
+                 const std::array<bool, kNumColumns>& has, double median_dt_s);
+  ~RateStepStream();
+  RateStepStream(RateStepStream&&) noexcept;
+  RateStepStream& operator=(RateStepStream&&) noexcept;
+
+  /// The columns a piece must hold (time, the gyros, the accelerometers and thermometers
+  /// present); none without the three gyros (Finish needs no rows then).
+  std::vector<Column> Columns() const;
+  /// Pass 1: rows [first_row, first_row + piece.rows()), in order from row 0. Throws
+  /// std::logic_error for a piece out of order, past the rows or without a needed column.
+  void AddBlocks(const ChamberLog& piece, std::size_t first_row);
+  /// After pass 1 (every row added): whether pass 2 is needed (there are steps).
+  bool NeedsStatistics();
+  /// Pass 2: every row again, in order (std::logic_error as AddBlocks, or out of turn).
+  void AddStatistics(const ChamberLog& piece, std::size_t first_row);
+  /// The analysis, once the passes needed are complete (std::logic_error otherwise).
+  RateStepAnalysis Finish();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 /// Sets every step's commanded_rad_s to the listed magnitude nearest its measured |rate| (rates
 /// in deg/s, > 0). Throws InputError(source, ...) naming the step (time span, axis, measured
