@@ -450,63 +450,44 @@ std::vector<double> FitFileRows::UseLagTemperature(const LagDocument& lag) {
   return block_means;
 }
 
-// PositionStream's passes over the spill.
-class PositionPass : public chamber::RowConsumer {
- public:
-  PositionPass(chamber::PositionStream& s, bool statistics) : s_(s), statistics_(statistics) {}
-  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    if (statistics_)
-      s_.AddStatistics(chunk, first_row);
-    else
-      s_.AddBlocks(chunk, first_row);
-  }
+// A stream of two passes (chamber::PositionStream, chamber::RateStepStream) over the spill: the
+// blocks pass, then, when it asks for it, the statistics pass; its result.
+template <class Stream>
+auto TwoPasses(Stream& s, const LogSurvey& survey) {
+  class Pass : public chamber::RowConsumer {
+   public:
+    Pass(Stream& s, bool statistics) : s_(s), statistics_(statistics) {}
+    void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+      if (statistics_)
+        s_.AddStatistics(chunk, first_row);
+      else
+        s_.AddBlocks(chunk, first_row);
+    }
 
- private:
-  chamber::PositionStream& s_;
-  bool statistics_;
-};
-
-chamber::PositionAnalysis FitFileRows::Positions(const chamber::PositionOptions& options) {
-  chamber::PositionStream s(options, rows(), survey_.breaks, survey_.has);
+   private:
+    Stream& s_;
+    bool statistics_;
+  };
   const std::vector<chamber::Column> columns = s.Columns();
-  if (columns.empty()) return s.Finish();  // nothing to look at (no accelerometer triad)
-  PositionPass blocks(s, false);
-  ReplayLog(survey_, blocks, &columns);
+  if (columns.empty()) return s.Finish();  // nothing to look at (no triad, not the three gyros)
+  Pass blocks(s, false);
+  ReplayLog(survey, blocks, &columns);
   if (s.NeedsStatistics()) {
-    PositionPass statistics(s, true);
-    ReplayLog(survey_, statistics, &columns);
+    Pass statistics(s, true);
+    ReplayLog(survey, statistics, &columns);
   }
   return s.Finish();
 }
 
-// RateStepStream's passes over the spill.
-class RateStepPass : public chamber::RowConsumer {
- public:
-  RateStepPass(chamber::RateStepStream& s, bool statistics) : s_(s), statistics_(statistics) {}
-  void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
-    if (statistics_)
-      s_.AddStatistics(chunk, first_row);
-    else
-      s_.AddBlocks(chunk, first_row);
-  }
-
- private:
-  chamber::RateStepStream& s_;
-  bool statistics_;
-};
+chamber::PositionAnalysis FitFileRows::Positions(const chamber::PositionOptions& options) {
+  chamber::PositionStream s(options, rows(), survey_.breaks, survey_.has);
+  return TwoPasses(s, survey_);
+}
 
 chamber::RateStepAnalysis FitFileRows::RateSteps(const chamber::RateStepOptions& options) {
   chamber::RateStepStream s(options, rows(), survey_.breaks, survey_.has,
                             survey_.log.report.median_dt_s);
-  const std::vector<chamber::Column> columns = s.Columns();
-  if (columns.empty()) return s.Finish();  // not the three gyros
-  RateStepPass blocks(s, false);
-  ReplayLog(survey_, blocks, &columns);
-  if (s.NeedsStatistics()) {
-    RateStepPass statistics(s, true);
-    ReplayLog(survey_, statistics, &columns);
-  }
-  return s.Finish();
+  return TwoPasses(s, survey_);
 }
 
 models::MotionSummary FitFileRows::Reduce(

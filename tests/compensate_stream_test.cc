@@ -26,6 +26,7 @@
 #include "log_passes.h"
 #include "memory_test_util.h"
 #include "model_io.h"
+#include "simulated_run_util.h"
 
 namespace thermocal::cli {
 namespace {
@@ -115,13 +116,7 @@ std::string SampleWithGaps(const TempDir& dir) {
   cut(9000, 10200);
   cut(10201, 10300);
   cut(17000, 24200);
-  for (auto& col : log.columns) {
-    if (col.empty()) continue;
-    std::vector<double> kept;
-    for (std::size_t r = 0; r < col.size(); ++r)
-      if (!drop[r]) kept.push_back(col[r]);
-    col = std::move(kept);
-  }
+  testing::DropRows(&log, drop);
   const std::string path = dir / "gaps.csv";
   chamber::WriteCanonicalCsvFile(path, log);
   return path;

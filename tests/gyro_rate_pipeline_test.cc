@@ -23,6 +23,7 @@
 #include "fit_pipeline.h"
 #include "model_io.h"
 #include "rate_table_test_util.h"
+#include "simulated_run_util.h"
 
 namespace thermocal::cli {
 namespace {
@@ -175,13 +176,7 @@ TEST(RateStepStream, PiecesGiveTheWholeLogsStepsBitForBit) {
   for (std::size_t cut : {n0 / 5, n0 / 3, n0 / 2 + 7, 3 * n0 / 4})
     for (std::size_t r = cut; r < cut + 100; ++r) drop[r] = true;  // 10 s gaps
   drop[n0 / 2 + 110] = true;  // a gap of one row after a 3-row stretch tail
-  for (auto& col : log.columns) {
-    if (col.empty()) continue;
-    std::vector<double> kept;
-    for (std::size_t r = 0; r < col.size(); ++r)
-      if (!drop[r]) kept.push_back(col[r]);
-    col = std::move(kept);
-  }
+  testing::DropRows(&log, drop);
   // The breaks as a read finds them (the gaps).
   const testing::TempDir dir("rate-step-stream");
   chamber::WriteCanonicalCsvFile(dir / "gaps.csv", log);

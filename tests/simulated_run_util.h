@@ -11,6 +11,8 @@
 #include <cstdint>
 #include <cstdio>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "chamber/simulator.h"
 #include "chamber/writer.h"
@@ -18,6 +20,18 @@
 #include "profile_test_util.h"
 
 namespace thermocal::testing {
+
+/// Removes the rows r with drop[r] from every column of `log` (gaps cut into a run).
+inline void DropRows(chamber::ChamberLog* log, const std::vector<bool>& drop) {
+  for (auto& col : log->columns) {
+    if (col.empty()) continue;
+    std::vector<double> kept;
+    kept.reserve(col.size());
+    for (std::size_t r = 0; r < col.size(); ++r)
+      if (!drop[r]) kept.push_back(col[r]);
+    col = std::move(kept);
+  }
+}
 
 /// The run at `rate_hz` with seed `seed`, written to dir / "sim-<rate>hz.csv"; returns the path.
 /// With `resent_row` > 0, that row is followed by a copy of itself 100 us later (a sample resent:
