@@ -118,9 +118,31 @@ std::vector<chamber::Column> ResolveChannels(const std::vector<const chamber::Ch
 // The static positions of every log (a streamed one's from its decimated rows). When the unit is
 // turned over the logs (or the triad is asked for), a streamed log's are then found again from
 // every row: the triad's and G's observations, and the positions' rows, are the whole log's.
-std::vector<chamber::PositionAnalysis> FindAllPositions(
-    const std::vector<const chamber::ChamberLog*>& logs, const FitPipelineOptions& options,
-    TemperatureSource source, const std::vector<StreamedRows*>& streamed, const Say& say) {
+//
+// Also (AllPositions::on_source) the positions with the temperature of the source, the triad's and
+// G's observations: for the lag prediction its mean, min and max over each position's rows (a
+// streamed log's from every row: StreamedRows::PositionsOnLagTemperature).
+struct AllPositions {
+  std::vector<chamber::PositionAnalysis> found, on_source;
+};
+
+std::vector<chamber::PositionAnalysis> OnSource(const std::vector<chamber::PositionAnalysis>& found,
+                                                const std::vector<bool>& from_rows,
+                                                const FitPipelineOptions& options,
+                                                TemperatureSource source,
+                                                const std::vector<StreamedRows*>& streamed) {
+  if (source != TemperatureSource::kLag) return found;
+  std::vector<chamber::PositionAnalysis> out;
+  for (std::size_t li = 0; li < found.size(); ++li)
+    out.push_back(from_rows[li] ? streamed[li]->PositionsOnLagTemperature(found[li])
+                                : PositionsWithLagTemperature(found[li],
+                                                              options.lag_temperature_c.at(li)));
+  return out;
+}
+
+AllPositions FindAllPositions(const std::vector<const chamber::ChamberLog*>& logs,
+                              const FitPipelineOptions& options, TemperatureSource source,
+                              const std::vector<StreamedRows*>& streamed, const Say& say) {
   chamber::PositionOptions po = options.positions;
   if (const auto col = TemperatureColumn(source)) po.temperature = *col;
   std::vector<chamber::PositionAnalysis> positions;
@@ -132,24 +154,29 @@ std::vector<chamber::PositionAnalysis> FindAllPositions(
     positions.push_back(chamber::FindPositions(*l, lo));
     per_log.push_back(lo);
   }
-  if (std::none_of(streamed.begin(), streamed.end(), [](auto* s) { return s; })) return positions;
+  std::vector<bool> from_rows(logs.size(), false);
+  const auto done = [&] {
+    AllPositions all;
+    all.on_source = OnSource(positions, from_rows, options, source, streamed);
+    all.found = std::move(positions);
+    return all;
+  };
+  if (std::none_of(streamed.begin(), streamed.end(), [](auto* s) { return s; })) return done();
   std::vector<const chamber::PositionAnalysis*> ptrs;
   for (const auto& p : positions) ptrs.push_back(&p);
   if (options.orientation != OrientationPolicy::kTriad &&
       chamber::GroupOrientations(ptrs, po.angle_threshold_deg).size() < 2)
-    return positions;
-  if (source == TemperatureSource::kLag)
-    throw WholeLogNeeded(
-        "a turned unit on the lag-predicted temperature (the positions' temperatures from every "
-        "row)");
+    return done();
   for (std::size_t li = 0; li < logs.size(); ++li) {
     if (!streamed[li]) continue;
     say(fmt::format("log {}: the unit is turned{}: its static positions from every row (two "
-                    "more passes over the spill)",
-                    logs[li]->report.path, logs.size() > 1 ? " over the logs" : ""));
+                    "more passes over the spill{})",
+                    logs[li]->report.path, logs.size() > 1 ? " over the logs" : "",
+                    source == TemperatureSource::kLag ? ", one for their lag temperatures" : ""));
     positions[li] = streamed[li]->Positions(per_log[li]);
+    from_rows[li] = true;
   }
-  return positions;
+  return done();
 }
 
 // The model file's header: orientation, sensor identity, provenance, the dT/dt polynomial order
@@ -502,7 +529,7 @@ void FitChannels(const std::vector<chamber::Column>& channels, TemperatureSource
 // kAuto an InputError with the turned-unit message and the triad's reason, under kTriad the
 // triad's FitError.
 TriadRecord FitTriadOrRefuse(const std::vector<const chamber::ChamberLog*>& logs,
-                             const std::vector<chamber::PositionAnalysis>& positions,
+                             const std::vector<chamber::PositionAnalysis>& on_source,
                              TemperatureSource source, const FitPipelineOptions& options,
                              const OrientationChoice& orientation, bool has_accelerometer,
                              const Say& say) {
@@ -512,7 +539,7 @@ TriadRecord FitTriadOrRefuse(const std::vector<const chamber::ChamberLog*>& logs
                               "the accelerometer triad needs accel_x, accel_y and accel_z among "
                               "the fitted channels");
   try {
-    return FitAccelTriad(logs, positions, source, options.lag_temperature_c, options.triad, say);
+    return FitAccelTriad(logs, on_source, source, options.triad, say);
   } catch (const models::FitError& e) {
     if (asked) throw models::FitError(e.kind(), fmt::format("accelerometer triad: {}", e.what()));
     throw chamber::InputError(
@@ -599,20 +626,20 @@ FitPipelineResult FitLogs(const std::vector<const chamber::ChamberLog*>& logs,
 
   FitPipelineResult result;
   ModelFile& mf = result.model;
-  result.positions = FindAllPositions(logs, options, source, streamed, say);
+  AllPositions positions = FindAllPositions(logs, options, source, streamed, say);
+  result.positions = std::move(positions.found);
   std::vector<std::optional<chamber::RateStepAnalysis>> rate_steps =
       StreamedRateSteps(logs, streamed, source, options, say);
   const OrientationChoice orientation =
       ChooseOrientation(logs, result.positions, options, has_accelerometer);
   StartModelFile(logs, options, orientation.record, command_line, &mf);
   if (orientation.triad) {
-    mf.accel_triad = FitTriadOrRefuse(logs, result.positions, source, options, orientation,
+    mf.accel_triad = FitTriadOrRefuse(logs, positions.on_source, source, options, orientation,
                                       has_accelerometer, say);
     std::erase_if(channels, [](chamber::Column c) { return !chamber::IsGyro(c); });
   }
   GyroGFitOutcome gyro_g =
-      FitGyroG(logs, result.positions, source, options.lag_temperature_c,
-               mf.accel_triad ? &*mf.accel_triad : nullptr,
+      FitGyroG(logs, positions.on_source, source, mf.accel_triad ? &*mf.accel_triad : nullptr,
                fitted(chamber::Column::kGyroX) && fitted(chamber::Column::kGyroY) &&
                    fitted(chamber::Column::kGyroZ),
                options.gyro_g, say);

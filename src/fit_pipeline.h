@@ -144,6 +144,10 @@ class StreamedRows {
   /// chamber::FindRateSteps on every row (chamber::RateStepStream: the whole log's analysis, bit
   /// for bit), in rows of the log.
   virtual chamber::RateStepAnalysis RateSteps(const chamber::RateStepOptions& options) = 0;
+  /// The positions (of Positions) with the lag-predicted temperature's mean, min and max over
+  /// each one's rows (PositionsWithLagTemperature over every row), once the log predicts it.
+  virtual chamber::PositionAnalysis PositionsOnLagTemperature(
+      const chamber::PositionAnalysis& positions) = 0;
   /// models::RejectMotion over every gyro/accelerometer column present and models::ReduceRows of
   /// `channels` over `spans`, the model's T and dT/dt smoothed from `temperature` with
   /// (window_s, poly_order) and the log's breaks, the gyro rows corrected by `gyro_g` first when
@@ -161,9 +165,8 @@ class StreamedRows {
   virtual void Release() {}
 };
 
-/// Thrown by FitLogs for a streamed log that needs the whole-log path (on the lag-predicted
-/// temperature a turned unit, or a lag model without decimation: FitFiles): the caller reads it
-/// whole.
+/// Thrown for a streamed log that needs the whole-log path (a lag model without decimation:
+/// FitFiles): the caller reads it whole.
 class WholeLogNeeded : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;

@@ -484,6 +484,27 @@ chamber::PositionAnalysis FitFileRows::Positions(const chamber::PositionOptions&
   return TwoPasses(s, survey_);
 }
 
+chamber::PositionAnalysis FitFileRows::PositionsOnLagTemperature(
+    const chamber::PositionAnalysis& positions) {
+  if (!lag_) throw std::logic_error("FitFileRows: the lag prediction was not made");
+  class Temperatures : public chamber::RowConsumer {
+   public:
+    explicit Temperatures(PositionTemperatures& p) : p_(p) {}
+    void Rows(chamber::ChamberLog& chunk, std::size_t first_row) override {
+      p_.Add(chunk[chamber::Column::kSensorTemp], first_row);
+    }
+
+   private:
+    PositionTemperatures& p_;
+  };
+  PositionTemperatures p(positions);
+  Temperatures consumer(p);
+  LagAhead predict(*lag_);
+  const std::vector<chamber::Column> time_only{chamber::Column::kTime};
+  ReplayLog(survey_, consumer, &time_only, &predict);
+  return p.Finish();
+}
+
 chamber::RateStepAnalysis FitFileRows::RateSteps(const chamber::RateStepOptions& options) {
   chamber::RateStepStream s(options, rows(), survey_.breaks, survey_.has,
                             survey_.log.report.median_dt_s);

@@ -46,11 +46,15 @@
 /// every row (models::LagPrediction::Cursor, ahead of each pass): the observations of a log whose
 /// sensor column held the prediction, bit for bit.
 ///
-/// Not streamed (FitLogs throws WholeLogNeeded, the caller reads the log whole): --rate-table-dps,
-/// a lag model without decimation (decimate_s 0: the chain at every row), and a turned unit on
-/// the lag-predicted temperature (the triad's and G's position temperatures from every row)
-/// (cmd_fit.cc decides; several logs each on its own: FitFiles; a pipe is copied into a regular
-/// file first: log_passes.h LogInput).
+/// A turned unit on the lag prediction: its positions' lag temperatures (the triad's and G's
+/// observations) from every row too (PositionsOnLagTemperature, one more replay).
+///
+/// --rate-table-dps: the rate-table steps from every row (RateSteps: chamber::RateStepStream, two
+/// more replays, before the reduction releases the spill), so the gyro scale is the whole read's.
+///
+/// Not streamed (WholeLogNeeded, the caller reads the log whole): a lag model without decimation
+/// (decimate_s 0: the chain at every row) (several logs each on its own: FitFiles; a pipe is
+/// copied into a regular file first: log_passes.h LogInput).
 
 #include <array>
 #include <cstddef>
@@ -126,6 +130,10 @@ class FitFileRows : public StreamedRows {
   const ColumnTotals& lag_totals() const { return lag_totals_; }
   /// Two replays of the spill (chamber::PositionStream).
   chamber::PositionAnalysis Positions(const chamber::PositionOptions& options) override;
+  /// One replay of the spill (the lag prediction at every row: after UseLagTemperature, else
+  /// std::logic_error).
+  chamber::PositionAnalysis PositionsOnLagTemperature(
+      const chamber::PositionAnalysis& positions) override;
   /// One or two replays of the spill (chamber::RateStepStream; the second only with steps).
   chamber::RateStepAnalysis RateSteps(const chamber::RateStepOptions& options) override;
   models::MotionSummary Reduce(chamber::Column temperature, double window_s, int poly_order,

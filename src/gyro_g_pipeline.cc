@@ -86,9 +86,7 @@ GyroGFitOutcome NotFitted(const GyroGPipelineOptions& options, models::FitErrorK
 
 GyroGFitOutcome FitGyroG(const std::vector<const chamber::ChamberLog*>& logs,
                          const std::vector<chamber::PositionAnalysis>& positions,
-                         TemperatureSource source,
-                         const std::vector<std::vector<double>>& lag_temperature_c,
-                         const TriadRecord* triad, bool has_gyros,
+                         TemperatureSource source, const TriadRecord* triad, bool has_gyros,
                          const GyroGPipelineOptions& options,
                          const std::function<void(const std::string&)>& say) {
   std::string why;
@@ -110,10 +108,7 @@ GyroGFitOutcome FitGyroG(const std::vector<const chamber::ChamberLog*>& logs,
   std::vector<std::pair<std::size_t, int>> where;
   std::size_t skipped = 0;
   for (std::size_t li = 0; li < logs.size(); ++li)
-    AppendObservations(source == TemperatureSource::kLag
-                           ? PositionsWithLagTemperature(positions[li], lag_temperature_c.at(li))
-                           : positions[li],
-                       li, *triad, options.max_temp_span_c, &obs, &where, &skipped);
+    AppendObservations(positions[li], li, *triad, options.max_temp_span_c, &obs, &where, &skipped);
   models::GyroGSensitivityOptions fo = options.fit;
   fo.quadratic = options.mode == GyroGMode::kQuadratic;
   if (say)

@@ -70,14 +70,13 @@ struct GyroGFitOutcome {
   std::string note;
 };
 
-/// `triad` nullptr: the unit was not turned (no triad). `has_gyros`: the three gyro axes are
-/// fitted channels. Throws models::FitError under linear / quadratic (refusals with the reason,
+/// `positions`: per log, with the temperature of `source` (for the lag prediction:
+/// PositionsWithLagTemperature). `triad` nullptr: the unit was not turned (no triad).
+/// `has_gyros`: the three gyro axes are fitted channels. Throws models::FitError under linear / quadratic (refusals with the reason,
 /// prefixed "gyro g-sensitivity: ") and std::invalid_argument (options).
 GyroGFitOutcome FitGyroG(const std::vector<const chamber::ChamberLog*>& logs,
                          const std::vector<chamber::PositionAnalysis>& positions,
-                         TemperatureSource source,
-                         const std::vector<std::vector<double>>& lag_temperature_c,
-                         const TriadRecord* triad, bool has_gyros,
+                         TemperatureSource source, const TriadRecord* triad, bool has_gyros,
                          const GyroGPipelineOptions& options,
                          const std::function<void(const std::string&)>& say);
 

@@ -17,30 +17,52 @@ bool TriadPipelineOptions::IsValid(std::string* why) const {
   return true;
 }
 
+PositionTemperatures::PositionTemperatures(chamber::PositionAnalysis a) : a_(std::move(a)) {
+  for (const chamber::Position& p : a_.positions)
+    if (p.begin_row >= p.end_row) throw std::invalid_argument("a position without rows");
+}
+
+void PositionTemperatures::Add(std::span<const double> temp_c, std::size_t first_row) {
+  if (first_row != row_) throw std::logic_error("PositionTemperatures: rows out of order");
+  std::vector<chamber::Position>& ps = a_.positions;
+  for (std::size_t k = 0; k < temp_c.size() && next_ < ps.size(); ++k) {
+    const std::size_t r = first_row + k;
+    chamber::Position& p = ps[next_];
+    if (r < p.begin_row) continue;
+    const double t = temp_c[k];
+    if (r == p.begin_row) {
+      sum_ = 0;
+      lo_ = hi_ = t;
+    }
+    sum_ += t;
+    lo_ = std::min(lo_, t);
+    hi_ = std::max(hi_, t);
+    if (r + 1 == p.end_row) {
+      p.temp_mean_c = sum_ / static_cast<double>(p.end_row - p.begin_row);
+      p.temp_min_c = lo_;
+      p.temp_max_c = hi_;
+      ++next_;
+    }
+  }
+  row_ += temp_c.size();
+}
+
+chamber::PositionAnalysis PositionTemperatures::Finish() {
+  if (next_ != a_.positions.size())
+    throw std::invalid_argument("lag temperature shorter than the log");
+  return std::move(a_);
+}
+
 chamber::PositionAnalysis PositionsWithLagTemperature(const chamber::PositionAnalysis& a,
                                                       const std::vector<double>& temp_c) {
-  chamber::PositionAnalysis out = a;
-  for (chamber::Position& p : out.positions) {
-    if (p.end_row > temp_c.size() || p.begin_row >= p.end_row)
-      throw std::invalid_argument("lag temperature shorter than the log");
-    double s = 0, lo = temp_c[p.begin_row], hi = lo;
-    for (std::size_t r = p.begin_row; r < p.end_row; ++r) {
-      s += temp_c[r];
-      lo = std::min(lo, temp_c[r]);
-      hi = std::max(hi, temp_c[r]);
-    }
-    p.temp_mean_c = s / static_cast<double>(p.end_row - p.begin_row);
-    p.temp_min_c = lo;
-    p.temp_max_c = hi;
-  }
-  return out;
+  PositionTemperatures p(a);
+  p.Add(temp_c, 0);
+  return p.Finish();
 }
 
 TriadRecord FitAccelTriad(const std::vector<const chamber::ChamberLog*>& logs,
                           const std::vector<chamber::PositionAnalysis>& positions,
-                          TemperatureSource source,
-                          const std::vector<std::vector<double>>& lag_temperature_c,
-                          const TriadPipelineOptions& options,
+                          TemperatureSource source, const TriadPipelineOptions& options,
                           const std::function<void(const std::string&)>& say) {
   std::string why;
   if (!options.IsValid(&why)) throw std::invalid_argument(why);
@@ -52,11 +74,7 @@ TriadRecord FitAccelTriad(const std::vector<const chamber::ChamberLog*>& logs,
   for (std::size_t li = 0; li < logs.size(); ++li) {
     std::size_t skipped_here = 0;
     const std::vector<models::TriadObservation> part =
-        source == TemperatureSource::kLag
-            ? chamber::TriadObservations(
-                  PositionsWithLagTemperature(positions[li], lag_temperature_c.at(li)),
-                  options.max_temp_span_c, &skipped_here)
-            : chamber::TriadObservations(positions[li], options.max_temp_span_c, &skipped_here);
+        chamber::TriadObservations(positions[li], options.max_temp_span_c, &skipped_here);
     skipped += skipped_here;
     for (const models::TriadObservation& o : part) {
       obs.push_back(o);

@@ -9,8 +9,9 @@
 //   of its sigma (measured: up to 0.33 here, 0.09 on the 24 h 100 Hz log; docs/performance.md);
 // - the CLI streams a regular file and reads a pipe whole, with the same model on the sample;
 // - a turned unit (triad, gyro g-sensitivity, --orientation dominant) is streamed with the whole
-//   log's positions, the rate-table gyro scale with the whole log's steps; the lag-predicted
-//   temperature streams (a turned unit on it, a lag model without decimation: WholeLogNeeded);
+//   log's positions (on the lag-predicted temperature too), the rate-table gyro scale with the
+//   whole log's steps; the lag-predicted temperature streams (a lag model without decimation:
+//   WholeLogNeeded);
 // - a failing read leaves no model.json;
 // - the memory of a streamed fit does not grow with the rows (Release: a 4x longer log adds less
 //   than an eighth of its extra columns to the peak RSS).
@@ -258,8 +259,23 @@ TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   small.range_bytes = 16 << 10;
   for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
     EXPECT_EQ(ModelJson(FitFileStreamed(mp1, read, o, "fit").model, dir, "s1.json"), whole1);
-  // On the lag-predicted temperature its positions' temperatures come from every row: whole.
-  EXPECT_THROW(FitFileStreamed(mp1, {}, OnLag(o, CaseLag()), "fit"), WholeLogNeeded);
+  // On the lag-predicted temperature: the positions' lag temperatures from every row too (the
+  // triad's and G's observations), the channels reduced on the prediction: the whole read's model.
+  {
+    const chamber::ChamberLog log = chamber::ReadLog(mp1, {});
+    FitPipelineOptions w = OnLag(o, CaseLag());
+    w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
+    const FitPipelineResult lag_whole = FitLogs({&log}, w, "fit");
+    ASSERT_TRUE(lag_whole.model.accel_triad.has_value());
+    ASSERT_EQ(lag_whole.model.accel_triad->temperature_source, TemperatureSource::kLag);
+    ASSERT_TRUE(lag_whole.model.gyro_g.has_value());
+    const nlohmann::json expected = ModelJson(lag_whole.model, dir, "lag-w.json");
+    EXPECT_NE(expected.at("triad"), whole1.at("triad"));  // the lag temperature made a difference
+    for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+      EXPECT_EQ(ModelJson(FitFileStreamed(mp1, read, OnLag(o, CaseLag()), "fit").model, dir,
+                          "lag-s.json"),
+                expected);
+  }
 
   // At 10 Hz with the structure lag fixed: its search is a marginal call on this short profile
   // (seed 2: kept with a paired log ratio of -0.235 +- 0.094 on the whole read, left out with
@@ -307,6 +323,60 @@ TEST(FitStream, ATurnedUnitIsStreamedWithTheWholeLogsPositions) {
   nlohmann::json w1j = whole1;
   w1j.erase("provenance");
   EXPECT_EQ(cli, w1j);
+}
+
+// `fit --temperature lag` streams (fit_stream.h: the chain run once on the drive's block means,
+// the rows' prediction in every pass): on the 1 Hz sample (each block one row) the model is the
+// whole read's bit for bit; at 10 Hz with gaps and motion it is bit for bit the streamed model of
+// the same log whose sensor column holds the prediction (the observations are the same doubles),
+// and within the errors of the whole read's (a turned unit on it: ATurnedUnitIsStreamed...). A
+// lag model without decimation needs the whole log (WholeLogNeeded).
+TEST(FitStream, TheLagPredictedTemperatureIsStreamed) {
+  const TempDir dir("fit-stream-lag");
+  FitPipelineOptions base;
+  base.auto_model_window = true;
+  const FitPipelineOptions o = OnLag(base, CaseLag());
+  {
+    const chamber::ChamberLog log = chamber::ReadLog(kSample, {});
+    FitPipelineOptions w = o;
+    w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
+    const nlohmann::json whole = ModelJson(FitLogs({&log}, w, "fit").model, dir, "whole.json");
+    ASSERT_EQ(whole.at("channels").at("gyro_x_rad_s").at("temperature_source"), "lag");
+    chamber::ReadOptions small;
+    small.threads = 2;
+    small.range_bytes = 16 << 10;
+    for (const chamber::ReadOptions& read : {chamber::ReadOptions{}, small})
+      EXPECT_EQ(ModelJson(FitFileStreamed(kSample, read, o, "fit").model, dir, "s.json"), whole);
+  }
+  const std::string path = WriteSimulatedRun(dir, 10.0, 11);
+  chamber::ChamberLog log = chamber::ReadLog(path, {});
+  FitPipelineOptions w = o;
+  w.lag_temperature_c = {PredictSensorTemperature(CaseLag(), log)};
+  const FitPipelineResult whole = FitLogs({&log}, w, "fit");
+  const FitPipelineResult streamed = FitFileStreamed(path, {}, o, "fit");
+  ExpectCloseModels(streamed, whole, true);
+  // The same log with the prediction as its sensor temperature, fitted on it, streamed.
+  log[chamber::Column::kSensorTemp] = w.lag_temperature_c[0];
+  const std::string predicted = dir / "predicted.csv";
+  chamber::CsvWriteOptions exact;
+  exact.value_digits = 17;
+  chamber::WriteCanonicalCsvFile(predicted, log, exact);
+  FitPipelineOptions on_sensor = base;
+  on_sensor.temperature = TemperatureSource::kSensor;
+  const nlohmann::json a = ModelJson(streamed.model, dir, "a.json"),
+                       b = ModelJson(FitFileStreamed(predicted, {}, on_sensor, "fit").model, dir,
+                                     "b.json");
+  ASSERT_EQ(a.at("channels").size(), 2u);  // gyro x, accel z
+  ASSERT_EQ(b.at("channels").size(), 2u);
+  for (const auto& [name, channel] : a.at("channels").items()) {
+    nlohmann::json ca = channel, cb = b.at("channels").at(name);
+    EXPECT_EQ(ca.at("temperature_source"), "lag");
+    ca.erase("temperature_source");
+    cb.erase("temperature_source");
+    EXPECT_EQ(ca, cb) << name;
+  }
+  // What needs the whole log.
+  EXPECT_THROW(FitFileStreamed(path, {}, OnLag(base, CaseLag(0.0)), "fit"), WholeLogNeeded);
 }
 
 // The gyro scale from rate-table steps streams: the steps of a streamed log are found from every
