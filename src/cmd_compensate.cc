@@ -3,8 +3,9 @@
 // clamped (never extrapolated) and those rows marked in the extra column temp_clamped (1/0).
 // A regular file is read in two streamed passes and written as it is read (bounded memory:
 // compensate_stream.h), and so is a pipe, copied to a temporary file first (log_passes.h
-// LogInput); models on the lag-predicted temperature and outputs that are not regular files take
-// the whole log. Exit 0 ok, 2 on error (bad model file, unreadable log,
+// LogInput); a model on the lag-predicted temperature adds one pass (the lag model's chain on the
+// drive's block means); a lag model without decimation and outputs that are not regular files
+// take the whole log. Exit 0 ok, 2 on error (bad model file, unreadable log,
 // missing temperature column); nothing is written on error.
 #include <fmt/core.h>
 

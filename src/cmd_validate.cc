@@ -240,8 +240,9 @@ void RegisterValidate(CLI::App& app, const GlobalOptions& global, CommandTable& 
                 "\"Validating a long log\"), whole (every column in memory: ~1.1 bytes per byte "
                 "of CSV), auto (the default: streamed whatever the size). A pipe is copied to a "
                 "temporary file first (unless whole) and read as a file of its size; a triad "
-                "model's positions from every row. Read whole anyway: flight-controller logs, a "
-                "model with a \"lag\" temperature source",
+                "model's positions from every row, a \"lag\" temperature source's prediction as "
+                "the rows pass. Read whole anyway: flight-controller logs, a lag model without "
+                "decimation",
                 EnumNames<LogRead>{LogRead::kAuto, LogRead::kStreamed, LogRead::kWhole});
   AddReadOptions(sub, &args->read);
   table.emplace_back(sub, [args, &global] { return RunValidate(*args, global); });
