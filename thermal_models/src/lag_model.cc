@@ -261,44 +261,40 @@ namespace detail {
 void PredictRows(const LagModel& model, const LagRows& rows, const DecimatedSeries* blocks,
                  std::vector<double> initial_c, const ThermalChainOptions& chain,
                  ThermalChainSummary* summary, const RowPredictions& f) {
+  std::vector<double> pred;
+  if (model.decimate_s > 0.0) {  // the chain on the block means, the rows interpolated
+    const LagPrediction prediction(model, *blocks, rows.break_rows(), std::move(initial_c), chain,
+                                   summary);
+    LagPrediction::Cursor at = prediction.Begin();
+    rows.Visit([&](const LagChunk& c) {
+      pred.resize(c.time_s.size());
+      at.Predict(c.time_s, c.first_row, pred);
+      f(c, pred);
+    });
+    return;
+  }
+  // Without decimation: the chain at every row, the rows in memory.
   std::string why;
   if (!model.IsValid(&why)) throw std::invalid_argument(why);
   const ThermalChainParams params = model.ChainParams(std::move(initial_c));
   if (!params.IsValid(&why)) throw std::invalid_argument(why);
+  const LagSeries* in = rows.series();
+  if (!in) throw std::invalid_argument("lag prediction without decimation needs the rows");
   ThermalChainOptions options = chain;
   options.sensitivities = false;
   options.gap_policy = model.gap_policy;
   const int last = model.num_nodes() - 1;
-  const auto check = [](const LagChunk& c, std::span<const double> pred) {
-    for (std::size_t k = 0; k < pred.size(); ++k)
-      if (!std::isfinite(pred[k]))
-        throw std::runtime_error(
-            fmt::format("lag prediction: non-finite temperature at row {} (t = {} s)",
-                        c.first_row + k, c.time_s[k]));
-  };
-  std::vector<double> pred;
-  if (model.decimate_s == 0.0) {
-    const LagSeries* in = rows.series();
-    if (!in) throw std::invalid_argument("lag prediction without decimation needs the rows");
-    DriveSignal drive{in->time_s, in->drive_c, in->break_rows};
-    const ThermalChainResult r = SimulateThermalChain(drive, params, in->time_s, options);
-    pred.resize(in->time_s.size());
-    for (std::size_t j = 0; j < pred.size(); ++j)
-      pred[j] = r.temp_c(static_cast<Eigen::Index>(j), last);
-    if (summary) *summary = r.summary;
-    const LagChunk all{in->time_s, in->drive_c, in->sensor_c, 0};
-    check(all, pred);
-    f(all, pred);
-    return;
+  DriveSignal drive{in->time_s, in->drive_c, in->break_rows};
+  const ThermalChainResult r = SimulateThermalChain(drive, params, in->time_s, options);
+  if (summary) *summary = r.summary;
+  pred.resize(in->time_s.size());
+  for (std::size_t j = 0; j < pred.size(); ++j) {
+    pred[j] = r.temp_c(static_cast<Eigen::Index>(j), last);
+    if (!std::isfinite(pred[j]))
+      throw std::runtime_error(fmt::format(
+          "lag prediction: non-finite temperature at row {} (t = {} s)", j, in->time_s[j]));
   }
-  const LagPrediction prediction(model, *blocks, rows.break_rows(), params.initial_c, chain,
-                                 summary);
-  LagPrediction::Cursor at = prediction.Begin();
-  rows.Visit([&](const LagChunk& c) {
-    pred.resize(c.time_s.size());
-    at.Predict(c.time_s, c.first_row, pred);
-    f(c, pred);
-  });
+  f(LagChunk{in->time_s, in->drive_c, in->sensor_c, 0}, pred);
 }
 
 std::vector<double> PredictLagRows(const LagModel& model, const LagSeries& in,
